@@ -1,0 +1,1 @@
+"""Reading compliance logs: audit, deterministic replay, republishing, visual inspection."""

@@ -1,0 +1,38 @@
+"""`fleetsafe bench NAME`: benchmarks that print figures.
+
+Speed goals live here, never in timed test assertions. Each benchmark measures its baseline in
+the same run and prints ratios, because these machines are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+# name -> module exposing add_arguments(parser) and run(args) -> int
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    "core": ("supervisor.core.bench", "decisions/s of the pure core, drones x persons"),
+    "e2e": ("supervisor.service.bench", "command-to-limited-command latency and throughput"),
+    "record": ("replay.bench_record", "recording overhead, log size per drone-hour"),
+    "audit": ("replay.bench_audit", "audit rate against plain MCAP iteration"),
+    "trials": ("profiles.bench.benchmark", "bench trials processed per second"),
+    "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="bench", metavar="NAME", required=True)
+    for name, (mod_name, help_text) in BENCHMARKS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_bench_module=mod_name)
+        try:
+            importlib.import_module(mod_name).add_arguments(p)
+        except ModuleNotFoundError:
+            p.set_defaults(_bench_missing=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "_bench_missing", False):
+        print(f"benchmark {args.bench!r} is not available in this build")
+        return 2
+    return int(importlib.import_module(args._bench_module).run(args) or 0)
