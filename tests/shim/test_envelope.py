@@ -1,0 +1,153 @@
+"""The envelope: canonical form, MAC binding to key expression, refusals by reason."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import json
+
+import pytest
+
+from supervisor.shim import envelope as env
+
+KEY = bytes(range(32))
+
+
+def fields(**overrides: object) -> dict[str, object]:
+    base: dict[str, object] = {
+        "drone_id": "d1",
+        "supervisor_id": "s1",
+        "seq": 7,
+        "stamp_ns": 1_700_000_000_000_000_000,
+        "cmd_stamp_ns": 1_699_999_999_990_000_000,
+        "velocity_mps": [1.0, -0.5, 0.25],
+        "yaw_rate_rps": 0.1,
+        "cap_mps": 1.5,
+        "binding": "force",
+        "reason": "person p3 at 2.10 m, body region head",
+    }
+    base.update(overrides)
+    return base
+
+
+def test_round_trip_and_canonical_form() -> None:
+    payload = env.seal(fields(), KEY)
+    obj = json.loads(payload)
+    assert list(obj) == sorted(obj), "keys are sorted"
+    assert b" " not in payload.replace(b"person p3 at 2.10 m, body region head", b"")
+    # the MAC is reproducible from the documented definition alone
+    body = {k: v for k, v in obj.items() if k != "mac"}
+    canon = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    data = b"fleetsafe-envelope-v1\x00fleetsafe/drone/d1/cmd_vel_limited\x00" + canon.encode()
+    assert obj["mac"] == hmac.new(KEY, data, hashlib.sha256).hexdigest()
+    cmd = env.open_envelope(payload, KEY, "d1")
+    assert isinstance(cmd, env.LimitedCommand)
+    assert cmd.velocity_mps == (1.0, -0.5, 0.25)
+    assert cmd.seq == 7 and cmd.cap_mps == 1.5 and cmd.supervisor_id == "s1"
+
+
+def test_non_canonical_but_equal_json_still_verifies() -> None:
+    payload = env.seal(fields(), KEY)
+    pretty = json.dumps(json.loads(payload), indent=2).encode()
+    assert isinstance(env.open_envelope(pretty, KEY, "d1"), env.LimitedCommand)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "reason"),
+    [
+        (lambda o: o.update(velocity_mps=[5.0, 0.0, 0.0]), env.BAD_MAC),
+        (lambda o: o.update(cap_mps=9.0), env.BAD_MAC),
+        (lambda o: o.update(seq=8), env.BAD_MAC),
+        (lambda o: o.update(extra=1), env.BAD_MAC),
+        (lambda o: o.pop("mac"), env.MISSING_MAC),
+        (lambda o: o.update(mac="00" * 32), env.BAD_MAC),
+        (lambda o: o.update(mac="zz"), env.BAD_MAC),
+        (lambda o: o.update(mac=12), env.BAD_MAC),
+    ],
+)
+def test_tampering_is_refused(mutate, reason) -> None:  # type: ignore[no-untyped-def]
+    obj = json.loads(env.seal(fields(), KEY))
+    mutate(obj)
+    result = env.open_envelope(json.dumps(obj).encode(), KEY, "d1")
+    assert isinstance(result, env.Refusal)
+    assert result.reason == reason
+
+
+def test_bound_to_drone_and_kind() -> None:
+    for_d2 = env.seal(fields(drone_id="d2"), KEY)
+    refused = env.open_envelope(for_d2, KEY, "d1")
+    assert isinstance(refused, env.Refusal) and refused.reason == env.BAD_MAC
+    # the same key, but a caps message can't pass as a limited command (domain separation)
+    caps = env.seal_caps(fields(), KEY)
+    refused = env.open_envelope(caps, KEY, "d1")
+    assert isinstance(refused, env.Refusal) and refused.reason == env.BAD_MAC
+    # without a key the drone id is still checked
+    refused = env.open_envelope(env.seal(fields(drone_id="d2"), None), None, "d1")
+    assert isinstance(refused, env.Refusal) and refused.reason == env.WRONG_DRONE
+
+
+def test_other_key_and_rotation() -> None:
+    other = b"\x01" * 32
+    payload = env.seal(fields(), other)
+    refused = env.open_envelope(payload, KEY, "d1")
+    assert isinstance(refused, env.Refusal) and refused.reason == env.BAD_MAC
+    assert isinstance(env.open_envelope(payload, [KEY, other], "d1"), env.LimitedCommand)
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"",
+        b"\xff\xfe",
+        b"[]",
+        b'{"drone_id": "d1"}',
+        b'{"drone_id":"d1","supervisor_id":"s1","seq":1,"stamp_ns":1,"cmd_stamp_ns":1,'
+        b'"velocity_mps":[NaN,0,0],"yaw_rate_rps":0,"cap_mps":1,"binding":"","reason":""}',
+        b'{"drone_id":"d1","supervisor_id":"s1","seq":1.5,"stamp_ns":1,"cmd_stamp_ns":1,'
+        b'"velocity_mps":[0,0,0],"yaw_rate_rps":0,"cap_mps":1,"binding":"","reason":""}',
+        b'{"drone_id":"d1","supervisor_id":"s1","seq":1,"stamp_ns":1,"cmd_stamp_ns":1,'
+        b'"velocity_mps":[0,0],"yaw_rate_rps":0,"cap_mps":1,"binding":"","reason":""}',
+        b'{"drone_id":"d1","supervisor_id":"s1","seq":1,"stamp_ns":1,"cmd_stamp_ns":1,'
+        b'"velocity_mps":[0,0,0],"yaw_rate_rps":0,"cap_mps":-1,"binding":"","reason":""}',
+    ],
+)
+def test_malformed_without_key(payload: bytes) -> None:
+    result = env.open_envelope(payload, None, "d1")
+    assert isinstance(result, env.Refusal) and result.reason == env.MALFORMED
+
+
+def test_nan_with_key_is_refused() -> None:
+    obj = json.loads(env.seal(fields(), KEY))
+    obj["yaw_rate_rps"] = float("nan")
+    result = env.open_envelope(json.dumps(obj).encode(), KEY, "d1")
+    assert isinstance(result, env.Refusal) and result.reason == env.MALFORMED
+
+
+def test_seal_rejects_incomplete_and_non_finite() -> None:
+    incomplete = fields()
+    del incomplete["seq"]
+    with pytest.raises(ValueError, match="seq"):
+        env.seal(incomplete, KEY)
+    with pytest.raises(ValueError):
+        env.seal(fields(cap_mps=float("inf")), KEY)
+
+
+def test_caps_round_trip() -> None:
+    caps = {
+        "drone_id": "d1",
+        "supervisor_id": "s1",
+        "seq": 3,
+        "stamp_ns": 5,
+        "cap_mps": 0.8,
+        "binding": "separation",
+        "reason": "r",
+        "caps_mps": {"platform": 8.0, "zone": 3.0, "force": 1.2, "separation": 0.8},
+        "nearest_person": None,
+        "flags": [],
+    }
+    msg = env.open_caps(env.seal_caps(caps, KEY), KEY, "d1")
+    assert isinstance(msg, env.CapsMessage) and msg.cap_mps == 0.8
+    tampered = json.loads(env.seal_caps(caps, KEY))
+    tampered["caps_mps"]["force"] = 9.0
+    refused = env.open_caps(json.dumps(tampered).encode(), KEY, "d1")
+    assert isinstance(refused, env.Refusal) and refused.reason == env.BAD_MAC
