@@ -13,6 +13,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -41,7 +42,7 @@ class Polynomial(Frozen):
     @classmethod
     def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:
         if not v[0] < v[1]:
-            raise ValueError(f"valid_speed_mps must be [low, high] with low < high, got {list(v)}")
+            raise ValueError(f"must be [low, high] with low < high, got {list(v)}")
         return v
 
     def __call__(self, v: float) -> float:
@@ -50,6 +51,18 @@ class Polynomial(Frozen):
             acc = acc * v + c
         return acc
 
+    def extrema_on(self, lo: float, hi: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Exact (speed, value) of the minimum and maximum of p on [lo, hi]: the ends and every
+        real stationary point inside (roots of p'), so no sampling gap can hide a bad value."""
+        candidates = [lo, hi]
+        if len(self.coeffs) > 2:
+            deriv = [i * c for i, c in enumerate(self.coeffs)][1:]
+            for r in np.roots(list(reversed(deriv))):
+                if abs(r.imag) < 1e-9 and lo < r.real < hi:
+                    candidates.append(float(r.real))
+        values = [(v, self(v)) for v in candidates]
+        return min(values, key=lambda t: t[1]), max(values, key=lambda t: t[1])
+
 
 class Provenance(Frozen):
     source: str = Field(min_length=1)
@@ -57,6 +70,19 @@ class Provenance(Frozen):
     r2: float | None = Field(default=None, ge=-1e9, le=1.0)
     mae: NonNegFloat | None = None
     notes: str = ""
+
+
+class BenchSpread(Frozen):
+    """The rest of a bench table row (means ± one standard deviation over n_trials), kept for
+    provenance and audit; the physics reads only ImpactModel's own fields."""
+
+    impact_energy_j: PositiveFloat | None = None
+    impact_energy_sd_j: NonNegFloat | None = None
+    rebound_energy_fraction: Annotated[float, Field(ge=0.0, lt=1.0)] | None = None
+    rebound_energy_sd: NonNegFloat | None = None
+    contact_duration_mean_s: PositiveFloat | None = None
+    contact_duration_sd_s: NonNegFloat | None = None
+    impulse_sd_ns: NonNegFloat | None = None
 
 
 class ImpactModel(Frozen):
@@ -72,28 +98,30 @@ class ImpactModel(Frozen):
     n_trials: Annotated[int, Field(ge=1)]
     impulse_ns: PositiveFloat | None = Field(default=None, description="measured mean impulse J")
     provenance: Provenance
+    spread: BenchSpread | None = Field(
+        default=None, description="the bench table's other means and standard deviations"
+    )
 
     @model_validator(mode="after")
     def _physical(self) -> ImpactModel:
+        # Messages start with the field path relative to this model ("restitution.coeffs: ..."):
+        # profiles.loading appends it to the location pydantic reports.
         lo, hi = self.restitution.valid_speed_mps
-        for i in range(33):
-            v = lo + (hi - lo) * i / 32
-            er = self.restitution(v)
-            if not 0.0 <= er < 1.0:
-                raise ValueError(
-                    f"restitution: E_r({v:.3f} m/s) = {er:.4f} is outside [0, 1) within its valid "
-                    f"range {list(self.restitution.valid_speed_mps)}; a rebound cannot carry more "
-                    "energy than the impact (e must stay < 1)"
-                )
+        (v_min, er_min), (v_max, er_max) = self.restitution.extrema_on(lo, hi)
+        if er_max >= 1.0 or er_min < 0.0:
+            v, er = (v_max, er_max) if er_max >= 1.0 else (v_min, er_min)
+            raise ValueError(
+                f"restitution.coeffs: E_r({v:.3f} m/s) = {er:.4f} is outside the allowed range "
+                f"[0, 1) within valid_speed_mps {list(self.restitution.valid_speed_mps)}; a "
+                "rebound cannot carry more energy than the impact (e = sqrt(E_r) must stay < 1)"
+            )
         lo, hi = self.contact_duration_s.valid_speed_mps
-        for i in range(33):
-            v = lo + (hi - lo) * i / 32
-            dt = self.contact_duration_s(v)
-            if not dt > 0.0:
-                raise ValueError(
-                    f"contact_duration_s: Δt({v:.3f} m/s) = {dt:.5f} s must be > 0 over its valid "
-                    f"range {list(self.contact_duration_s.valid_speed_mps)}"
-                )
+        (v_min, dt_min), _ = self.contact_duration_s.extrema_on(lo, hi)
+        if not dt_min > 0.0:
+            raise ValueError(
+                f"contact_duration_s.coeffs: Δt({v_min:.3f} m/s) = {dt_min:.5f} s; allowed range "
+                f"is > 0 s over valid_speed_mps {list(self.contact_duration_s.valid_speed_mps)}"
+            )
         return self
 
 
@@ -140,10 +168,10 @@ class BodyRegion(Frozen):
     @model_validator(mode="after")
     def _consistent(self) -> BodyRegion:
         if not self.transient_permitted and self.transient_multiplier != 1.0:
-            raise ValueError("transient_multiplier must be 1.0 where transient_permitted is false")
+            raise ValueError("transient_multiplier: must be 1.0 where transient_permitted is false")
         lo, hi = self.height_band_m
         if not lo < hi:
-            raise ValueError(f"height_band_m must be [low, high] with low < high, got {[lo, hi]}")
+            raise ValueError(f"height_band_m: must be [low, high] with low < high, got {[lo, hi]}")
         return self
 
 
@@ -221,7 +249,7 @@ class Zone(Frozen):
     @model_validator(mode="after")
     def _one_effect(self) -> Zone:
         if self.speed_limit_mps is None and self.overrides is None:
-            raise ValueError("a zone needs speed_limit_mps, overrides, or both")
+            raise ValueError("speed_limit_mps: a zone needs speed_limit_mps, overrides, or both")
         return self
 
 

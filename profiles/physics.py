@@ -7,6 +7,13 @@ ISO/TS 15066 Annex A (transient): v_max = F / sqrt(μ k),  μ = (1/m_H + 1/m_R)^
 A force cap is the largest speed at which the predicted contact force stays within the
 region's limit: the smallest root of F(v) - F* on [0, v_max] (paper, eq. force-root). It is
 computed once when a profile and policy load (`force_cap_table`), never per message.
+
+The ISO model predicts a peak (maximum) force, whatever the policy's force metric: Annex A's
+limits are maxima, and peak >= average, so applying it to an average-metric policy only errs
+on the safe side.
+
+Separation (paper, eq. iso-compact, plus ISO 13855's human approach term when enabled):
+    S(v) = v T_q + 1.5 v^2 / a + C + v_h (T_q + v / a)
 """
 
 from __future__ import annotations
@@ -100,64 +107,78 @@ class ForceCap:
     model_kind: ImpactModelKind  # which model bound (bench or iso) when kind is MIN
     bound: str  # "root": F(v) reaches F*; "never_reached": capped at v_max; "zero": F* <= F(0+)
     non_monotonic: bool  # F(v) decreases somewhere on [0, v_max]; the smallest root was taken
-    extrapolated: bool  # the cap lies outside the restitution fit's measured speed range
+    extrapolated: bool  # the cap lies outside a fit's (E_r or Δt) measured speed range
+    at_fit_edge: bool = False  # F(v) jumps past F* where the E_r fit's range ends: cap = that end
+
+
+def _outside_fits(model: ImpactModel, speed_mps: float) -> bool:
+    lo_r, hi_r = model.restitution.valid_speed_mps
+    lo_d, hi_d = model.contact_duration_s.valid_speed_mps
+    return not (lo_r <= speed_mps <= hi_r and lo_d <= speed_mps <= hi_d)
 
 
 def bench_force_cap(
     model: ImpactModel, airframe: AirframeProfile, policy: Policy, force_limit: float
 ) -> ForceCap:
+    """Smallest v in [0, v_max] with F(v) >= F*: found on a grid, refined with brentq."""
     v_max = airframe.max_speed_mps
-    grid = np.linspace(0.0, v_max, GRID_POINTS)
-    forces = np.array(
-        [
-            bench_force_n(model, airframe.mass_kg, float(v), policy.force_metric, policy.extrapolation)
-            for v in grid
-        ]
-    )
-    non_monotonic = bool(np.any(np.diff(forces) < -1e-9))
-    above = np.nonzero(forces >= force_limit)[0]
-    lo, hi = model.restitution.valid_speed_mps
-    if above.size == 0:
-        return ForceCap(
-            v_max, force_limit, ImpactModelKind.BENCH, "never_reached", non_monotonic,
-            not lo <= v_max <= hi,
-        )
-    i = int(above[0])
-    if i == 0:
-        return ForceCap(0.0, force_limit, ImpactModelKind.BENCH, "zero", non_monotonic, True)
+    kind = ImpactModelKind.BENCH
 
     def g(v: float) -> float:
-        return (
-            bench_force_n(model, airframe.mass_kg, v, policy.force_metric, policy.extrapolation)
-            - force_limit
-        )
+        f = bench_force_n(model, airframe.mass_kg, v, policy.force_metric, policy.extrapolation)
+        return f - force_limit
 
+    grid = np.linspace(0.0, v_max, GRID_POINTS)
+    excess = np.array([g(float(v)) for v in grid])
+    non_monotonic = bool(np.any(np.diff(excess) < -1e-9))
+    above = np.nonzero(excess >= 0.0)[0]
+    if above.size == 0:
+        extrapolated = _outside_fits(model, v_max)
+        return ForceCap(v_max, force_limit, kind, "never_reached", non_monotonic, extrapolated)
+    i = int(above[0])
+    if i == 0:
+        return ForceCap(0.0, force_limit, kind, "zero", non_monotonic, True)
     a, b = float(grid[i - 1]), float(grid[i])
-    if g(a) < 0.0 < g(b):
-        v = float(brentq(g, a, b, xtol=1e-9))
-    else:  # a discontinuity (fit range edge) lies in the bracket: take its safe side
-        v = a
-    return ForceCap(v, force_limit, ImpactModelKind.BENCH, "root", non_monotonic, not lo <= v <= hi)
+    # A fit's range end inside the bracket is a possible jump (extrapolation switches rule
+    # there): start the bracket at the last end still below F*.
+    ends = sorted({*model.restitution.valid_speed_mps, *model.contact_duration_s.valid_speed_mps})
+    for end in ends:
+        if a <= end < b and g(end) < 0.0:
+            a = end
+    a_plus = math.nextafter(a, b)
+    if g(a_plus) >= 0.0:  # F jumps past F* right after a: the safe side of the jump is a
+        v, at_edge = a, a in ends
+    else:
+        v, at_edge = float(brentq(g, a_plus, b, xtol=1e-9)), False
+        if g(v) > 0.0:  # brentq may land just past the crossing: step back to the safe side
+            v = a_plus if g(a_plus) < 0.0 else a
+    return ForceCap(v, force_limit, kind, "root", non_monotonic, _outside_fits(model, v), at_edge)
+
+
+def iso_force_cap(airframe: AirframeProfile, region: BodyRegion, force_limit: float) -> ForceCap:
+    """The ISO/TS 15066 transient-contact cap, clipped to the airframe's max speed."""
+    v_iso = iso_transient_speed_mps(force_limit, airframe.mass_kg, region)
+    reached = v_iso < airframe.max_speed_mps
+    return ForceCap(
+        min(v_iso, airframe.max_speed_mps),
+        force_limit,
+        ImpactModelKind.ISO,
+        "root" if reached else "never_reached",
+        False,
+        False,
+    )
 
 
 def force_cap(
     model: ImpactModel, airframe: AirframeProfile, region: BodyRegion, policy: Policy
 ) -> ForceCap:
     f_star = force_limit_n(region, policy)
+    if policy.impact_model == ImpactModelKind.ISO:
+        return iso_force_cap(airframe, region, f_star)
     bench = bench_force_cap(model, airframe, policy, f_star)
-    v_iso = iso_transient_speed_mps(f_star, airframe.mass_kg, region)
-    iso = ForceCap(
-        min(v_iso, airframe.max_speed_mps),
-        f_star,
-        ImpactModelKind.ISO,
-        "root" if v_iso < airframe.max_speed_mps else "never_reached",
-        False,
-        False,
-    )
     if policy.impact_model == ImpactModelKind.BENCH:
         return bench
-    if policy.impact_model == ImpactModelKind.ISO:
-        return iso
+    iso = iso_force_cap(airframe, region, f_star)
     return bench if bench.speed_mps <= iso.speed_mps else iso
 
 
@@ -185,3 +206,40 @@ def force_cap_table(
     tilts = np.array([m.tilt_deg for m in airframe.impact_models], dtype=np.float64)
     tilts.setflags(write=False)
     return ForceCapTable(airframe.id, tilts, tuple(r.id for r in regions.regions), speed, caps)
+
+
+# --------------------------------------------------------------------------- separation
+
+
+def separation_distance_m(
+    speed_mps: float,
+    response_latency_s: float,
+    max_decel_mps2: float,
+    margin_m: float,
+    human_speed_mps: float = 0.0,
+) -> float:
+    """S(v) = v T_q + 1.5 v^2/a + C + v_h (T_q + v/a): paper eq. iso-compact (v T_q + v T_s +
+    B + C with T_s = v/a, B = v^2/(2a)), plus the person closing at v_h while the drone reacts
+    and stops."""
+    v, a = speed_mps, max_decel_mps2
+    t_stop = response_latency_s + v / a
+    return v * response_latency_s + 1.5 * v * v / a + margin_m + human_speed_mps * t_stop
+
+
+def separation_speed_mps(
+    distance_m: float,
+    response_latency_s: float,
+    max_decel_mps2: float,
+    margin_m: float,
+    human_speed_mps: float = 0.0,
+) -> float:
+    """The largest v with S(v) <= distance_m (closed form; 0 when the distance is inside the
+    fixed terms). S is a quadratic A v^2 + B v + C0 with A, B > 0, so the positive root is
+    v = 2 (d - C0) / (B + sqrt(B^2 + 4 A (d - C0))), the cancellation-free form."""
+    a = max_decel_mps2
+    quad = 1.5 / a
+    lin = response_latency_s + human_speed_mps / a
+    slack = distance_m - margin_m - human_speed_mps * response_latency_s
+    if not slack > 0.0:
+        return 0.0
+    return 2.0 * slack / (lin + math.sqrt(lin * lin + 4.0 * quad * slack))
