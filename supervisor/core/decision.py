@@ -1,0 +1,187 @@
+"""Decisions: every drone's caps, the binding one, and why — as arrays, and per drone.
+
+`DecisionBatch` holds one row per drone (cheap to compute, publish and log); `Decision` is one
+row spelled out with names, for the wire, logs and reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from supervisor.core.reasons import Binding, flag_labels
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Decision:
+    drone_id: str
+    now_ns: int
+    cap_mps: float
+    binding: str
+    reason: str
+    platform_cap_mps: float
+    zone_cap_mps: float
+    force_cap_mps: float
+    separation_cap_mps: float
+    limited_velocity_mps: tuple[float, float, float]
+    limited_yaw_rate_rps: float
+    command_velocity_mps: tuple[float, float, float]
+    command_stamp_ns: int
+    pose_stamp_ns: int
+    nearest_person_id: str | None
+    nearest_source_id: str | None
+    nearest_distance_m: float  # after uncertainty, airframe radius and age; inf if none
+    body_region: str
+    impact_tilt_deg: float
+    tilt_deg: float
+    zone_id: str | None
+    stale_source_id: str | None
+    flags: tuple[str, ...]
+
+    def caps_mps(self) -> dict[str, float]:
+        return {
+            "platform": self.platform_cap_mps,
+            "zone": self.zone_cap_mps,
+            "force": self.force_cap_mps,
+            "separation": self.separation_cap_mps,
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "drone_id": self.drone_id,
+            "stamp_ns": self.now_ns,
+            "cap_mps": self.cap_mps,
+            "binding": self.binding,
+            "reason": self.reason,
+            "caps_mps": self.caps_mps(),
+            "nearest_person": None
+            if self.nearest_person_id is None
+            else {
+                "source": self.nearest_source_id,
+                "id": self.nearest_person_id,
+                "distance_m": self.nearest_distance_m,
+            },
+            "body_region": self.body_region,
+            "impact_tilt_deg": self.impact_tilt_deg,
+            "tilt_deg": self.tilt_deg,
+            "zone": self.zone_id,
+            "stale_source": self.stale_source_id,
+            "flags": list(self.flags),
+        }
+
+
+@dataclass(frozen=True)
+class DecisionBatch:
+    """One row per drone of the fleet state it was computed from."""
+
+    now_ns: int
+    drone_ids: tuple[str, ...]
+    cap_mps: F64
+    binding: I64  # Binding codes
+    flags: I64  # Flag bits
+    platform_cap_mps: F64
+    zone_cap_mps: F64
+    force_cap_mps: F64
+    separation_cap_mps: F64
+    limited_velocity_mps: F64  # (N, 3)
+    limited_yaw_rate_rps: F64
+    command_velocity_mps: F64  # (N, 3) as received
+    command_stamp_ns: I64
+    pose_stamp_ns: I64
+    nearest_person: I64  # index into the snapshot's persons, -1 for none
+    nearest_distance_m: F64
+    region_index: I64
+    model_index: I64  # impact model (by tilt order) that bound the force cap
+    impact_tilt_deg: F64
+    tilt_deg: F64
+    zone_index: I64  # the zone whose limit or override applied, -1 for none
+    stale_source: I64  # a stale source covering the drone, -1 for none
+    # name tables for spelling rows out
+    person_ids: tuple[str, ...]
+    person_sources: tuple[str, ...]
+    source_ids: tuple[str, ...]
+    region_ids: tuple[str, ...]
+    zone_ids: tuple[str, ...]
+    invalid_reason: tuple[str | None, ...]
+
+    def __len__(self) -> int:
+        return len(self.drone_ids)
+
+    def reason(self, i: int) -> str:
+        b = Binding(int(self.binding[i]))
+        cap = float(self.cap_mps[i])
+        if b == Binding.PLATFORM:
+            return f"platform max speed {cap:.2f} m/s"
+        if b == Binding.ZONE:
+            z = self.zone_ids[int(self.zone_index[i])]
+            return f"zone {z} limit {cap:.2f} m/s" + (" (no-fly)" if cap == 0.0 else "")
+        region = self.region_ids[int(self.region_index[i])]
+        if b in (Binding.FORCE, Binding.SEPARATION):
+            who = self._who(i)
+            kind = "contact-force cap" if b == Binding.FORCE else "separation cap"
+            return (
+                f"{kind} {cap:.2f} m/s for {region} at tilt model {self.impact_tilt_deg[i]:g}°{who}"
+            )
+        detail = self.invalid_reason[i]
+        if b == Binding.POSE_STALE:
+            return "pose stale: hover"
+        if b == Binding.COMMAND_STALE:
+            return "command stale: zero sent"
+        return f"{b.label}: {detail or 'non-finite input'}: hover"
+
+    def _who(self, i: int) -> str:
+        s = int(self.stale_source[i])
+        p = int(self.nearest_person[i])
+        if s >= 0 and (p < 0 or self.nearest_distance_m[i] <= 0.0):
+            return f", source {self.source_ids[s]} stale: person assumed anywhere it covers"
+        if p >= 0:
+            return (
+                f", person {self.person_sources[p]}/{self.person_ids[p]} at "
+                f"{self.nearest_distance_m[i]:.2f} m"
+            )
+        if self.nearest_distance_m[i] == 0.0:
+            return ", no detection source: person assumed anywhere"
+        return ""
+
+    def row(self, i: int) -> Decision:
+        p = int(self.nearest_person[i])
+        z = int(self.zone_index[i])
+        s = int(self.stale_source[i])
+        return Decision(
+            drone_id=self.drone_ids[i],
+            now_ns=self.now_ns,
+            cap_mps=float(self.cap_mps[i]),
+            binding=Binding(int(self.binding[i])).label,
+            reason=self.reason(i),
+            platform_cap_mps=float(self.platform_cap_mps[i]),
+            zone_cap_mps=float(self.zone_cap_mps[i]),
+            force_cap_mps=float(self.force_cap_mps[i]),
+            separation_cap_mps=float(self.separation_cap_mps[i]),
+            limited_velocity_mps=_vec(self.limited_velocity_mps[i]),
+            limited_yaw_rate_rps=float(self.limited_yaw_rate_rps[i]),
+            command_velocity_mps=_vec(self.command_velocity_mps[i]),
+            command_stamp_ns=int(self.command_stamp_ns[i]),
+            pose_stamp_ns=int(self.pose_stamp_ns[i]),
+            nearest_person_id=self.person_ids[p] if p >= 0 else None,
+            nearest_source_id=self.person_sources[p] if p >= 0 else None,
+            nearest_distance_m=float(self.nearest_distance_m[i]),
+            body_region=self.region_ids[int(self.region_index[i])],
+            impact_tilt_deg=float(self.impact_tilt_deg[i]),
+            tilt_deg=float(self.tilt_deg[i]),
+            zone_id=self.zone_ids[z] if z >= 0 else None,
+            stale_source_id=self.source_ids[s] if s >= 0 else None,
+            flags=tuple(flag_labels(int(self.flags[i]))),
+        )
+
+    def rows(self) -> list[Decision]:
+        return [self.row(i) for i in range(len(self))]
+
+
+def _vec(v: F64) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))

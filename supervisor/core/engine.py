@@ -1,0 +1,294 @@
+"""`decide`: the whole fleet's caps and limited commands in one vectorized call.
+
+    cap = min(platform max, zone limit, max(force cap, separation cap))
+
+Far from people the separation cap is large and the drone may fly at its platform max; as a
+person comes near, the cap converges to the speed at which contact stays within the body
+region's force limit (the paper's governor). The most restrictive applicable rule wins, and a
+stale or invalid input always forces the conservative answer: hover, or the force cap when a
+detection source is silent ("silence is not absence").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from profiles.models import AltitudeBands
+from supervisor.core.capmodel import TILT_TOLERANCE_DEG, CapModel, Timeouts
+from supervisor.core.decision import DecisionBatch
+from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
+from supervisor.core.reasons import Binding, Flag
+from supervisor.core.separation import separation_cap_mps
+from supervisor.core.state import FleetState, PersonSnapshot
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+Bool = npt.NDArray[np.bool_]
+_SAFETY_SHRINK = 1.0 - 1e-12  # keeps |limited| <= cap despite rounding
+
+
+def person_distances_m(
+    model: CapModel, fleet: FleetState, persons: PersonSnapshot
+) -> tuple[F64, I64]:
+    """Nearest person per drone (distance, index). Persons are vertical segments from the
+    floor to their height; the distance shrinks by the position uncertainty, the airframe
+    radius, and how far the person may have walked since the frame was taken."""
+    n, m = len(fleet), persons.position_m.shape[0]
+    if m == 0:
+        return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+    ref_h = model.regions.reference_height_m
+    h = np.where(np.isfinite(persons.height_m), persons.height_m, ref_h)
+    walk = np.where(
+        np.isfinite(persons.speed_bound_mps),
+        persons.speed_bound_mps,
+        model.policy.human_speed_mps,
+    ) * (persons.age_ns * 1e-9)
+    p = fleet.position_m
+    dxy = p[:, None, :2] - persons.position_m[None, :, :2]
+    z = p[:, 2:3]
+    dz = z - np.clip(z, 0.0, h[None, :])
+    d = np.sqrt(np.einsum("nmk,nmk->nm", dxy, dxy) + dz * dz)
+    d = d - persons.sigma_m[None, :] - walk[None, :] - model.radius_m[fleet.airframe_index][:, None]
+    j = np.argmin(d, axis=1)
+    return np.maximum(d[np.arange(n), j], 0.0), j.astype(np.int64)
+
+
+def _model_mask(model: CapModel, af: I64, tilt: F64) -> tuple[Bool, Bool]:
+    """Measured impact models bracketing each tilt; all models (flagged) beyond the range."""
+    t_models = model.tilts_deg[af]  # (N, K) NaN-padded
+    valid = ~np.isnan(t_models)
+    t = tilt[:, None]
+    le = valid & (t_models <= t)
+    ge = valid & (t_models >= t)
+    k = t_models.shape[1]
+    below = np.where(le.any(1), k - 1 - np.argmax(le[:, ::-1], axis=1), -1)
+    above = np.where(ge.any(1), np.argmax(ge, axis=1), -1)
+    mask = np.zeros_like(valid)
+    rows = np.arange(len(af))
+    mask[rows[below >= 0], below[below >= 0]] = True
+    mask[rows[above >= 0], above[above >= 0]] = True
+    lo = np.nanmin(t_models, axis=1)
+    hi = np.nanmax(t_models, axis=1)
+    extrap = (tilt > hi + TILT_TOLERANCE_DEG) | (tilt < lo - TILT_TOLERANCE_DEG)
+    return np.where(extrap[:, None], valid, mask), extrap
+
+
+def _region_mask(
+    model: CapModel, vi: int, z_m: F64, af: I64, near_height_m: F64
+) -> tuple[Bool, Bool, Bool]:
+    """Body regions a drone at altitude z could hit: fixed, or by altitude band."""
+    policy = model.variants[vi].policy
+    n = len(z_m)
+    fixed = model.fixed_region(policy)
+    none = np.zeros(n, dtype=bool)
+    if fixed is not None:
+        mask = np.zeros((n, model.n_regions), dtype=bool)
+        mask[:, fixed] = True
+        return mask, none, none
+    sel = policy.region_selection
+    assert isinstance(sel, AltitudeBands)
+    scaled = np.asarray(np.isfinite(near_height_m) & sel.scale_by_person_height, dtype=bool)
+    s = np.where(scaled, near_height_m / model.regions.reference_height_m, 1.0)
+    reach = model.radius_m[af] + sel.margin_m
+    lo = model.bands_m[None, :, 0] * s[:, None] - reach[:, None]
+    hi = model.bands_m[None, :, 1] * s[:, None] + reach[:, None]
+    zz = z_m[:, None]
+    mask = (zz >= lo) & (zz <= hi)
+    empty = np.asarray(~mask.any(axis=1), dtype=bool)
+    if empty.any():  # outside every band: the nearest band (above the head: the skull)
+        gap = np.maximum(lo - zz, zz - hi)
+        nearest = np.argmin(gap, axis=1)
+        mask[empty, nearest[empty]] = True
+    return mask, empty, scaled
+
+
+def decide(
+    model: CapModel,
+    fleet: FleetState,
+    persons: PersonSnapshot,
+    now_ns: int,
+    timeouts: Timeouts,
+) -> DecisionBatch:
+    n = len(fleet)
+    af = fleet.airframe_index
+    rows = np.arange(n)
+    flags = np.zeros(n, dtype=np.int64)
+    platform = model.max_speed_mps[af]
+
+    # ---- input validity: every input has a timeout; non-finite is never "no limit"
+    pose_ok = (
+        np.isfinite(fleet.position_m).all(1)
+        & np.isfinite(fleet.orientation_wxyz).all(1)
+        & np.isfinite(fleet.velocity_mps).all(1)
+    )
+    tilt = tilt_deg(fleet.orientation_wxyz)
+    pose_ok &= np.isfinite(tilt)
+    tilt_safe = np.where(pose_ok, tilt, 0.0)
+    pos = np.where(pose_ok[:, None], fleet.position_m, 0.0)
+    pose_stale = (now_ns - fleet.pose_stamp_ns) > timeouts.pose_ns
+    cmd_ok = np.isfinite(fleet.cmd_velocity_mps).all(1) & np.isfinite(fleet.cmd_yaw_rate_rps)
+    cmd_stale = (now_ns - fleet.cmd_stamp_ns) > timeouts.command_ns
+    persons_ok = bool(
+        np.isfinite(persons.position_m).all()
+        and np.isfinite(persons.sigma_m).all()
+        and (persons.sigma_m >= 0).all()
+    )
+
+    # ---- nearest person, and "person anywhere" where a covering source is stale
+    if persons_ok:
+        safe_fleet = fleet
+        if not pose_ok.all():
+            safe_fleet = _with_positions(fleet, pos)
+        d_near, j_near = person_distances_m(model, safe_fleet, persons)
+    else:
+        d_near, j_near = np.zeros(n), np.full(n, -1, dtype=np.int64)
+    stale_source = np.full(n, -1, dtype=np.int64)
+    for s in np.flatnonzero(persons.source_stale):
+        cov = persons.source_coverage[s]
+        covered = np.ones(n, dtype=bool) if cov is None else points_in_polygon(pos[:, :2], cov)
+        hit = covered & (stale_source < 0)
+        stale_source[hit] = s
+        d_near = np.where(covered, 0.0, d_near)
+    flags[stale_source >= 0] |= Flag.SOURCE_STALE
+    if not persons.source_required.any():
+        d_near = np.zeros(n)  # nobody is watching: a person could be anywhere
+        flags |= Flag.NO_SOURCES
+    near_h = np.full(n, np.nan)
+    has_p = j_near >= 0
+    if has_p.any():
+        near_h[has_p] = persons.height_m[j_near[has_p]]
+
+    # ---- zones: hard limits, and which policy variants apply
+    nz = len(model.zone_polygons)
+    inside = np.zeros((n, nz), dtype=bool)
+    for zi, poly in enumerate(model.zone_polygons):
+        zr = model.zone_z_m[zi]
+        inside[:, zi] = (
+            points_in_polygon(pos[:, :2], poly) & (pos[:, 2] >= zr[0]) & (pos[:, 2] <= zr[1])
+        )
+    zone_caps = (
+        np.where(inside, model.zone_speed_mps[None, :], np.inf) if nz else np.full((n, 0), np.inf)
+    )
+    zone_cap = zone_caps.min(axis=1) if nz else np.full(n, np.inf)
+    zone_idx = np.where(np.isfinite(zone_cap), np.argmin(zone_caps, axis=1) if nz else -1, -1)
+
+    applicable = np.zeros((n, len(model.variants)), dtype=bool)
+    for vi, var in enumerate(model.variants):
+        if var.zone_index >= 0:
+            applicable[:, vi] = inside[:, var.zone_index]
+    applicable[:, 0] = ~applicable[:, 1:].any(axis=1)
+
+    # ---- force and separation caps per variant; the most restrictive applicable one wins
+    kmask, orient_extrap = _model_mask(model, af, tilt_safe)
+    best = np.full(n, np.inf)
+    force = np.full(n, np.inf)
+    sep = np.full(n, np.inf)
+    region = np.zeros(n, dtype=np.int64)
+    kbest = np.zeros(n, dtype=np.int64)
+    vbest = np.zeros(n, dtype=np.int64)
+    extra_flags = np.zeros(n, dtype=np.int64)
+    for vi, var in enumerate(model.variants):
+        if not applicable[:, vi].any():
+            continue
+        rmask, nearest_band, scaled = _region_mask(model, vi, pos[:, 2], af, near_h)
+        table = var.speed_mps[af]  # (N, K, R)
+        w = np.where(kmask[:, :, None] & rmask[:, None, :], table, np.inf).reshape(n, -1)
+        idx = np.argmin(w, axis=1)
+        f_v = w[rows, idx]
+        k_v, r_v = idx // model.n_regions, idx % model.n_regions
+        p = var.policy
+        s_v = separation_cap_mps(
+            d_near, p.response_latency_s, model.max_decel_mps2[af], p.margin_m, p.human_speed_mps
+        )
+        fused_v = np.maximum(f_v, s_v)
+        take = applicable[:, vi] & (fused_v < best)
+        best = np.where(take, fused_v, best)
+        force = np.where(take, f_v, force)
+        sep = np.where(take, s_v, sep)
+        region = np.where(take, r_v, region)
+        kbest = np.where(take, k_v, kbest)
+        vbest = np.where(take, vi, vbest)
+        fl = np.where(var.extrapolated[af, k_v, r_v], int(Flag.SPEED_EXTRAPOLATED), 0)
+        fl |= np.where(var.non_monotonic[af, k_v, r_v], int(Flag.NON_MONOTONIC_FIT), 0)
+        fl |= np.where(nearest_band, int(Flag.REGION_NEAREST_BAND), 0)
+        fl |= np.where(scaled, int(Flag.PERSON_HEIGHT_SCALED), 0)
+        fl |= np.where(vi > 0, int(Flag.ZONE_OVERRIDE), 0)
+        extra_flags = np.where(take, fl, extra_flags)
+    flags |= extra_flags
+    flags[orient_extrap] |= Flag.ORIENTATION_EXTRAPOLATED
+    override_zone = np.array([v.zone_index for v in model.variants], dtype=np.int64)[vbest]
+    zone_idx = np.where(zone_idx >= 0, zone_idx, override_zone)
+
+    # ---- fuse, bind, and let every stale or invalid input force the conservative answer
+    cap = np.minimum(np.minimum(platform, zone_cap), best)
+    binding = np.where(
+        zone_cap <= np.minimum(platform, best),
+        Binding.ZONE,
+        np.where(
+            best <= platform,
+            np.where(force >= sep, Binding.FORCE, Binding.SEPARATION),
+            Binding.PLATFORM,
+        ),
+    ).astype(np.int64)
+    hover = np.full(n, -1, dtype=np.int64)
+    hover = np.where(~cmd_ok, Binding.COMMAND_INVALID, hover)
+    hover = np.where(cmd_stale, Binding.COMMAND_STALE, hover)
+    hover = np.where(fleet.cmd_invalid, Binding.COMMAND_INVALID, hover)
+    hover = np.where(pose_stale, Binding.POSE_STALE, hover)
+    hover = np.where(fleet.pose_invalid, Binding.POSE_INVALID, hover)
+    hover = np.where(~pose_ok, Binding.INPUT_NONFINITE, hover)
+    if not persons_ok:
+        hover[:] = Binding.INPUT_NONFINITE
+    stops = hover >= 0
+    binding = np.where(stops, hover, binding)
+    # A stale or invalid pose means we do not know where the drone is: its cap is 0.
+    pose_bad = np.isin(hover, (Binding.POSE_STALE, Binding.POSE_INVALID, Binding.INPUT_NONFINITE))
+    cap = np.where(pose_bad, 0.0, cap)
+
+    cmd = np.where(np.isfinite(fleet.cmd_velocity_mps), fleet.cmd_velocity_mps, 0.0)
+    speed = norms(cmd)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(speed > cap, cap / speed * _SAFETY_SHRINK, 1.0)
+    limited = np.where(stops[:, None], 0.0, cmd * scale[:, None])
+    yaw = np.where(stops | ~np.isfinite(fleet.cmd_yaw_rate_rps), 0.0, fleet.cmd_yaw_rate_rps)
+
+    impact_tilt = model.tilts_deg[af, kbest]
+    return DecisionBatch(
+        now_ns=int(now_ns),
+        drone_ids=fleet.ids,
+        cap_mps=cap,
+        binding=binding,
+        flags=flags,
+        platform_cap_mps=platform,
+        zone_cap_mps=zone_cap,
+        force_cap_mps=force,
+        separation_cap_mps=sep,
+        limited_velocity_mps=limited,
+        limited_yaw_rate_rps=yaw,
+        command_velocity_mps=fleet.cmd_velocity_mps.copy(),
+        command_stamp_ns=fleet.cmd_stamp_ns.copy(),
+        pose_stamp_ns=fleet.pose_stamp_ns.copy(),
+        nearest_person=j_near,
+        nearest_distance_m=d_near,
+        region_index=region,
+        model_index=kbest,
+        impact_tilt_deg=impact_tilt,
+        tilt_deg=tilt,
+        zone_index=zone_idx,
+        stale_source=stale_source,
+        person_ids=persons.person_ids,
+        person_sources=tuple(persons.source_ids[int(s)] for s in persons.source_index),
+        source_ids=persons.source_ids,
+        region_ids=tuple(r.id for r in model.regions.regions),
+        zone_ids=tuple(z.id for z in model.policy.zones),
+        invalid_reason=tuple(fleet.invalid_reason),
+    )
+
+
+def _with_positions(fleet: FleetState, pos: F64) -> FleetState:
+    """A shallow view of `fleet` with non-finite positions replaced (distances stay finite)."""
+    view = object.__new__(FleetState)
+    view.__dict__.update(fleet.__dict__)
+    view.position_m = pos
+    return view

@@ -1,0 +1,41 @@
+"""Vectorized geometry on state arrays: tilt from quaternions, point-in-polygon, speeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+F64 = npt.NDArray[np.float64]
+Bool = npt.NDArray[np.bool_]
+
+
+def tilt_deg(quat_wxyz: F64) -> F64:
+    """Angle between body z and world z for each (w, x, y, z) row, degrees in [0, 180].
+
+    Non-unit quaternions are normalised; a zero or non-finite one gives NaN.
+    """
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    n2 = np.einsum("ij,ij->i", q, q)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2) / n2
+    c = np.where(n2 > 1e-12, c, np.nan)
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def points_in_polygon(xy: F64, polygon_xy: F64) -> Bool:
+    """Even-odd rule for each point of `xy` (N, 2) against one polygon (P, 2)."""
+    x = xy[:, 0:1]
+    y = xy[:, 1:2]
+    x0 = polygon_xy[:, 0][None, :]
+    y0 = polygon_xy[:, 1][None, :]
+    x1 = np.roll(polygon_xy[:, 0], -1)[None, :]
+    y1 = np.roll(polygon_xy[:, 1], -1)[None, :]
+    straddles = (y0 > y) != (y1 > y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    crossings = straddles & (x < x_cross)
+    return np.asarray(np.count_nonzero(crossings, axis=1) % 2 == 1)
+
+
+def norms(v: F64) -> F64:
+    return np.sqrt(np.einsum("ij,ij->i", v, v))

@@ -1,0 +1,48 @@
+"""Why a decision came out as it did: the binding cap and the flags, as stable codes.
+
+Codes are integers in the decision arrays (cheap to vectorize and to log) and strings on the
+wire and in reports. Never renumber: logs store the integers.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum, IntFlag
+
+
+class Binding(IntEnum):
+    PLATFORM = 0  # the airframe's max speed
+    ZONE = 1  # a zone's hard speed limit (0 = no-fly)
+    FORCE = 2  # the contact-force cap (near a person)
+    SEPARATION = 3  # the separation-distance cap (approaching a person)
+    POSE_STALE = 4  # no fresh pose: hover
+    POSE_INVALID = 5  # pose malformed or non-finite: hover
+    COMMAND_STALE = 6  # no fresh command: zero is sent instead of forwarding an old one
+    COMMAND_INVALID = 7  # command malformed or non-finite: zero
+    INPUT_NONFINITE = 8  # a non-finite value reached the core (person, pose): hover
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+    @property
+    def hovers(self) -> bool:
+        return self >= Binding.POSE_STALE
+
+
+class Flag(IntFlag):
+    NONE = 0
+    ORIENTATION_EXTRAPOLATED = 1  # tilt beyond the measured impact models: the most severe used
+    SPEED_EXTRAPOLATED = 2  # force cap lies outside the restitution fit's measured speed range
+    NON_MONOTONIC_FIT = 4  # F(v) is not monotonic; the smallest root was taken
+    SOURCE_STALE = 8  # a detection source covering the drone is silent: person assumed anywhere
+    NO_SOURCES = 16  # no detection source configured: person assumed anywhere
+    REGION_NEAREST_BAND = 32  # altitude outside every body band: the nearest band used
+    PERSON_HEIGHT_SCALED = 64  # bands scaled by the nearest person's reported height
+    ZONE_OVERRIDE = 128  # a zone's policy override applied
+
+    def labels(self) -> list[str]:
+        return [f.name.lower() for f in Flag if f and f in self and f.name]
+
+
+def flag_labels(bits: int) -> list[str]:
+    return Flag(int(bits)).labels()

@@ -1,0 +1,188 @@
+"""The supervisor's state as arrays: the fleet (poses, commands) and the detections.
+
+Ingesting an input is a few array writes; deciding reads the arrays. The service and replay
+both drive these with the same `Pose`, `VelocityCommand` and `Detections` values, so a
+replayed log rebuilds exactly the state the live supervisor had.
+
+Input age is measured from min(stamp_ns, recv_ns): a sender's clock running ahead can never
+make an input look fresher than its arrival.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from supervisor.core.inputs import Detections, Pose, VelocityCommand
+
+NEVER = np.iinfo(np.int64).min // 2  # stamp of an input never received: always stale
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+
+class FleetState:
+    """Per-drone arrays, row i for drone `ids[i]`."""
+
+    def __init__(self, drone_ids: Sequence[str], airframe_index: Sequence[int]) -> None:
+        if len(set(drone_ids)) != len(drone_ids):
+            raise ValueError("drone ids must be unique")
+        n = len(drone_ids)
+        self.ids = tuple(drone_ids)
+        self.index = {d: i for i, d in enumerate(self.ids)}
+        self.airframe_index = np.asarray(airframe_index, dtype=np.int64).reshape(n)
+        self.position_m = np.zeros((n, 3))
+        self.orientation_wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self.velocity_mps = np.zeros((n, 3))
+        self.pose_stamp_ns = np.full(n, NEVER, dtype=np.int64)
+        self.pose_invalid = np.zeros(n, dtype=bool)
+        self.cmd_velocity_mps = np.zeros((n, 3))
+        self.cmd_yaw_rate_rps = np.zeros(n)
+        self.cmd_stamp_ns = np.full(n, NEVER, dtype=np.int64)
+        self.cmd_invalid = np.zeros(n, dtype=bool)
+        self.invalid_reason: list[str | None] = [None] * n
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def apply_pose(self, pose: Pose, recv_ns: int) -> int:
+        i = self.index[pose.drone_id]
+        self.position_m[i] = pose.position_m
+        self.orientation_wxyz[i] = pose.orientation_wxyz
+        self.velocity_mps[i] = pose.velocity_mps
+        self.pose_stamp_ns[i] = min(pose.stamp_ns, recv_ns)
+        self.pose_invalid[i] = False
+        if not self.cmd_invalid[i]:
+            self.invalid_reason[i] = None
+        return i
+
+    def apply_command(self, cmd: VelocityCommand, recv_ns: int) -> int:
+        i = self.index[cmd.drone_id]
+        self.cmd_velocity_mps[i] = cmd.velocity_mps
+        self.cmd_yaw_rate_rps[i] = cmd.yaw_rate_rps
+        self.cmd_stamp_ns[i] = min(cmd.stamp_ns, recv_ns)
+        self.cmd_invalid[i] = False
+        if not self.pose_invalid[i]:
+            self.invalid_reason[i] = None
+        return i
+
+    def reject_pose(self, drone_id: str, reason: str) -> int:
+        """A malformed pose: the drone is treated as stale (hover) until a valid one arrives."""
+        i = self.index[drone_id]
+        self.pose_invalid[i] = True
+        self.invalid_reason[i] = f"pose rejected: {reason}"
+        return i
+
+    def reject_command(self, drone_id: str, reason: str) -> int:
+        i = self.index[drone_id]
+        self.cmd_invalid[i] = True
+        self.invalid_reason[i] = f"command rejected: {reason}"
+        return i
+
+
+@dataclass(frozen=True)
+class Source:
+    id: str
+    timeout_ns: int
+    coverage_xy_m: tuple[tuple[float, float], ...] | None = None  # None: the whole facility
+    required: bool = True  # configured sources must report; unknown ones only add persons
+
+
+@dataclass(frozen=True)
+class PersonSnapshot:
+    """The fused person set at one instant, from every fresh source."""
+
+    position_m: F64  # (M, 3)
+    sigma_m: F64  # (M,) position uncertainty, reduces distance
+    height_m: F64  # (M,) NaN when unknown
+    speed_bound_mps: F64  # (M,) |velocity| when reported, NaN otherwise
+    age_ns: I64  # (M,) age of the frame the person came from
+    source_index: I64  # (M,)
+    person_ids: tuple[str, ...]
+    source_ids: tuple[str, ...]
+    source_stale: npt.NDArray[np.bool_]  # (S,) required sources past timeout or invalid
+    source_required: npt.NDArray[np.bool_]  # (S,)
+    source_coverage: tuple[F64 | None, ...]  # (S,) polygons
+
+
+class DetectionState:
+    """Latest frame per source; a source's frame is its whole view, replacing the last one."""
+
+    def __init__(self, sources: Sequence[Source], default_timeout_ns: int = 500_000_000) -> None:
+        self.sources: list[Source] = list(sources)
+        self.index = {s.id: i for i, s in enumerate(self.sources)}
+        self.default_timeout_ns = default_timeout_ns
+        self.stamp_ns: list[int] = [int(NEVER)] * len(self.sources)
+        self.invalid: list[bool] = [False] * len(self.sources)
+        self.frames: list[Detections | None] = [None] * len(self.sources)
+
+    def _source(self, source_id: str) -> int:
+        i = self.index.get(source_id)
+        if i is None:  # an unconfigured source: its persons count, its silence does not
+            i = len(self.sources)
+            self.sources.append(Source(source_id, self.default_timeout_ns, None, required=False))
+            self.index[source_id] = i
+            self.stamp_ns.append(int(NEVER))
+            self.invalid.append(False)
+            self.frames.append(None)
+        return i
+
+    def apply(self, frame: Detections, recv_ns: int) -> int:
+        i = self._source(frame.source_id)
+        self.frames[i] = frame
+        self.stamp_ns[i] = min(frame.stamp_ns, recv_ns)
+        self.invalid[i] = False
+        return i
+
+    def reject(self, source_id: str) -> int:
+        """A malformed frame: the source counts as stale until its next valid frame."""
+        i = self._source(source_id)
+        self.invalid[i] = True
+        return i
+
+    def snapshot(self, now_ns: int) -> PersonSnapshot:
+        pos: list[tuple[float, float, float]] = []
+        sigma: list[float] = []
+        height: list[float] = []
+        speed: list[float] = []
+        age: list[int] = []
+        src: list[int] = []
+        pids: list[str] = []
+        stale = np.zeros(len(self.sources), dtype=bool)
+        for i, s in enumerate(self.sources):
+            frame_age = now_ns - self.stamp_ns[i]
+            fresh = self.frames[i] is not None and not self.invalid[i] and frame_age <= s.timeout_ns
+            stale[i] = s.required and not fresh
+            frame = self.frames[i]
+            if not fresh or frame is None:
+                continue
+            for p in frame.persons:
+                pos.append(p.position_m)
+                sigma.append(p.position_sigma_m)
+                height.append(np.nan if p.height_m is None else p.height_m)
+                v = p.velocity_mps
+                speed.append(
+                    np.nan if v is None else float(np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2))
+                )
+                age.append(max(0, frame_age))
+                src.append(i)
+                pids.append(p.id)
+        return PersonSnapshot(
+            position_m=np.array(pos, dtype=np.float64).reshape(-1, 3),
+            sigma_m=np.array(sigma, dtype=np.float64),
+            height_m=np.array(height, dtype=np.float64),
+            speed_bound_mps=np.array(speed, dtype=np.float64),
+            age_ns=np.array(age, dtype=np.int64),
+            source_index=np.array(src, dtype=np.int64),
+            person_ids=tuple(pids),
+            source_ids=tuple(s.id for s in self.sources),
+            source_stale=stale,
+            source_required=np.array([s.required for s in self.sources], dtype=bool),
+            source_coverage=tuple(
+                None if s.coverage_xy_m is None else np.array(s.coverage_xy_m, dtype=np.float64)
+                for s in self.sources
+            ),
+        )
