@@ -1,0 +1,1 @@
+"""The supervisor service: fleet config, zenoh transport, decision loop and watchdog."""
