@@ -1,0 +1,100 @@
+"""`fleetsafe shim`: run the drone-side watchdog beside the autopilot.
+
+Exit status: 0 after a clean stop (SIGINT, SIGTERM or --duration-s), 2 on a configuration or key
+error. On stop it commands one last hover, prints the final status JSON on stdout and closes the
+zenoh session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import time
+from types import FrameType
+
+import zenoh
+
+from supervisor.shim import keys as keyfiles
+from supervisor.shim.autopilot import Autopilot, SimAdapter, sim_setpoint_key
+from supervisor.shim.config import ShimSettings, from_args
+from supervisor.shim.config import add_arguments as _add_arguments
+from supervisor.shim.node import ShimNode
+from supervisor.shim.watchdog import Watchdog
+
+log = logging.getLogger("fleetsafe.shim")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    _add_arguments(parser)
+
+
+def _autopilot(settings: ShimSettings, session: zenoh.Session) -> Autopilot:
+    if settings.autopilot == "px4":
+        from supervisor.shim.px4 import Px4Adapter
+
+        return Px4Adapter(
+            settings.mavlink,
+            baud=settings.mavlink_baud,
+            target_system=settings.target_system,
+            world_yaw_rad=settings.world_yaw_rad,
+        )
+    publisher = session.declare_publisher(sim_setpoint_key(settings.drone_id))
+    return SimAdapter(settings.drone_id, publisher.put, time.time_ns)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(
+        level=logging.DEBUG
+        if args.verbose > 1
+        else logging.INFO
+        if args.verbose
+        else logging.WARNING,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    try:
+        settings = from_args(args)
+        keys = (
+            keyfiles.load_keys(
+                settings.key_files, allow_open_permissions=settings.allow_open_key_permissions
+            )
+            if settings.key_files
+            else None
+        )
+        watchdog = Watchdog(settings.drone_id, keys, settings.watchdog_config())
+    except (ValueError, OSError) as exc:
+        print(f"fleetsafe shim: {exc}", file=sys.stderr)
+        return 2
+    if keys is None:
+        log.warning("authentication is OFF (--insecure-no-auth): unsealed commands are obeyed")
+    with zenoh.open(settings.zenoh.config()) as session:
+        autopilot = _autopilot(settings, session)
+        node = ShimNode(
+            session,
+            watchdog,
+            autopilot,
+            tick_hz=settings.tick_hz,
+            status_period_s=settings.status_period_s,
+        )
+
+        def _stop(signum: int, frame: FrameType | None) -> None:
+            node.stop.set()
+
+        signal.signal(signal.SIGINT, _stop)
+        signal.signal(signal.SIGTERM, _stop)
+        log.info(
+            "shim for %s: ttl %.0f ms, tick %.0f Hz, autopilot %s",
+            settings.drone_id,
+            settings.ttl_ms,
+            settings.tick_hz,
+            settings.autopilot,
+        )
+        try:
+            status = node.run(settings.duration_s)
+        finally:
+            node.close()
+    print(json.dumps(status, sort_keys=True), flush=True)
+    return 0

@@ -1,0 +1,166 @@
+"""The shim's settings: defaults, then a TOML file, then command-line flags.
+
+The file is either a shim file with a `[shim]` table, or the fleet config: its `[[drones]]`
+entry whose `id` is this drone may name `key_file` (or `key_files`). Keys live in those files on
+the drone, never in the repository or in the config itself. Example shim file:
+
+    [shim]
+    drone_id = "d7"
+    key_files = ["/etc/fleetsafe/keys/d7.key"]   # current key first, then one being rotated
+    ttl_ms = 250
+    tick_hz = 20
+    max_age_ms = 500
+    max_future_ms = 100
+    autopilot = "px4"                            # or "sim"
+    mavlink = "udpin:0.0.0.0:14540"
+    [shim.zenoh]
+    mode = "client"
+    connect = ["tcp/10.0.0.2:7447"]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from supervisor.shim.node import ZenohSettings
+from supervisor.shim.watchdog import WatchdogConfig
+
+
+@dataclass
+class ShimSettings:
+    drone_id: str = ""
+    key_files: list[str] = field(default_factory=list)
+    insecure_no_auth: bool = False
+    allow_open_key_permissions: bool = False
+    ttl_ms: float = 250.0
+    tick_hz: float = 20.0
+    max_age_ms: float = 500.0
+    max_future_ms: float = 100.0
+    caps_hold_ms: float = 1000.0
+    max_speed_mps: float | None = None
+    max_yaw_rate_rps: float | None = None
+    autopilot: str = "sim"
+    mavlink: str = "udpin:0.0.0.0:14540"
+    mavlink_baud: int = 921600
+    target_system: int = 1
+    world_yaw_deg: float = 0.0
+    status_period_s: float = 0.5
+    duration_s: float | None = None
+    zenoh: ZenohSettings = field(default_factory=ZenohSettings)
+
+    def watchdog_config(self) -> WatchdogConfig:
+        return WatchdogConfig(
+            ttl_ns=round(self.ttl_ms * 1e6),
+            max_age_ns=round(self.max_age_ms * 1e6),
+            max_future_ns=round(self.max_future_ms * 1e6),
+            caps_hold_ns=round(self.caps_hold_ms * 1e6),
+            max_speed_mps=self.max_speed_mps,
+            max_yaw_rate_rps=self.max_yaw_rate_rps,
+        )
+
+    @property
+    def world_yaw_rad(self) -> float:
+        return math.radians(self.world_yaw_deg)
+
+    def validate(self) -> None:
+        if not self.drone_id:
+            raise ValueError("no drone id (--drone-id or drone_id in the config)")
+        if not self.key_files and not self.insecure_no_auth:
+            raise ValueError("no key file: give --key-file, or --insecure-no-auth for a bench")
+        if self.autopilot not in ("sim", "px4"):
+            raise ValueError(f"unknown autopilot {self.autopilot!r} (sim or px4)")
+        if self.zenoh.mode not in ("peer", "client"):
+            raise ValueError(f"zenoh mode {self.zenoh.mode!r}: peer or client")
+
+
+_SCALARS = {f.name for f in fields(ShimSettings)} - {"zenoh", "key_files"}
+
+
+def _apply_table(settings: ShimSettings, table: dict[str, Any], base: Path) -> None:
+    for name, value in table.items():
+        if name == "zenoh" and isinstance(value, dict):
+            z = settings.zenoh
+            z.mode = str(value.get("mode", z.mode))
+            z.connect = list(value.get("connect", z.connect))
+            z.listen = list(value.get("listen", z.listen))
+            z.multicast_scouting = bool(value.get("multicast_scouting", z.multicast_scouting))
+        elif name in ("key_files", "key_file"):
+            paths = [value] if isinstance(value, str) else list(value)
+            settings.key_files = [str((base / p).expanduser()) for p in paths]
+        elif name in _SCALARS:
+            setattr(settings, name, value)
+        else:
+            raise ValueError(f"unknown shim setting {name!r}")
+
+
+def load_file(settings: ShimSettings, path: str) -> None:
+    """Merge a shim file's `[shim]` table, or this drone's `[[drones]]` entry of a fleet config."""
+    p = Path(path)
+    with p.open("rb") as f:
+        doc = tomllib.load(f)
+    base = p.parent
+    if "shim" in doc:
+        _apply_table(settings, doc["shim"], base)
+    for drone in doc.get("drones", []):
+        if isinstance(drone, dict) and drone.get("id") == settings.drone_id:
+            keys = drone.get("key_files", drone.get("key_file"))
+            if keys is not None and not settings.key_files:
+                _apply_table(settings, {"key_files": keys}, base)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    a = parser.add_argument
+    a("--config", help="shim TOML file ([shim] table) or the fleet config ([[drones]] key_file)")
+    a("--drone-id", help="this drone's id (its key expressions are fleetsafe/drone/<id>/...)")
+    a("--key-file", action="append", dest="key_files", help="key file (hex or raw); repeatable")
+    a("--insecure-no-auth", action="store_true", default=None, help="accept unsealed commands")
+    a("--allow-open-key-permissions", action="store_true", default=None)
+    a("--ttl-ms", type=float, help="hover if no fresh valid command within this (default 250)")
+    a("--tick-hz", type=float, help="autopilot setpoint rate (default 20)")
+    a("--max-age-ms", type=float, help="refuse stamps older than this (default 500)")
+    a("--max-future-ms", type=float, help="refuse stamps further ahead than this (default 100)")
+    a("--caps-hold-ms", type=float, help="caps count as fresh this long (default 1000)")
+    a("--max-speed-mps", type=float, help="platform limit applied to every command")
+    a("--max-yaw-rate-rps", type=float)
+    a("--autopilot", choices=["sim", "px4"], help="sim: publish fleetsafe/sim/<id>/setpoint")
+    a("--mavlink", help="pymavlink connection (default udpin:0.0.0.0:14540)")
+    a("--mavlink-baud", type=int)
+    a("--target-system", type=int, help="PX4's MAVLink system id (default 1)")
+    a("--world-yaw-deg", type=float, help="angle from east to world x, CCW (default 0: x east)")
+    a("--status-period-s", type=float)
+    a("--duration-s", type=float, help="stop after this long (tests, benches)")
+    a("--zenoh-mode", choices=["peer", "client"])
+    a("--connect", action="append", help="zenoh endpoint to connect to; repeatable")
+    a("--listen", action="append", help="zenoh endpoint to listen on; repeatable")
+    a("--no-multicast-scouting", action="store_true", default=None)
+    a("-v", "--verbose", action="count", default=0)
+
+
+def from_args(args: argparse.Namespace) -> ShimSettings:
+    settings = ShimSettings()
+    if getattr(args, "drone_id", None):
+        settings.drone_id = args.drone_id
+    if getattr(args, "config", None):
+        load_file(settings, args.config)
+    for name in _SCALARS:
+        value = getattr(args, name, None)
+        if value is not None:
+            setattr(settings, name, value)
+    if args.key_files:
+        settings.key_files = list(args.key_files)
+    z = settings.zenoh
+    if args.zenoh_mode:
+        z.mode = args.zenoh_mode
+    if args.connect:
+        z.connect = list(args.connect)
+    if args.listen:
+        z.listen = list(args.listen)
+    if args.no_multicast_scouting:
+        z.multicast_scouting = False
+    settings.validate()
+    return settings
