@@ -110,10 +110,14 @@ class ImpactModel(Frozen):
         (v_min, er_min), (v_max, er_max) = self.restitution.extrema_on(lo, hi)
         if er_max >= 1.0 or er_min < 0.0:
             v, er = (v_max, er_max) if er_max >= 1.0 else (v_min, er_min)
+            why = (
+                "a rebound cannot carry more energy than the impact (e = sqrt(E_r) must stay < 1)"
+                if er >= 1.0
+                else "a negative energy ratio has no real e = sqrt(E_r)"
+            )
             raise ValueError(
                 f"restitution.coeffs: E_r({v:.3f} m/s) = {er:.4f} is outside the allowed range "
-                f"[0, 1) within valid_speed_mps {list(self.restitution.valid_speed_mps)}; a "
-                "rebound cannot carry more energy than the impact (e = sqrt(E_r) must stay < 1)"
+                f"[0, 1) within valid_speed_mps {list(self.restitution.valid_speed_mps)}; {why}"
             )
         lo, hi = self.contact_duration_s.valid_speed_mps
         (v_min, dt_min), _ = self.contact_duration_s.extrema_on(lo, hi)
