@@ -12,8 +12,7 @@ The ISO model predicts a peak (maximum) force, whatever the policy's force metri
 limits are maxima, and peak >= average, so applying it to an average-metric policy only errs
 on the safe side.
 
-Separation (paper, eq. iso-compact, plus ISO 13855's human approach term when enabled):
-    S(v) = v T_q + 1.5 v^2 / a + C + v_h (T_q + v / a)
+The separation distance S(v) and its inverse live in supervisor/core/separation.py.
 """
 
 from __future__ import annotations
@@ -35,6 +34,7 @@ from profiles.models import (
 )
 
 GRID_POINTS = 4001
+ROOT_XTOL = 1e-9
 
 
 def restitution_coefficient(model: ImpactModel, speed_mps: float, extrapolation: str) -> float:
@@ -149,9 +149,10 @@ def bench_force_cap(
     if g(a_plus) >= 0.0:  # F jumps past F* right after a: the safe side of the jump is a
         v, at_edge = a, a in ends
     else:
-        v, at_edge = float(brentq(g, a_plus, b, xtol=1e-9)), False
+        v, at_edge = float(brentq(g, a_plus, b, xtol=ROOT_XTOL)), False
         if g(v) > 0.0:  # brentq may land just past the crossing: step back to the safe side
-            v = a_plus if g(a_plus) < 0.0 else a
+            v = max(a_plus, v - 2.0 * ROOT_XTOL)
+            v = v if g(v) <= 0.0 else a
     return ForceCap(v, force_limit, kind, "root", non_monotonic, _outside_fits(model, v), at_edge)
 
 
@@ -207,39 +208,3 @@ def force_cap_table(
     tilts.setflags(write=False)
     return ForceCapTable(airframe.id, tilts, tuple(r.id for r in regions.regions), speed, caps)
 
-
-# --------------------------------------------------------------------------- separation
-
-
-def separation_distance_m(
-    speed_mps: float,
-    response_latency_s: float,
-    max_decel_mps2: float,
-    margin_m: float,
-    human_speed_mps: float = 0.0,
-) -> float:
-    """S(v) = v T_q + 1.5 v^2/a + C + v_h (T_q + v/a): paper eq. iso-compact (v T_q + v T_s +
-    B + C with T_s = v/a, B = v^2/(2a)), plus the person closing at v_h while the drone reacts
-    and stops."""
-    v, a = speed_mps, max_decel_mps2
-    t_stop = response_latency_s + v / a
-    return v * response_latency_s + 1.5 * v * v / a + margin_m + human_speed_mps * t_stop
-
-
-def separation_speed_mps(
-    distance_m: float,
-    response_latency_s: float,
-    max_decel_mps2: float,
-    margin_m: float,
-    human_speed_mps: float = 0.0,
-) -> float:
-    """The largest v with S(v) <= distance_m (closed form; 0 when the distance is inside the
-    fixed terms). S is a quadratic A v^2 + B v + C0 with A, B > 0, so the positive root is
-    v = 2 (d - C0) / (B + sqrt(B^2 + 4 A (d - C0))), the cancellation-free form."""
-    a = max_decel_mps2
-    quad = 1.5 / a
-    lin = response_latency_s + human_speed_mps / a
-    slack = distance_m - margin_m - human_speed_mps * response_latency_s
-    if not slack > 0.0:
-        return 0.0
-    return 2.0 * slack / (lin + math.sqrt(lin * lin + 4.0 * quad * slack))
