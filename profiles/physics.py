@@ -207,4 +207,3 @@ def force_cap_table(
     tilts = np.array([m.tilt_deg for m in airframe.impact_models], dtype=np.float64)
     tilts.setflags(write=False)
     return ForceCapTable(airframe.id, tilts, tuple(r.id for r in regions.regions), speed, caps)
-
