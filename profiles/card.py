@@ -1,0 +1,277 @@
+"""`fleetsafe caps`: a safety card for one airframe under one policy.
+
+For every impact model (orientation) and body region: the force limit F*, the force-limited
+speed under the bench model (the policy's metric, and the other metric for comparison), the
+ISO/TS 15066 transient model and their minimum, with the binding one marked. Then the
+separation-limited speed against distance and the fused cap min(v_max, max(force, separation)).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from profiles.loading import (
+    Loaded,
+    ProfileError,
+    load_airframe_with_hash,
+    load_body_regions_with_hash,
+    load_policy_with_hash,
+)
+from profiles.models import (
+    AirframeProfile,
+    BodyRegionTable,
+    FixedRegion,
+    ForceMetric,
+    ImpactModel,
+    ImpactModelKind,
+    Policy,
+)
+from profiles.physics import (
+    ForceCap,
+    bench_force_cap,
+    bench_force_n,
+    force_limit_n,
+    iso_force_cap,
+    restitution_coefficient,
+)
+
+DISTANCES_M = (1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0)
+LEGEND = (
+    "flags: * binding under the policy's impact model;  E extrapolated (outside a fit's "
+    "measured range);\n       ~ F(v) non-monotonic (smallest root taken);  N never reached "
+    "below v_max (cap = v_max);\n       | F(v) jumps past F* where the E_r fit ends (cap = "
+    "that end);  > the policy's fixed region"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default="cognifly-carbon", help="airframe id or TOML path")
+    parser.add_argument("--policy", default="default", help="policy id or TOML path")
+    parser.add_argument("--regions", default=None, help="body-region TOML (default: shipped)")
+    parser.add_argument(
+        "--speed-table", action="store_true", help="also print predicted force against speed"
+    )
+    parser.add_argument(
+        "--distance", type=float, action="append", default=None, metavar="M",
+        help="distance(s) for the separation table (repeatable)",
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RegionRow:
+    region_id: str
+    force_limit_n: float
+    bench: ForceCap  # the policy's force metric
+    bench_other: ForceCap  # the other metric, for comparison
+    iso: ForceCap
+    binding: ForceCap  # what the policy's impact model selects
+
+    @property
+    def min_mps(self) -> float:
+        return min(self.bench.speed_mps, self.iso.speed_mps)
+
+
+def region_rows(
+    model: ImpactModel, airframe: AirframeProfile, regions: BodyRegionTable, policy: Policy
+) -> list[RegionRow]:
+    other_metric = ForceMetric.AVERAGE if policy.force_metric == ForceMetric.PEAK else "peak"
+    other = policy.model_copy(update={"force_metric": ForceMetric(other_metric)})
+    rows = []
+    for region in regions.regions:
+        f_star = force_limit_n(region, policy)
+        bench = bench_force_cap(model, airframe, policy, f_star)
+        iso = iso_force_cap(airframe, region, f_star)
+        if policy.impact_model == ImpactModelKind.BENCH:
+            binding = bench
+        elif policy.impact_model == ImpactModelKind.ISO:
+            binding = iso
+        else:
+            binding = bench if bench.speed_mps <= iso.speed_mps else iso
+        bench_other = bench_force_cap(model, airframe, other, f_star)
+        rows.append(RegionRow(region.id, f_star, bench, bench_other, iso, binding))
+    return rows
+
+
+def _cell(cap: ForceCap, binding: bool) -> str:
+    flags = ("*" if binding else "") + ("E" if cap.extrapolated else "")
+    flags += ("~" if cap.non_monotonic else "") + ("N" if cap.bound == "never_reached" else "")
+    flags += "|" if cap.at_fit_edge else ""
+    return f"{cap.speed_mps:6.2f} {flags:<5}"
+
+
+def _fixed_region(policy: Policy) -> str | None:
+    sel = policy.region_selection
+    return sel.region if isinstance(sel, FixedRegion) else None
+
+
+def _header(af: Loaded[AirframeProfile], pol: Loaded[Policy], reg: Loaded[BodyRegionTable]) -> str:
+    a, p = af.model, pol.model
+    sel = p.region_selection
+    sel_text = (
+        f"fixed {sel.region}"
+        if isinstance(sel, FixedRegion)
+        else f"altitude bands (margin {sel.margin_m:.2f} m; the most restrictive region wins)"
+    )
+    return "\n".join(
+        [
+            "fleetsafe safety card",
+            f"  airframe  {a.id}: {a.name}",
+            f"            m = {a.mass_kg:.3f} kg, v_max = {a.max_speed_mps:.2f} m/s, "
+            f"a = {a.max_decel_mps2:.1f} m/s², radius = {a.radius_m:.2f} m",
+            f"            {af.source}  sha256 {af.sha256[:16]}",
+            f"  policy    {p.id}: force metric {p.force_metric.value}, transient contact "
+            f"{'on' if p.transient_contact else 'off'}, safety factor {p.safety_factor:.2f}, "
+            f"impact model {p.impact_model.value}, extrapolation {p.extrapolation}",
+            f"            region: {sel_text}",
+            f"            T_q = {p.response_latency_s:.3f} s, C = {p.margin_m:.2f} m, "
+            f"v_h = {p.human_speed_mps:.2f} m/s",
+            f"            {pol.source}  sha256 {pol.sha256[:16]}",
+            f"  regions   {reg.model.standard}",
+            f"            {reg.source}  sha256 {reg.sha256[:16]}",
+        ]
+    )
+
+
+def _force_section(model: ImpactModel, rows: list[RegionRow], policy: Policy) -> str:
+    metric = policy.force_metric.value
+    other = "average" if metric == "peak" else "peak"
+    r_lo, r_hi = model.restitution.valid_speed_mps
+    d_lo, d_hi = model.contact_duration_s.valid_speed_mps
+    fixed = _fixed_region(policy)
+    lines = [
+        f"Force-limited speed (m/s), impact model tilt {model.tilt_deg:g}° "
+        f"(E_r fit {r_lo:.2f}-{r_hi:.2f} m/s, Δt fit {d_lo:.2f}-{d_hi:.2f} m/s, "
+        f"tested at {model.tested_speed_mps:.2f} m/s, peak/avg {model.peak_to_average_ratio:.3f})",
+        f"   {'region':<15} {'F* (N)':>6}  {'bench ' + metric:<18}{'(bench ' + other + ')':<18}"
+        f"{'iso':<13}{'min':>6}  binding",
+    ]
+    for row in rows:
+        b_bind = row.binding is row.bench
+        mark = ">" if row.region_id == fixed else " "
+        lines.append(
+            f" {mark} {row.region_id:<15} {row.force_limit_n:6.1f}  "
+            f"{_cell(row.bench, b_bind)}      ({_cell(row.bench_other, False)})    "
+            f"{_cell(row.iso, not b_bind)} {row.min_mps:6.2f}  {row.binding.model_kind.value}"
+        )
+    return "\n".join(lines)
+
+
+def _separation_cap(
+    distance_m: Sequence[float], airframe: AirframeProfile, policy: Policy
+) -> tuple[npt.NDArray[np.float64], float]:
+    """The core's closed form (imported here: profiles sits below the core in the layering,
+    only this CLI edge reaches up)."""
+    from supervisor.core.separation import separation_cap_mps, separation_distance_m
+
+    d = np.asarray(distance_m, dtype=np.float64) - airframe.radius_m
+    v = separation_cap_mps(
+        d,
+        policy.response_latency_s,
+        airframe.max_decel_mps2,
+        policy.margin_m,
+        policy.human_speed_mps,
+    )
+    s_max = separation_distance_m(
+        airframe.max_speed_mps,
+        policy.response_latency_s,
+        airframe.max_decel_mps2,
+        policy.margin_m,
+        policy.human_speed_mps,
+    )
+    return np.minimum(np.asarray(v), airframe.max_speed_mps), float(s_max) + airframe.radius_m
+
+
+def _separation_section(
+    airframe: AirframeProfile, policy: Policy, tables: list[list[RegionRow]], distances: list[float]
+) -> str:
+    fixed = _fixed_region(policy)
+    ids = [r.region_id for r in tables[0]]
+    per_region = np.array([[row.binding.speed_mps for row in t] for t in tables]).min(axis=0)
+    if fixed is not None:
+        r, label = ids.index(fixed), f"region {fixed}"
+    else:
+        r = int(np.argmin(per_region))
+        label = f"worst region {ids[r]} (altitude unknown here)"
+    force_mps = float(per_region[r])
+    _, s_max = _separation_cap([0.0], airframe, policy)
+    ds = sorted({*distances, round(s_max, 3)})
+    v_sep, _ = _separation_cap(ds, airframe, policy)
+    lines = [
+        "Separation-limited speed: S(v) = v·T_q + 1.5·v²/a + C"
+        + (" + v_h·(T_q + v/a)" if policy.human_speed_mps > 0 else "")
+        + f";  S(v_max) = {s_max:.2f} m",
+        f"fused cap = min(v_max, max(force cap, separation cap)), force cap {force_mps:.2f} m/s"
+        f" = {label}, most severe orientation",
+        "   distance (m)   separation (m/s)   fused (m/s)",
+    ]
+    for d, v in zip(ds, v_sep, strict=True):
+        fused = min(airframe.max_speed_mps, max(force_mps, float(v)))
+        note = "  <- S(v_max)" if abs(d - s_max) < 5e-4 else ""
+        lines.append(f"   {d:12.2f}   {float(v):16.2f}   {fused:11.2f}{note}")
+    return "\n".join(lines)
+
+
+def _speed_table(model: ImpactModel, airframe: AirframeProfile, policy: Policy) -> str:
+    lo, hi = model.restitution.valid_speed_mps
+    v_max = airframe.max_speed_mps
+    speeds = sorted({*np.arange(0.5, v_max + 1e-9, 0.5).round(3), lo, hi, model.tested_speed_mps})
+    lines = [
+        f"Predicted force against speed, tilt {model.tilt_deg:g}° "
+        f"(extrapolation {policy.extrapolation})",
+        "   v (m/s)   in fit      e    F_avg (N)   F_peak (N)",
+    ]
+    for v in speeds:
+        m = airframe.mass_kg
+        e = restitution_coefficient(model, v, policy.extrapolation)
+        f_avg = bench_force_n(model, m, v, ForceMetric.AVERAGE, policy.extrapolation)
+        f_peak = bench_force_n(model, m, v, ForceMetric.PEAK, policy.extrapolation)
+        inside = "yes" if lo <= v <= hi else "no"
+        lines.append(f"   {v:7.3f}   {inside:>6}  {e:6.3f}   {f_avg:9.1f}   {f_peak:10.1f}")
+    return "\n".join(lines)
+
+
+def render_card(
+    af: Loaded[AirframeProfile],
+    pol: Loaded[Policy],
+    reg: Loaded[BodyRegionTable],
+    speed_table: bool = False,
+    distances: Sequence[float] = DISTANCES_M,
+) -> str:
+    airframe, policy = af.model, pol.model
+    tables = [region_rows(m, airframe, reg.model, policy) for m in airframe.impact_models]
+    parts = [_header(af, pol, reg)]
+    parts += [
+        _force_section(m, t, policy) for m, t in zip(airframe.impact_models, tables, strict=True)
+    ]
+    parts.append(LEGEND)
+    parts.append(_separation_section(airframe, policy, tables, list(distances)))
+    if policy.zones:
+        zl = ["Zones"]
+        for z in policy.zones:
+            lim = "no-fly" if z.speed_limit_mps == 0 else f"limit {z.speed_limit_mps} m/s"
+            lim = "no hard limit" if z.speed_limit_mps is None else lim
+            ov = z.overrides.model_dump(exclude_none=True) if z.overrides else {}
+            zl.append(f"   {z.id}: {lim}, z {list(z.z_range_m)} m, overrides {ov or 'none'}")
+        parts.append("\n".join(zl))
+    if speed_table:
+        parts += [_speed_table(m, airframe, policy) for m in airframe.impact_models]
+    return "\n\n".join(parts) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        reg = load_body_regions_with_hash(args.regions)
+        af = load_airframe_with_hash(args.profile)
+        pol = load_policy_with_hash(args.policy, reg.model)
+    except ProfileError as exc:
+        print(f"fleetsafe caps: {exc}", file=sys.stderr)
+        return 2
+    distances = args.distance if args.distance else DISTANCES_M
+    sys.stdout.write(render_card(af, pol, reg, args.speed_table, distances))
+    return 0
