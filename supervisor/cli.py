@@ -14,7 +14,7 @@ from collections.abc import Sequence
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("supervisor.service.main", "run the supervisor on a fleet config (embedded defaults)"),
-    "demo": ("supervisor.demo.main", "the paper's validation scenario: a simulated fleet over zenoh"),
+    "demo": ("supervisor.demo.main", "the paper's validation scenario, simulated over zenoh"),
     "caps": ("profiles.card", "print a safety card: force- and separation-limited speeds"),
     "profiles": ("profiles.listing", "list the shipped airframe profiles and policies"),
     "profile": ("profiles.bench.cli", "build a profile from bench trials, or synthesize trials"),

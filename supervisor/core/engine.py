@@ -14,11 +14,12 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from profiles.models import AltitudeBands
-from supervisor.core.capmodel import TILT_TOLERANCE_DEG, CapModel, Timeouts
+from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
+from supervisor.core.proximity import person_distances_m
 from supervisor.core.reasons import Binding, Flag
+from supervisor.core.selection import impact_model_mask, region_mask
 from supervisor.core.separation import separation_cap_mps
 from supervisor.core.state import FleetState, PersonSnapshot
 
@@ -26,81 +27,23 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 Bool = npt.NDArray[np.bool_]
 _SAFETY_SHRINK = 1.0 - 1e-12  # keeps |limited| <= cap despite rounding
-
-
-def person_distances_m(
-    model: CapModel, fleet: FleetState, persons: PersonSnapshot
-) -> tuple[F64, I64]:
-    """Nearest person per drone (distance, index). Persons are vertical segments from the
-    floor to their height; the distance shrinks by the position uncertainty, the airframe
-    radius, and how far the person may have walked since the frame was taken."""
-    n, m = len(fleet), persons.position_m.shape[0]
-    if m == 0:
-        return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
-    ref_h = model.regions.reference_height_m
-    h = np.where(np.isfinite(persons.height_m), persons.height_m, ref_h)
-    walk = np.where(
-        np.isfinite(persons.speed_bound_mps),
-        persons.speed_bound_mps,
-        model.policy.human_speed_mps,
-    ) * (persons.age_ns * 1e-9)
-    p = fleet.position_m
-    dxy = p[:, None, :2] - persons.position_m[None, :, :2]
-    z = p[:, 2:3]
-    dz = z - np.clip(z, 0.0, h[None, :])
-    d = np.sqrt(np.einsum("nmk,nmk->nm", dxy, dxy) + dz * dz)
-    d = d - persons.sigma_m[None, :] - walk[None, :] - model.radius_m[fleet.airframe_index][:, None]
-    j = np.argmin(d, axis=1)
-    return np.maximum(d[np.arange(n), j], 0.0), j.astype(np.int64)
-
-
-def _model_mask(model: CapModel, af: I64, tilt: F64) -> tuple[Bool, Bool]:
-    """Measured impact models bracketing each tilt; all models (flagged) beyond the range."""
-    t_models = model.tilts_deg[af]  # (N, K) NaN-padded
-    valid = ~np.isnan(t_models)
-    t = tilt[:, None]
-    le = valid & (t_models <= t)
-    ge = valid & (t_models >= t)
-    k = t_models.shape[1]
-    below = np.where(le.any(1), k - 1 - np.argmax(le[:, ::-1], axis=1), -1)
-    above = np.where(ge.any(1), np.argmax(ge, axis=1), -1)
-    mask = np.zeros_like(valid)
-    rows = np.arange(len(af))
-    mask[rows[below >= 0], below[below >= 0]] = True
-    mask[rows[above >= 0], above[above >= 0]] = True
-    lo = np.nanmin(t_models, axis=1)
-    hi = np.nanmax(t_models, axis=1)
-    extrap = (tilt > hi + TILT_TOLERANCE_DEG) | (tilt < lo - TILT_TOLERANCE_DEG)
-    return np.where(extrap[:, None], valid, mask), extrap
-
-
-def _region_mask(
-    model: CapModel, vi: int, z_m: F64, af: I64, near_height_m: F64
-) -> tuple[Bool, Bool, Bool]:
-    """Body regions a drone at altitude z could hit: fixed, or by altitude band."""
-    policy = model.variants[vi].policy
-    n = len(z_m)
-    fixed = model.fixed_region(policy)
-    none = np.zeros(n, dtype=bool)
-    if fixed is not None:
-        mask = np.zeros((n, model.n_regions), dtype=bool)
-        mask[:, fixed] = True
-        return mask, none, none
-    sel = policy.region_selection
-    assert isinstance(sel, AltitudeBands)
-    scaled = np.asarray(np.isfinite(near_height_m) & sel.scale_by_person_height, dtype=bool)
-    s = np.where(scaled, near_height_m / model.regions.reference_height_m, 1.0)
-    reach = model.radius_m[af] + sel.margin_m
-    lo = model.bands_m[None, :, 0] * s[:, None] - reach[:, None]
-    hi = model.bands_m[None, :, 1] * s[:, None] + reach[:, None]
-    zz = z_m[:, None]
-    mask = (zz >= lo) & (zz <= hi)
-    empty = np.asarray(~mask.any(axis=1), dtype=bool)
-    if empty.any():  # outside every band: the nearest band (above the head: the skull)
-        gap = np.maximum(lo - zz, zz - hi)
-        nearest = np.argmin(gap, axis=1)
-        mask[empty, nearest[empty]] = True
-    return mask, empty, scaled
+_B_PLATFORM = int(Binding.PLATFORM)
+_B_ZONE = int(Binding.ZONE)
+_B_FORCE = int(Binding.FORCE)
+_B_SEPARATION = int(Binding.SEPARATION)
+_B_POSE_STALE = int(Binding.POSE_STALE)
+_B_POSE_INVALID = int(Binding.POSE_INVALID)
+_B_COMMAND_STALE = int(Binding.COMMAND_STALE)
+_B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
+_B_INPUT_NONFINITE = int(Binding.INPUT_NONFINITE)
+_F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
+_F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
+_F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
+_F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
+_F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)
+_F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
+_F_SOURCE_STALE = int(Flag.SOURCE_STALE)
+_F_NO_SOURCES = int(Flag.NO_SOURCES)
 
 
 def decide(
@@ -109,7 +52,11 @@ def decide(
     persons: PersonSnapshot,
     now_ns: int,
     timeouts: Timeouts,
+    rows: npt.ArrayLike | None = None,
 ) -> DecisionBatch:
+    """Decide for every drone of `fleet`, or only for the drone indices in `rows`."""
+    if rows is not None:
+        fleet = fleet.take(rows)
     n = len(fleet)
     af = fleet.airframe_index
     rows = np.arange(n)
@@ -150,10 +97,10 @@ def decide(
         hit = covered & (stale_source < 0)
         stale_source[hit] = s
         d_near = np.where(covered, 0.0, d_near)
-    flags[stale_source >= 0] |= Flag.SOURCE_STALE
+    flags[stale_source >= 0] |= _F_SOURCE_STALE
     if not persons.source_required.any():
         d_near = np.zeros(n)  # nobody is watching: a person could be anywhere
-        flags |= Flag.NO_SOURCES
+        flags |= _F_NO_SOURCES
     near_h = np.full(n, np.nan)
     has_p = j_near >= 0
     if has_p.any():
@@ -180,7 +127,7 @@ def decide(
     applicable[:, 0] = ~applicable[:, 1:].any(axis=1)
 
     # ---- force and separation caps per variant; the most restrictive applicable one wins
-    kmask, orient_extrap = _model_mask(model, af, tilt_safe)
+    kmask, orient_extrap = impact_model_mask(model, af, tilt_safe)
     best = np.full(n, np.inf)
     force = np.full(n, np.inf)
     sep = np.full(n, np.inf)
@@ -191,7 +138,7 @@ def decide(
     for vi, var in enumerate(model.variants):
         if not applicable[:, vi].any():
             continue
-        rmask, nearest_band, scaled = _region_mask(model, vi, pos[:, 2], af, near_h)
+        rmask, nearest_band, scaled = region_mask(model, vi, pos[:, 2], af, near_h)
         table = var.speed_mps[af]  # (N, K, R)
         w = np.where(kmask[:, :, None] & rmask[:, None, :], table, np.inf).reshape(n, -1)
         idx = np.argmin(w, axis=1)
@@ -209,14 +156,14 @@ def decide(
         region = np.where(take, r_v, region)
         kbest = np.where(take, k_v, kbest)
         vbest = np.where(take, vi, vbest)
-        fl = np.where(var.extrapolated[af, k_v, r_v], int(Flag.SPEED_EXTRAPOLATED), 0)
-        fl |= np.where(var.non_monotonic[af, k_v, r_v], int(Flag.NON_MONOTONIC_FIT), 0)
-        fl |= np.where(nearest_band, int(Flag.REGION_NEAREST_BAND), 0)
-        fl |= np.where(scaled, int(Flag.PERSON_HEIGHT_SCALED), 0)
-        fl |= np.where(vi > 0, int(Flag.ZONE_OVERRIDE), 0)
+        fl = np.where(var.extrapolated[af, k_v, r_v], _F_SPEED_EXTRAPOLATED, 0)
+        fl |= np.where(var.non_monotonic[af, k_v, r_v], _F_NON_MONOTONIC_FIT, 0)
+        fl |= np.where(nearest_band, _F_REGION_NEAREST_BAND, 0)
+        fl |= np.where(scaled, _F_PERSON_HEIGHT_SCALED, 0)
+        fl |= np.where(vi > 0, _F_ZONE_OVERRIDE, 0)
         extra_flags = np.where(take, fl, extra_flags)
     flags |= extra_flags
-    flags[orient_extrap] |= Flag.ORIENTATION_EXTRAPOLATED
+    flags[orient_extrap] |= _F_ORIENTATION_EXTRAPOLATED
     override_zone = np.array([v.zone_index for v in model.variants], dtype=np.int64)[vbest]
     zone_idx = np.where(zone_idx >= 0, zone_idx, override_zone)
 
@@ -224,26 +171,26 @@ def decide(
     cap = np.minimum(np.minimum(platform, zone_cap), best)
     binding = np.where(
         zone_cap <= np.minimum(platform, best),
-        Binding.ZONE,
+        _B_ZONE,
         np.where(
             best <= platform,
-            np.where(force >= sep, Binding.FORCE, Binding.SEPARATION),
-            Binding.PLATFORM,
+            np.where(force >= sep, _B_FORCE, _B_SEPARATION),
+            _B_PLATFORM,
         ),
     ).astype(np.int64)
     hover = np.full(n, -1, dtype=np.int64)
-    hover = np.where(~cmd_ok, Binding.COMMAND_INVALID, hover)
-    hover = np.where(cmd_stale, Binding.COMMAND_STALE, hover)
-    hover = np.where(fleet.cmd_invalid, Binding.COMMAND_INVALID, hover)
-    hover = np.where(pose_stale, Binding.POSE_STALE, hover)
-    hover = np.where(fleet.pose_invalid, Binding.POSE_INVALID, hover)
-    hover = np.where(~pose_ok, Binding.INPUT_NONFINITE, hover)
+    hover = np.where(~cmd_ok, _B_COMMAND_INVALID, hover)
+    hover = np.where(cmd_stale, _B_COMMAND_STALE, hover)
+    hover = np.where(fleet.cmd_invalid, _B_COMMAND_INVALID, hover)
+    hover = np.where(pose_stale, _B_POSE_STALE, hover)
+    hover = np.where(fleet.pose_invalid, _B_POSE_INVALID, hover)
+    hover = np.where(~pose_ok, _B_INPUT_NONFINITE, hover)
     if not persons_ok:
-        hover[:] = Binding.INPUT_NONFINITE
+        hover[:] = _B_INPUT_NONFINITE
     stops = hover >= 0
     binding = np.where(stops, hover, binding)
     # A stale or invalid pose means we do not know where the drone is: its cap is 0.
-    pose_bad = np.isin(hover, (Binding.POSE_STALE, Binding.POSE_INVALID, Binding.INPUT_NONFINITE))
+    pose_bad = (hover == _B_POSE_STALE) | (hover == _B_POSE_INVALID) | (hover == _B_INPUT_NONFINITE)
     cap = np.where(pose_bad, 0.0, cap)
 
     cmd = np.where(np.isfinite(fleet.cmd_velocity_mps), fleet.cmd_velocity_mps, 0.0)

@@ -49,7 +49,7 @@ def separation_cap_mps(
     qa = 1.5 / a
     qb = latency_s + human_speed_mps / a
     qc = margin_m + human_speed_mps * latency_s - d
-    with np.errstate(invalid="ignore", over="ignore"):
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         disc = qb * qb - 4.0 * qa * qc
         # Numerically stable positive root: v = -2c / (b + sqrt(disc)).
         v = np.where(qc < 0.0, -2.0 * qc / (qb + np.sqrt(np.maximum(disc, 0.0))), 0.0)

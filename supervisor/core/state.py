@@ -24,6 +24,20 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
 
+_ARRAYS = (
+    "airframe_index",
+    "position_m",
+    "orientation_wxyz",
+    "velocity_mps",
+    "pose_stamp_ns",
+    "pose_invalid",
+    "cmd_velocity_mps",
+    "cmd_yaw_rate_rps",
+    "cmd_stamp_ns",
+    "cmd_invalid",
+)
+
+
 class FleetState:
     """Per-drone arrays, row i for drone `ids[i]`."""
 
@@ -47,6 +61,17 @@ class FleetState:
 
     def __len__(self) -> int:
         return len(self.ids)
+
+    def take(self, rows: npt.ArrayLike) -> FleetState:
+        """A copy holding only `rows` (drone indices), for deciding a subset of the fleet."""
+        idx = np.asarray(rows, dtype=np.int64)
+        sub = object.__new__(FleetState)
+        sub.ids = tuple(self.ids[i] for i in idx)
+        sub.index = {d: i for i, d in enumerate(sub.ids)}
+        for name in _ARRAYS:
+            setattr(sub, name, getattr(self, name)[idx])
+        sub.invalid_reason = [self.invalid_reason[i] for i in idx]
+        return sub
 
     def apply_pose(self, pose: Pose, recv_ns: int) -> int:
         i = self.index[pose.drone_id]
