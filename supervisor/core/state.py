@@ -133,31 +133,71 @@ class PersonSnapshot:
     source_coverage: tuple[F64 | None, ...]  # (S,) polygons
 
 
+@dataclass(frozen=True)
+class _FrameArrays:
+    """One frame's persons as arrays, built once when the frame arrives."""
+
+    position_m: F64
+    sigma_m: F64
+    height_m: F64
+    speed_bound_mps: F64
+    person_ids: tuple[str, ...]
+
+    @staticmethod
+    def of(frame: Detections) -> _FrameArrays:
+        ps = frame.persons
+        vel = [(np.nan,) * 3 if p.velocity_mps is None else p.velocity_mps for p in ps]
+        v = np.array(vel, dtype=np.float64).reshape(-1, 3)
+        return _FrameArrays(
+            position_m=np.array([p.position_m for p in ps], dtype=np.float64).reshape(-1, 3),
+            sigma_m=np.array([p.position_sigma_m for p in ps], dtype=np.float64),
+            height_m=np.array(
+                [np.nan if p.height_m is None else p.height_m for p in ps], dtype=np.float64
+            ),
+            speed_bound_mps=np.sqrt(np.einsum("ij,ij->i", v, v)),
+            person_ids=tuple(p.id for p in ps),
+        )
+
+
 class DetectionState:
     """Latest frame per source; a source's frame is its whole view, replacing the last one."""
 
     def __init__(self, sources: Sequence[Source], default_timeout_ns: int = 500_000_000) -> None:
-        self.sources: list[Source] = list(sources)
-        self.index = {s.id: i for i, s in enumerate(self.sources)}
+        self.sources: list[Source] = []
+        self.index: dict[str, int] = {}
         self.default_timeout_ns = default_timeout_ns
-        self.stamp_ns: list[int] = [int(NEVER)] * len(self.sources)
-        self.invalid: list[bool] = [False] * len(self.sources)
-        self.frames: list[Detections | None] = [None] * len(self.sources)
+        self.stamp_ns: list[int] = []
+        self.invalid: list[bool] = []
+        self.frames: list[Detections | None] = []
+        self._arrays: list[_FrameArrays | None] = []
+        self._coverage: list[F64 | None] = []
+        for src in sources:
+            self._add(src)
+
+    def _add(self, src: Source) -> int:
+        if src.id in self.index:
+            raise ValueError(f"detection source {src.id!r} is listed twice")
+        i = len(self.sources)
+        self.sources.append(src)
+        self.index[src.id] = i
+        self.stamp_ns.append(int(NEVER))
+        self.invalid.append(False)
+        self.frames.append(None)
+        self._arrays.append(None)
+        cov = src.coverage_xy_m
+        self._coverage.append(None if cov is None else np.array(cov, dtype=np.float64))
+        return i
 
     def _source(self, source_id: str) -> int:
         i = self.index.get(source_id)
         if i is None:  # an unconfigured source: its persons count, its silence does not
-            i = len(self.sources)
-            self.sources.append(Source(source_id, self.default_timeout_ns, None, required=False))
-            self.index[source_id] = i
-            self.stamp_ns.append(int(NEVER))
-            self.invalid.append(False)
-            self.frames.append(None)
+            i = self._add(Source(source_id, self.default_timeout_ns, None, required=False))
         return i
 
     def apply(self, frame: Detections, recv_ns: int) -> int:
         i = self._source(frame.source_id)
         self.frames[i] = frame
+        self._arrays[i] = _FrameArrays.of(frame)
         self.stamp_ns[i] = min(frame.stamp_ns, recv_ns)
         self.invalid[i] = False
         return i
@@ -169,45 +209,39 @@ class DetectionState:
         return i
 
     def snapshot(self, now_ns: int) -> PersonSnapshot:
-        pos: list[tuple[float, float, float]] = []
-        sigma: list[float] = []
-        height: list[float] = []
-        speed: list[float] = []
-        age: list[int] = []
-        src: list[int] = []
-        pids: list[str] = []
         stale = np.zeros(len(self.sources), dtype=bool)
+        parts: list[tuple[int, int, _FrameArrays]] = []
         for i, s in enumerate(self.sources):
             frame_age = now_ns - self.stamp_ns[i]
-            fresh = self.frames[i] is not None and not self.invalid[i] and frame_age <= s.timeout_ns
+            arrays = self._arrays[i]
+            fresh = arrays is not None and not self.invalid[i] and frame_age <= s.timeout_ns
             stale[i] = s.required and not fresh
-            frame = self.frames[i]
-            if not fresh or frame is None:
-                continue
-            for p in frame.persons:
-                pos.append(p.position_m)
-                sigma.append(p.position_sigma_m)
-                height.append(np.nan if p.height_m is None else p.height_m)
-                v = p.velocity_mps
-                speed.append(
-                    np.nan if v is None else float(np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2))
-                )
-                age.append(max(0, frame_age))
-                src.append(i)
-                pids.append(p.id)
+            if fresh and arrays is not None and arrays.person_ids:
+                parts.append((i, max(0, frame_age), arrays))
+        if parts:
+            position = np.concatenate([a.position_m for _, _, a in parts])
+            sigma = np.concatenate([a.sigma_m for _, _, a in parts])
+            height = np.concatenate([a.height_m for _, _, a in parts])
+            speed = np.concatenate([a.speed_bound_mps for _, _, a in parts])
+            counts = [len(a.person_ids) for _, _, a in parts]
+            age = np.repeat(np.array([g for _, g, _ in parts], dtype=np.int64), counts)
+            src = np.repeat(np.array([i for i, _, _ in parts], dtype=np.int64), counts)
+            pids = tuple(pid for _, _, a in parts for pid in a.person_ids)
+        else:
+            position = np.zeros((0, 3))
+            sigma = height = speed = np.zeros(0)
+            age = src = np.zeros(0, dtype=np.int64)
+            pids = ()
         return PersonSnapshot(
-            position_m=np.array(pos, dtype=np.float64).reshape(-1, 3),
-            sigma_m=np.array(sigma, dtype=np.float64),
-            height_m=np.array(height, dtype=np.float64),
-            speed_bound_mps=np.array(speed, dtype=np.float64),
-            age_ns=np.array(age, dtype=np.int64),
-            source_index=np.array(src, dtype=np.int64),
-            person_ids=tuple(pids),
+            position_m=position,
+            sigma_m=sigma,
+            height_m=height,
+            speed_bound_mps=speed,
+            age_ns=age,
+            source_index=src,
+            person_ids=pids,
             source_ids=tuple(s.id for s in self.sources),
             source_stale=stale,
             source_required=np.array([s.required for s in self.sources], dtype=bool),
-            source_coverage=tuple(
-                None if s.coverage_xy_m is None else np.array(s.coverage_xy_m, dtype=np.float64)
-                for s in self.sources
-            ),
+            source_coverage=tuple(self._coverage),
         )
