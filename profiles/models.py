@@ -55,10 +55,16 @@ class Polynomial(Frozen):
         """Exact (speed, value) of the minimum and maximum of p on [lo, hi]: the ends and every
         real stationary point inside (roots of p'), so no sampling gap can hide a bad value."""
         candidates = [lo, hi]
-        if len(self.coeffs) > 2:
-            deriv = [i * c for i, c in enumerate(self.coeffs)][1:]
-            for r in np.roots(list(reversed(deriv))):
-                if abs(r.imag) < 1e-9 and lo < r.real < hi:
+        deriv = [i * c for i, c in enumerate(self.coeffs)][1:]
+        scale = max((abs(c) for c in deriv), default=0.0)
+        # Negligible leading terms (e.g. 1e-300 v^3) only make the root finder overflow.
+        while deriv and abs(deriv[-1]) <= 1e-12 * scale:
+            deriv.pop()
+        if len(deriv) > 1:
+            with np.errstate(all="ignore"):
+                roots = np.roots(list(reversed(deriv)))
+            for r in roots:
+                if np.isfinite(r) and abs(r.imag) < 1e-9 and lo < r.real < hi:
                     candidates.append(float(r.real))
         values = [(v, self(v)) for v in candidates]
         return min(values, key=lambda t: t[1]), max(values, key=lambda t: t[1])

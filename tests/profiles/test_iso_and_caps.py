@@ -1,0 +1,94 @@
+"""ISO/TS 15066 transient model and the force caps, against numbers worked out by hand."""
+
+from __future__ import annotations
+
+import pytest
+
+from profiles.loading import load_airframe, load_body_regions, load_policy
+from profiles.models import ForceMetric, ImpactModelKind
+from profiles.physics import (
+    bench_force_cap,
+    bench_force_n,
+    force_cap,
+    force_cap_table,
+    force_limit_n,
+    iso_force_cap,
+    iso_transient_speed_mps,
+    reduced_mass_kg,
+)
+
+
+def test_iso_transient_carbon_cognifly_chest_by_hand() -> None:
+    # Carbon Cognifly m_R = 0.27 kg (table), chest m_H = 40 kg, K = 25 N/mm, F = 140 N:
+    #   μ = (1/40 + 1/0.27)^-1 = (0.025 + 3.703704)^-1 = 1/3.728704 = 0.268190 kg
+    #   k = 25 N/mm = 25 000 N/m;  μ·k = 6704.75 kg²/s²;  sqrt(μ·k) = 81.8825 kg/s
+    #   v = F / sqrt(μ·k) = 140 / 81.8825 = 1.70977 m/s
+    # With the transient multiplier (280 N): 3.41953 m/s. At the paper's 0.25 kg:
+    #   μ = 1/(0.025 + 4) = 0.248447 kg, sqrt(μ·k) = 78.8104, v = 1.77641 m/s.
+    airframe = load_airframe("cognifly-carbon")
+    chest = load_body_regions().regions[load_body_regions().index("chest")]
+    assert reduced_mass_kg(40.0, 0.27) == pytest.approx(0.268190, abs=1e-6)
+    assert iso_transient_speed_mps(140.0, airframe.mass_kg, chest) == pytest.approx(1.70977, 1e-5)
+    assert iso_transient_speed_mps(280.0, airframe.mass_kg, chest) == pytest.approx(3.41953, 1e-5)
+    assert iso_transient_speed_mps(140.0, 0.25, chest) == pytest.approx(1.77641, 1e-5)
+
+
+def _setup(policy_id: str = "paper-validation"):
+    regions = load_body_regions()
+    return load_airframe("cognifly-carbon"), regions, load_policy(policy_id)
+
+
+def test_paper_example_caps() -> None:
+    airframe, regions, policy = _setup()
+    chest = regions.regions[regions.index("chest")]
+    model0 = airframe.impact_models[0]
+    f_star = force_limit_n(chest, policy)
+    assert f_star == 140.0
+    # Average metric: inside the fit F_avg stays below ~32 N; beyond it the elastic bound
+    # F = 2 m v / Δt = 15 v N reaches 140 N only at 9.33 m/s > v_max: never reached.
+    avg = bench_force_cap(model0, airframe, policy, f_star)
+    assert avg.bound == "never_reached" and avg.speed_mps == airframe.max_speed_mps
+    assert avg.extrapolated
+    # Peak metric: F_peak(3.7) = 3.323 · 0.27 · 3.7 · (1 + 0.1314) / 0.036 = 104.4 N < 140 N,
+    # just past the fit F_peak = 3.323 · 15 · 3.7 = 184 N: the cap is the fit's end, 3.70.
+    peak_policy = policy.model_copy(update={"force_metric": ForceMetric.PEAK})
+    peak = bench_force_cap(model0, airframe, peak_policy, f_star)
+    assert peak.speed_mps == pytest.approx(3.7) and peak.at_fit_edge and not peak.extrapolated
+    iso = iso_force_cap(airframe, chest, f_star)
+    assert iso.model_kind == ImpactModelKind.ISO and iso.speed_mps == pytest.approx(1.70977, 1e-5)
+    minimum = force_cap(model0, airframe, chest, peak_policy.model_copy(
+        update={"impact_model": ImpactModelKind.MIN}))  # fmt: skip
+    assert minimum == iso
+
+
+def test_bench_cap_is_on_the_safe_side_of_f_star() -> None:
+    airframe, regions, policy = _setup("default")
+    for model in airframe.impact_models:
+        for region in regions.regions:
+            f_star = force_limit_n(region, policy)
+            cap = bench_force_cap(model, airframe, policy, f_star)
+            f = bench_force_n(model, airframe.mass_kg, cap.speed_mps, policy.force_metric)
+            assert f <= f_star * (1 + 1e-9)
+            if cap.bound == "root":  # and F* is really reached just above the cap
+                f_up = bench_force_n(
+                    model, airframe.mass_kg, cap.speed_mps + 2e-3, policy.force_metric
+                )
+                assert f_up >= f_star
+
+
+def test_force_cap_table_shape_and_order() -> None:
+    airframe, regions, policy = _setup("default")
+    table = force_cap_table(airframe, regions, policy)
+    assert table.speed_mps.shape == (2, len(regions.regions))
+    assert list(table.tilts_deg) == [0.0, 45.0]
+    assert table.region_ids == tuple(r.id for r in regions.regions)
+    assert not table.speed_mps.flags.writeable
+
+
+def test_impact_models_are_sorted_by_tilt() -> None:
+    airframe = load_airframe("cognifly-carbon")
+    swapped = type(airframe).model_validate(
+        {**airframe.model_dump(), "impact_models": [m.model_dump() for m in
+                                                    reversed(airframe.impact_models)]}
+    )  # fmt: skip
+    assert [m.tilt_deg for m in swapped.impact_models] == [0.0, 45.0]
