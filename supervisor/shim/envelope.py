@@ -28,8 +28,10 @@ Why HMAC-SHA256 with a per-drone symmetric key rather than Ed25519:
 - each drone holds only its own key, so a compromised drone can forge commands only for itself,
   which it controls anyway: the blast radius is one airframe. Every supervisor that serves a drone
   holds that drone's key; the supervisor host is trusted by construction (it decides the caps);
-- verification is about a microsecond per message in pure Python, well below the 50 Hz budget
-  of a small ARM board; Ed25519 verification costs tens of microseconds and an extra library.
+- verification is cheap: on this project's 2-core development machine the HMAC itself takes
+  about 1.6 µs and the whole `open_envelope` (JSON parse, canonical re-serialization, HMAC) about
+  18 µs, under 0.1 % of a core at 50 Hz; an Ed25519 verification alone costs tens of microseconds
+  on such a core, more on a small ARM board, plus the native library.
 The cost is that a key-holder can sign (no non-repudiation); the compliance logs on the
 supervisor side, not signatures, are the audit trail.
 
