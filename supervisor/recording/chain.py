@@ -1,0 +1,64 @@
+"""The tamper-evident hash chain over a log's records, and checkpoint signing.
+
+    h_0 = SHA-256("fleetsafe-chain-v1" | session_id | file_seq | prev_file_final_hash)
+    h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | topic | u64 log_time_ns | u32 len | data)
+
+for every message record in write order (seq is the record's MCAP sequence number, which is
+also its index in the chain). A checkpoint record carries (record_count, h_count) and is itself
+chained, so removing, reordering or editing any record, checkpoints included, breaks every
+checkpoint after it. Without a key the chain catches accidents and naive edits; with the
+signing key a forger must also know the key to rewrite checkpoints (HMAC-SHA256, stdlib: a
+certifier verifying a log is given the key, and a symmetric MAC needs no extra dependency; an
+Ed25519 signature would let verifiers hold only a public key but needs `cryptography`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import struct
+
+GENESIS_TAG = b"fleetsafe-chain-v1"
+CHECKPOINT_TAG = b"fleetsafe-checkpoint-v1"
+_U32 = struct.Struct("<I")
+_LINK = struct.Struct("<IHQ")  # seq, topic length, log time; then topic, data length, data
+
+
+def genesis(session_id: str, file_seq: int, prev_hash: bytes) -> bytes:
+    return hashlib.sha256(
+        GENESIS_TAG + session_id.encode() + _U32.pack(file_seq) + prev_hash
+    ).digest()
+
+
+def link(prev: bytes, seq: int, topic: str, log_time_ns: int, data: bytes) -> bytes:
+    t = topic.encode()
+    h = hashlib.sha256(prev)
+    h.update(_LINK.pack(seq, len(t), log_time_ns & 0xFFFFFFFFFFFFFFFF))
+    h.update(t)
+    h.update(_U32.pack(len(data)))
+    h.update(data)
+    return h.digest()
+
+
+def checkpoint_mac(key: bytes, record_count: int, chain_hash: bytes, final: bool) -> bytes:
+    msg = CHECKPOINT_TAG + struct.pack("<Q?", record_count, final) + chain_hash
+    return hmac.new(key, msg, hashlib.sha256).digest()
+
+
+def mac_ok(key: bytes, record_count: int, chain_hash: bytes, final: bool, mac: bytes) -> bool:
+    return hmac.compare_digest(checkpoint_mac(key, record_count, chain_hash, final), mac)
+
+
+class HashChain:
+    """The running hash of one file's records."""
+
+    def __init__(self, start: bytes) -> None:
+        self.head = start
+        self.count = 0
+
+    def add(self, topic: str, log_time_ns: int, data: bytes) -> int:
+        """Chain one record; returns its sequence number."""
+        seq = self.count
+        self.head = link(self.head, seq, topic, log_time_ns, data)
+        self.count += 1
+        return seq

@@ -1,0 +1,72 @@
+"""`RecorderConfig`: the fleet config's `[recording]` section, validated and frozen."""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+MIN_KEY_BYTES = 16
+
+
+class RecorderConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    enabled: bool = True
+    directory: Path = Path("logs")
+    file_prefix: str = Field(default="fleetsafe", pattern=r"^[A-Za-z0-9_\-]+$")
+    # Small chunks and a periodic flush bound what a SIGKILL loses (mcap's default 1 MiB
+    # chunk would hold minutes of a small fleet's records in memory).
+    chunk_size_bytes: Annotated[int, Field(ge=4096, le=16 * 2**20)] = 64 * 1024
+    flush_interval_s: Annotated[float, Field(gt=0.0, le=10.0)] = 0.5
+    # fsync after every flush: survives power loss too, at the cost of a disk sync per flush.
+    fsync: bool = False
+    compression: Literal["zstd", "lz4", "none"] = "zstd"
+    rotate_max_bytes: Annotated[int, Field(ge=64 * 1024)] = 256 * 2**20
+    rotate_max_duration_s: Annotated[float, Field(gt=0.0)] = 3600.0
+    # Records waiting for the writer thread; beyond this, records are dropped and counted.
+    queue_max_records: Annotated[int, Field(ge=16)] = 65536
+    # HMAC-SHA256 signing of checkpoints: a key file (hex or raw, mode 600), named here.
+    signing_key_file: Path | None = None
+    signing_key_id: str = ""
+    allow_open_key_permissions: bool = False
+
+    def key_id(self) -> str:
+        if self.signing_key_file is None:
+            return ""
+        return self.signing_key_id or self.signing_key_file.name
+
+    def load_signing_key(self) -> bytes | None:
+        """The checkpoint signing key, or None when signing is off. Raises ValueError."""
+        if self.signing_key_file is None:
+            return None
+        return read_key_file(self.signing_key_file, self.allow_open_key_permissions)
+
+
+def read_key_file(path: Path, allow_open_permissions: bool = False) -> bytes:
+    """A key file holds the key as hex (whitespace ignored) or as raw bytes."""
+    try:
+        mode = path.stat().st_mode
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{path}: {exc.strerror or exc}") from exc
+    if not allow_open_permissions and mode & (stat.S_IRWXG | stat.S_IRWXO):
+        raise ValueError(f"{path}: readable by group or others (mode {stat.S_IMODE(mode):o})")
+    text = data.strip()
+    try:
+        key = bytes.fromhex(text.decode("ascii")) if text else b""
+    except (UnicodeDecodeError, ValueError):
+        key = data
+    if len(key) < MIN_KEY_BYTES:
+        raise ValueError(f"{path}: key is {len(key)} bytes; at least {MIN_KEY_BYTES} required")
+    return key
+
+
+def write_key_file(path: Path, key: bytes) -> None:
+    """Provisioning and tests: the key as hex in a new mode-600 file."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(key.hex() + "\n")

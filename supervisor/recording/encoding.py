@@ -1,0 +1,145 @@
+"""Inputs and decisions as (topic, log_time_ns, protobuf bytes): the log's records.
+
+Topics: one channel per drone per stream, so a viewer can pick a drone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+
+from supervisor.core.decision import DecisionBatch
+from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
+from supervisor.core.reasons import Binding, flag_labels
+from supervisor.recording import schemas
+
+CHECKPOINT_TOPIC = "/fleetsafe/checkpoint"
+SESSION_TOPIC = "/fleetsafe/session"
+REJECTED_TOPIC = "/fleetsafe/rejected"
+
+Record = tuple[str, int, str, bytes]  # (topic, log_time_ns, schema message name, data)
+
+
+def pose_topic(drone_id: str) -> str:
+    return f"/drone/{drone_id}/pose"
+
+
+def cmd_topic(drone_id: str) -> str:
+    return f"/drone/{drone_id}/cmd_vel"
+
+
+def decision_topic(drone_id: str) -> str:
+    return f"/drone/{drone_id}/decision"
+
+
+def detections_topic(source_id: str) -> str:
+    return f"/detections/{source_id}"
+
+
+def _set3(msg: object, v: Sequence[float]) -> None:
+    msg.x, msg.y, msg.z = float(v[0]), float(v[1]), float(v[2])  # type: ignore[attr-defined]
+
+
+def _norm(v: Sequence[float]) -> float:
+    return math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
+
+
+def encode_pose(p: Pose, recv_ns: int) -> Record:
+    m = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=p.stamp_ns, drone_id=p.drone_id)
+    _set3(m.position_m, p.position_m)
+    q = m.orientation_wxyz
+    q.w, q.x, q.y, q.z = (float(c) for c in p.orientation_wxyz)
+    _set3(m.velocity_mps, p.velocity_mps)
+    m.speed_mps = _norm(p.velocity_mps)
+    return pose_topic(p.drone_id), recv_ns, "Pose", m.SerializeToString()
+
+
+def encode_command(c: VelocityCommand, recv_ns: int) -> Record:
+    m = schemas.VelocityCommandMsg(
+        recv_ns=recv_ns, stamp_ns=c.stamp_ns, drone_id=c.drone_id, yaw_rate_rps=c.yaw_rate_rps
+    )
+    _set3(m.velocity_mps, c.velocity_mps)
+    m.speed_mps = _norm(c.velocity_mps)
+    return cmd_topic(c.drone_id), recv_ns, "VelocityCommand", m.SerializeToString()
+
+
+def encode_detections(d: Detections, recv_ns: int) -> Record:
+    m = schemas.DetectionsMsg(recv_ns=recv_ns, stamp_ns=d.stamp_ns, source_id=d.source_id)
+    for p in d.persons:
+        pm = m.persons.add(id=p.id, position_sigma_m=p.position_sigma_m)
+        pm.height_m = math.nan if p.height_m is None else p.height_m
+        _set3(pm.position_m, p.position_m)
+        if p.velocity_mps is not None:
+            _set3(pm.velocity_mps, p.velocity_mps)
+    return detections_topic(d.source_id), recv_ns, "Detections", m.SerializeToString()
+
+
+def encode_rejected(kind: str, r: Rejected, recv_ns: int) -> Record:
+    m = schemas.RejectedMsg(
+        recv_ns=recv_ns,
+        kind=kind,
+        key=r.key,
+        reason=r.reason,
+        drone_id=r.drone_id or "",
+        source_id=r.source_id or "",
+        has_drone_id=r.drone_id is not None,
+        has_source_id=r.source_id is not None,
+    )
+    return REJECTED_TOPIC, recv_ns, "Rejected", m.SerializeToString()
+
+
+@lru_cache(maxsize=4096)
+def _flag_labels(bits: int) -> tuple[str, ...]:
+    return tuple(flag_labels(bits))
+
+
+_BINDING_LABELS = {int(b): b.label for b in Binding}
+
+
+def encode_decisions(batch: DecisionBatch, rows: Sequence[int], batch_seq: int) -> list[Record]:
+    """One `Decision` per logged row; the rows of a batch are written consecutively."""
+    out: list[Record] = []
+    t = batch.now_ns
+    n_rows = len(rows)
+    for i in rows:
+        p = int(batch.nearest_person[i])
+        z = int(batch.zone_index[i])
+        s = int(batch.stale_source[i])
+        code = int(batch.binding[i])
+        bits = int(batch.flags[i])
+        lim = batch.limited_velocity_mps[i]
+        m = schemas.DecisionMsg(
+            stamp_ns=t,
+            drone_id=batch.drone_ids[i],
+            batch_seq=batch_seq,
+            row=i,
+            batch_rows=n_rows,
+            cap_mps=float(batch.cap_mps[i]),
+            binding=_BINDING_LABELS[code],
+            binding_code=code,
+            reason=batch.reason(i),
+            platform_cap_mps=float(batch.platform_cap_mps[i]),
+            zone_cap_mps=float(batch.zone_cap_mps[i]),
+            force_cap_mps=float(batch.force_cap_mps[i]),
+            separation_cap_mps=float(batch.separation_cap_mps[i]),
+            limited_yaw_rate_rps=float(batch.limited_yaw_rate_rps[i]),
+            limited_speed_mps=_norm(lim),
+            command_stamp_ns=int(batch.command_stamp_ns[i]),
+            pose_stamp_ns=int(batch.pose_stamp_ns[i]),
+            nearest_person_id=batch.person_ids[p] if p >= 0 else "",
+            nearest_source_id=batch.person_sources[p] if p >= 0 else "",
+            nearest_distance_m=float(batch.nearest_distance_m[i]),
+            body_region=batch.region_ids[int(batch.region_index[i])],
+            impact_tilt_deg=float(batch.impact_tilt_deg[i]),
+            tilt_deg=float(batch.tilt_deg[i]),
+            zone_id=batch.zone_ids[z] if z >= 0 else "",
+            stale_source_id=batch.source_ids[s] if s >= 0 else "",
+            flags=bits,
+            flag_labels=_flag_labels(bits),
+            model_index=int(batch.model_index[i]),
+        )
+        _set3(m.limited_velocity_mps, lim)
+        _set3(m.command_velocity_mps, batch.command_velocity_mps[i])
+        out.append((decision_topic(batch.drone_ids[i]), t, "Decision", m.SerializeToString()))
+    return out

@@ -1,0 +1,191 @@
+"""`Recorder`: the service's `DecisionSink` that writes the compliance log on its own thread.
+
+The service's loop only enqueues (a `put_nowait` per call): serialization, hashing, compression
+and disk I/O all happen on the writer thread. A full queue drops the record, counts it and
+never blocks; the count goes into every checkpoint, so the audit reports it.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from supervisor.core.clock import Clock, SystemClock
+from supervisor.core.decision import DecisionBatch
+from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
+from supervisor.recording import encoding
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.session import SessionInfo
+from supervisor.recording.writer import LogWriter
+
+_STOP = object()
+_FLUSH = object()
+_DRAIN_MAX = 4096  # items written between two looks at the flush deadline
+
+
+@dataclass(frozen=True)
+class RecorderStats:
+    enqueued: int
+    dropped: int
+    records_written: int
+    queue_depth: int
+    files: tuple[Path, ...]
+    error: str | None
+
+
+class Recorder:
+    def __init__(
+        self,
+        config: RecorderConfig,
+        session: SessionInfo,
+        clock: Clock | None = None,
+        monotonic_s: Callable[[], float] = time.monotonic,
+        session_id: str | None = None,
+    ) -> None:
+        self.config = config
+        self._clock = clock or SystemClock()
+        self._mono = monotonic_s
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=config.queue_max_records)
+        self._enqueued = 0
+        self._dropped = 0  # written by the service's thread only
+        self._lost_after_error = 0  # written by the writer thread only
+        self._batch_seq = 0
+        self._error: str | None = None
+        self._closed = False
+        start_ns = self._clock.now_ns()
+        self._writer = LogWriter(
+            config, session, session_id or uuid.uuid4().hex, start_ns, config.load_signing_key()
+        )
+        self._writer.open_next(start_ns)
+        self._flushed = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="fleetsafe-recorder", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ the sink (hot path)
+
+    def _put(self, item: Any) -> None:
+        try:
+            self._queue.put_nowait(item)
+            self._enqueued += 1
+        except queue.Full:
+            self._dropped += 1
+
+    def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
+        self._put((kind, key, recv_ns, value))
+
+    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+        self._batch_seq += 1
+        if len(drone_indices):
+            self._put((batch, tuple(int(i) for i in drone_indices), self._batch_seq))
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(_STOP)  # blocks only at shutdown, until there is room
+        self._thread.join()
+
+    # ------------------------------------------------------------------ for the service
+
+    def stats(self) -> RecorderStats:
+        return RecorderStats(
+            enqueued=self._enqueued,
+            dropped=self._dropped + self._lost_after_error,
+            records_written=self._writer.records_written,
+            queue_depth=self._queue.qsize(),
+            files=tuple(self._writer.files),
+            error=self._error,
+        )
+
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        """Write out everything queued so far and flush it to the OS (tests, scenarios)."""
+        self._flushed.clear()
+        self._queue.put(_FLUSH)
+        return self._flushed.wait(timeout_s)
+
+    # ------------------------------------------------------------------ writer thread
+
+    def _encode(self, item: Any) -> list[encoding.Record]:
+        if isinstance(item[0], DecisionBatch):
+            batch, rows, seq = item
+            return encoding.encode_decisions(batch, rows, seq)
+        kind, _key, recv_ns, value = item
+        if isinstance(value, Pose):
+            return [encoding.encode_pose(value, recv_ns)]
+        if isinstance(value, VelocityCommand):
+            return [encoding.encode_command(value, recv_ns)]
+        if isinstance(value, Detections):
+            return [encoding.encode_detections(value, recv_ns)]
+        if isinstance(value, Rejected):
+            return [encoding.encode_rejected(kind, value, recv_ns)]
+        raise TypeError(f"cannot record {type(value).__name__}")
+
+    def _write(self, item: Any) -> None:
+        if self._error is not None:
+            self._lost_after_error += 1
+            return
+        try:
+            for rec in self._encode(item):
+                self._writer.write(rec)
+        except Exception as exc:  # a disk or encoding error must not kill the thread silently
+            self._error = f"{type(exc).__name__}: {exc}"
+
+    def _flush(self) -> None:
+        if self._error is not None:
+            return
+        try:
+            now = self._clock.now_ns()
+            self._writer.flush(now, self._dropped)
+            self._writer.maybe_rotate(now, self._dropped)
+        except Exception as exc:
+            self._error = f"{type(exc).__name__}: {exc}"
+
+    def _run(self) -> None:
+        interval = self.config.flush_interval_s
+        deadline = self._mono() + interval
+        stop = False
+        while not stop:
+            try:
+                item = self._queue.get(timeout=max(0.0, deadline - self._mono()))
+            except queue.Empty:
+                item = None
+            n = 0
+            while item is not None:
+                if item is _STOP:
+                    stop = True
+                    break
+                if item is _FLUSH:
+                    self._flush()
+                    deadline = self._mono() + interval
+                    self._flushed.set()
+                else:
+                    self._write(item)
+                n += 1
+                if n >= _DRAIN_MAX:
+                    break
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    item = None
+            if self._mono() >= deadline:
+                self._flush()
+                deadline = self._mono() + interval
+        # drain whatever arrived before the stop, then finish the file
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if item is not _STOP and item is not _FLUSH:
+                self._write(item)
+        try:
+            self._writer.close(self._clock.now_ns(), self._dropped)
+        except Exception as exc:
+            self._error = f"{type(exc).__name__}: {exc}"
+        self._flushed.set()

@@ -1,0 +1,207 @@
+"""The log's protobuf schemas, built in code (no protoc): one file, `fleetsafe/log.proto`.
+
+Every MCAP channel carries one of these messages with schema encoding `protobuf` and the
+serialized `FileDescriptorSet` as schema data, so Foxglove, rerun and `mcap_protobuf` decode
+the log without fleetsafe installed. Field numbers are stable: never renumber, only add.
+Units are SI and in the field names; stamps are int64 nanoseconds (a never-received input is
+logged as the core's NEVER, a large negative number).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+PACKAGE = "fleetsafe.log"
+FILE_NAME = "fleetsafe/log.proto"
+
+_F = descriptor_pb2.FieldDescriptorProto
+_SCALARS = {
+    "double": _F.TYPE_DOUBLE,
+    "int64": _F.TYPE_INT64,
+    "uint64": _F.TYPE_UINT64,
+    "uint32": _F.TYPE_UINT32,
+    "int32": _F.TYPE_INT32,
+    "bool": _F.TYPE_BOOL,
+    "string": _F.TYPE_STRING,
+    "bytes": _F.TYPE_BYTES,
+}
+
+# message name -> [(field name, type, repeated)]; field numbers follow list order from 1.
+MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
+    "Vector3": [("x", "double", False), ("y", "double", False), ("z", "double", False)],
+    "Quaternion": [
+        ("w", "double", False),
+        ("x", "double", False),
+        ("y", "double", False),
+        ("z", "double", False),
+    ],
+    "Pose": [
+        ("recv_ns", "int64", False),
+        ("stamp_ns", "int64", False),
+        ("drone_id", "string", False),
+        ("position_m", "Vector3", False),
+        ("orientation_wxyz", "Quaternion", False),
+        ("velocity_mps", "Vector3", False),
+        ("speed_mps", "double", False),  # |velocity|, for plotting
+    ],
+    "VelocityCommand": [
+        ("recv_ns", "int64", False),
+        ("stamp_ns", "int64", False),
+        ("drone_id", "string", False),
+        ("velocity_mps", "Vector3", False),
+        ("yaw_rate_rps", "double", False),
+        ("speed_mps", "double", False),
+    ],
+    "Person": [
+        ("id", "string", False),
+        ("position_m", "Vector3", False),
+        ("velocity_mps", "Vector3", False),  # absent when not reported
+        ("height_m", "double", False),  # NaN when not reported
+        ("position_sigma_m", "double", False),
+    ],
+    "Detections": [
+        ("recv_ns", "int64", False),
+        ("stamp_ns", "int64", False),
+        ("source_id", "string", False),
+        ("persons", "Person", True),
+    ],
+    "Rejected": [
+        ("recv_ns", "int64", False),
+        ("kind", "string", False),  # pose | cmd_vel | detections | rejected
+        ("key", "string", False),
+        ("drone_id", "string", False),
+        ("source_id", "string", False),
+        ("reason", "string", False),
+        ("has_drone_id", "bool", False),
+        ("has_source_id", "bool", False),
+    ],
+    "Decision": [
+        ("stamp_ns", "int64", False),
+        ("drone_id", "string", False),
+        ("batch_seq", "uint64", False),
+        ("row", "uint32", False),
+        ("cap_mps", "double", False),
+        ("binding", "string", False),
+        ("binding_code", "int32", False),
+        ("reason", "string", False),
+        ("platform_cap_mps", "double", False),
+        ("zone_cap_mps", "double", False),
+        ("force_cap_mps", "double", False),
+        ("separation_cap_mps", "double", False),
+        ("limited_velocity_mps", "Vector3", False),
+        ("limited_yaw_rate_rps", "double", False),
+        ("limited_speed_mps", "double", False),
+        ("command_velocity_mps", "Vector3", False),
+        ("command_stamp_ns", "int64", False),
+        ("pose_stamp_ns", "int64", False),
+        ("nearest_person_id", "string", False),
+        ("nearest_source_id", "string", False),
+        ("nearest_distance_m", "double", False),
+        ("body_region", "string", False),
+        ("impact_tilt_deg", "double", False),
+        ("tilt_deg", "double", False),
+        ("zone_id", "string", False),
+        ("stale_source_id", "string", False),
+        ("flags", "uint32", False),
+        ("flag_labels", "string", True),
+        ("model_index", "int32", False),
+        ("batch_rows", "uint32", False),  # rows of this batch that were logged
+    ],
+    "Checkpoint": [
+        ("record_count", "uint64", False),  # chained records before this checkpoint
+        ("chain_sha256", "bytes", False),  # running hash after those records
+        ("key_id", "string", False),  # signing key name, empty when unsigned
+        ("hmac_sha256", "bytes", False),
+        ("final", "bool", False),  # written on close or rotation: nothing follows
+        ("dropped_total", "uint64", False),  # records the queue refused since start
+        ("file_seq", "uint32", False),
+        ("stamp_ns", "int64", False),
+    ],
+    "DroneSlot": [("id", "string", False), ("airframe_id", "string", False)],
+    "SourceSpec": [
+        ("id", "string", False),
+        ("timeout_ns", "int64", False),
+        ("required", "bool", False),
+        ("has_coverage", "bool", False),
+        ("coverage_xy_m", "double", True),  # x0, y0, x1, y1, ...
+    ],
+    "ArtifactRef": [
+        ("kind", "string", False),  # airframe | body_regions | policy | config
+        ("name", "string", False),  # the MCAP attachment name
+        ("media_type", "string", False),
+        ("sha256", "string", False),  # hex digest of the attachment bytes
+        ("source", "string", False),
+    ],
+    "Session": [
+        ("session_id", "string", False),
+        ("file_seq", "uint32", False),
+        ("supervisor_id", "string", False),
+        ("supervisor_version", "string", False),
+        ("config_json", "string", False),
+        ("drones", "DroneSlot", True),
+        ("sources", "SourceSpec", True),
+        ("default_source_timeout_ns", "int64", False),
+        ("pose_timeout_ns", "int64", False),
+        ("command_timeout_ns", "int64", False),
+        ("detection_timeout_ns", "int64", False),
+        ("artifacts", "ArtifactRef", True),
+        ("prev_file", "string", False),
+        ("prev_chain_sha256", "bytes", False),  # the previous file's final running hash
+        ("start_ns", "int64", False),
+        ("recorder_config_json", "string", False),
+    ],
+}
+
+
+def file_descriptor() -> descriptor_pb2.FileDescriptorProto:
+    fd = descriptor_pb2.FileDescriptorProto(name=FILE_NAME, package=PACKAGE, syntax="proto3")
+    for msg_name, fields in MESSAGES.items():
+        msg = fd.message_type.add(name=msg_name)
+        for number, (name, ftype, repeated) in enumerate(fields, start=1):
+            f = msg.field.add(name=name, number=number, json_name=_camel(name))
+            f.label = _F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL
+            if ftype in _SCALARS:
+                f.type = _SCALARS[ftype]
+            else:
+                f.type = _F.TYPE_MESSAGE
+                f.type_name = f".{PACKAGE}.{ftype}"
+    return fd
+
+
+def _camel(name: str) -> str:
+    head, *rest = name.split("_")
+    return head + "".join(p.capitalize() for p in rest)
+
+
+def descriptor_set_bytes() -> bytes:
+    """The MCAP schema data of every channel: a FileDescriptorSet of `fleetsafe/log.proto`."""
+    fds = descriptor_pb2.FileDescriptorSet()
+    fds.file.append(file_descriptor())
+    return fds.SerializeToString(deterministic=True)
+
+
+def _build() -> dict[str, Any]:
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(file_descriptor())
+    return {
+        name: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{PACKAGE}.{name}"))
+        for name in MESSAGES
+    }
+
+
+CLASSES: dict[str, Any] = _build()
+SCHEMA_DATA = descriptor_set_bytes()
+
+PoseMsg = CLASSES["Pose"]
+VelocityCommandMsg = CLASSES["VelocityCommand"]
+DetectionsMsg = CLASSES["Detections"]
+RejectedMsg = CLASSES["Rejected"]
+DecisionMsg = CLASSES["Decision"]
+CheckpointMsg = CLASSES["Checkpoint"]
+SessionMsg = CLASSES["Session"]
+
+
+def full_name(message: str) -> str:
+    return f"{PACKAGE}.{message}"

@@ -1,0 +1,183 @@
+"""`LogWriter`: hash-chained MCAP files with bounded chunks, checkpoints and rotation.
+
+Single-threaded: the recorder's writer thread owns it. Each file starts with a `Session`
+record and the artifacts in force (attachments), so every file audits on its own; its chain
+starts from the previous file's final hash, so a set of rotated files audits as one.
+"""
+
+from __future__ import annotations
+
+import os
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+
+from supervisor.recording import chain, schemas
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.encoding import CHECKPOINT_TOPIC, SESSION_TOPIC, Record
+from supervisor.recording.session import SessionInfo
+
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+PROFILE = "fleetsafe"
+
+
+def utc_stamp(ns: int) -> str:
+    """Sortable UTC stamp for file names: 20261212T074452.123Z."""
+    t = datetime.fromtimestamp(ns / 1e9, tz=UTC)
+    return t.strftime("%Y%m%dT%H%M%S.") + f"{t.microsecond // 1000:03d}Z"
+
+
+def file_name(prefix: str, session_start_ns: int, seq: int) -> str:
+    return f"{prefix}-{utc_stamp(session_start_ns)}-{seq:05d}.mcap"
+
+
+class LogWriter:
+    def __init__(
+        self,
+        config: RecorderConfig,
+        session: SessionInfo,
+        session_id: str,
+        start_ns: int,
+        key: bytes | None,
+    ) -> None:
+        self.config = config
+        self.session = session
+        self.session_id = session_id
+        self.start_ns = start_ns
+        self.key = key
+        self.files: list[Path] = []
+        self.records_written = 0
+        self._seq = -1
+        self._prev_hash = b""
+        self._stream: IO[bytes] | None = None
+        self._mcap: Writer | None = None
+        self._chain = chain.HashChain(b"")
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._file_start_ns = start_ns
+        config.directory.mkdir(parents=True, exist_ok=True)
+
+    # ------------------------------------------------------------------ files
+
+    def open_next(self, now_ns: int) -> Path:
+        self._seq += 1
+        path = self.config.directory / file_name(self.config.file_prefix, self.start_ns, self._seq)
+        self._stream = open(path, "xb")  # noqa: SIM115 - closed in _finish
+        self._mcap = Writer(
+            self._stream,
+            chunk_size=self.config.chunk_size_bytes,
+            compression=_COMPRESSION[self.config.compression],
+        )
+        self._mcap.start(profile=PROFILE, library="fleetsafe-recorder")
+        self._channels.clear()
+        self._schemas.clear()
+        self._chain = chain.HashChain(chain.genesis(self.session_id, self._seq, self._prev_hash))
+        self._file_start_ns = now_ns
+        prev = self.files[-1].name if self.files else ""
+        self.files.append(path)
+        msg = self.session.message(
+            self.session_id,
+            self._seq,
+            now_ns,
+            self.config.model_dump_json(),
+            prev,
+            self._prev_hash,
+        )
+        self.write((SESSION_TOPIC, now_ns, "Session", msg.SerializeToString()))
+        for art in self.session.artifacts:
+            self._mcap.add_attachment(now_ns, now_ns, art.attachment_name, art.media_type, art.data)
+        self._mcap.add_metadata(
+            "fleetsafe.session",
+            {
+                "session_id": self.session_id,
+                "file_seq": str(self._seq),
+                "supervisor_id": self.session.supervisor_id,
+                "supervisor_version": self.session.supervisor_version,
+                "signing_key_id": self.config.key_id() if self.key else "",
+                **{f"sha256:{a.attachment_name}": a.sha256 for a in self.session.artifacts},
+            },
+        )
+        self.flush(now_ns, 0)
+        return path
+
+    def _finish(self, now_ns: int, dropped: int) -> None:
+        if self._mcap is None or self._stream is None:
+            return
+        self.checkpoint(now_ns, dropped, final=True)
+        self._prev_hash = self._chain.head
+        self._mcap.finish()
+        self._stream.flush()
+        if self.config.fsync:
+            os.fsync(self._stream.fileno())
+        self._stream.close()
+        self._mcap = None
+        self._stream = None
+
+    def close(self, now_ns: int, dropped: int) -> None:
+        self._finish(now_ns, dropped)
+
+    def maybe_rotate(self, now_ns: int, dropped: int) -> bool:
+        if self._stream is None:
+            return False
+        too_big = self._stream.tell() >= self.config.rotate_max_bytes
+        too_old = (now_ns - self._file_start_ns) >= self.config.rotate_max_duration_s * 1e9
+        if not (too_big or too_old):
+            return False
+        self._finish(now_ns, dropped)
+        self.open_next(now_ns)
+        return True
+
+    # ------------------------------------------------------------------ records
+
+    def _channel(self, topic: str, message: str) -> int:
+        ch = self._channels.get(topic)
+        if ch is None:
+            assert self._mcap is not None
+            sid = self._schemas.get(message)
+            if sid is None:
+                sid = self._mcap.register_schema(
+                    schemas.full_name(message), "protobuf", schemas.SCHEMA_DATA
+                )
+                self._schemas[message] = sid
+            ch = self._mcap.register_channel(topic, "protobuf", sid)
+            self._channels[topic] = ch
+        return ch
+
+    def write(self, record: Record) -> None:
+        topic, log_time_ns, message, data = record
+        ch = self._channel(topic, message)
+        seq = self._chain.add(topic, log_time_ns, data)
+        assert self._mcap is not None
+        self._mcap.add_message(ch, log_time_ns, data, log_time_ns, sequence=seq)
+        self.records_written += 1
+
+    def checkpoint(self, now_ns: int, dropped: int, final: bool = False) -> None:
+        count, head = self._chain.count, self._chain.head
+        m: Any = schemas.CheckpointMsg(
+            record_count=count,
+            chain_sha256=head,
+            final=final,
+            dropped_total=dropped,
+            file_seq=self._seq,
+            stamp_ns=now_ns,
+        )
+        if self.key is not None:
+            m.key_id = self.config.key_id()
+            m.hmac_sha256 = chain.checkpoint_mac(self.key, count, head, final)
+        self.write((CHECKPOINT_TOPIC, now_ns, "Checkpoint", m.SerializeToString()))
+
+    def flush(self, now_ns: int, dropped: int) -> None:
+        """Checkpoint, close the chunk in progress and hand it to the OS (fsync if asked):
+        everything written so far survives a SIGKILL and verifies up to this checkpoint."""
+        if self._mcap is None or self._stream is None:
+            return
+        self.checkpoint(now_ns, dropped)
+        self._mcap.flush()
+        if self.config.fsync:
+            os.fsync(self._stream.fileno())
