@@ -1,0 +1,136 @@
+"""The fleet config: a TOML file validated into frozen models, with embedded defaults.
+
+`load_config(None)` reads the embedded `supervisor/data/fleet.toml`; a user file replaces it
+(sections it omits take the models' defaults). Errors name the file, the field and what was
+wrong, e.g. `fleet.toml: timeouts.pose_s: Input should be greater than 0.005`.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from supervisor.wire.keys import ID_PATTERN, NAMESPACE_PATTERN
+
+EMBEDDED = "fleet.toml"
+
+Seconds = Annotated[float, Field(gt=0.005, le=60.0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+XY = tuple[Finite, Finite]
+
+
+class Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class DroneConfig(Frozen):
+    id: str = Field(pattern=ID_PATTERN)
+    airframe: str = Field(default="cognifly-carbon", min_length=1, description="id or TOML path")
+    codec: Literal["json", "ros2"] = "json"
+    ros_namespace: str | None = Field(default=None, pattern=NAMESPACE_PATTERN)
+    key_file: Path | None = Field(default=None, description="HMAC key: sign outputs when set")
+
+    @model_validator(mode="after")
+    def _namespace(self) -> DroneConfig:
+        if self.codec == "ros2" and self.ros_namespace is None:
+            raise ValueError("ros_namespace: required when codec = 'ros2'")
+        return self
+
+
+class SourceConfig(Frozen):
+    id: str = Field(pattern=ID_PATTERN)
+    timeout_s: Seconds = 0.5
+    coverage_xy_m: tuple[XY, ...] | None = Field(
+        default=None, min_length=3, description="polygon the source sees; omitted: everywhere"
+    )
+    required: bool = True
+
+
+class TimeoutsConfig(Frozen):
+    pose_s: Seconds = 0.2
+    command_s: Seconds = 0.2
+    detection_s: Seconds = 0.5
+
+
+class ZenohConfig(Frozen):
+    mode: Literal["peer", "client", "router"] = "peer"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+
+
+class RecordingConfig(Frozen):
+    """Filled in by the recorder (supervisor/recording); `directory` unset records nothing."""
+
+    directory: Path | None = None
+
+
+class FleetConfig(Frozen):
+    supervisor_id: str = Field(default="sup-1", pattern=ID_PATTERN)
+    policy: str = Field(default="default", min_length=1, description="policy id or TOML path")
+    drones: tuple[DroneConfig, ...] = Field(default=(), max_length=100_000)
+    sources: tuple[SourceConfig, ...] = ()
+    timeouts: TimeoutsConfig = TimeoutsConfig()
+    watchdog_hz: Annotated[float, Field(ge=1.0, le=1000.0)] = 50.0
+    caps_interval_s: Seconds = Field(
+        default=0.1, description="caps per drone at most this often unless the binding changes"
+    )
+    caps_keepalive_s: Seconds = Field(default=0.5, description="caps at least this often")
+    hover_repeat_s: Seconds = Field(default=0.1, description="re-send hover/zero this often")
+    max_future_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.5
+    reject_log_interval_s: Annotated[float, Field(ge=0.0, le=3600.0)] = 5.0
+    zenoh: ZenohConfig = ZenohConfig()
+    recording: RecordingConfig = RecordingConfig()
+
+    @model_validator(mode="after")
+    def _unique(self) -> FleetConfig:
+        for name, ids in (
+            ("drones", [d.id for d in self.drones]),
+            ("sources", [s.id for s in self.sources]),
+            ("ros_namespace", [d.ros_namespace for d in self.drones if d.ros_namespace]),
+        ):
+            dup = sorted({i for i in ids if ids.count(i) > 1}) if len(set(ids)) != len(ids) else []
+            if dup:
+                raise ValueError(f"{name}: duplicate ids {dup[:5]}")
+        return self
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def _format(origin: str, exc: ValidationError) -> str:
+    lines = []
+    for e in exc.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        got = f" (got {e['input']!r:.60})" if e["type"] != "missing" and "input" in e else ""
+        lines.append(f"{origin}: {loc}: {e['msg']}{got}")
+    return "\n".join(lines)
+
+
+def parse_config(data: dict[str, Any], origin: str = "<config>") -> FleetConfig:
+    try:
+        return FleetConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format(origin, exc)) from None
+
+
+def load_config(path: str | Path | None = None) -> FleetConfig:
+    if path is None:
+        text = resources.files("supervisor").joinpath("data", EMBEDDED).read_text("utf-8")
+        origin = f"<embedded {EMBEDDED}>"
+    else:
+        origin = str(path)
+        try:
+            text = Path(path).read_text("utf-8")
+        except OSError as exc:
+            raise ConfigError(f"{origin}: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{origin}: not valid TOML: {exc}") from None
+    return parse_config(data, origin)

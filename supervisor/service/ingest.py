@@ -1,0 +1,114 @@
+"""Raw inputs → validated values → state arrays, in the decision loop's thread.
+
+Each item is decoded with its drone's codec (JSON or ROS 2 CDR). A refused payload is counted
+and logged by `Rejections`, marks the drone (or source) invalid, so that it is treated as stale
+until its next valid input, and is reported to the sink as `Rejected`. Nothing here raises.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from supervisor.core.inputs import Rejected
+from supervisor.core.state import DetectionState, FleetState
+from supervisor.service.config import FleetConfig
+from supervisor.service.inbox import Item
+from supervisor.service.rejections import Rejections
+from supervisor.service.sink import DecisionSink
+from supervisor.wire import json_codec, keys, ros2
+from supervisor.wire.errors import WireError
+
+
+class Ingest:
+    def __init__(
+        self,
+        config: FleetConfig,
+        fleet: FleetState,
+        detections: DetectionState,
+        rejections: Rejections,
+        sink: DecisionSink,
+    ) -> None:
+        self.fleet = fleet
+        self.detections = detections
+        self.rejections = rejections
+        self.sink = sink
+        self.max_future_ns = round(config.max_future_s * 1e9)
+        self.json_drones = {d.id for d in config.drones if d.codec == "json"}
+        self.ros_routes: dict[str, str] = {}  # ROS key -> drone id
+        for d in config.drones:
+            if d.codec == "ros2" and d.ros_namespace:
+                self.ros_routes[keys.ros_odom(d.ros_namespace)] = d.id
+                self.ros_routes[keys.ros_cmd_vel(d.ros_namespace)] = d.id
+        self.accepted = {"pose": 0, "cmd_vel": 0, "detections": 0}
+
+    def process(self, items: Sequence[Item]) -> list[int]:
+        """Apply `items` in arrival order; the rows of drones that got a valid command."""
+        served: list[int] = []
+        for kind, key, payload, recv_ns in items:
+            if kind == "detections":
+                self._detections(key, payload, recv_ns)
+                continue
+            i = self._drone_input(kind, key, payload, recv_ns)
+            if i is not None:
+                served.append(i)
+        return list(dict.fromkeys(served))
+
+    def _refuse(
+        self, kind: str, key: str, drone: str | None, src: str | None, e: WireError, now: int
+    ) -> None:
+        self.rejections.record(kind, key, e.field, str(e), now)
+        self.sink.on_input("rejected", key, now, Rejected(key, drone, src, f"{kind}: {e}"))
+
+    def _drone_input(self, kind: str, key: str, payload: bytes, recv_ns: int) -> int | None:
+        ros_id = self.ros_routes.get(key)
+        drone_id = ros_id if ros_id is not None else keys.drone_id_of(key)
+        if drone_id is None or drone_id not in self.fleet.index:
+            self._refuse(kind, key, drone_id, None, WireError("key", "unknown drone"), recv_ns)
+            return None
+        if ros_id is None and drone_id not in self.json_drones:
+            err = WireError("key", "this drone is configured for ROS 2 (codec = 'ros2')")
+            self._refuse(kind, key, drone_id, None, err, recv_ns)
+            return None
+        try:
+            if kind == "pose":
+                pose = (
+                    ros2.decode_odometry_pose(payload, drone_id, recv_ns, self.max_future_ns)
+                    if ros_id is not None
+                    else json_codec.decode_pose(payload, drone_id, recv_ns, self.max_future_ns)
+                )
+                self.fleet.apply_pose(pose, recv_ns)
+                self.accepted["pose"] += 1
+                self.sink.on_input("pose", key, recv_ns, pose)
+                return None
+            cmd = (
+                ros2.decode_twist_command(payload, drone_id, recv_ns)
+                if ros_id is not None
+                else json_codec.decode_command(payload, drone_id, recv_ns, self.max_future_ns)
+            )
+        except WireError as e:
+            if kind == "pose":
+                self.fleet.reject_pose(drone_id, str(e))
+            else:
+                self.fleet.reject_command(drone_id, str(e))
+            self._refuse(kind, key, drone_id, None, e, recv_ns)
+            # a refused command is still answered (with a zero), like any command
+            return None if kind == "pose" else self.fleet.index[drone_id]
+        i = self.fleet.apply_command(cmd, recv_ns)
+        self.accepted["cmd_vel"] += 1
+        self.sink.on_input("cmd_vel", key, recv_ns, cmd)
+        return i
+
+    def _detections(self, key: str, payload: bytes, recv_ns: int) -> None:
+        src = keys.source_id_of(key)
+        if src is None or not keys.valid_id(src):
+            self._refuse("detections", key, None, src, WireError("key", "bad source id"), recv_ns)
+            return
+        try:
+            frame = json_codec.decode_detections(payload, src, recv_ns, self.max_future_ns)
+        except WireError as e:
+            self.detections.reject(src)
+            self._refuse("detections", key, None, src, e, recv_ns)
+            return
+        self.detections.apply(frame, recv_ns)
+        self.accepted["detections"] += 1
+        self.sink.on_input("detections", key, recv_ns, frame)

@@ -1,0 +1,90 @@
+"""`fleetsafe run [--config FILE]`: the supervisor service until SIGINT or SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import signal
+import sys
+import threading
+from pathlib import Path
+from types import FrameType
+
+from profiles.loading import ProfileError
+from supervisor.service import setup
+from supervisor.service.config import ConfigError, FleetConfig, load_config
+from supervisor.service.sink import DecisionSink, NullSink
+from supervisor.service.supervisor import Supervisor
+from supervisor.service.zenoh_transport import ZenohTransport
+
+log = logging.getLogger("fleetsafe.service")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="fleet config TOML (default: embedded)")
+    parser.add_argument("--listen", action="append", help="zenoh endpoint to listen on")
+    parser.add_argument("--connect", action="append", help="zenoh endpoint to connect to")
+    parser.add_argument("--record", type=Path, metavar="DIR", help="write MCAP logs to DIR")
+    parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ...")
+
+
+def open_sink(config: FleetConfig) -> DecisionSink:
+    """The recorder when `[recording] directory` is set and supervisor.recording is installed."""
+    if config.recording.directory is None:
+        return NullSink()
+    try:
+        recording = importlib.import_module("supervisor.recording")
+    except ModuleNotFoundError:
+        log.warning("recording requested but supervisor.recording is not available")
+        return NullSink()
+    sink: DecisionSink = recording.open_sink(config)
+    return sink
+
+
+def _overrides(config: FleetConfig, args: argparse.Namespace) -> FleetConfig:
+    z = config.zenoh
+    if args.listen:
+        z = z.model_copy(update={"listen": tuple(args.listen)})
+    if args.connect:
+        z = z.model_copy(update={"connect": tuple(args.connect)})
+    update: dict[str, object] = {"zenoh": z}
+    if args.record is not None:
+        update["recording"] = config.recording.model_copy(update={"directory": args.record})
+    return config.model_copy(update=update)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(
+        level=getattr(logging, str(args.log_level).upper(), logging.INFO),
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        config = _overrides(load_config(args.config), args)
+        loaded = setup.load_model(config)  # every force cap computed before serving
+    except (ConfigError, ProfileError) as exc:
+        print(f"fleetsafe run: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    transport = ZenohTransport(config.zenoh)
+    try:
+        sup = Supervisor(config, transport, sink=open_sink(config), loaded=loaded)
+        sup.start()
+        print(
+            f"fleetsafe: supervisor {config.supervisor_id} ready on "
+            f"{', '.join(config.zenoh.listen) or 'no listener'} ({len(config.drones)} drones)",
+            flush=True,
+        )
+        while not stop.wait(0.5):
+            pass
+        log.info("stopping")
+        sup.stop()
+    finally:
+        transport.close()
+    return 0

@@ -1,0 +1,64 @@
+"""The status queryable's reply: what the supervisor serves, and how it is doing."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from supervisor.service.supervisor import Supervisor
+
+
+@dataclass
+class LoopStats:
+    iterations: int = 0
+    ticks: int = 0
+    errors: int = 0
+    inputs: int = 0
+    commands_served: int = 0
+    max_batch: int = 0
+    decide_ns_total: int = 0
+    publish_ns_total: int = 0
+
+    def record(self, n_inputs: int, n_served: int, decide_ns: int, publish_ns: int) -> None:
+        self.iterations += 1
+        self.inputs += n_inputs
+        self.commands_served += n_served
+        self.max_batch = max(self.max_batch, n_served)
+        self.decide_ns_total += decide_ns
+        self.publish_ns_total += publish_ns
+
+
+def status_json(sup: Supervisor) -> bytes:
+    s = sup.stats
+    now = sup.clock.now_ns()
+    it = max(s.iterations, 1)
+    body = {
+        "supervisor_id": sup.config.supervisor_id,
+        "uptime_s": (now - sup.started_ns) * 1e-9,
+        "drones": len(sup.fleet),
+        "sources": [src.id for src in sup.detections.sources],
+        "policy": sup.loaded.model.policy.id,
+        "airframes": list(sup.loaded.model.airframe_ids),
+        "profile_sha256": sup.loaded.hashes,
+        "watchdog_hz": sup.config.watchdog_hz,
+        "accepted": dict(sup.ingest.accepted),
+        "rejected": sup.rejections.summary(),
+        "published": {
+            "cmd_vel_limited": sup.outputs.published_limited,
+            "caps": sup.outputs.published_caps,
+        },
+        "loop": {
+            "iterations": s.iterations,
+            "ticks": s.ticks,
+            "errors": s.errors,
+            "commands_served": s.commands_served,
+            "max_commands_per_decide": s.max_batch,
+            "mean_decide_ms": s.decide_ns_total / it * 1e-6,
+            "mean_publish_ms": s.publish_ns_total / it * 1e-6,
+            "inbox_backlog": len(sup.inbox),
+            "inbox_dropped": sup.inbox.dropped,
+        },
+    }
+    return json.dumps(body, separators=(",", ":")).encode()

@@ -1,0 +1,101 @@
+"""The transport the service talks through, and an in-memory one for unit tests.
+
+`ZenohTransport` (zenoh_transport.py) is the real one. Callbacks receive (key, payload) and run
+on the transport's own threads: they must only enqueue.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Protocol
+
+Callback = Callable[[str, bytes], None]
+Put = Callable[[bytes], None]
+
+
+class Transport(Protocol):
+    def subscribe(self, key_expr: str, callback: Callback) -> None: ...
+
+    def publisher(self, key: str, cdr: bool = False) -> Put:
+        """A function publishing on `key` (declared once, reused per message); `cdr` marks
+        ROS 2 payloads (application/cdr) rather than JSON."""
+        ...
+
+    def queryable(self, key: str, reply: Callable[[], bytes]) -> None: ...
+
+    def liveliness_token(self, key: str) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def key_matches(key_expr: str, key: str) -> bool:
+    """Zenoh's `*` (one chunk) and `**` (any chunks) for the in-memory bus."""
+    pat, parts = key_expr.split("/"), key.split("/")
+
+    def match(i: int, j: int) -> bool:
+        if i == len(pat):
+            return j == len(parts)
+        if pat[i] == "**":
+            return any(match(i + 1, k) for k in range(j, len(parts) + 1))
+        if j == len(parts):
+            return False
+        return (pat[i] == "*" or pat[i] == parts[j]) and match(i + 1, j + 1)
+
+    return match(0, 0)
+
+
+class Bus:
+    """What in-memory transports share: subscriptions, queryables and tokens."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.subs: list[tuple[str, Callback]] = []
+        self.queryables: dict[str, Callable[[], bytes]] = {}
+        self.tokens: set[str] = set()
+
+    def put(self, key: str, payload: bytes) -> None:
+        with self.lock:
+            subs = [cb for expr, cb in self.subs if key_matches(expr, key)]
+        for cb in subs:
+            cb(key, payload)
+
+    def get(self, key: str) -> bytes | None:
+        reply = self.queryables.get(key)
+        return None if reply is None else reply()
+
+
+class InMemoryTransport:
+    """Delivers synchronously on the publisher's thread, like a zero-latency network."""
+
+    def __init__(self, bus: Bus | None = None) -> None:
+        self.bus = bus or Bus()
+        self._mine: list[tuple[str, Callback]] = []
+        self._tokens: list[str] = []
+        self._queryables: list[str] = []
+
+    def subscribe(self, key_expr: str, callback: Callback) -> None:
+        with self.bus.lock:
+            self.bus.subs.append((key_expr, callback))
+        self._mine.append((key_expr, callback))
+
+    def publisher(self, key: str, cdr: bool = False) -> Put:
+        bus = self.bus
+        return lambda payload: bus.put(key, payload)
+
+    def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
+        self.bus.queryables[key] = reply
+        self._queryables.append(key)
+
+    def liveliness_token(self, key: str) -> None:
+        self.bus.tokens.add(key)
+        self._tokens.append(key)
+
+    def close(self) -> None:
+        with self.bus.lock:
+            self.bus.subs = [s for s in self.bus.subs if s not in self._mine]
+        for k in self._tokens:
+            self.bus.tokens.discard(k)
+        for k in self._queryables:
+            self.bus.queryables.pop(k, None)
+        self._mine.clear()

@@ -1,0 +1,66 @@
+"""The real transport: one zenoh session, configured from the fleet config's `[zenoh]`."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from supervisor.service.config import ZenohConfig
+from supervisor.service.transport import Callback, Put
+
+JSON = zenoh.Encoding.APPLICATION_JSON
+CDR = zenoh.Encoding.APPLICATION_CDR
+
+
+def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(cfg.mode))
+    conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    return conf
+
+
+class ZenohTransport:
+    def __init__(self, cfg: ZenohConfig) -> None:
+        self.session = zenoh.open(zenoh_config(cfg))
+        self._entities: list[Any] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+
+    def subscribe(self, key_expr: str, callback: Callback) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        self._entities.append(self.session.declare_subscriber(key_expr, on_sample))
+
+    def publisher(self, key: str, cdr: bool = False) -> Put:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                key,
+                encoding=CDR if cdr else JSON,
+                congestion_control=zenoh.CongestionControl.DROP,
+            )
+            self._publishers[key] = pub
+        return pub.put
+
+    def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
+        def on_query(query: zenoh.Query) -> None:
+            query.reply(key, reply(), encoding=JSON)
+
+        self._entities.append(self.session.declare_queryable(key, on_query))
+
+    def liveliness_token(self, key: str) -> None:
+        self._entities.append(self.session.liveliness().declare_token(key))
+
+    def close(self) -> None:
+        for e in self._entities:
+            e.undeclare()
+        for p in self._publishers.values():
+            p.undeclare()
+        self._entities.clear()
+        self._publishers.clear()
+        self.session.close()

@@ -1,0 +1,214 @@
+"""JSON payloads (application/json): decoded and validated on arrival, encoded for output.
+
+Validation is hand-written on top of `json.loads` (a pydantic model per message would cost more
+than the decision itself). Every refusal names the field and what was wrong. Unknown members are
+ignored, so a client may add its own; missing, ill-typed, non-finite, wrong-length and
+out-of-range members are refused, and so is a stamp too far ahead of its arrival.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from supervisor.core.inputs import Detections, Person, Pose, Quat, Vec3, VelocityCommand
+from supervisor.wire import limits
+from supervisor.wire.errors import WireError
+
+
+def _reject_constant(name: str) -> float:
+    raise WireError("payload", f"non-finite number {name} is not JSON")
+
+
+def parse_object(payload: bytes) -> dict[str, Any]:
+    if len(payload) > limits.MAX_PAYLOAD_BYTES:
+        raise WireError("payload", f"{len(payload)} bytes exceeds {limits.MAX_PAYLOAD_BYTES}")
+    try:
+        obj = json.loads(payload, parse_constant=_reject_constant)
+    except WireError:
+        raise
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise WireError("payload", f"not JSON ({exc})") from None
+    if not isinstance(obj, dict):
+        raise WireError("payload", f"expected a JSON object, got {type(obj).__name__}")
+    return obj
+
+
+def _number(obj: dict[str, Any], name: str, path: str, bound: float) -> float:
+    v = obj[name]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise WireError(path, f"expected a number, got {type(v).__name__}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise WireError(path, "non-finite")
+    if abs(x) > bound:
+        raise WireError(path, f"{x:g} out of range ±{bound:g}")
+    return x
+
+
+def _vector(obj: dict[str, Any], name: str, path: str, n: int, bound: float) -> tuple[float, ...]:
+    v = obj.get(name)
+    if v is None:
+        raise WireError(path, "missing")
+    if not isinstance(v, list) or len(v) != n:
+        got = f"length {len(v)}" if isinstance(v, list) else type(v).__name__
+        raise WireError(path, f"expected a list of {n} numbers, got {got}")
+    out = []
+    for k, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise WireError(f"{path}[{k}]", f"expected a number, got {type(x).__name__}")
+        f = float(x)
+        if not math.isfinite(f):
+            raise WireError(f"{path}[{k}]", "non-finite")
+        if abs(f) > bound:
+            raise WireError(f"{path}[{k}]", f"{f:g} out of range ±{bound:g}")
+        out.append(f)
+    return tuple(out)
+
+
+def _vec3(obj: dict[str, Any], name: str, path: str, bound: float) -> Vec3:
+    x, y, z = _vector(obj, name, path, 3, bound)
+    return (x, y, z)
+
+
+def stamp(obj: dict[str, Any], recv_ns: int, max_future_ns: int) -> int:
+    v = obj.get("stamp_ns")
+    if v is None:
+        raise WireError("stamp_ns", "missing")
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise WireError("stamp_ns", f"expected an integer (ns since the epoch), got {v!r:.40}")
+    if v < 0:
+        raise WireError("stamp_ns", f"{v} is negative")
+    if v > recv_ns + max_future_ns:
+        ahead_s = (v - recv_ns) * 1e-9
+        raise WireError("stamp_ns", f"{ahead_s:.3f} s in the future (clock not synchronized?)")
+    return v
+
+
+def quaternion(obj: dict[str, Any], name: str = "orientation_wxyz") -> Quat:
+    w, x, y, z = _vector(obj, name, name, 4, 2.0)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if abs(norm - 1.0) > limits.QUATERNION_NORM_TOLERANCE:
+        raise WireError(name, f"norm {norm:.4f} is not 1 (expected a unit quaternion w, x, y, z)")
+    return (w, x, y, z)
+
+
+def decode_pose(
+    payload: bytes, drone_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
+) -> Pose:
+    obj = parse_object(payload)
+    return Pose(
+        drone_id=drone_id,
+        stamp_ns=stamp(obj, recv_ns, max_future_ns),
+        position_m=_vec3(obj, "position_m", "position_m", limits.MAX_POSITION_M),
+        orientation_wxyz=quaternion(obj),
+        velocity_mps=_vec3(obj, "velocity_mps", "velocity_mps", limits.MAX_SPEED_MPS),
+    )
+
+
+def decode_command(
+    payload: bytes, drone_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
+) -> VelocityCommand:
+    obj = parse_object(payload)
+    yaw = 0.0
+    if obj.get("yaw_rate_rps") is not None:
+        yaw = _number(obj, "yaw_rate_rps", "yaw_rate_rps", limits.MAX_YAW_RATE_RPS)
+    return VelocityCommand(
+        drone_id=drone_id,
+        stamp_ns=stamp(obj, recv_ns, max_future_ns),
+        velocity_mps=_vec3(obj, "velocity_mps", "velocity_mps", limits.MAX_SPEED_MPS),
+        yaw_rate_rps=yaw,
+    )
+
+
+def _person(p: Any, path: str) -> Person:
+    if not isinstance(p, dict):
+        raise WireError(path, f"expected an object, got {type(p).__name__}")
+    pid = p.get("id")
+    if isinstance(pid, int) and not isinstance(pid, bool):
+        pid = str(pid)
+    if not isinstance(pid, str) or not 0 < len(pid) <= limits.MAX_ID_LENGTH:
+        raise WireError(f"{path}.id", f"expected a string of 1..{limits.MAX_ID_LENGTH} characters")
+    velocity = None
+    if p.get("velocity_mps") is not None:
+        velocity = _vec3(p, "velocity_mps", f"{path}.velocity_mps", limits.MAX_SPEED_MPS)
+    height = None
+    if p.get("height_m") is not None:
+        height = _number(p, "height_m", f"{path}.height_m", limits.MAX_PERSON_HEIGHT_M)
+        if height <= 0.0:
+            raise WireError(f"{path}.height_m", f"{height:g} must be positive")
+    sigma = 0.0
+    if p.get("position_sigma_m") is not None:
+        sigma = _number(p, "position_sigma_m", f"{path}.position_sigma_m", 1e9)
+        if not 0.0 <= sigma <= limits.MAX_POSITION_SIGMA_M:
+            raise WireError(
+                f"{path}.position_sigma_m", f"{sigma:g} outside [0, {limits.MAX_POSITION_SIGMA_M}]"
+            )
+    return Person(
+        id=pid,
+        position_m=_vec3(p, "position_m", f"{path}.position_m", limits.MAX_POSITION_M),
+        velocity_mps=velocity,
+        height_m=height,
+        position_sigma_m=sigma,
+    )
+
+
+def decode_detections(
+    payload: bytes, source_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
+) -> Detections:
+    obj = parse_object(payload)
+    persons = obj.get("persons")
+    if not isinstance(persons, list):
+        raise WireError("persons", "missing or not a list ([] is a heartbeat)")
+    if len(persons) > limits.MAX_PERSONS_PER_FRAME:
+        raise WireError("persons", f"{len(persons)} exceeds {limits.MAX_PERSONS_PER_FRAME}")
+    return Detections(
+        source_id=source_id,
+        stamp_ns=stamp(obj, recv_ns, max_future_ns),
+        persons=tuple(_person(p, f"persons[{k}]") for k, p in enumerate(persons)),
+    )
+
+
+def finite_or_none(x: float) -> float | None:
+    """JSON has no infinity: an absent limit (inf) goes on the wire as null."""
+    return x if math.isfinite(x) else None
+
+
+def encode(fields: dict[str, Any]) -> bytes:
+    return json.dumps(fields, separators=(",", ":"), allow_nan=False).encode()
+
+
+def encode_pose(pose: Pose) -> bytes:
+    return encode(
+        {
+            "stamp_ns": pose.stamp_ns,
+            "position_m": list(pose.position_m),
+            "orientation_wxyz": list(pose.orientation_wxyz),
+            "velocity_mps": list(pose.velocity_mps),
+        }
+    )
+
+
+def encode_command(cmd: VelocityCommand) -> bytes:
+    return encode(
+        {
+            "stamp_ns": cmd.stamp_ns,
+            "velocity_mps": list(cmd.velocity_mps),
+            "yaw_rate_rps": cmd.yaw_rate_rps,
+        }
+    )
+
+
+def encode_detections(frame: Detections) -> bytes:
+    persons = []
+    for p in frame.persons:
+        d: dict[str, Any] = {"id": p.id, "position_m": list(p.position_m)}
+        if p.velocity_mps is not None:
+            d["velocity_mps"] = list(p.velocity_mps)
+        if p.height_m is not None:
+            d["height_m"] = p.height_m
+        if p.position_sigma_m:
+            d["position_sigma_m"] = p.position_sigma_m
+        persons.append(d)
+    return encode({"stamp_ns": frame.stamp_ns, "persons": persons})
