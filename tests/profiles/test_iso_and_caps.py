@@ -92,3 +92,16 @@ def test_impact_models_are_sorted_by_tilt() -> None:
                                                     reversed(airframe.impact_models)]}
     )  # fmt: skip
     assert [m.tilt_deg for m in swapped.impact_models] == [0.0, 45.0]
+
+
+def test_transient_multiplier_only_where_permitted() -> None:
+    airframe, regions, policy = _setup("paper-validation")
+    on = policy.model_copy(update={"transient_contact": True, "safety_factor": 2.0})
+    by_id = {r.id: r for r in regions.regions}
+    assert force_limit_n(by_id["chest"], on) == 140.0  # 140 · 2 / 2
+    assert force_limit_n(by_id["face"], on) == 32.5  # head: no transient doubling, 65 / 2
+    iso = iso_force_cap(airframe, by_id["chest"], force_limit_n(by_id["chest"], on))
+    assert iso.speed_mps == pytest.approx(1.70977, 1e-5)
+    transient = policy.model_copy(update={"transient_contact": True})
+    chest_280 = iso_force_cap(airframe, by_id["chest"], force_limit_n(by_id["chest"], transient))
+    assert chest_280.speed_mps == pytest.approx(3.41953, 1e-5)
