@@ -1,0 +1,101 @@
+"""`fleetsafe profile build|synth`: bench campaign -> airframe profile, or a synthetic campaign.
+
+fleetsafe profile build MANIFEST [-o OUT.toml] [--report DIR] [--conservative]
+fleetsafe profile synth OUTDIR [--config carbon-0 ...] [--trials N] [--seed S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from profiles.bench.errors import BenchError
+from profiles.bench.paper_rows import ROWS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="profile_command", metavar="{build,synth}", required=True)
+    b = sub.add_parser("build", help="process a bench campaign and write an airframe profile")
+    b.add_argument("manifest", type=Path, help="campaign manifest (TOML)")
+    b.add_argument(
+        "-o", "--output", type=Path, help="profile TOML (default: <id>.toml beside the manifest)"
+    )
+    b.add_argument("--report", type=Path, metavar="DIR", help="write DIR/report.html")
+    b.add_argument(
+        "--conservative",
+        action="store_true",
+        help="store the upper E_r and lower Δt prediction bounds, not the means",
+    )
+    b.add_argument("--confidence", type=float, default=0.95, help="one-sided bound level")
+    b.add_argument("--duration-model", choices=("constant", "poly"), default="constant")
+    b.add_argument("--max-degree", type=int, default=2, help="highest E_r(v) order tried")
+    b.add_argument(
+        "--skip-bad",
+        action="store_true",
+        help="report and skip trials that fail, instead of stopping",
+    )
+    s = sub.add_parser("synth", help="write a synthetic campaign (manifest, CSVs, truth)")
+    s.add_argument("outdir", type=Path)
+    s.add_argument(
+        "--config",
+        action="append",
+        choices=sorted(ROWS),
+        metavar="CONFIG",
+        help=f"paper row, repeatable for one airframe ({', '.join(ROWS)}); default carbon-0",
+    )
+    s.add_argument("--trials", type=int, default=4, help="trials per configuration")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--spread", type=float, default=1.0, help="scale of the table's SDs")
+
+
+def _build(args: argparse.Namespace) -> int:
+    from profiles.bench.build import build_profile, fits_table, profile_toml, results_table
+    from profiles.bench.params import FitParams
+    from profiles.bench.pipeline import process_campaign
+
+    fit = FitParams(
+        conservative=args.conservative,
+        confidence=args.confidence,
+        duration_model=args.duration_model,
+        max_degree=args.max_degree,
+    )
+    campaign = process_campaign(args.manifest, skip_bad=args.skip_bad)
+    for err in campaign.skipped:
+        print(f"skipped: {err}", file=sys.stderr)
+    profile, confs = build_profile(campaign, fit)
+    print(results_table(confs))
+    print()
+    print(fits_table(confs))
+    out = args.output or args.manifest.parent / f"{profile.id}.toml"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(profile_toml(profile, args.manifest), encoding="utf-8")
+    kind = "conservative bounds" if args.conservative else "mean fits"
+    print(f"\nwrote {out} ({profile.id}, {len(profile.impact_models)} impact model(s), {kind})")
+    if args.report is not None:
+        from profiles.bench.params import PipelineParams
+        from profiles.bench.report import write_report
+
+        path = write_report(args.report, campaign, confs, PipelineParams(), fit)
+        print(f"wrote {path}")
+    return 0
+
+
+def _synth(args: argparse.Namespace) -> int:
+    from profiles.bench.synth import write_campaign
+
+    configs = args.config or ["carbon-0"]
+    path = write_campaign(args.outdir, configs, args.trials, args.seed, spread=args.spread)
+    print(
+        f"wrote {path} ({len(configs) * args.trials} trials of {', '.join(configs)}; "
+        f"truth in {path.parent / 'truth.toml'})"
+    )
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        return _build(args) if args.profile_command == "build" else _synth(args)
+    except (BenchError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
