@@ -1,0 +1,194 @@
+"""One pass over a log: rebuild the core, replay the inputs, re-decide every logged batch.
+
+`LogReplay.run(visitor)` reads each file in turn (truncation tolerant), decodes with the
+log's own schemas, applies inputs to the state exactly as the service did (same values, same
+`recv_ns`, same order) and, at the first logged row of each decision batch, calls `decide` at
+the logged decision time. The visitor sees every raw message (for the hash chain), every
+input, and every logged decision next to its recomputed batch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from replay.decode import InputValue, SchemaDecoder, to_input
+from replay.logsession import Core, build_core
+from replay.reader import LogMessage, LogReader, ReadReport
+from supervisor.core.decision import DecisionBatch
+from supervisor.core.engine import decide
+from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
+
+# Decision fields compared between the log and the recomputation (exact, NaN equals NaN).
+SCALAR_FIELDS = (
+    "cap_mps",
+    "binding_code",
+    "flags",
+    "platform_cap_mps",
+    "zone_cap_mps",
+    "force_cap_mps",
+    "separation_cap_mps",
+    "limited_yaw_rate_rps",
+    "command_stamp_ns",
+    "pose_stamp_ns",
+    "nearest_distance_m",
+    "impact_tilt_deg",
+    "tilt_deg",
+    "model_index",
+    "nearest_person_id",
+    "nearest_source_id",
+    "body_region",
+    "zone_id",
+    "stale_source_id",
+)
+
+
+def recomputed_fields(batch: DecisionBatch, i: int) -> dict[str, Any]:
+    p = int(batch.nearest_person[i])
+    z = int(batch.zone_index[i])
+    s = int(batch.stale_source[i])
+    lim = batch.limited_velocity_mps[i]
+    cmd = batch.command_velocity_mps[i]
+    return {
+        "cap_mps": float(batch.cap_mps[i]),
+        "binding_code": int(batch.binding[i]),
+        "flags": int(batch.flags[i]),
+        "platform_cap_mps": float(batch.platform_cap_mps[i]),
+        "zone_cap_mps": float(batch.zone_cap_mps[i]),
+        "force_cap_mps": float(batch.force_cap_mps[i]),
+        "separation_cap_mps": float(batch.separation_cap_mps[i]),
+        "limited_yaw_rate_rps": float(batch.limited_yaw_rate_rps[i]),
+        "command_stamp_ns": int(batch.command_stamp_ns[i]),
+        "pose_stamp_ns": int(batch.pose_stamp_ns[i]),
+        "nearest_distance_m": float(batch.nearest_distance_m[i]),
+        "impact_tilt_deg": float(batch.impact_tilt_deg[i]),
+        "tilt_deg": float(batch.tilt_deg[i]),
+        "model_index": int(batch.model_index[i]),
+        "nearest_person_id": batch.person_ids[p] if p >= 0 else "",
+        "nearest_source_id": batch.person_sources[p] if p >= 0 else "",
+        "body_region": batch.region_ids[int(batch.region_index[i])],
+        "zone_id": batch.zone_ids[z] if z >= 0 else "",
+        "stale_source_id": batch.source_ids[s] if s >= 0 else "",
+        "limited_velocity_mps": (float(lim[0]), float(lim[1]), float(lim[2])),
+        "command_velocity_mps": (float(cmd[0]), float(cmd[1]), float(cmd[2])),
+    }
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return bool(a == b)
+
+
+def decision_diff(logged: Any, batch: DecisionBatch, i: int) -> dict[str, tuple[Any, Any]]:
+    """Fields where the logged decision differs from the recomputed row: name -> (log, new)."""
+    new = recomputed_fields(batch, i)
+    out: dict[str, tuple[Any, Any]] = {}
+    for name in SCALAR_FIELDS:
+        old = getattr(logged, name)
+        if not _same(old, new[name]):
+            out[name] = (old, new[name])
+    for name in ("limited_velocity_mps", "command_velocity_mps"):
+        v = getattr(logged, name)
+        old3 = (v.x, v.y, v.z)
+        if not all(_same(a, b) for a, b in zip(old3, new[name], strict=True)):
+            out[name] = (old3, new[name])
+    if logged.drone_id != batch.drone_ids[i]:
+        out["drone_id"] = (logged.drone_id, batch.drone_ids[i])
+    return out
+
+
+class Visitor(Protocol):
+    def on_file(self, path: Path, reader: LogReader) -> None: ...
+    def on_message(self, msg: LogMessage) -> None: ...
+    def on_session(self, session: Any, core: Core | None, error: str | None) -> None: ...
+    def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None: ...
+    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None: ...
+    def on_checkpoint(self, checkpoint: Any) -> None: ...
+    def on_file_end(self, path: Path, report: ReadReport) -> None: ...
+
+
+class NullVisitor:
+    def on_file(self, path: Path, reader: LogReader) -> None: ...
+    def on_message(self, msg: LogMessage) -> None: ...
+    def on_session(self, session: Any, core: Core | None, error: str | None) -> None: ...
+    def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None: ...
+    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None: ...
+    def on_checkpoint(self, checkpoint: Any) -> None: ...
+    def on_file_end(self, path: Path, report: ReadReport) -> None: ...
+
+
+def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
+    """Exactly what the service does with each input (see supervisor.service.sink)."""
+    if isinstance(value, Pose):
+        if value.drone_id in core.fleet.index:
+            core.fleet.apply_pose(value, recv_ns)
+    elif isinstance(value, VelocityCommand):
+        if value.drone_id in core.fleet.index:
+            core.fleet.apply_command(value, recv_ns)
+    elif isinstance(value, Detections):
+        core.detections.apply(value, recv_ns)
+    elif isinstance(value, Rejected):
+        key = value.key
+        if value.drone_id in core.fleet.index and key.endswith("/pose"):
+            core.fleet.reject_pose(value.drone_id, value.reason)
+        elif value.drone_id in core.fleet.index and key.endswith("/cmd_vel"):
+            core.fleet.reject_command(value.drone_id, value.reason)
+        elif value.source_id is not None and "/detections/" in key:
+            core.detections.reject(value.source_id)
+
+
+@dataclass
+class LogReplay:
+    paths: Sequence[Path]
+    decoder: SchemaDecoder = field(default_factory=SchemaDecoder)
+    reports: list[ReadReport] = field(default_factory=list)
+
+    def run(self, visitor: Visitor) -> None:
+        core: Core | None = None
+        session_id = None
+        for path in self.paths:
+            with open(path, "rb") as f:
+                reader = LogReader(f)
+                visitor.on_file(Path(path), reader)
+                batch_seq = -1
+                batch: DecisionBatch | None = None
+                for msg in reader.messages():
+                    visitor.on_message(msg)
+                    short = msg.schema.rsplit(".", 1)[-1]
+                    m = self.decoder.decode(msg.schema, msg.data, reader.schema_data)
+                    if short == "Decision":
+                        if core is not None and m.batch_seq != batch_seq:
+                            batch_seq = m.batch_seq
+                            det = core.detections.snapshot(m.stamp_ns)
+                            batch = decide(core.model, core.fleet, det, m.stamp_ns, core.timeouts)
+                        visitor.on_decision(m, batch if core is not None else None, core)
+                    elif short == "Checkpoint":
+                        visitor.on_checkpoint(m)
+                    elif short == "Session":
+                        if m.session_id != session_id or core is None:
+                            # a new session (not a rotation of the one in progress): new state
+                            session_id, core = m.session_id, None
+                        error = None
+                        if core is None:
+                            core, error = self._core(m, reader)
+                        visitor.on_session(m, core, error)
+                    elif core is not None:
+                        inp = to_input(msg.schema, m)
+                        if inp is not None:
+                            apply_input(core, *inp)
+                            visitor.on_input(*inp, core)
+                self.reports.append(reader.report)
+                visitor.on_file_end(Path(path), reader.report)
+
+    def _core(self, session: Any, reader: LogReader) -> tuple[Core | None, str | None]:
+        from replay.logsession import SessionError
+
+        try:
+            # attachments precede the first chunk; read lazily in case a writer reorders them
+            return build_core(session, reader.attachments), None
+        except (SessionError, ValueError) as exc:
+            return None, str(exc)

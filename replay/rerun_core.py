@@ -1,0 +1,90 @@
+"""`fleetsafe replay LOG...`: re-run a log's inputs through the current core and diff.
+
+Deterministic: the core is driven in log time (each batch is re-decided at its logged
+`now_ns`), never a clock. Exit 0 when every logged decision is reproduced exactly, 1 on any
+difference, 2 when the log cannot be replayed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from replay.logsession import Core
+from replay.reader import ReadReport
+from replay.recompute import LogReplay, NullVisitor, decision_diff
+from supervisor.core.decision import DecisionBatch
+
+
+@dataclass
+class Diff:
+    stamp_ns: int
+    drone_id: str
+    fields: dict[str, tuple[Any, Any]]
+
+
+@dataclass
+class ReplayResult:
+    decisions: int = 0
+    diffs: list[Diff] = field(default_factory=list)
+    n_diff: int = 0
+    errors: list[str] = field(default_factory=list)
+    reports: list[ReadReport] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.n_diff == 0 and not self.errors and self.decisions > 0
+
+
+class _DiffVisitor(NullVisitor):
+    def __init__(self, result: ReplayResult, keep: int) -> None:
+        self.result = result
+        self.keep = keep
+
+    def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
+        if error:
+            self.result.errors.append(error)
+
+    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None:
+        r = self.result
+        r.decisions += 1
+        if batch is None:
+            r.n_diff += 1
+            return
+        row = int(logged.row)
+        d = decision_diff(logged, batch, row) if row < len(batch) else {"row": (row, len(batch))}
+        if d:
+            r.n_diff += 1
+            if len(r.diffs) < self.keep:
+                r.diffs.append(Diff(logged.stamp_ns, logged.drone_id, d))
+
+
+def replay_logs(paths: list[Path], keep: int = 20) -> ReplayResult:
+    result = ReplayResult()
+    rep = LogReplay(paths)
+    rep.run(_DiffVisitor(result, keep))
+    result.reports = rep.reports
+    return result
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="MCAP files, in order")
+    parser.add_argument("--show", type=int, default=10, help="differences to print")
+
+
+def run(args: argparse.Namespace) -> int:
+    result = replay_logs(list(args.logs), keep=args.show)
+    for p, rep in zip(args.logs, result.reports, strict=False):
+        print(f"{p}: {rep.summary()}")
+    for e in result.errors:
+        print(f"error: {e}")
+    for d in result.diffs:
+        fields = ", ".join(f"{k}: log {a!r} != now {b!r}" for k, (a, b) in d.fields.items())
+        print(f"  {d.stamp_ns} {d.drone_id}: {fields}")
+    same = result.decisions - result.n_diff
+    print(f"replayed {result.decisions} decisions: {same} identical, {result.n_diff} different")
+    if result.errors or result.decisions == 0:
+        return 2
+    return 0 if result.ok else 1
