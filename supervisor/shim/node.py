@@ -23,7 +23,7 @@ import zenoh
 
 from supervisor.shim import envelope as env
 from supervisor.shim.autopilot import Autopilot, apply
-from supervisor.shim.watchdog import COMMAND, Setpoint, Watchdog
+from supervisor.shim.watchdog import COMMAND, HOVER_TTL, Setpoint, Watchdog
 
 log = logging.getLogger("fleetsafe.shim")
 
@@ -78,6 +78,8 @@ class ShimNode:
         self.ticks = 0
         self.hover_ticks = 0
         self.last_setpoint: Setpoint | None = None
+        # last command received -> first hover tick, on the shim's own clock (bound: TTL + tick)
+        self.ttl_hover_after_ns: int | None = None
         drone_id = watchdog.drone_id
         self._status_pub = session.declare_publisher(status_key(drone_id))
         self._subs = [
@@ -109,6 +111,9 @@ class ShimNode:
         previous = self.last_setpoint
         if previous is not None and previous.hover != setpoint.hover:
             if setpoint.hover:
+                last = self.watchdog.last_received_ns()
+                if setpoint.reason == HOVER_TTL and last is not None:
+                    self.ttl_hover_after_ns = now_ns - last
                 log.warning("hover: %s", setpoint.reason)
             else:
                 log.warning("commands resumed from %s", setpoint.supervisor_id)
@@ -128,6 +133,9 @@ class ShimNode:
             mode=("hover" if sp is None or sp.hover else COMMAND),
             reason=(sp.reason if sp is not None else ""),
             clamped=(sp.clamped if sp is not None else False),
+            ttl_hover_after_ms=(
+                None if self.ttl_hover_after_ns is None else self.ttl_hover_after_ns / 1e6
+            ),
         )
         return status
 

@@ -159,6 +159,10 @@ class Watchdog:
         self.caps_refusals[opened.reason] += 1
         return opened
 
+    def last_received_ns(self) -> int | None:
+        """Monotonic receive time of the newest accepted command, from any supervisor."""
+        return max((t for _, t in self.commands.values()), default=None)
+
     def caps_limit_mps(self, now_ns: int) -> float | None:
         """The lowest fresh cap over supervisors; else the last cap received; None if never."""
         fresh = [c.cap_mps for c, t in self.caps.values() if now_ns - t <= self.config.caps_hold_ns]

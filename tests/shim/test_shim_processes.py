@@ -37,7 +37,8 @@ TICK_HZ = 20.0
 TICK_MS = 1000.0 / TICK_HZ
 # Transport and scheduling slack on a shared 2-core machine: the setpoint still has to travel
 # shim -> this process over zenoh, and the last command's receive time is observed here.
-SLACK_MS = 60.0
+SLACK_MS = 100.0
+JITTER_MS = 10.0  # the tick's own scheduling jitter
 
 
 def make_key(tmp_path: Path, drone_id: str) -> tuple[Path, bytes]:
@@ -105,12 +106,18 @@ def test_kill_9_supervisor_every_drone_hovers_within_ttl_plus_one_tick(tmp_path:
         assert after_last_ms <= TTL_MS + TICK_MS + SLACK_MS
         assert after_last_ms >= TTL_MS - TICK_MS, "hovered before the TTL expired"
         # once hovering, it stays hovering, and the stream goes on at the tick rate
-        assert all(s["hover"] for t, s in sps if t >= t_hover)
+        assert all(s["hover"] for t, s in sps if t >= t_hover), "resumed after the hover"
         before = [s for t, s in sps if t < t_kill and not s["hover"]]
-        assert before[-1]["velocity_mps"] == [1.0, 0.5, 0.0]
+        assert before[-1]["velocity_mps"] == [1.0, 0.5, 0.0], before[-1]
         status = json.loads(out)
-        assert status["accepted"] > 10 and status["refusals"] == {}
-        assert status["mode"] == "hover" and status["reason"] == "ttl_expired"
+        # A peer mesh may deliver a sample twice while links form; the copy is refused as a replay.
+        assert status["accepted"] > 10, status
+        assert set(status["refusals"]) <= {"replayed"}, status
+        assert status["mode"] == "hover" and status["reason"] == "ttl_expired", status
+        # the same interval on the shim's own clock, without the transport: TTL < it <= TTL + tick
+        own_ms = status["ttl_hover_after_ms"]
+        print(f"{d}: on the shim's clock, hover {own_ms:.1f} ms after the last command")
+        assert TTL_MS < own_ms <= TTL_MS + TICK_MS + JITTER_MS
 
 
 def test_command_over_the_cap_is_clamped(tmp_path: Path) -> None:
