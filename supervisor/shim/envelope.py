@@ -53,6 +53,7 @@ KIND_LIMITED = "cmd_vel_limited"
 KIND_CAPS = "caps"
 MAC_FIELD = "mac"
 MAC_HEX_LENGTH = 64
+MAX_PAYLOAD_BYTES = 4096  # a limited command is about 300 bytes; caps under 1 KiB
 
 LIMITED_FIELDS = (
     "drone_id",
@@ -69,7 +70,7 @@ LIMITED_FIELDS = (
 CAPS_FIELDS = ("drone_id", "supervisor_id", "seq", "stamp_ns", "cap_mps")
 
 # Refusal reasons. Envelope-level ones are decided here; the watchdog adds the stateful ones.
-MALFORMED = "malformed"  # not JSON, not an object, missing or ill-typed member, non-finite
+MALFORMED = "malformed"  # not JSON, not an object, too large, missing/ill-typed member, non-finite
 MISSING_MAC = "missing_mac"  # a key is configured but the message carries no mac
 BAD_MAC = "bad_mac"  # forged, tampered, signed with another key or for another key expression
 WRONG_DRONE = "wrong_drone"  # drone_id is not this drone
@@ -179,9 +180,11 @@ def _key_list(key: Keys) -> list[bytes] | None:
 
 
 def _authenticate(payload: bytes, keys: Keys, drone_id: str, kind: str) -> dict[str, Any] | Refusal:
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        return Refusal(MALFORMED, f"{len(payload)} bytes, over {MAX_PAYLOAD_BYTES}")
     try:
         obj = json.loads(payload)
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, RecursionError) as exc:
         return Refusal(MALFORMED, f"not JSON: {exc.__class__.__name__}")
     if not isinstance(obj, dict):
         return Refusal(MALFORMED, "not a JSON object")
@@ -196,8 +199,8 @@ def _authenticate(payload: bytes, keys: Keys, drone_id: str, kind: str) -> dict[
             return Refusal(BAD_MAC, "mac is not 64 hex digits", sid)
         try:
             data = mac_input(obj, drone_id, kind)
-        except ValueError:
-            return Refusal(MALFORMED, "non-finite number", sid)
+        except (ValueError, RecursionError) as exc:
+            return Refusal(MALFORMED, f"not canonical JSON: {exc.__class__.__name__}", sid)
         expected = [hmac.new(k, data, hashlib.sha256).hexdigest() for k in key_list]
         # compare against every key (rotation) without short-circuiting on the first match
         ok = False

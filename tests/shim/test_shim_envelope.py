@@ -7,6 +7,8 @@ import hmac
 import json
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from supervisor.shim import envelope as env
 
@@ -151,3 +153,31 @@ def test_caps_round_trip() -> None:
     tampered["caps_mps"]["force"] = 9.0
     refused = env.open_caps(json.dumps(tampered).encode(), KEY, "d1")
     assert isinstance(refused, env.Refusal) and refused.reason == env.BAD_MAC
+
+
+@settings(max_examples=300, deadline=None)
+@given(position=st.integers(min_value=0), value=st.integers(min_value=0, max_value=255))
+def test_any_byte_change_is_refused_or_means_the_same(position: int, value: int) -> None:
+    payload = bytearray(env.seal(fields(), KEY))
+    i = position % len(payload)
+    payload[i] = value
+    result = env.open_envelope(bytes(payload), KEY, "d1")
+    if isinstance(result, env.LimitedCommand):  # e.g. a mac hex digit changed to upper case
+        assert result == env.open_envelope(env.seal(fields(), KEY), KEY, "d1")
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"[" * 3000,
+        b'{"mac":"' + b"0" * 64 + b'","x":' + b"[" * 990 + b"]" * 990 + b"}",
+        b" " * (env.MAX_PAYLOAD_BYTES + 1),
+        b'{"seq":' + b"9" * 5000 + b"}",
+    ],
+)
+def test_hostile_payloads_are_refused_not_exceptions(payload: bytes) -> None:
+    for key in (KEY, None):
+        result = env.open_envelope(payload, key, "d1")
+        # how deep json can nest depends on the stack left: malformed, or refused for its content
+        assert isinstance(result, env.Refusal), result
+        assert result.reason in (env.MALFORMED, env.WRONG_DRONE, env.BAD_MAC)
