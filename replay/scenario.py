@@ -1,6 +1,7 @@
 """A deterministic synthetic fleet: the paper's validation scene, driven through the core.
 
-Drones fly a force field between two attraction points at each end of a hall, past people who
+Drones fly a force field between two attraction points at each end of a hall (policy:
+warehouse-altitude, one lane in its slow main aisle), past people who
 repel them; a detector reports the people at 10 Hz. The checked-in regression scenario,
 the SIGKILL test and the benchmarks all drive the core and a sink with it, in whatever time the
 caller gives (a ManualClock for deterministic logs, the system clock for a live recorder).
@@ -27,7 +28,8 @@ from supervisor.recording.session import Artifact, SessionInfo
 from supervisor.service.sink import DecisionSink
 
 HALL_M = (30.0, 16.0)
-PERSONS_M = ((10.0, 6.0, 0.0), (15.0, 10.0, 0.0), (20.0, 5.5, 0.0))
+END_X_M = (7.5, 29.0)  # clear of the warehouse policy's no-fly packing station
+PERSONS_M = ((12.0, 6.0, 0.0), (17.0, 10.0, 0.0), (22.0, 4.0, 0.0))
 SEC = 1_000_000_000
 
 
@@ -37,7 +39,7 @@ class ScenarioSpec:
     rate_hz: float = 50.0
     detection_rate_hz: float = 10.0
     airframe: str = "cognifly-carbon"
-    policy: str = "paper-validation"
+    policy: str = "warehouse-altitude"
     seed: int = 7
     faults: bool = True  # pose dropout at 4 s, detector silent at 6 s, bad command at 2 s
 
@@ -62,9 +64,10 @@ class SyntheticFleet:
         self.timeouts = Timeouts()
         rng = np.random.default_rng(spec.seed)
         lane_y = np.linspace(2.0, HALL_M[1] - 2.0, n) if n > 1 else np.array([HALL_M[1] / 2])
-        self.pos_m = np.column_stack([rng.uniform(1.0, 4.0, n), lane_y, np.full(n, 1.3)])
+        start_x = rng.uniform(END_X_M[0], END_X_M[0] + 2.0, n)
+        self.pos_m = np.column_stack([start_x, lane_y, np.full(n, 1.3)])
         self.vel_mps = np.zeros((n, 3))
-        self.target_x_m = np.full(n, HALL_M[0] - 1.0)
+        self.target_x_m = np.full(n, END_X_M[1])
         self.dt_s = 1.0 / spec.rate_hz
         self.tick = 0
         self._det_every = max(1, round(spec.rate_hz / spec.detection_rate_hz))
@@ -147,7 +150,7 @@ class SyntheticFleet:
         self.vel_mps += (batch.limited_velocity_mps - self.vel_mps) * alpha
         self.pos_m += self.vel_mps * self.dt_s
         at_end = np.abs(self.pos_m[:, 0] - self.target_x_m) < 0.5
-        self.target_x_m = np.where(at_end, HALL_M[0] - self.target_x_m, self.target_x_m)
+        self.target_x_m = np.where(at_end, sum(END_X_M) - self.target_x_m, self.target_x_m)
 
 
 def _t3(v: np.ndarray) -> tuple[float, float, float]:
