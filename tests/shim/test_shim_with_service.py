@@ -1,0 +1,135 @@
+"""The shim against the real supervisor service (`fleetsafe run`), each in its own process.
+
+This process is the zenoh hub and plays the planner: pose and velocity commands for d1 at 50 Hz.
+The supervisor seals its limited commands and caps with d1's key; the shim must accept both,
+apply them, and hover within TTL + one tick of the supervisor's kill -9.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from supervisor.shim.keys import write_key_file
+from tests.shim.shim_testkit import (
+    Recorder,
+    free_port,
+    hub_config,
+    reap,
+    shim_args,
+    spawn,
+    stop,
+    wait_for,
+)
+
+pytest.importorskip("supervisor.service.main")
+
+TTL_MS, TICK_MS, SLACK_MS, JITTER_MS = 250.0, 50.0, 100.0, 10.0
+
+
+def planner(hub: zenoh.Session, halt: threading.Event) -> None:
+    pose = hub.declare_publisher("fleetsafe/drone/d1/pose")
+    cmd = hub.declare_publisher("fleetsafe/drone/d1/cmd_vel")
+    try:
+        while not halt.is_set():
+            now = time.time_ns()
+            pose.put(
+                json.dumps(
+                    {
+                        "stamp_ns": now,
+                        "position_m": [2.0, 2.0, 1.5],
+                        "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
+                        "velocity_mps": [0.4, 0.0, 0.0],
+                    }
+                )
+            )
+            cmd.put(json.dumps({"stamp_ns": now, "velocity_mps": [0.4, 0.0, 0.0]}))
+            halt.wait(0.02)
+    finally:
+        pose.undeclare()
+        cmd.undeclare()
+
+
+def test_real_supervisor_kill_9_and_sealed_caps(tmp_path: Path) -> None:
+    hub_port, sup_port = free_port(), free_port()
+    key_file = tmp_path / "d1.key"
+    write_key_file(key_file, os.urandom(32))
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(
+        'supervisor_id = "sup-test"\npolicy = "default"\n'
+        f'[[drones]]\nid = "d1"\nairframe = "cognifly-carbon"\nkey_file = "{key_file}"\n'
+    )
+    rec = Recorder()
+    halt = threading.Event()
+    with zenoh.open(hub_config(hub_port)) as hub:
+        subs = [
+            hub.declare_subscriber("fleetsafe/sim/d1/setpoint", rec),
+            hub.declare_subscriber("fleetsafe/drone/d1/cmd_vel_limited", rec),
+        ]
+        shim = spawn(shim_args("d1", key_file, hub_port), tmp_path / "shim.log")
+        sup = spawn(
+            [
+                *("-m", "supervisor.cli", "run", "--config", str(fleet)),
+                *(
+                    "--listen",
+                    f"tcp/127.0.0.1:{sup_port}",
+                    "--connect",
+                    f"tcp/127.0.0.1:{hub_port}",
+                ),
+                *("--log-level", "WARNING"),
+            ],
+            tmp_path / "sup.log",
+        )
+        thread = threading.Thread(target=planner, args=(hub, halt), daemon=True)
+        thread.start()
+        try:
+
+            def applied() -> list[dict[str, object]]:
+                return [s for _, s in rec.get("fleetsafe/sim/d1/setpoint") if not s["hover"]]
+
+            ok = wait_for(lambda: len(applied()) >= 10, 30.0)
+            assert ok, (tmp_path / "sup.log").read_text()[-2000:] + (
+                tmp_path / "shim.log"
+            ).read_text()
+            t_kill = time.monotonic_ns()
+            os.kill(sup.pid, signal.SIGKILL)
+            reap(sup)
+            assert wait_for(
+                lambda: any(
+                    t > t_kill and s["hover"] for t, s in rec.get("fleetsafe/sim/d1/setpoint")
+                ),
+                3.0,
+            )
+            time.sleep(0.1)
+        finally:
+            halt.set()
+            thread.join(2)
+            reap(sup)
+            out = stop(shim)
+        for s in subs:
+            s.undeclare()
+    limited = rec.get("fleetsafe/drone/d1/cmd_vel_limited")
+    caps_in_commands = max(m["cap_mps"] for _, m in limited)
+    for s in applied():
+        assert math.hypot(*s["velocity_mps"]) <= caps_in_commands + 1e-9
+    t_hover = min(t for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t > t_kill and s["hover"])
+    after_last_ms = (t_hover - max(t for t, _ in limited)) / 1e6
+    status = json.loads(out)
+    own_ms = status["ttl_hover_after_ms"]
+    print(
+        f"\nreal supervisor: {len(limited)} sealed limited commands, {status['accepted_caps']} "
+        f"sealed caps accepted; after kill -9 hover {after_last_ms:.1f} ms after the last command "
+        f"({own_ms:.1f} ms on the shim's clock)"
+    )
+    assert status["accepted"] >= 10 and status["accepted_caps"] >= 1, status
+    assert status["caps_refusals"] == {} and set(status["refusals"]) <= {"replayed"}, status
+    assert after_last_ms <= TTL_MS + TICK_MS + SLACK_MS
+    assert TTL_MS < own_ms <= TTL_MS + TICK_MS + JITTER_MS
