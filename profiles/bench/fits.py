@@ -3,8 +3,9 @@
 Order selection. Orders 0..`max_degree` are tried, but only those leaving at least
 `min_residual_dof` residual degrees of freedom (n >= order + 1 + min_residual_dof; with the
 paper's n = 4 and the default 2, that is a line at most). Among them the order with the
-smallest leave-one-out error (PRESS, from the hat matrix: e_i / (1 − h_ii)) wins; ties go to
-the lower order. The paper recommends a material-specific constant for Δt, our default.
+smallest leave-one-out error (mean |e_i / (1 − h_ii)|, from the hat matrix) wins, except that
+the lowest order within 5 % of that error is preferred (parsimony). The paper recommends a
+material-specific constant for Δt, our default.
 
 Quality. R² = 1 − SS_res/SS_tot and the mean
 absolute error MAE are reported, with the leave-one-out MAE. R² is None for a constant
@@ -32,6 +33,7 @@ from scipy.stats import t as student_t
 from profiles.bench.errors import FitError
 
 GRID = 33
+PARSIMONY = 0.05  # a higher order must cut the leave-one-out error by more than 5 %
 
 
 def _design(x: np.ndarray, degree: int) -> np.ndarray:
@@ -109,8 +111,13 @@ def select_fit(x: np.ndarray, y: np.ndarray, max_degree: int, min_residual_dof: 
     if len(np.unique(x)) < 2:
         allowed = [0]
     fits = [fit_degree(x, y, d) for d in allowed or [0]]
-    scored = [(f.loo_mae if f.loo_mae is not None else np.inf, f.degree, f) for f in fits]
-    return min(scored, key=lambda s: (s[0], s[1]))[2]
+    best = min(f.loo_mae if f.loo_mae is not None else np.inf for f in fits)
+    # Parsimony: the lowest order within PARSIMONY of the best leave-one-out error.
+    return next(
+        f
+        for f in fits
+        if (f.loo_mae if f.loo_mae is not None else np.inf) <= best * (1.0 + PARSIMONY)
+    )
 
 
 def valid_range(x: np.ndarray, min_span: float) -> tuple[float, float]:

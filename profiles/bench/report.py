@@ -80,7 +80,9 @@ def _trial_charts(r: TrialResult, params: PipelineParams) -> str:
         ],
         spans=(Span(w.start_s, w.end_s, "#2ca02c", "contact"),),
     )
-    vel = np.gradient(tr.distance_m[ok], rt[ok])
+    # ±5-sample differences of the kept samples: readable, not the estimate (that is Kalman's)
+    tk, dk = rt[ok], tr.distance_m[ok]
+    vel = (dk[10:] - dk[:-10]) / (tk[10:] - tk[:-10])
     a, b = tr.approach, tr.rebound
     speed = chart(
         f"{r.trial_id}: velocity (v_i {r.speed_mps:.3f} m/s, v_r {r.rebound_speed_mps:.3f} "
@@ -88,7 +90,7 @@ def _trial_charts(r: TrialResult, params: PipelineParams) -> str:
         "time since trigger (s)",
         "d′(t) (m/s)",
         [
-            Series(rt[ok], vel, "#cccccc", "finite differences", width=0.8),
+            Series(tk[5:-5], vel, "#bbbbbb", "10-sample differences", width=0.8),
             Series(a.time_s, a.velocity_mps, "#1f77b4", "Kalman, approach (forwards)", width=2),
             Series(b.time_s, b.velocity_mps, "#ff7f0e", "Kalman, rebound (backwards)", width=2),
         ],

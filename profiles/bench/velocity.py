@@ -110,8 +110,3 @@ def final_velocity(track: KalmanTrack) -> tuple[float, float]:
     """(velocity, its sd) of the track's last state. Predicting it to the contact instant
     leaves v unchanged under this model (the sd grows only by the tiny process noise)."""
     return float(track.velocity_mps[-1]), float(track.velocity_sd_mps[-1])
-
-
-def central_difference_mps(time_s: np.ndarray, distance_m: np.ndarray) -> np.ndarray:
-    """d'(t) by central differences (for plots only; the estimate is the Kalman filter's)."""
-    return np.gradient(distance_m, time_s)
