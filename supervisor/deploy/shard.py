@@ -1,0 +1,164 @@
+"""`python -m supervisor.deploy.shard`: the supervisor service as one shard of a fleet.
+
+    python -m supervisor.deploy.shard --config fleet.toml --supervisor-id sup-2 \
+        --connect tls/router:7447 --tls-ca ca.pem --user supervisor-sup-2 --password-file pw
+
+Every shard loads the same fleet config and is given its own `--supervisor-id`. It joins the
+router as a client with a short lease, announces its liveliness token, watches the others'
+(`ShardMembership`) and serves only the drones rendezvous hashing gives it (`ShardedTransport`).
+With `--record DIR` it records to `DIR/<supervisor-id>/`: one log per shard.
+
+Stdout carries one JSON line per event (`ready`, `change`, `stopped`) with the wall-clock stamp,
+the members and the drones gained and lost, for operators and the fault-injection tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import zenoh
+
+from profiles.loading import ProfileError
+from supervisor.core.clock import SystemClock
+from supervisor.deploy import zenoh_documents as docs
+from supervisor.deploy.membership import Change, ShardMembership
+from supervisor.deploy.sharded_transport import ShardedTransport, drone_resolver
+from supervisor.service import setup
+from supervisor.service.config import ConfigError, FleetConfig, load_config
+from supervisor.service.main import open_sink
+from supervisor.service.supervisor import Supervisor
+from supervisor.service.zenoh_transport import ZenohTransport
+
+
+class SessionTransport(ZenohTransport):
+    """The service's zenoh transport over a session opened with a deployment document."""
+
+    def __init__(self, session: zenoh.Session) -> None:  # no super(): that opens a session
+        self.session = session
+        self._entities: list[Any] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="fleet config TOML (default: embedded)")
+    parser.add_argument("--supervisor-id", required=True)
+    parser.add_argument("--connect", action="append", required=True, metavar="ENDPOINT")
+    parser.add_argument("--record", type=Path, metavar="DIR", help="log to DIR/<supervisor-id>")
+    parser.add_argument("--replicas", type=int, default=1, help="supervisors per drone")
+    parser.add_argument("--handoff-s", type=float, default=0.1)
+    parser.add_argument("--lease-ms", type=int, default=docs.DEFAULT_LEASE_MS)
+    parser.add_argument("--keep-alive", type=int, default=docs.DEFAULT_KEEP_ALIVE)
+    parser.add_argument("--user", help="zenoh user name (usrpwd), e.g. supervisor-sup-2")
+    parser.add_argument("--password-file", type=Path)
+    parser.add_argument("--tls-ca", type=Path)
+    parser.add_argument("--tls-cert", type=Path, help="client certificate (mutual TLS)")
+    parser.add_argument("--tls-key", type=Path)
+
+
+def shard_config(args: argparse.Namespace) -> FleetConfig:
+    config = load_config(args.config)
+    update: dict[str, object] = {
+        "supervisor_id": args.supervisor_id,
+        "zenoh": config.zenoh.model_copy(
+            update={"mode": "client", "listen": (), "connect": tuple(args.connect)}
+        ),
+    }
+    if args.record is not None:
+        update["recording"] = config.recording.model_copy(
+            update={"directory": args.record / args.supervisor_id}
+        )
+    return config.model_copy(update=update)
+
+
+def session_document(args: argparse.Namespace) -> dict[str, Any]:
+    tls = None
+    if args.tls_ca is not None:
+        mutual = args.tls_cert is not None
+        tls = docs.TlsFiles(args.tls_ca, args.tls_cert, args.tls_key, mutual=mutual)
+    auth = None
+    if args.user is not None:
+        password = args.password_file.read_text("utf-8").strip() if args.password_file else ""
+        auth = docs.UserPassword(args.user, password)
+    return docs.client_document(
+        args.connect, tls=tls, auth=auth, lease_ms=args.lease_ms, keep_alive=args.keep_alive
+    )
+
+
+def _emit(event: str, **fields: object) -> None:
+    print(json.dumps({"event": event, "t_ns": time.time_ns(), **fields}), flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        config = shard_config(args)
+        loaded = setup.load_model(config)
+        doc = session_document(args)
+    except (ConfigError, ProfileError, ValueError, OSError) as exc:
+        print(f"fleetsafe shard: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    clock = SystemClock()
+
+    def on_change(change: Change) -> None:
+        _emit("change", members=change.members, gained=change.gained, lost=change.lost)
+
+    drones = [d.id for d in config.drones]
+    membership = ShardMembership(
+        config.supervisor_id,
+        drones,
+        clock,
+        replicas=args.replicas,
+        handoff_s=args.handoff_s,
+        on_change=on_change,
+    )
+    ros = [(d.id, d.ros_namespace) for d in config.drones if d.ros_namespace]
+    transport = SessionTransport(zenoh.open(docs.to_config(doc)))
+    sharded = ShardedTransport(transport, membership, clock, drone_resolver(ros))
+    try:
+        membership.attach(transport.session)
+        sink = open_sink(config) if args.record is not None else None
+        sup = Supervisor(config, sharded, clock=clock, sink=sink, loaded=loaded)
+        sup.start()
+        _emit(
+            "ready",
+            supervisor_id=config.supervisor_id,
+            members=membership.members(),
+            served=sorted(membership.owned_ids()),
+        )
+        while not stop.wait(0.2):
+            pass
+        sup.stop()
+        _emit(
+            "stopped",
+            supervisor_id=config.supervisor_id,
+            dropped_inputs=sharded.dropped_inputs,
+            dropped_outputs=sharded.dropped_outputs,
+        )
+    finally:
+        membership.close()
+        transport.close()
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(prog="python -m supervisor.deploy.shard")
+    add_arguments(parser)
+    return run(parser.parse_args())
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""`ShardedTransport`: the service's `Transport`, narrowed to the drones this shard serves.
+
+It wraps any transport (the zenoh one in production) and consults a `ShardMembership` per
+message: a drone's inputs (pose, command) reach the service only while this shard serves it, and
+its outputs (limited command, caps) leave only then; detections and everything that is not a
+drone's always pass. The service needs no change to run as a shard this way.
+
+What this cannot do from outside the service (see docs/notes/deploy.md, "Integration"): the
+service still decides for, and tells its recorder it published, rows whose outputs were dropped
+here (hovers for drones handed to another shard), so a shard log over-reports such hovers. The
+in-service hook, masking rows with `served_mask(now_ns)` before publishing, removes both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from supervisor.core.clock import Clock
+from supervisor.deploy.membership import ShardMembership
+from supervisor.service.transport import Callback, Put, Transport
+from supervisor.wire import keys
+
+DroneOf = Callable[[str], str | None]
+
+
+def drone_resolver(ros_namespaces: Iterable[tuple[str, str]] = ()) -> DroneOf:
+    """Key -> drone id for `fleetsafe/drone/<id>/...` and the given (drone id, ROS namespace)."""
+    ros: dict[str, str] = {}
+    for drone_id, ns in ros_namespaces:
+        for key in (keys.ros_odom(ns), keys.ros_cmd_vel(ns), keys.ros_cmd_vel_limited(ns)):
+            ros[key] = drone_id
+
+    def drone_of(key: str) -> str | None:
+        return keys.drone_id_of(key) or ros.get(key)
+
+    return drone_of
+
+
+class ShardedTransport:
+    def __init__(
+        self, inner: Transport, membership: ShardMembership, clock: Clock, drone_of: DroneOf
+    ) -> None:
+        self.inner = inner
+        self.membership = membership
+        self._clock = clock
+        self._drone_of = drone_of
+        self.dropped_inputs = 0
+        self.dropped_outputs = 0
+
+    def subscribe(self, key_expr: str, callback: Callback) -> None:
+        serves, now, drone_of = self.membership.serves, self._clock.now_ns, self._drone_of
+
+        def filtered(key: str, payload: bytes) -> None:
+            drone = drone_of(key)
+            if drone is None or serves(drone, now()):
+                callback(key, payload)
+            else:
+                self.dropped_inputs += 1
+
+        self.inner.subscribe(key_expr, filtered)
+
+    def publisher(self, key: str, cdr: bool = False) -> Put:
+        put = self.inner.publisher(key, cdr=cdr)
+        drone = self._drone_of(key)
+        if drone is None:
+            return put
+        serves, now = self.membership.serves, self._clock.now_ns
+
+        def filtered(payload: bytes) -> None:
+            if serves(drone, now()):
+                put(payload)
+            else:
+                self.dropped_outputs += 1
+
+        return filtered
+
+    def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
+        self.inner.queryable(key, reply)
+
+    def liveliness_token(self, key: str) -> None:
+        self.inner.liveliness_token(key)
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def __getattr__(self, name: str) -> Any:  # e.g. `.session` of the zenoh transport
+        return getattr(self.inner, name)
