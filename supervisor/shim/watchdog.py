@@ -66,7 +66,6 @@ class Setpoint:
 class _Accepted:
     seq: int
     stamp_ns: int
-    received_ns: int
 
 
 @dataclass(slots=True)
@@ -126,9 +125,7 @@ class Watchdog:
                 opened.supervisor_id, opened.seq, opened.stamp_ns, wall_ns, self.config
             )
             if not why:
-                self._cmd_seq.last[opened.supervisor_id] = _Accepted(
-                    opened.seq, opened.stamp_ns, now_ns
-                )
+                self._cmd_seq.last[opened.supervisor_id] = _Accepted(opened.seq, opened.stamp_ns)
                 self.commands[opened.supervisor_id] = (opened, now_ns)
                 self.accepted += 1
                 return opened
@@ -146,9 +143,7 @@ class Watchdog:
                 opened.supervisor_id, opened.seq, opened.stamp_ns, wall_ns, self.config
             )
             if not why:
-                self._caps_seq.last[opened.supervisor_id] = _Accepted(
-                    opened.seq, opened.stamp_ns, now_ns
-                )
+                self._caps_seq.last[opened.supervisor_id] = _Accepted(opened.seq, opened.stamp_ns)
                 self.caps[opened.supervisor_id] = (opened, now_ns)
                 self.last_caps = opened
                 self.accepted_caps += 1
