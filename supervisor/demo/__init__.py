@@ -1,0 +1,1 @@
+"""`fleetsafe demo`: the paper's governor validation, without Gazebo, over real zenoh."""

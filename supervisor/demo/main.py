@@ -1,0 +1,194 @@
+"""`fleetsafe demo`: governed vs ungoverned, the paper's validation scenario, one invocation.
+
+The supervisor runs in its own process (`fleetsafe run` on a generated fleet config, on a free
+loopback port); the simulated drones and the person detector join it over zenoh as clients.
+The same mission is then flown ungoverned (commands applied directly, no supervisor) for the
+throughput ratio. Both runs are scored on ground truth by `metrics.Evaluator`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from profiles import loading
+from supervisor.core.capmodel import CapModel
+from supervisor.demo.fleet import Progress, ZenohFleet, direct, fly
+from supervisor.demo.metrics import Evaluator, Summary
+from supervisor.demo.mission import ForceField
+from supervisor.demo.scenario import Scenario
+from supervisor.service.config import FleetConfig, parse_config
+from supervisor.service.process import SupervisorProcess, free_port
+
+SOURCE_ID = "detector"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--duration", type=float, default=20.0, help="seconds per run (default 20)")
+    parser.add_argument("--drones", type=int, default=6, help="fleet size (default 6)")
+    parser.add_argument("--people", type=int, default=3, help="walking people (default 3)")
+    parser.add_argument("--airframe", default="cognifly-carbon", help="airframe profile id or path")
+    parser.add_argument("--policy", default="default", help="policy id or path (default: default)")
+    parser.add_argument("--cruise", type=float, default=8.0, help="cruise speed, m/s (default 8)")
+    parser.add_argument("--record", type=Path, metavar="DIR", help="record MCAP logs to DIR")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def fleet_config(args: argparse.Namespace, port: int) -> FleetConfig:
+    data: dict[str, object] = {
+        "supervisor_id": "demo",
+        "policy": str(args.policy),
+        "drones": [{"id": f"d{k + 1}", "airframe": str(args.airframe)} for k in range(args.drones)],
+        "sources": [{"id": SOURCE_ID, "timeout_s": 0.5}],
+        "zenoh": {"mode": "peer", "listen": [f"tcp/127.0.0.1:{port}"]},
+    }
+    if args.record is not None:
+        data["recording"] = {"directory": str(args.record)}
+    return parse_config(data, "<demo>")
+
+
+def _progress(label: str, quiet: bool) -> Progress:
+    def show(t_s: float, mission: ForceField, ev: Evaluator) -> None:
+        if quiet:
+            return
+        s = ev.summary
+        print(
+            f"  [{label}] t={t_s:5.1f} s  crossings={int(mission.crossings.sum()):3d}  "
+            f"closest person {s.min_distance_m:5.2f} m  max speed {s.max_speed_mps:4.1f} m/s",
+            flush=True,
+        )
+
+    return show
+
+
+def _line(name: str, g: str, u: str) -> str:
+    return f"  {name:<44} {g:>14} {u:>14}"
+
+
+def report(g: Summary, u: Summary, collab_m: float, margin_m: float, recorded: str) -> str:
+    ratio = g.crossings_per_min / u.crossings_per_min if u.crossings_per_min > 0 else float("nan")
+
+    def force(s: Summary) -> str:
+        if s.worst_ratio == 0.0:
+            return "none possible"
+        return f"{s.worst_force_n:.0f}/{s.worst_force_limit_n:.0f} N"
+
+    lines = [
+        "",
+        _line("", "governed", "ungoverned"),
+        _line("crossings per minute", f"{g.crossings_per_min:.1f}", f"{u.crossings_per_min:.1f}"),
+        _line("worst predicted contact force / limit", force(g), force(u)),
+        _line(
+            "  (impact speed, body region)",
+            f"{g.worst_force_speed_mps:.2f} m/s {g.worst_force_region}",
+            f"{u.worst_force_speed_mps:.2f} m/s {u.worst_force_region}",
+        ),
+        _line(
+            "  worst force as a fraction of the limit",
+            f"{g.worst_ratio:.2f}",
+            f"{u.worst_ratio:.2f}",
+        ),
+        _line(
+            f"time inside collaborative radii ({collab_m:.1f} m), drone-s",
+            f"{g.collab_time_s:.1f}",
+            f"{u.collab_time_s:.1f}",
+        ),
+        _line(
+            f"within reach ({margin_m:g} m): worst force / limit, drone-s",
+            f"{g.reach_ratio:.2f} ({g.reach_time_s:.1f} s)",
+            f"{u.reach_ratio:.2f} ({u.reach_time_s:.1f} s)",
+        ),
+        _line(
+            "time contact was possible, drone-s",
+            f"{g.contact_possible_s:.2f}",
+            f"{u.contact_possible_s:.2f}",
+        ),
+        _line(
+            "closest approach to a person, m", f"{g.min_distance_m:.2f}", f"{u.min_distance_m:.2f}"
+        ),
+        "",
+        f"  throughput governed / ungoverned: {ratio:.2f}",
+        f"  force limit {'met' if max(g.worst_ratio, g.reach_ratio) <= 1.0 else 'EXCEEDED'}"
+        f" under the governor (worst {max(g.worst_ratio, g.reach_ratio):.2f} of the limit);"
+        f" ungoverned worst {max(u.worst_ratio, u.reach_ratio):.2f}",
+        f"  recorded: {recorded}",
+    ]
+    return "\n".join(lines)
+
+
+def _recorded(directory: Path | None) -> str:
+    if directory is None:
+        return "nothing (pass --record DIR to write MCAP compliance logs)"
+    files = sorted(p for p in directory.rglob("*") if p.is_file()) if directory.exists() else []
+    if not files:
+        return f"nothing found in {directory} (is supervisor.recording installed?)"
+    size = sum(p.stat().st_size for p in files)
+    return f"{len(files)} file(s), {size / 1024:.0f} KiB in {directory}: " + ", ".join(
+        p.name for p in files[:4]
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    s = Scenario(n_drones=args.drones, n_people=args.people, cruise_mps=args.cruise)
+    airframe = loading.load_airframe(args.airframe)
+    regions = loading.load_body_regions()
+    policy = loading.load_policy(args.policy, regions)
+    model = CapModel([airframe], regions, policy)
+    port = free_port()
+    config = fleet_config(args, port)
+    print(
+        f"fleetsafe demo: {s.n_drones} × {airframe.id} (a = {airframe.max_decel_mps2:g} m/s², "
+        f"cruise {s.cruise_mps:g} m/s), {s.n_people} people, detector {s.detector_hz:g} Hz, "
+        f"policy {policy.id}; {args.duration:g} s governed + {args.duration:g} s ungoverned",
+        flush=True,
+    )
+    governed = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
+    t0 = time.monotonic()
+    with SupervisorProcess(config) as sp, sp.open_client() as session:
+        print(
+            f"  supervisor up on tcp/127.0.0.1:{port} after {time.monotonic() - t0:.1f} s",
+            flush=True,
+        )
+        zf = ZenohFleet(session, s, [d.id for d in config.drones], SOURCE_ID)
+        try:
+            g_mission = fly(
+                s,
+                args.duration,
+                zf.actuate,
+                governed,
+                airframe.max_decel_mps2,
+                airframe.max_speed_mps,
+                realtime=True,
+                progress=_progress("governed", args.quiet),
+            )
+        finally:
+            zf.close()
+        bindings = dict(zf.bindings.most_common())
+    governed.summary.crossings = int(g_mission.crossings.sum())
+    ungoverned = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
+    u_mission = fly(
+        s,
+        args.duration,
+        direct,
+        ungoverned,
+        airframe.max_decel_mps2,
+        airframe.max_speed_mps,
+        realtime=False,
+    )
+    ungoverned.summary.crossings = int(u_mission.crossings.sum())
+    print(f"  limited commands received: {sum(bindings.values())}, by binding: {bindings}")
+    print(
+        report(
+            governed.summary,
+            ungoverned.summary,
+            governed.collab_radius_m,
+            policy.margin_m,
+            _recorded(args.record),
+        )
+    )
+    if sum(bindings.values()) == 0:
+        print("fleetsafe demo: no limited command came back from the supervisor", file=sys.stderr)
+        return 1
+    return 0
