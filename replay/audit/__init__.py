@@ -1,0 +1,1 @@
+"""`fleetsafe audit`: certification audit of MCAP compliance logs."""

@@ -1,0 +1,136 @@
+"""Verify a log's hash chain and checkpoints: an implementation independent of the recorder's.
+
+Rules (see supervisor/recording/chain.py for the writer's side):
+    h_0 = SHA-256("fleetsafe-chain-v1" | session_id | u32 file_seq | prev_file_final_hash)
+    h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | topic | u64 log_time | u32 len | data)
+A checkpoint record states (record_count, h_count) for the records before it, and optionally
+an HMAC-SHA256 over them. Every checkpoint must match; the MCAP sequence numbers must count
+0, 1, 2, ... in file order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import struct
+from dataclasses import dataclass, field
+from typing import Any
+
+from replay.reader import LogMessage
+
+_TAG = b"fleetsafe-chain-v1"
+_CKPT = b"fleetsafe-checkpoint-v1"
+
+
+@dataclass
+class FileChain:
+    name: str
+    records: int = 0
+    checkpoints: int = 0
+    verified_records: int = 0  # records covered by the last matching checkpoint
+    final: bool = False  # a final checkpoint was met (closed or rotated cleanly)
+    problems: list[str] = field(default_factory=list)
+    signed: bool = False
+    signatures_checked: int = 0
+    dropped_total: int = 0
+
+
+@dataclass
+class ChainVerifier:
+    key: bytes | None = None
+    files: list[FileChain] = field(default_factory=list)
+    _head: bytes = b""
+    _count: int = 0
+    _last_final: bytes | None = None
+    _started: bool = False
+
+    def start_file(self, name: str) -> None:
+        if self.files and self._started:
+            self._last_final = self._head if self.files[-1].final else None
+        self.files.append(FileChain(name))
+        self._started = False
+
+    def _fail(self, msg: str) -> None:
+        f = self.files[-1]
+        if len(f.problems) < 20:
+            f.problems.append(msg)
+
+    def feed(self, msg: LogMessage, decoded: Any) -> None:
+        f = self.files[-1]
+        short = msg.schema.rsplit(".", 1)[-1]
+        if not self._started:
+            if short != "Session":
+                self._fail("the file does not start with a Session record")
+                return
+            s = decoded
+            if s.file_seq > 0 and self._last_final is not None:
+                if s.prev_chain_sha256 != self._last_final:
+                    self._fail("prev_chain_sha256 does not continue the previous file's chain")
+            elif s.file_seq > 0:
+                self._fail(f"file {s.file_seq} of its session: the previous file was not audited")
+            seed = _TAG + s.session_id.encode() + struct.pack("<I", s.file_seq)
+            self._head = hashlib.sha256(seed + s.prev_chain_sha256).digest()
+            self._count = 0
+            self._started = True
+        if msg.sequence != self._count:
+            self._fail(f"record {self._count} ({msg.topic}) has sequence {msg.sequence}")
+        if short == "Checkpoint":
+            self._checkpoint(f, decoded)
+        t = msg.topic.encode()
+        h = hashlib.sha256(self._head)
+        h.update(struct.pack("<IHQ", msg.sequence, len(t), msg.log_time_ns))
+        h.update(t)
+        h.update(struct.pack("<I", len(msg.data)))
+        h.update(msg.data)
+        self._head = h.digest()
+        self._count += 1
+        f.records = self._count
+
+    def _checkpoint(self, f: FileChain, c: Any) -> None:
+        f.checkpoints += 1
+        f.dropped_total = max(f.dropped_total, c.dropped_total)
+        if c.record_count != self._count or c.chain_sha256 != self._head:
+            self._fail(
+                f"checkpoint {f.checkpoints} (at record {self._count}) does not match: "
+                "records before it were removed, reordered or edited"
+            )
+            return
+        if c.hmac_sha256:
+            f.signed = True
+            if self.key is not None:
+                m = _CKPT + struct.pack("<Q?", c.record_count, c.final) + c.chain_sha256
+                want = hmac.new(self.key, m, hashlib.sha256).digest()
+                if not hmac.compare_digest(want, c.hmac_sha256):
+                    self._fail(f"checkpoint {f.checkpoints}: HMAC does not verify")
+                    return
+                f.signatures_checked += 1
+        elif self.key is not None:
+            self._fail(f"checkpoint {f.checkpoints} is unsigned but a key was given")
+            return
+        if not f.problems:
+            f.verified_records = self._count + 1  # the records and this checkpoint
+        f.final = bool(c.final)
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.files) and all(not f.problems and f.checkpoints > 0 for f in self.files)
+
+    def verdict(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "files": [
+                {
+                    "file": f.name,
+                    "records": f.records,
+                    "checkpoints": f.checkpoints,
+                    "verified_records": f.verified_records,
+                    "unverified_tail_records": f.records - f.verified_records,
+                    "closed_cleanly": f.final,
+                    "signed": f.signed,
+                    "signatures_verified": f.signatures_checked,
+                    "dropped_by_recorder": f.dropped_total,
+                    "problems": f.problems,
+                }
+                for f in self.files
+            ],
+        }

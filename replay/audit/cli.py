@@ -1,0 +1,72 @@
+"""`fleetsafe audit LOG...`: terminal summary, JSON verdict (exit 1 on FAIL), HTML report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from replay.audit.run import AuditOptions, audit_logs
+from replay.audit.text import summary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "logs",
+        nargs="+",
+        type=Path,
+        metavar="LOG",
+        help="MCAP files of one session, in order (rotated files sort by name)",
+    )
+    parser.add_argument("--json", type=Path, help="write the JSON verdict here ('-': stdout)")
+    parser.add_argument("--html", type=Path, help="write the self-contained HTML report here")
+    parser.add_argument("--key-file", type=Path, help="verify checkpoint HMACs with this key")
+    parser.add_argument(
+        "--response-time-s",
+        type=float,
+        help="state compliance response time (default: latency + v_max/a_max)",
+    )
+    parser.add_argument(
+        "--tolerance-mps", type=float, default=0.05, help="state compliance speed tolerance"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no terminal summary")
+
+
+def _clean(x: Any) -> Any:
+    """JSON has no inf/NaN: write them as strings."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    return x
+
+
+def run(args: argparse.Namespace) -> int:
+    key = None
+    if args.key_file is not None:
+        from supervisor.recording.config import read_key_file
+
+        key = read_key_file(args.key_file)
+    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps)
+    result = audit_logs(sorted(args.logs), opts)
+    rep = _clean(result.report)
+    if not args.quiet:
+        print(summary(result.report))
+    if args.json is not None:
+        text = json.dumps(rep, indent=2)
+        if str(args.json) == "-":
+            sys.stdout.write(text + "\n")
+        else:
+            args.json.write_text(text)
+    if args.html is not None:
+        from replay.audit.html import render
+
+        args.html.write_text(render(result))
+        if not args.quiet:
+            print(f"  report: {args.html}")
+    return 1 if result.verdict == "FAIL" else 0

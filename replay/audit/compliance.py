@@ -1,0 +1,148 @@
+"""Command compliance (every output within its cap) and state compliance (the measured speed
+within the cap once the drone has had time to respond)."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from supervisor.core.decision import DecisionBatch
+
+# |limited| is computed from the logged vector; allow for the norm's rounding only.
+OUTPUT_TOLERANCE_MPS = 1e-9
+
+
+def _speed(v: Any) -> float:
+    return math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
+
+
+@dataclass
+class CommandCompliance:
+    decisions: int = 0
+    violations: int = 0
+    reproduced: int = 0
+    mismatched: int = 0
+    examples: list[dict[str, Any]] = field(default_factory=list)
+    mismatch_examples: list[dict[str, Any]] = field(default_factory=list)
+
+    def feed(self, d: Any, batch: DecisionBatch | None, diff: dict[str, Any] | None) -> None:
+        self.decisions += 1
+        out = _speed(d.limited_velocity_mps)
+        cap = d.cap_mps
+        if batch is not None and int(d.row) < len(batch):
+            cap = min(cap, float(batch.cap_mps[int(d.row)]))  # the recomputed cap too
+        if not out <= cap + OUTPUT_TOLERANCE_MPS:
+            self.violations += 1
+            if len(self.examples) < 10:
+                self.examples.append(
+                    {
+                        "stamp_ns": d.stamp_ns,
+                        "drone_id": d.drone_id,
+                        "output_mps": out,
+                        "cap_mps": cap,
+                        "logged_cap_mps": d.cap_mps,
+                    }
+                )
+        if diff is None:
+            return
+        if diff:
+            self.mismatched += 1
+            if len(self.mismatch_examples) < 10:
+                self.mismatch_examples.append(
+                    {
+                        "stamp_ns": d.stamp_ns,
+                        "drone_id": d.drone_id,
+                        "fields": {k: [repr(a), repr(b)] for k, (a, b) in diff.items()},
+                    }
+                )
+        else:
+            self.reproduced += 1
+
+    def result(self) -> dict[str, Any]:
+        ok = self.decisions - self.violations
+        return {
+            "decisions": self.decisions,
+            "within_cap": ok,
+            "violations": self.violations,
+            "percent": 100.0 * ok / self.decisions if self.decisions else 0.0,
+            "examples": self.examples,
+            "recomputed_identical": self.reproduced,
+            "recomputed_different": self.mismatched,
+            "mismatch_examples": self.mismatch_examples,
+        }
+
+
+@dataclass
+class _Window:
+    """Caps decided over the last response time: their maximum, by a monotonic deque."""
+
+    caps: deque[tuple[int, float]] = field(default_factory=deque)
+
+    def push(self, t_ns: int, cap: float) -> None:
+        while self.caps and self.caps[-1][1] <= cap:
+            self.caps.pop()
+        self.caps.append((t_ns, cap))
+
+    def max_since(self, t0_ns: int) -> float | None:
+        # keep the newest cap older than t0 too: it was still in force at t0
+        while len(self.caps) > 1 and self.caps[1][0] <= t0_ns:
+            self.caps.popleft()
+        return self.caps[0][1] if self.caps else None
+
+
+@dataclass
+class StateCompliance:
+    """A pose at time t complies when its speed is within the largest cap decided in
+    [t - response time, t]: a cap that just dropped leaves the drone that long to slow down."""
+
+    response_time_ns: dict[str, int]
+    tolerance_mps: float = 0.05
+    samples: int = 0
+    within: int = 0
+    worst_excess_mps: float = 0.0
+    worst: dict[str, Any] | None = None
+    _windows: dict[str, _Window] = field(default_factory=dict)
+
+    def on_decision(self, d: Any) -> None:
+        self._windows.setdefault(d.drone_id, _Window()).push(d.stamp_ns, d.cap_mps)
+
+    def settled(self, drone_id: str, t_ns: int, cap_mps: float) -> bool:
+        """No larger cap within the response time: the drone has had time to comply."""
+        w = self._windows.get(drone_id)
+        if w is None:
+            return False
+        peak = w.max_since(t_ns - self.response_time_ns.get(drone_id, 0))
+        return peak is not None and peak <= cap_mps + self.tolerance_mps
+
+    def on_pose(self, drone_id: str, t_ns: int, speed_mps: float) -> None:
+        w = self._windows.get(drone_id)
+        if w is None:
+            return
+        cap = w.max_since(t_ns - self.response_time_ns.get(drone_id, 0))
+        if cap is None:
+            return
+        self.samples += 1
+        excess = speed_mps - cap
+        if excess <= self.tolerance_mps:
+            self.within += 1
+        elif excess > self.worst_excess_mps:
+            self.worst_excess_mps = excess
+            self.worst = {
+                "drone_id": drone_id,
+                "stamp_ns": t_ns,
+                "speed_mps": speed_mps,
+                "cap_mps": cap,
+            }
+
+    def result(self) -> dict[str, Any]:
+        return {
+            "pose_samples": self.samples,
+            "within_cap": self.within,
+            "percent": 100.0 * self.within / self.samples if self.samples else 100.0,
+            "tolerance_mps": self.tolerance_mps,
+            "response_time_s": {k: v / 1e9 for k, v in self.response_time_ns.items()},
+            "worst_excess_mps": self.worst_excess_mps,
+            "worst": self.worst,
+        }

@@ -1,0 +1,132 @@
+"""Exposure near people: time in the collaborative space and in policy zones, and the worst
+predicted contact force per body region against its limit.
+
+A drone is in the collaborative space of a person when its separation cap is below its
+platform speed (closer than S(v_max), ISO/TS 15066's collaborative-space radius). When the
+contact-force cap binds, contact at the commanded speed is possible: the bench model
+(`profiles.physics.bench_force_n`, and the ISO transient model when the policy uses it) then
+predicts the contact force at the output speed and at the measured speed, which must stay
+within the region's limit F* (`force_limit_n`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from profiles.models import ImpactModelKind, Policy
+from profiles.physics import bench_force_n, force_limit_n, reduced_mass_kg
+from supervisor.core.capmodel import CapModel
+
+MAX_STEP_NS = 200_000_000  # a decision covers at most this long (longer is a gap)
+
+
+def predicted_force_n(
+    model: CapModel, af: int, k: int, region_id: str, policy: Policy, speed_mps: float
+) -> float:
+    frame = model.airframes[af]
+    region = model.regions.regions[model.regions.index(region_id)]
+    forces = []
+    if policy.impact_model in (ImpactModelKind.BENCH, ImpactModelKind.MIN):
+        m = frame.impact_models[min(k, len(frame.impact_models) - 1)]
+        forces.append(
+            bench_force_n(m, frame.mass_kg, speed_mps, policy.force_metric, policy.extrapolation)
+        )
+    if policy.impact_model in (ImpactModelKind.ISO, ImpactModelKind.MIN):
+        mu = reduced_mass_kg(region.effective_mass_kg, frame.mass_kg)
+        forces.append(speed_mps * math.sqrt(mu * region.spring_constant_n_per_mm * 1000.0))
+    return max(forces)
+
+
+@dataclass
+class Exposure:
+    model: CapModel
+    fleet_airframe: dict[str, int]
+    collaborative_s: dict[str, float] = field(default_factory=dict)
+    zone_s: dict[str, float] = field(default_factory=dict)
+    force_bound_s: dict[str, float] = field(default_factory=dict)
+    worst: dict[str, dict[str, Any]] = field(default_factory=dict)
+    _last: dict[str, tuple[int, Any]] = field(default_factory=dict)
+    measured_speed_mps: dict[str, float] = field(default_factory=dict)
+
+    def _policy(self, zone_id: str) -> Policy:
+        for v in self.model.variants[1:]:
+            if self.model.policy.zones[v.zone_index].id == zone_id:
+                return v.policy
+        return self.model.policy
+
+    def on_pose(self, drone_id: str, speed_mps: float) -> None:
+        self.measured_speed_mps[drone_id] = speed_mps
+
+    def feed(self, d: Any, settled: bool) -> None:
+        """`settled`: the cap has held for the response time, so the measured speed counts."""
+        prev = self._last.get(d.drone_id)
+        self._last[d.drone_id] = (d.stamp_ns, d)
+        if prev is not None:
+            self._account(prev[1], min(d.stamp_ns - prev[0], MAX_STEP_NS) / 1e9)
+        if d.binding != "force":
+            return
+        af = self.fleet_airframe.get(d.drone_id, 0)
+        policy = self._policy(d.zone_id)
+        region = self.model.regions.regions[self.model.regions.index(d.body_region)]
+        limit = force_limit_n(region, policy)
+        lim = d.limited_velocity_mps
+        out = math.sqrt(lim.x * lim.x + lim.y * lim.y + lim.z * lim.z)
+        f_out = predicted_force_n(self.model, af, d.model_index, d.body_region, policy, out)
+        meas = self.measured_speed_mps.get(d.drone_id, 0.0)
+        f_meas = predicted_force_n(self.model, af, d.model_index, d.body_region, policy, meas)
+        w = self.worst.setdefault(
+            d.body_region,
+            {
+                "limit_n": limit,
+                "output_force_n": 0.0,
+                "output_ratio": 0.0,
+                "measured_force_n": 0.0,
+                "measured_ratio": 0.0,
+                "decisions": 0,
+            },
+        )
+        w["decisions"] += 1
+        if f_out / limit > w["output_ratio"]:
+            w.update(
+                output_force_n=f_out,
+                output_ratio=f_out / limit,
+                limit_n=limit,
+                output_speed_mps=out,
+                output_at_ns=d.stamp_ns,
+                output_drone=d.drone_id,
+            )
+        if settled and f_meas / limit > w["measured_ratio"]:
+            w.update(
+                measured_force_n=f_meas,
+                measured_ratio=f_meas / limit,
+                measured_limit_n=limit,
+                measured_speed_mps=meas,
+                measured_at_ns=d.stamp_ns,
+                measured_drone=d.drone_id,
+            )
+
+    def _account(self, d: Any, dt_s: float) -> None:
+        if d.separation_cap_mps < d.platform_cap_mps:
+            self.collaborative_s[d.drone_id] = self.collaborative_s.get(d.drone_id, 0.0) + dt_s
+        if d.binding == "force":
+            self.force_bound_s[d.drone_id] = self.force_bound_s.get(d.drone_id, 0.0) + dt_s
+        if d.zone_id:
+            key = f"{d.drone_id}/{d.zone_id}"
+            self.zone_s[key] = self.zone_s.get(key, 0.0) + dt_s
+
+    def result(self) -> dict[str, Any]:
+        regions = {}
+        for rid, w in self.worst.items():
+            regions[rid] = {
+                **w,
+                "within_limit": w["output_force_n"] <= w["limit_n"] * (1 + 1e-9),
+                "measured_within_limit": w["measured_force_n"] <= w["limit_n"],
+            }
+        return {
+            "collaborative_space_s": self.collaborative_s,
+            "force_cap_binding_s": self.force_bound_s,
+            "policy_zone_s": self.zone_s,
+            "contact_force_by_region": regions,
+        }

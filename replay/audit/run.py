@@ -1,0 +1,213 @@
+"""The audit: one pass over the logs through every check, and the verdict.
+
+FAIL: any output above its cap; a broken hash chain; a logged decision that the logged inputs
+and profiles do not reproduce; a stale-input episode not answered conservatively; a predicted
+contact force above its region's limit at the output speed; a log that cannot be rebuilt.
+WARN: a truncated file, gaps, records dropped by the recorder, state compliance below 100 %,
+a measured speed whose predicted force exceeds the limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from replay.audit.chain_check import ChainVerifier
+from replay.audit.compliance import CommandCompliance, StateCompliance
+from replay.audit.episodes import StaleEpisodes
+from replay.audit.exposure import Exposure
+from replay.audit.gaps import Gaps
+from replay.audit.series import Series
+from replay.decode import InputValue
+from replay.logsession import Core
+from replay.reader import LogMessage, LogReader, ReadReport
+from replay.recompute import LogReplay, decision_diff
+from supervisor.core.decision import DecisionBatch
+from supervisor.core.inputs import Detections, Pose
+
+
+@dataclass(frozen=True)
+class AuditOptions:
+    key: bytes | None = None
+    response_time_s: float | None = None  # default: policy latency + v_max / a_max
+    state_tolerance_mps: float = 0.05
+
+
+@dataclass
+class AuditResult:
+    verdict: str
+    reasons: list[str]
+    report: dict[str, Any]
+    series: Series
+    core: Core | None
+
+
+@dataclass
+class _Auditor:
+    options: AuditOptions
+    chain: ChainVerifier
+    command: CommandCompliance = field(default_factory=CommandCompliance)
+    episodes: StaleEpisodes = field(default_factory=StaleEpisodes)
+    series: Series = field(default_factory=Series)
+    state: StateCompliance | None = None
+    exposure: Exposure | None = None
+    gaps: Gaps | None = None
+    core: Core | None = None
+    errors: list[str] = field(default_factory=list)
+    files: list[dict[str, Any]] = field(default_factory=list)
+    session: Any = None
+
+    def on_file(self, path: Path, reader: LogReader) -> None:
+        self.chain.start_file(path.name)
+
+    def on_message(self, msg: LogMessage, decoded: Any) -> None:
+        self.chain.feed(msg, decoded)
+
+    def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
+        if error:
+            self.errors.append(error)
+        self.session = session
+        if core is None or core is self.core:
+            return
+        self.core = core
+        m, t = core.model, core.timeouts
+        resp: dict[str, int] = {}
+        af_of: dict[str, int] = {}
+        for i, d in enumerate(core.fleet.ids):
+            af = int(core.fleet.airframe_index[i])
+            af_of[d] = af
+            r_s = self.options.response_time_s
+            if r_s is None:
+                r_s = m.policy.response_latency_s + m.max_speed_mps[af] / m.max_decel_mps2[af]
+            resp[d] = round(r_s * 1e9)
+        self.state = StateCompliance(resp, self.options.state_tolerance_mps)
+        self.exposure = Exposure(m, af_of)
+        self.gaps = Gaps(
+            {
+                "pose": t.pose_ns,
+                "cmd_vel": t.command_ns,
+                "detections": t.detection_ns,
+                "decision": t.pose_ns,
+            }
+        )
+        self.series.zones = [
+            (z.id, [tuple(p) for p in z.polygon_xy_m], z.speed_limit_mps)  # type: ignore[misc]
+            for z in m.policy.zones
+        ]
+
+    def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None:
+        assert self.gaps is not None and self.state is not None and self.exposure is not None
+        if isinstance(value, Pose):
+            v = value.velocity_mps
+            speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            self.gaps.feed(f"/drone/{value.drone_id}/pose", "pose", recv_ns)
+            self.state.on_pose(value.drone_id, recv_ns, speed)
+            self.exposure.on_pose(value.drone_id, speed)
+            self.series.on_pose(value.drone_id, value.position_m[0], value.position_m[1], speed)
+        elif isinstance(value, Detections):
+            self.gaps.feed(f"/detections/{value.source_id}", "detections", recv_ns)
+            self.series.on_persons(value.persons)
+        elif kind == "cmd_vel":
+            self.gaps.feed(f"/drone/{getattr(value, 'drone_id', '?')}/cmd_vel", kind, recv_ns)
+
+    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None:
+        diff = None
+        if batch is not None:
+            row = int(logged.row)
+            diff = decision_diff(logged, batch, row) if row < len(batch) else {"row": (row, 0)}
+        self.command.feed(logged, batch, diff)
+        self.episodes.feed(logged)
+        self.series.on_decision(logged)
+        if self.state is not None and self.exposure is not None and self.gaps is not None:
+            self.state.on_decision(logged)
+            settled = self.state.settled(logged.drone_id, logged.stamp_ns, logged.cap_mps)
+            self.exposure.feed(logged, settled)
+            self.gaps.feed(f"/drone/{logged.drone_id}/decision", "decision", logged.stamp_ns)
+
+    def on_checkpoint(self, checkpoint: Any) -> None:
+        return None
+
+    def on_file_end(self, path: Path, report: ReadReport) -> None:
+        self.files.append(
+            {
+                "file": str(path),
+                "complete": report.complete,
+                "messages": report.messages,
+                "size_bytes": report.size_bytes,
+                "recovered_bytes": report.parsed_bytes,
+                "unreadable_bytes": report.lost_bytes,
+                "error": report.error,
+                "first_log_time_ns": report.first_log_time_ns,
+                "last_log_time_ns": report.last_log_time_ns,
+                "summary": report.summary(),
+            }
+        )
+
+
+def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
+    fail: list[str] = []
+    warn: list[str] = []
+    cmd = rep["command_compliance"]
+    dropped = sum(f["dropped_by_recorder"] for f in rep["hash_chain"]["files"])
+    if cmd["decisions"] == 0:
+        fail.append("no decisions in the log")
+    if cmd["violations"]:
+        fail.append(f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap")
+    if cmd["recomputed_different"]:
+        msg = f"{cmd['recomputed_different']} decisions not reproduced from the logged inputs"
+        (warn if dropped else fail).append(msg)
+    if not rep["hash_chain"]["ok"]:
+        fail.append("hash chain broken: records removed, reordered or edited")
+    fail.extend(f"session: {e}" for e in a.errors)
+    if not rep["stale_inputs"]["all_handled"]:
+        fail.append("a stale-input episode was not answered conservatively")
+    for rid, r in rep["exposure"].get("contact_force_by_region", {}).items():
+        if not r["within_limit"]:
+            f, lim = r["output_force_n"], r["limit_n"]
+            fail.append(f"{rid}: predicted force {f:.1f} N > limit {lim:.1f} N at output speed")
+        elif not r["measured_within_limit"]:
+            f, lim = r["measured_force_n"], r["measured_limit_n"]
+            warn.append(f"{rid}: force at measured speed {f:.1f} N > limit {lim:.1f} N")
+    for f in rep["files"]:
+        if not f["complete"]:
+            warn.append(f"{Path(f['file']).name} truncated: {f['summary']}")
+    if dropped:
+        warn.append(f"{dropped} records dropped by the recorder (queue full)")
+    if rep["gaps"].get("count"):
+        warn.append(f"{rep['gaps']['count']} gaps in the record")
+    if rep["state_compliance"].get("percent", 100.0) < 100.0:
+        warn.append(f"state compliance {rep['state_compliance']['percent']:.2f} %")
+    return ("FAIL" if fail else "WARN" if warn else "PASS"), fail + warn
+
+
+def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditResult:
+    options = options or AuditOptions()
+    a = _Auditor(options, ChainVerifier(options.key))
+    LogReplay(paths).run(a)
+    s = a.session
+    rep: dict[str, Any] = {
+        "files": a.files,
+        "session": None
+        if s is None
+        else {
+            "session_id": s.session_id,
+            "supervisor_id": s.supervisor_id,
+            "supervisor_version": s.supervisor_version,
+            "drones": [d.id for d in s.drones],
+            "artifacts": [{"name": r.name, "sha256": r.sha256} for r in s.artifacts],
+            "policy": a.core.model.policy.id if a.core else None,
+        },
+        "command_compliance": a.command.result(),
+        "state_compliance": a.state.result() if a.state else {},
+        "gaps": a.gaps.result() if a.gaps else {},
+        "stale_inputs": a.episodes.result(),
+        "exposure": a.exposure.result() if a.exposure else {},
+        "hash_chain": a.chain.verdict(),
+        "errors": a.errors,
+    }
+    verdict, reasons = _verdict(a, rep)
+    rep["verdict"] = verdict
+    rep["reasons"] = reasons
+    return AuditResult(verdict, reasons, rep, a.series, a.core)

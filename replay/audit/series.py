@@ -1,0 +1,49 @@
+"""Per-drone time series for the report's plots: speed, cap, output, distance, position."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass
+class DroneSeries:
+    t_ns: list[int] = field(default_factory=list)
+    speed_mps: list[float] = field(default_factory=list)  # measured, latest pose
+    cap_mps: list[float] = field(default_factory=list)
+    output_mps: list[float] = field(default_factory=list)
+    distance_m: list[float] = field(default_factory=list)  # to the nearest person, inf if none
+    x_m: list[float] = field(default_factory=list)
+    y_m: list[float] = field(default_factory=list)
+
+
+@dataclass
+class Series:
+    drones: dict[str, DroneSeries] = field(default_factory=dict)
+    persons: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    zones: list[tuple[str, list[tuple[float, float]], float | None]] = field(default_factory=list)
+    _pose: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    _det_count: int = 0
+
+    def on_pose(self, drone_id: str, x_m: float, y_m: float, speed_mps: float) -> None:
+        self._pose[drone_id] = (x_m, y_m, speed_mps)
+
+    def on_persons(self, persons: Any) -> None:
+        self._det_count += 1
+        if self._det_count % 5:
+            return
+        for p in persons:
+            self.persons.setdefault(p.id, []).append((p.position_m[0], p.position_m[1]))
+
+    def on_decision(self, d: Any) -> None:
+        s = self.drones.setdefault(d.drone_id, DroneSeries())
+        x, y, v = self._pose.get(d.drone_id, (math.nan, math.nan, math.nan))
+        lim = d.limited_velocity_mps
+        s.t_ns.append(d.stamp_ns)
+        s.speed_mps.append(v)
+        s.cap_mps.append(d.cap_mps)
+        s.output_mps.append(math.sqrt(lim.x * lim.x + lim.y * lim.y + lim.z * lim.z))
+        s.distance_m.append(d.nearest_distance_m)
+        s.x_m.append(x)
+        s.y_m.append(y)

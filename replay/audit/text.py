@@ -1,0 +1,91 @@
+"""The audit's terminal summary."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def _s(ns: int | None, t0: int | None) -> str:
+    return "-" if ns is None or t0 is None else f"{(ns - t0) / 1e9:.2f} s"
+
+
+def summary(rep: dict[str, Any]) -> str:
+    out: list[str] = []
+    files = rep["files"]
+    t0 = next((f["first_log_time_ns"] for f in files if f["first_log_time_ns"]), None)
+    out.append(f"fleetsafe audit: {rep['verdict']}")
+    for f in files:
+        out.append(f"  {f['file']}: {f['summary']}")
+        if not f["complete"]:
+            out.append(f"    last complete record at {_s(f['last_log_time_ns'], t0)} log time")
+    s = rep.get("session") or {}
+    if s:
+        out.append(
+            f"  session {s['session_id']} supervisor {s['supervisor_id']} "
+            f"v{s['supervisor_version']}, policy {s['policy']}, {len(s['drones'])} drones"
+        )
+        for a in s["artifacts"]:
+            out.append(f"    {a['name']}  sha256 {a['sha256'][:16]}")
+    c = rep["command_compliance"]
+    out.append(
+        f"  command compliance: {c['within_cap']}/{c['decisions']} outputs within cap "
+        f"({c['percent']:.3f} %)"
+    )
+    out.append(
+        f"  recomputed decisions: {c['recomputed_identical']} identical, "
+        f"{c['recomputed_different']} different"
+    )
+    st = rep["state_compliance"]
+    if st:
+        out.append(
+            f"  state compliance: {st['within_cap']}/{st['pose_samples']} pose samples "
+            f"within cap + {st['tolerance_mps']} m/s after the response time "
+            f"({st['percent']:.2f} %), worst excess {st['worst_excess_mps']:.3f} m/s"
+        )
+    g = rep["gaps"]
+    out.append(f"  gaps: {g.get('count', 0)}")
+    for gap in g.get("gaps", [])[:8]:
+        out.append(
+            f"    {gap['stream']} silent {gap['duration_s']:.2f} s from {_s(gap['start_ns'], t0)}"
+        )
+    e = rep["stale_inputs"]
+    out.append(
+        f"  stale-input episodes: {e['count']} "
+        f"({'all' if e['all_handled'] else 'NOT all'} handled conservatively)"
+    )
+    for ep in e["episodes"][:10]:
+        how = "ok" if ep["handled_conservatively"] else f"NOT HANDLED: {ep['detail']}"
+        out.append(
+            f"    {ep['drone_id']} {ep['kind']} at {_s(ep['start_ns'], t0)} for "
+            f"{ep['duration_s']:.2f} s ({ep['decisions']} decisions): {how}"
+        )
+    x = rep["exposure"]
+    if x:
+        cs = ", ".join(f"{d} {v:.1f} s" for d, v in sorted(x["collaborative_space_s"].items()))
+        out.append(f"  time in collaborative space: {cs or 'none'}")
+        zs = ", ".join(f"{k} {v:.1f} s" for k, v in sorted(x["policy_zone_s"].items()))
+        out.append(f"  time in policy zones: {zs or 'none'}")
+        out.append("  worst predicted contact force (force cap binding), by body region:")
+        for rid, r in sorted(x["contact_force_by_region"].items()):
+            mark = "ok" if r["within_limit"] else "OVER LIMIT"
+            out.append(
+                f"    {rid:16s} {r['output_force_n']:7.1f} N at output speed "
+                f"{r.get('output_speed_mps', 0.0):.2f} m/s, limit {r['limit_n']:.1f} N "
+                f"[{mark}]; at measured speed {r['measured_force_n']:.1f} N"
+            )
+    h = rep["hash_chain"]
+    out.append(f"  hash chain: {'VERIFIED' if h['ok'] else 'BROKEN'}")
+    for f in h["files"]:
+        sig = (
+            f"signed, {f['signatures_verified']} signatures verified" if f["signed"] else "unsigned"
+        )
+        out.append(
+            f"    {f['file']}: {f['verified_records']}/{f['records']} records verified "
+            f"by {f['checkpoints']} checkpoints, {sig}, "
+            f"{'closed cleanly' if f['closed_cleanly'] else 'not closed'}, "
+            f"{f['dropped_by_recorder']} dropped by the recorder"
+        )
+        out.extend(f"      ! {p}" for p in f["problems"][:5])
+    for r in rep["reasons"]:
+        out.append(f"  - {r}")
+    return "\n".join(out)
