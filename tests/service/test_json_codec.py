@@ -1,0 +1,102 @@
+import json
+import math
+
+import pytest
+
+from supervisor.wire import json_codec, keys
+from supervisor.wire.errors import WireError
+
+NOW = 1_700_000_000_000_000_000
+
+
+def pose(**over: object) -> bytes:
+    body: dict[str, object] = {
+        "stamp_ns": NOW,
+        "position_m": [1.0, 2.0, 1.5],
+        "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
+        "velocity_mps": [0.5, 0.0, 0.0],
+    }
+    body.update(over)
+    return json.dumps(body).encode()
+
+
+def test_valid_pose_decodes_to_core_value() -> None:
+    p = json_codec.decode_pose(pose(), "d1", NOW)
+    assert p.drone_id == "d1" and p.stamp_ns == NOW
+    assert p.position_m == (1.0, 2.0, 1.5) and p.velocity_mps == (0.5, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("payload", "field", "problem"),
+    [
+        (pose(position_m=[1.0, 2.0]), "position_m", "length 2"),
+        (pose(velocity_mps=[1.0, "x", 0.0]), "velocity_mps[1]", "expected a number"),
+        (pose(velocity_mps=[1.0, True, 0.0]), "velocity_mps[1]", "expected a number"),
+        (pose().replace(b"[1.0, 2.0, 1.5]", b"[1e999, 2.0, 1.5]"), "position_m[0]", "non-finite"),
+        (pose(position_m=[0.0, 2e4, 0.0]), "position_m[1]", "out of range"),
+        (pose(orientation_wxyz=[2.0, 0.0, 0.0, 0.0]), "orientation_wxyz", "norm"),
+        (pose(stamp_ns=NOW + 2_000_000_000), "stamp_ns", "future"),
+        (pose(stamp_ns=1.5), "stamp_ns", "integer"),
+        (pose(stamp_ns=None), "stamp_ns", "missing"),
+        (b'{"stamp_ns": 1, "position_m": [NaN, 0, 0]}', "payload", "non-finite"),
+        (b"[1, 2]", "payload", "JSON object"),
+        (b"\xff\xfe", "payload", "not JSON"),
+    ],
+)
+def test_refusals_name_field_and_problem(payload: bytes, field: str, problem: str) -> None:
+    with pytest.raises(WireError) as exc:
+        json_codec.decode_pose(payload, "d1", NOW)
+    assert exc.value.field == field
+    assert problem in exc.value.problem
+
+
+def test_command_yaw_optional_and_bounded() -> None:
+    c = json_codec.decode_command(b'{"stamp_ns": 5, "velocity_mps": [1, 2, 3]}', "d", NOW)
+    assert c.velocity_mps == (1.0, 2.0, 3.0) and c.yaw_rate_rps == 0.0
+    with pytest.raises(WireError, match="yaw_rate_rps"):
+        json_codec.decode_command(
+            b'{"stamp_ns": 5, "velocity_mps": [1, 2, 3], "yaw_rate_rps": 1e6}', "d", NOW
+        )
+
+
+def test_detections_heartbeat_and_person_fields() -> None:
+    hb = json_codec.decode_detections(b'{"stamp_ns": 7, "persons": []}', "cam", NOW)
+    assert hb.persons == () and hb.source_id == "cam"
+    frame = json_codec.decode_detections(
+        json.dumps(
+            {
+                "stamp_ns": 7,
+                "persons": [
+                    {"id": "a", "position_m": [1, 2, 0], "height_m": 1.8, "position_sigma_m": 0.2}
+                ],
+            }
+        ).encode(),
+        "cam",
+        NOW,
+    )
+    p = frame.persons[0]
+    assert p.height_m == 1.8 and p.position_sigma_m == 0.2 and p.velocity_mps is None
+    with pytest.raises(WireError) as exc:
+        json_codec.decode_detections(
+            b'{"stamp_ns": 7, "persons": [{"id": "a", "position_m": [0, 0, 0]},'
+            b' {"id": "b", "position_m": [0, 0, 0], "position_sigma_m": -1}]}',
+            "cam",
+            NOW,
+        )
+    assert exc.value.field == "persons[1].position_sigma_m"
+    with pytest.raises(WireError, match="persons"):
+        json_codec.decode_detections(b'{"stamp_ns": 7}', "cam", NOW)
+
+
+def test_encoders_round_trip_through_decoders() -> None:
+    p = json_codec.decode_pose(pose(), "d1", NOW)
+    assert json_codec.decode_pose(json_codec.encode_pose(p), "d1", NOW) == p
+    assert json_codec.finite_or_none(math.inf) is None
+
+
+def test_keys() -> None:
+    assert keys.cmd_vel_limited("d7") == "fleetsafe/drone/d7/cmd_vel_limited"
+    assert keys.drone_id_of("fleetsafe/drone/d7/pose") == "d7"
+    assert keys.drone_id_of("fleetsafe/detections/cam") is None
+    assert keys.source_id_of("fleetsafe/detections/cam") == "cam"
+    assert not keys.valid_id("a*b") and keys.valid_id("cam-1")

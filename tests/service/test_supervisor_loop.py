@@ -1,0 +1,202 @@
+"""The decision loop on the in-memory transport, stepped by hand with a manual clock."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+
+import pytest
+
+from supervisor.core.clock import ManualClock
+from supervisor.core.decision import DecisionBatch
+from supervisor.service.config import FleetConfig, parse_config
+from supervisor.service.sink import InputKind, InputValue
+from supervisor.service.supervisor import Supervisor
+from supervisor.service.transport import Bus, InMemoryTransport
+from supervisor.wire import cdr, keys
+
+T0 = 1_800_000_000_000_000_000
+MS = 1_000_000
+
+
+class RecordingSink:
+    def __init__(self) -> None:
+        self.inputs: list[tuple[str, str]] = []
+        self.batches: list[tuple[DecisionBatch, list[int]]] = []
+        self.closed = False
+
+    def on_input(self, kind: InputKind, key: str, recv_ns: int, value: InputValue) -> None:
+        self.inputs.append((kind, key))
+
+    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+        self.batches.append((batch, list(drone_indices)))
+
+    def close(self) -> None:
+        self.closed = True
+
+
+class Rig:
+    def __init__(self, config: FleetConfig) -> None:
+        self.bus = Bus()
+        self.clock = ManualClock(T0)
+        self.sink = RecordingSink()
+        self.sup = Supervisor(config, InMemoryTransport(self.bus), self.clock, self.sink)
+        self.sup.connect()
+        self.client = InMemoryTransport(self.bus)
+        self.out: list[tuple[str, bytes]] = []
+        self.client.subscribe("fleetsafe/drone/**", lambda k, p: self.out.append((k, p)))
+        self.client.subscribe("robot/**", lambda k, p: self.out.append((k, p)))
+
+    def put(self, key: str, body: object) -> None:
+        payload = body if isinstance(body, bytes) else json.dumps(body).encode()
+        self.client.publisher(key)(payload)
+
+    def pose(self, drone: str, x: float = 0.0) -> None:
+        self.put(
+            keys.pose(drone),
+            {
+                "stamp_ns": self.clock.now_ns(),
+                "position_m": [x, 0.0, 1.3],
+                "orientation_wxyz": [1, 0, 0, 0],
+                "velocity_mps": [0, 0, 0],
+            },
+        )
+
+    def cmd(self, drone: str, vx: float) -> None:
+        self.put(keys.cmd_vel(drone), {"stamp_ns": self.clock.now_ns(), "velocity_mps": [vx, 0, 0]})
+
+    def persons(self, *xs: float, source: str = "cam") -> None:
+        persons = [{"id": f"p{k}", "position_m": [x, 0.0, 0.0]} for k, x in enumerate(xs)]
+        self.put(keys.detections(source), {"stamp_ns": self.clock.now_ns(), "persons": persons})
+
+    def limited(self, drone: str) -> list[dict[str, object]]:
+        return [json.loads(p) for k, p in self.out if k == keys.cmd_vel_limited(drone)]
+
+    def caps(self, drone: str) -> list[dict[str, object]]:
+        return [json.loads(p) for k, p in self.out if k == keys.caps(drone)]
+
+
+def config(**over: object) -> FleetConfig:
+    data: dict[str, object] = {
+        "drones": [{"id": "d1"}, {"id": "d2"}, {"id": "d3"}],
+        "sources": [{"id": "cam", "timeout_s": 0.5}],
+    }
+    data.update(over)
+    return parse_config(data)
+
+
+@pytest.fixture
+def rig() -> Rig:
+    return Rig(config())
+
+
+def test_command_limited_within_cap_near_person(rig: Rig) -> None:
+    rig.persons(3.0)
+    rig.pose("d1")
+    rig.cmd("d1", 8.0)
+    rig.sup.step(tick=False)
+    (msg,) = rig.limited("d1")
+    v = msg["velocity_mps"]
+    assert isinstance(v, list) and isinstance(msg["cap_mps"], float)
+    assert 0.0 < msg["cap_mps"] < 8.0
+    assert abs(v[0]) <= msg["cap_mps"] and v[0] > 0.0
+    assert msg["binding"] in ("force", "separation") and msg["supervisor_id"] == "sup-1"
+    (caps,) = rig.caps("d1")
+    assert caps["cap_mps"] == msg["cap_mps"] and caps["nearest_person"]["id"] == "p0"  # type: ignore[index]
+
+
+def test_many_commands_one_decide(rig: Rig) -> None:
+    rig.persons(50.0)
+    for d in ("d1", "d2", "d3"):
+        rig.pose(d)
+        rig.cmd(d, 1.0)
+    assert rig.sup.step(tick=False) == [0, 1, 2]
+    assert rig.sup.stats.iterations == 1 and rig.sup.stats.commands_served == 3
+    assert all(len(rig.limited(d)) == 1 for d in ("d1", "d2", "d3"))
+    assert rig.limited("d2")[0]["velocity_mps"] == [1.0, 0.0, 0.0]
+    kinds = [k for k, _ in rig.sink.inputs]
+    assert kinds.count("pose") == 3 and kinds.count("cmd_vel") == 3
+    assert rig.sink.batches[-1][1] == [0, 1, 2]
+
+
+def test_stale_pose_hovers_on_next_tick(rig: Rig) -> None:
+    rig.persons(50.0)
+    rig.pose("d1")
+    rig.cmd("d1", 2.0)
+    rig.sup.step(tick=True)
+    rig.out.clear()
+    rig.clock.advance(150 * MS)
+    rig.persons(50.0)
+    rig.sup.step(tick=True)
+    assert rig.limited("d1") == []  # nothing stale yet (command 150 ms old < 200 ms)
+    rig.clock.advance(60 * MS)
+    rig.persons(50.0)
+    rig.sup.step(tick=True)
+    (hover,) = rig.limited("d1")
+    assert hover["velocity_mps"] == [0.0, 0.0, 0.0] and hover["binding"] == "pose_stale"
+    rig.clock.advance(20 * MS)
+    rig.sup.step(tick=True)
+    assert len(rig.limited("d1")) == 1  # repeated only every hover_repeat_s
+    rig.clock.advance(100 * MS)
+    rig.sup.step(tick=True)
+    assert len(rig.limited("d1")) == 2
+
+
+def test_silent_detector_gives_force_cap(rig: Rig) -> None:
+    rig.persons(50.0)
+    rig.pose("d1")
+    rig.cmd("d1", 8.0)
+    rig.sup.step(tick=False)
+    assert rig.limited("d1")[-1]["binding"] == "platform"
+    rig.clock.advance(600 * MS)
+    rig.pose("d1")
+    rig.cmd("d1", 8.0)
+    rig.sup.step(tick=False)
+    last = rig.limited("d1")[-1]
+    assert last["binding"] == "force"
+    assert "cam stale" in str(last["reason"])
+    force_cap = rig.caps("d1")[-1]["caps_mps"]["force"]  # type: ignore[index]
+    assert last["cap_mps"] == force_cap and 0.0 < force_cap < 8.0
+
+
+def test_malformed_payload_on_one_drone_leaves_others_served(rig: Rig) -> None:
+    rig.persons(50.0)
+    for d in ("d1", "d2"):
+        rig.pose(d)
+    rig.put(keys.cmd_vel("d2"), b'{"stamp_ns": 1, "velocity_mps": [NaN, 0, 0]}')
+    rig.put(keys.pose("d3"), b"\x00garbage")
+    rig.put(keys.cmd_vel("nobody"), b"{}")
+    rig.cmd("d1", 1.5)
+    rig.sup.step(tick=True)
+    assert rig.limited("d1")[-1]["velocity_mps"] == [1.5, 0.0, 0.0]
+    bad = rig.limited("d2")[-1]
+    assert bad["velocity_mps"] == [0.0, 0.0, 0.0] and bad["binding"] == "command_invalid"
+    assert rig.sup.rejections.total == 3
+    status = json.loads(rig.bus.get(keys.status("sup-1")) or b"{}")
+    assert status["rejected"]["total"] == 3 and status["accepted"]["cmd_vel"] == 1
+    assert [k for k, _ in rig.sink.inputs].count("rejected") == 3
+
+
+def test_ros2_twist_round_trip() -> None:
+    rig = Rig(
+        config(drones=[{"id": "r1", "codec": "ros2", "ros_namespace": "robot/r1"}], sources=[])
+    )
+    odom = cdr.Odometry(
+        rig.clock.now_ns(), "map", "base", (0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0),
+        cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    )  # fmt: skip
+    rig.put("robot/r1/odom", cdr.encode_odometry(odom))
+    rig.put("robot/r1/cmd_vel", cdr.encode_twist(cdr.Twist((0.3, 0.1, 0.0), (0.0, 0.0, 0.2))))
+    rig.sup.step(tick=False)
+    (payload,) = [p for k, p in rig.out if k == "robot/r1/cmd_vel_limited"]
+    back = cdr.decode_twist(payload)
+    # no detection source: a person may be anywhere, so the force cap applies
+    assert back.angular == (0.0, 0.0, 0.2)
+    speed = (back.linear[0] ** 2 + back.linear[1] ** 2) ** 0.5
+    assert 0.0 < speed <= (0.3**2 + 0.1**2) ** 0.5
+    assert back.linear[0] / back.linear[1] == pytest.approx(3.0)
+
+
+def test_stop_closes_sink(rig: Rig) -> None:
+    rig.sup.stop()
+    assert rig.sink.closed
