@@ -28,7 +28,7 @@ from profiles.bench.pipeline import Campaign, TrialResult
 from profiles.models import AirframeProfile, BenchSpread, ImpactModel, Polynomial, Provenance
 
 
-def _sd(x: np.ndarray) -> float:
+def sample_sd(x: np.ndarray) -> float:
     return float(x.std(ddof=1)) if x.size > 1 else 0.0
 
 
@@ -123,7 +123,7 @@ def impact_model(c: Configuration, campaign: Campaign, fit: FitParams) -> Impact
         contact_duration_s=Polynomial(coeffs=du, valid_speed_mps=c.speed_range_mps),
         peak_to_average_ratio=ratio,
         f_max_n=float(f_max.mean()),
-        f_max_sd_n=_sd(f_max),
+        f_max_sd_n=sample_sd(f_max),
         tested_speed_mps=float(c.column("speed_mps").mean()),
         n_trials=len(c.results),
         impulse_ns=float(imp.mean()),
@@ -136,12 +136,12 @@ def impact_model(c: Configuration, campaign: Campaign, fit: FitParams) -> Impact
         ),
         spread=BenchSpread(
             impact_energy_j=float(eci.mean()),
-            impact_energy_sd_j=_sd(eci) if many else None,
+            impact_energy_sd_j=sample_sd(eci) if many else None,
             rebound_energy_fraction=float(ecr.mean()),
-            rebound_energy_sd=_sd(ecr) if many else None,
+            rebound_energy_sd=sample_sd(ecr) if many else None,
             contact_duration_mean_s=float(dur.mean()),
-            contact_duration_sd_s=_sd(dur) if many else None,
-            impulse_sd_ns=_sd(imp) if many else None,
+            contact_duration_sd_s=sample_sd(dur) if many else None,
+            impulse_sd_ns=sample_sd(imp) if many else None,
         ),
     )
 
@@ -184,56 +184,3 @@ def profile_toml(profile: AirframeProfile, source: Path | str) -> str:
     )
     AirframeProfile.model_validate(tomllib.loads(text))  # what we write must load
     return text
-
-
-def _pm(x: np.ndarray, scale: float, fmt: str) -> str:
-    return f"{scale * x.mean():{fmt}} ± {scale * _sd(x):{fmt}}"
-
-
-def results_table(confs: tuple[Configuration, ...]) -> str:
-    """The paper's "Experimental Results" table: mean ± SD per configuration."""
-    head = [
-        "Configuration",
-        "n",
-        "v_i (m/s)",
-        "F_max (N)",
-        "Δt_J (ms)",
-        "J (N·s)",
-        "EC_i (J)",
-        "EC_r (%)",
-    ]
-    rows = [head]
-    for c in confs:
-        rows.append(
-            [
-                c.label,
-                str(len(c.results)),
-                _pm(c.column("speed_mps"), 1, ".3f"),
-                _pm(c.column("f_max_n"), 1, ".1f"),
-                _pm(c.column("duration_s"), 1e3, ".1f"),
-                _pm(c.column("impulse_ns"), 1, ".3f"),
-                _pm(c.column("ec_i_j"), 1, ".2f"),
-                _pm(c.column("ec_r"), 100, ".1f"),
-            ]
-        )
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    lines = [" | ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)) for r in rows]
-    lines.insert(1, "-+-".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
-def fits_table(confs: tuple[Configuration, ...]) -> str:
-    lines = []
-    for c in confs:
-        for name, f, scale, unit in (
-            ("E_r", c.restitution, 1.0, ""),
-            ("Δt", c.duration, 1e3, " ms"),
-        ):
-            coeffs = ", ".join(f"{scale * k:.5g}" for k in f.coeffs)
-            r2 = "n/a" if f.r2 is None else f"{f.r2:.3f}"
-            lines.append(
-                f"{c.label:<22} {name:<3} order {f.degree}  coeffs [{coeffs}]{unit}  "
-                f"R² {r2}  MAE {scale * f.mae:.4g}{unit}  on {c.speed_range_mps[0]:.3f}–"
-                f"{c.speed_range_mps[1]:.3f} m/s"
-            )
-    return "\n".join(lines)

@@ -50,9 +50,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from profiles.bench.build import build_profile, fits_table, profile_toml, results_table
+    from profiles.bench.build import build_profile, profile_toml
     from profiles.bench.params import FitParams
     from profiles.bench.pipeline import process_campaign
+    from profiles.bench.tables import fits_table, results_table, trials_table
 
     fit = FitParams(
         conservative=args.conservative,
@@ -64,6 +65,8 @@ def _build(args: argparse.Namespace) -> int:
     for err in campaign.skipped:
         print(f"skipped: {err}", file=sys.stderr)
     profile, confs = build_profile(campaign, fit)
+    print(trials_table(campaign.results))
+    print()
     print(results_table(confs))
     print()
     print(fits_table(confs))
@@ -73,10 +76,9 @@ def _build(args: argparse.Namespace) -> int:
     kind = "conservative bounds" if args.conservative else "mean fits"
     print(f"\nwrote {out} ({profile.id}, {len(profile.impact_models)} impact model(s), {kind})")
     if args.report is not None:
-        from profiles.bench.params import PipelineParams
         from profiles.bench.report import write_report
 
-        path = write_report(args.report, campaign, confs, PipelineParams(), fit)
+        path = write_report(args.report, campaign, confs, fit)
         print(f"wrote {path}")
     return 0
 

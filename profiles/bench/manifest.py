@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from profiles.bench.errors import ManifestError
+from profiles.bench.params import PipelineParams
 
 FORMAT = "fleetsafe-bench/1"
 
@@ -85,6 +86,7 @@ class Manifest(_Frozen):
     airframe: AirframeSection
     sensors: SensorsSection = SensorsSection()
     units: UnitsSection = UnitsSection()
+    pipeline: PipelineParams = PipelineParams()
     trials: tuple[TrialEntry, ...] = Field(min_length=1)
 
     @model_validator(mode="after")

@@ -148,16 +148,17 @@ class Campaign:
     manifest: Manifest
     results: tuple[TrialResult, ...]
     skipped: tuple[TrialError, ...]
+    params: PipelineParams
 
 
 def process_campaign(
     path: Path | str, params: PipelineParams | None = None, skip_bad: bool = False
 ) -> Campaign:
-    """All trials of a manifest. A bad trial raises its `TrialError`, or with `skip_bad` is
-    recorded in `skipped` (the build then reports it)."""
+    """All trials of a manifest, with `params` or else the manifest's ``[pipeline]`` table.
+    A bad trial raises its `TrialError`, or with `skip_bad` is recorded in `skipped`."""
     path = Path(path)
-    params = params or PipelineParams()
     manifest = load_manifest(path)
+    params = params or manifest.pipeline
     results, skipped = [], []
     for entry in manifest.trials:
         try:
@@ -167,4 +168,4 @@ def process_campaign(
             if not skip_bad:
                 raise
             skipped.append(err)
-    return Campaign(path, manifest, tuple(results), tuple(skipped))
+    return Campaign(path, manifest, tuple(results), tuple(skipped), params)

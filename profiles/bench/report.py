@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from profiles.bench.build import Configuration, fits_table, results_table
+from profiles.bench.build import Configuration
 from profiles.bench.fits import PolyFit
 from profiles.bench.params import FitParams, PipelineParams
 from profiles.bench.pipeline import Campaign, TrialResult
 from profiles.bench.svg import Band, Series, Span, chart
+from profiles.bench.tables import fits_table, results_table, trials_table
 
 CSS = (
     "body{font-family:sans-serif;max-width:800px;margin:24px auto;color:#222}"
@@ -103,7 +104,6 @@ def write_report(
     outdir: Path | str,
     campaign: Campaign,
     confs: tuple[Configuration, ...],
-    params: PipelineParams,
     fit: FitParams,
 ) -> Path:
     outdir = Path(outdir)
@@ -116,6 +116,7 @@ def write_report(
         f"{escape(campaign.manifest.date)}, mass {campaign.manifest.airframe.mass_kg} kg.</p>",
         f"<h2>Results (mean ± SD)</h2><pre>{escape(results_table(confs))}</pre>",
         f"<h2>Fits</h2><pre>{escape(fits_table(confs))}</pre>",
+        f"<h2>Trials</h2><pre>{escape(trials_table(campaign.results))}</pre>",
     ]
     if campaign.skipped:
         items = "".join(f"<li>{escape(str(e))}</li>" for e in campaign.skipped)
@@ -126,7 +127,7 @@ def write_report(
         parts.append(_fit_chart(c, c.duration, "Δt", 1e3, " (ms)", -1, fit.confidence))
         for r in c.results:
             parts.append(f"<h2>{escape(r.trial_id)}</h2>")
-            parts.append(_trial_charts(r, params))
+            parts.append(_trial_charts(r, campaign.params))
     parts.append("</body></html>")
     path = outdir / "report.html"
     path.write_text("\n".join(parts), encoding="utf-8")

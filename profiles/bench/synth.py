@@ -144,7 +144,7 @@ def synth_trial(
     r_clock = 1000.0 + float(rng.uniform(0.0, 500.0))
     rt = np.arange(-0.04, t[-1] - 0.01, 1.0 / n.range_rate_hz)
     rt = rt + 2e-5 * rng.standard_normal(rt.size)
-    d_true = np.interp(rt, t, _distance(t, u, t_c, 0.05))
+    d_true = np.interp(rt, t, _distance(t, u, t_c, 0.12))
     d = d_true + n.range_sigma_m * rng.standard_normal(rt.size)
     d = np.round(d / n.range_quantum_m) * n.range_quantum_m
     n_out = round(n.outlier_fraction * rt.size)
