@@ -1,0 +1,226 @@
+"""End to end over real zenoh: `fleetsafe run` in a subprocess, this test as the fleet."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections.abc import Iterator
+
+import pytest
+import zenoh
+
+from supervisor.service.config import parse_config
+from supervisor.service.process import SupervisorProcess, free_port
+from supervisor.wire import cdr, keys
+
+WATCHDOG_PERIOD_S = 0.02
+POSE_TIMEOUT_S = 0.2
+
+
+class Fleet:
+    """A test client: publishes inputs, collects everything the supervisor sends."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.s = session
+        self.lock = threading.Lock()
+        self.got: list[tuple[float, str, bytes]] = []
+        self.subs = [
+            session.declare_subscriber("fleetsafe/drone/**", self._on),
+            session.declare_subscriber("ros/**", self._on),
+        ]
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.got.append((time.monotonic(), str(sample.key_expr), sample.payload.to_bytes()))
+
+    def put(self, key: str, body: object) -> None:
+        self.s.put(key, body if isinstance(body, bytes) else json.dumps(body))
+
+    def pose(self, drone: str, x: float = 0.0) -> None:
+        self.put(
+            keys.pose(drone),
+            {
+                "stamp_ns": time.time_ns(),
+                "position_m": [x, 0.0, 1.3],
+                "orientation_wxyz": [1, 0, 0, 0],
+                "velocity_mps": [0, 0, 0],
+            },
+        )
+
+    def cmd(self, drone: str, vx: float) -> int:
+        stamp = time.time_ns()
+        self.put(keys.cmd_vel(drone), {"stamp_ns": stamp, "velocity_mps": [vx, 0.0, 0.0]})
+        return stamp
+
+    def answer(self, drone: str, cmd_stamp_ns: int, timeout_s: float = 3.0) -> dict[str, object]:
+        """The limited command that answered the command stamped `cmd_stamp_ns`."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for _, m in self.messages(keys.cmd_vel_limited(drone)):
+                if m["cmd_stamp_ns"] == cmd_stamp_ns:
+                    return m
+            time.sleep(0.005)
+        raise AssertionError(f"no answer to {drone}'s command {cmd_stamp_ns}")
+
+    def persons(self, *xs: float) -> None:
+        persons = [{"id": f"p{k}", "position_m": [x, 0.0, 0.0]} for k, x in enumerate(xs)]
+        self.put(keys.detections("cam"), {"stamp_ns": time.time_ns(), "persons": persons})
+
+    def messages(self, key: str) -> list[tuple[float, dict[str, object]]]:
+        with self.lock:
+            return [(t, json.loads(p)) for t, k, p in self.got if k == key]
+
+    def raw(self, key: str) -> list[bytes]:
+        with self.lock:
+            return [p for _, k, p in self.got if k == key]
+
+    def wait_for(
+        self, key: str, n: int, timeout_s: float = 3.0
+    ) -> list[tuple[float, dict[str, object]]]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            m = self.messages(key)
+            if len(m) >= n:
+                return m
+            time.sleep(0.005)
+        return self.messages(key)
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+
+
+@pytest.fixture(scope="module")
+def supervisor() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
+    port = free_port()
+    config = parse_config(
+        {
+            "supervisor_id": "e2e",
+            "drones": [{"id": f"e{k}"} for k in range(1, 6)]
+            + [{"id": "r1", "codec": "ros2", "ros_namespace": "ros/r1"}],
+            "sources": [{"id": "cam", "timeout_s": 0.5}],
+            "timeouts": {"pose_s": POSE_TIMEOUT_S, "command_s": POSE_TIMEOUT_S},
+            "watchdog_hz": 1.0 / WATCHDOG_PERIOD_S,
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+        }
+    )
+    with SupervisorProcess(config) as sp:
+        session = sp.open_client()
+        try:
+            yield sp, session
+        finally:
+            session.close()
+        assert sp.stop() == 0, sp.log()  # SIGTERM: a clean exit
+
+
+@pytest.fixture
+def fleet(supervisor: tuple[SupervisorProcess, zenoh.Session]) -> Iterator[Fleet]:
+    f = Fleet(supervisor[1])
+    yield f
+    f.close()
+
+
+def test_limited_command_within_cap_at_every_step(fleet: Fleet) -> None:
+    for k in range(25):
+        x = -6.0 + 0.25 * k  # approaching a person at x = 0
+        fleet.persons(0.0)
+        fleet.pose("e1", x)
+        fleet.cmd("e1", 8.0)
+        time.sleep(0.02)
+    msgs = fleet.wait_for(keys.cmd_vel_limited("e1"), 25)
+    assert len(msgs) >= 25
+    caps = []
+    for _, m in msgs:
+        v = m["velocity_mps"]
+        assert isinstance(v, list)
+        cap = float(m["cap_mps"])  # type: ignore[arg-type]
+        assert math.hypot(*v) <= cap + 1e-12
+        caps.append(cap)
+    assert caps[-1] < caps[0] and caps[-1] < 8.0  # the cap tightens as the person nears
+    assert any(m["binding"] in ("force", "separation") for _, m in msgs)
+    assert fleet.messages(keys.caps("e1")), "caps are published with commands"
+
+
+def test_stale_pose_hovers_within_one_watchdog_period(fleet: Fleet) -> None:
+    for _ in range(5):
+        fleet.persons(50.0)
+        fleet.pose("e2")
+        fleet.cmd("e2", 1.0)
+        last_sent = time.monotonic()
+        time.sleep(0.02)
+    deadline = last_sent + POSE_TIMEOUT_S + 0.5
+    hover_t = None
+    while time.monotonic() < deadline and hover_t is None:
+        for t, m in fleet.messages(keys.cmd_vel_limited("e2")):
+            if m["binding"] == "pose_stale" and m["velocity_mps"] == [0.0, 0.0, 0.0]:
+                hover_t = t
+                break
+        time.sleep(0.002)
+    assert hover_t is not None, "no hover after the pose went stale"
+    late_s = hover_t - (last_sent + POSE_TIMEOUT_S)
+    # within one watchdog period, plus delivery and scheduling jitter on a shared 2-core box
+    assert -0.01 <= late_s <= WATCHDOG_PERIOD_S + 0.03, late_s
+
+
+def test_silent_detector_gives_force_cap(fleet: Fleet) -> None:
+    fleet.persons(50.0)
+    fleet.pose("e3")
+    first = fleet.answer("e3", fleet.cmd("e3", 8.0))
+    assert first["binding"] == "platform"
+    time.sleep(0.6)  # the source's timeout is 0.5 s
+    fleet.pose("e3")
+    last = fleet.answer("e3", fleet.cmd("e3", 8.0))
+    assert last["binding"] == "force" and "cam stale" in str(last["reason"])
+    time.sleep(0.05)
+    caps = fleet.messages(keys.caps("e3"))[-1][1]
+    assert caps["stale_source"] == "cam"
+    assert last["cap_mps"] == caps["caps_mps"]["force"]  # type: ignore[index]
+    assert 0.0 < float(last["cap_mps"]) < 8.0  # type: ignore[arg-type]
+
+
+def test_nan_on_one_drone_leaves_others_served(fleet: Fleet) -> None:
+    for _ in range(10):
+        fleet.persons(50.0)
+        fleet.pose("e4")
+        fleet.pose("e5")
+        fleet.put(keys.cmd_vel("e5"), b'{"stamp_ns": 1, "velocity_mps": [NaN, 0, 0]}')
+        fleet.put(keys.pose("e5"), b"not json at all")
+        fleet.cmd("e4", 1.0)
+        time.sleep(0.02)
+    good = fleet.wait_for(keys.cmd_vel_limited("e4"), 10)
+    assert len(good) >= 10 and all(m["velocity_mps"] == [1.0, 0.0, 0.0] for _, m in good)
+    bad = fleet.messages(keys.cmd_vel_limited("e5"))
+    assert bad and all(m["velocity_mps"] == [0.0, 0.0, 0.0] for _, m in bad)
+    replies = list(fleet.s.get(keys.status("e2e"), timeout=2.0))
+    status = json.loads(replies[0].ok.payload.to_bytes())  # type: ignore[union-attr]
+    assert status["rejected"]["by_kind"]["cmd_vel"] >= 10
+    assert status["rejected"]["by_kind"]["pose"] >= 10
+    assert status["loop"]["errors"] == 0
+
+
+def test_ros2_cdr_twist_round_trips(fleet: Fleet) -> None:
+    fleet.persons(50.0)
+    odom = cdr.Odometry(
+        time.time_ns(), "map", "base_link", (0.0, 0.0, 1.3), (0.0, 0.0, 0.0, 1.0),
+        cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    )  # fmt: skip
+    fleet.put("ros/r1/odom", cdr.encode_odometry(odom))
+    fleet.put("ros/r1/cmd_vel", cdr.encode_twist(cdr.Twist((0.4, -0.2, 0.1), (0.0, 0.0, 0.3))))
+    deadline = time.monotonic() + 3.0
+    while not fleet.raw("ros/r1/cmd_vel_limited") and time.monotonic() < deadline:
+        time.sleep(0.005)
+    back = cdr.decode_twist(fleet.raw("ros/r1/cmd_vel_limited")[0])
+    assert back == cdr.Twist((0.4, -0.2, 0.1), (0.0, 0.0, 0.3))
+
+
+def test_liveliness_token_and_status(fleet: Fleet) -> None:
+    tokens = [
+        str(r.ok.key_expr) for r in fleet.s.liveliness().get(keys.alive("e2e"), timeout=2.0) if r.ok
+    ]
+    assert tokens == [keys.alive("e2e")]
+    (reply,) = list(fleet.s.get(keys.status("e2e"), timeout=2.0))
+    assert reply.ok is not None
+    status = json.loads(reply.ok.payload.to_bytes())
+    assert status["drones"] == 6 and status["policy"] == "default"
