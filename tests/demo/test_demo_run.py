@@ -1,0 +1,30 @@
+"""`fleetsafe demo` end to end: supervisor subprocess, fleet over zenoh, summary."""
+
+import subprocess
+import sys
+
+
+def test_demo_runs_and_reports() -> None:
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "supervisor.cli",
+            "demo",
+            "--duration",
+            "4",
+            "--drones",
+            "3",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    text = out.stdout
+    assert "crossings per minute" in text and "throughput governed / ungoverned" in text
+    assert "force limit met under the governor" in text, text
+    assert "limited commands received" in text
+    received = int(text.split("limited commands received: ")[1].split(",")[0])
+    assert received > 3 * 4 * 50 * 0.8  # about one per command at 50 Hz
