@@ -30,6 +30,9 @@ def _parse(att: Attachment) -> dict[str, Any]:
     return tomllib.loads(att.data.decode())
 
 
+_MODELS: dict[tuple[tuple[str, str], ...], CapModel] = {}
+
+
 @dataclass
 class Core:
     model: CapModel
@@ -73,7 +76,13 @@ def build_core(session: Any, attachments: dict[str, Attachment]) -> Core:
     missing = [d.airframe_id for d in session.drones if d.airframe_id not in frames]
     if missing:
         raise SessionError(f"drones fly airframes not attached: {missing}")
-    model = CapModel([frames[a] for a in order], regions, policy)
+    key = tuple((ref.name, ref.sha256) for ref in session.artifacts)
+    model = _MODELS.get(key)
+    if model is None:  # the precompute root-solves every force cap: share it across files
+        model = CapModel([frames[a] for a in order], regions, policy)
+        if len(_MODELS) >= 8:
+            _MODELS.clear()
+        _MODELS[key] = model
     fleet = FleetState(
         [d.id for d in session.drones], [order.index(d.airframe_id) for d in session.drones]
     )

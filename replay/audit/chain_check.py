@@ -30,7 +30,9 @@ class FileChain:
     verified_records: int = 0  # records covered by the last matching checkpoint
     final: bool = False  # a final checkpoint was met (closed or rotated cleanly)
     problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # worth knowing, not a broken chain
     signed: bool = False
+    sequence_breaks: int = 0
     signatures_checked: int = 0
     dropped_total: int = 0
 
@@ -67,13 +69,21 @@ class ChainVerifier:
                 if s.prev_chain_sha256 != self._last_final:
                     self._fail("prev_chain_sha256 does not continue the previous file's chain")
             elif s.file_seq > 0:
-                self._fail(f"file {s.file_seq} of its session: the previous file was not audited")
+                f.notes.append(
+                    f"file {s.file_seq} of its session: its link to the previous "
+                    "file was not checked (audit the files together)"
+                )
             seed = _TAG + s.session_id.encode() + struct.pack("<I", s.file_seq)
             self._head = hashlib.sha256(seed + s.prev_chain_sha256).digest()
             self._count = 0
             self._started = True
         if msg.sequence != self._count:
-            self._fail(f"record {self._count} ({msg.topic}) has sequence {msg.sequence}")
+            f.sequence_breaks += 1
+            if f.sequence_breaks == 1:
+                self._fail(
+                    f"record {self._count} ({msg.topic}) has sequence {msg.sequence}: "
+                    "records are missing, added or moved"
+                )
         if short == "Checkpoint":
             self._checkpoint(f, decoded)
         t = msg.topic.encode()
@@ -130,6 +140,8 @@ class ChainVerifier:
                     "signatures_verified": f.signatures_checked,
                     "dropped_by_recorder": f.dropped_total,
                     "problems": f.problems,
+                    "sequence_breaks": f.sequence_breaks,
+                    "notes": f.notes,
                 }
                 for f in self.files
             ],

@@ -1,0 +1,66 @@
+"""Editing, deleting or reordering one record makes the audit fail the hash chain."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from replay.audit.run import AuditOptions, audit_logs
+from supervisor.recording import schemas
+from tests.replay.conftest import SCENARIO
+from tests.replay.tamper import rewrite, topic_index
+
+
+def _chain(path: Path, key: bytes | None = None) -> dict:
+    return audit_logs([path], AuditOptions(key=key)).report["hash_chain"]
+
+
+def test_untouched_log_verifies() -> None:
+    chain = _chain(SCENARIO)
+    assert chain["ok"]
+    (f,) = chain["files"]
+    assert f["closed_cleanly"] and f["unverified_tail_records"] == 0 and f["checkpoints"] > 10
+
+
+def test_copy_without_changes_still_verifies(tmp_path: Path) -> None:
+    """The tamper tool itself preserves everything the chain covers."""
+    out = tmp_path / "copy.mcap"
+    rewrite(SCENARIO, out, lambda i, t, d: d)
+    assert _chain(out)["ok"]
+
+
+def _edit_pose(target: int):
+    def edit(i: int, topic: str, data: bytes) -> bytes | None:
+        if i != target:
+            return data
+        m = schemas.PoseMsg.FromString(data)
+        m.position_m.x += 0.5  # move the drone half a metre away from a person
+        return m.SerializeToString()
+
+    return edit
+
+
+@pytest.mark.parametrize("change", ["edit", "delete", "reorder"])
+def test_tampering_fails_the_chain(tmp_path: Path, change: str) -> None:
+    target = topic_index(SCENARIO, "/drone/d01/pose", 120)
+    out = tmp_path / f"{change}.mcap"
+    if change == "edit":
+        rewrite(SCENARIO, out, _edit_pose(target))
+    elif change == "delete":
+        rewrite(SCENARIO, out, lambda i, t, d: None if i == target else d)
+    else:
+        rewrite(SCENARIO, out, lambda i, t, d: d, swap=(target, target + 1))
+    result = audit_logs([out])
+    assert result.verdict == "FAIL"
+    chain = result.report["hash_chain"]
+    assert not chain["ok"]
+    problems = chain["files"][0]["problems"]
+    assert any("checkpoint" in p for p in problems), problems
+
+
+def test_deleting_a_checkpoint_fails_the_chain(tmp_path: Path) -> None:
+    target = topic_index(SCENARIO, "/fleetsafe/checkpoint", 5)
+    out = tmp_path / "no-ckpt.mcap"
+    rewrite(SCENARIO, out, lambda i, t, d: None if i == target else d)
+    assert not _chain(out)["ok"]

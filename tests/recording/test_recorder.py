@@ -1,0 +1,129 @@
+"""The recorder: never blocks, counts what it drops, rotates with sortable names, signs
+checkpoints, and its logs read back with mcap's own reader and protobuf schema decoding."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from replay.audit.run import AuditOptions, audit_logs
+from replay.scenario import ScenarioSpec, SyntheticFleet
+from supervisor.core.clock import ManualClock
+from supervisor.recording.config import RecorderConfig, write_key_file
+from supervisor.recording.recorder import Recorder
+from supervisor.recording.writer import LogWriter
+from tests.replay.conftest import START_NS
+
+PERIOD_NS = 20_000_000
+
+
+def _drive(rec: Recorder, fleet: SyntheticFleet, clock: ManualClock, ticks: int) -> None:
+    for k in range(ticks):
+        clock.set(START_NS + k * PERIOD_NS)
+        fleet.step(rec, clock.now_ns())
+
+
+def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -> None:
+    real_write = LogWriter.write
+
+    def slow_write(self: LogWriter, record: tuple) -> None:
+        time.sleep(0.002)
+        real_write(self, record)
+
+    monkeypatch.setattr(LogWriter, "write", slow_write)
+    clock = ManualClock(START_NS)
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
+    cfg = RecorderConfig(directory=tmp_path, queue_max_records=16, flush_interval_s=0.1)
+    rec = Recorder(cfg, fleet.session_info(), clock=clock)
+    t0 = time.perf_counter()
+    _drive(rec, fleet, clock, 100)
+    drive_s = time.perf_counter() - t0
+    stats = rec.stats()
+    monkeypatch.setattr(LogWriter, "write", real_write)
+    rec.close()
+    assert stats.dropped > 0
+    # 100 ticks x ~5 records would take >= 1 s if enqueueing waited for the slow writer
+    assert drive_s < 0.8, drive_s
+    result = audit_logs(list(rec.stats().files))
+    dropped = result.report["hash_chain"]["files"][0]["dropped_by_recorder"]
+    assert dropped == rec.stats().dropped
+    assert any("dropped by the recorder" in r for r in result.reasons)
+
+
+def test_rotation_names_sort_and_the_chain_links_files(tmp_path: Path) -> None:
+    clock = ManualClock(START_NS)
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=False), START_NS)
+    cfg = RecorderConfig(directory=tmp_path, rotate_max_duration_s=1.0, flush_interval_s=10.0)
+    rec = Recorder(cfg, fleet.session_info(), clock=clock)
+    for k in range(175):
+        clock.set(START_NS + k * PERIOD_NS)
+        fleet.step(rec, clock.now_ns())
+        if k % 25 == 24:
+            rec.flush()
+    rec.close()
+    files = list(rec.stats().files)
+    assert len(files) >= 3
+    assert files == sorted(files) == sorted(tmp_path.glob("*.mcap"))
+    assert all(f.name.startswith("fleetsafe-20251213T") for f in files)
+    result = audit_logs(files)
+    assert result.report["hash_chain"]["ok"], result.report["hash_chain"]
+    assert result.report["command_compliance"]["recomputed_different"] == 0
+    assert result.report["command_compliance"]["decisions"] == 175 * 3
+    # a file moved between two others breaks the link
+    swapped = [files[0], files[2], files[1], *files[3:]]
+    assert not audit_logs(swapped).report["hash_chain"]["ok"]
+
+
+def test_signed_checkpoints_verify_only_with_the_key(tmp_path: Path) -> None:
+    key_file = tmp_path / "recorder.key"
+    write_key_file(key_file, bytes(range(32)))
+    clock = ManualClock(START_NS)
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=1, faults=False), START_NS)
+    cfg = RecorderConfig(directory=tmp_path / "logs", signing_key_file=key_file)
+    rec = Recorder(cfg, fleet.session_info(), clock=clock)
+    _drive(rec, fleet, clock, 60)
+    rec.close()
+    files = list(rec.stats().files)
+    good = audit_logs(files, AuditOptions(key=bytes(range(32)))).report["hash_chain"]
+    assert good["ok"] and good["files"][0]["signatures_verified"] >= 2
+    bad = audit_logs(files, AuditOptions(key=bytes(32))).report["hash_chain"]
+    assert not bad["ok"]
+    assert any("HMAC" in p for p in bad["files"][0]["problems"])
+
+
+def test_mcap_reader_decodes_every_record_with_the_logged_schemas(small_log: Path) -> None:
+    topics: dict[str, int] = {}
+    with open(small_log, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, _msg, decoded in reader.iter_decoded_messages():
+            assert schema is not None and schema.encoding == "protobuf"
+            assert decoded.DESCRIPTOR.full_name == schema.name
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic == "/drone/d01/decision":
+                speed = (
+                    sum(
+                        c * c
+                        for c in (
+                            decoded.limited_velocity_mps.x,
+                            decoded.limited_velocity_mps.y,
+                            decoded.limited_velocity_mps.z,
+                        )
+                    )
+                    ** 0.5
+                )
+                assert speed <= decoded.cap_mps and decoded.binding
+        names = {a.name for a in reader.iter_attachments()}
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    assert topics["/drone/d00/decision"] == topics["/drone/d01/decision"] == 150
+    assert topics["/drone/d00/pose"] == 150 and topics["/detections/cam"] == 30
+    assert names == {
+        "airframe/cognifly-carbon.toml",
+        "body_regions/body_regions.toml",
+        "policy/warehouse-altitude.toml",
+    }
+    session = meta["fleetsafe.session"]
+    for name in names:
+        assert len(session[f"sha256:{name}"]) == 64
