@@ -20,7 +20,7 @@ from profiles.bench.svg import Band, Series, Span, chart
 from profiles.bench.tables import fits_table, results_table, trials_table
 
 CSS = (
-    "body{font-family:sans-serif;max-width:800px;margin:24px auto;color:#222}"
+    "body{font-family:sans-serif;max-width:1000px;margin:24px auto;color:#222}"
     "pre{background:#f6f6f6;padding:8px;overflow-x:auto;font-size:12px}"
     "h2{border-bottom:1px solid #ccc}"
 )
