@@ -1,0 +1,131 @@
+"""Real processes on loopback for the deployment and fault tests: ports, processes, sessions.
+
+Processes are started with subprocess (never a fork of a process holding a zenoh session); each
+one's stdout lines are collected by a reader thread so a test can wait for `ready` with a bound.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from supervisor.deploy import zenoh_documents as docs
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Proc:
+    """A child process whose stdout lines are queued as they come."""
+
+    def __init__(self, args: Sequence[str], log_path: Path) -> None:
+        env = dict(os.environ, PYTHONPATH=str(REPO))
+        with log_path.open("w") as log:
+            self.popen = subprocess.Popen(
+                [sys.executable, *args],
+                cwd=REPO,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=log,
+                text=True,
+            )
+        self.log_path = log_path
+        self.lines: queue.Queue[str | None] = queue.Queue()
+        self.history: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None
+        for line in self.popen.stdout:
+            self.lines.put(line.rstrip("\n"))
+        self.lines.put(None)  # end of output: the process exited
+
+    def next_line(self, predicate: Callable[[str], bool], timeout_s: float) -> str:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                line = self.lines.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                self.lines.put(None)
+                raise RuntimeError(f"process exited; stderr: {self.stderr()[-800:]}")
+            self.history.append(line)
+            if predicate(line):
+                return line
+        raise TimeoutError(f"no such line in {timeout_s} s; stderr: {self.stderr()[-800:]}")
+
+    def next_event(self, event: str, timeout_s: float) -> dict[str, Any]:
+        line = self.next_line(lambda s: s.startswith("{") and f'"{event}"' in s, timeout_s)
+        return dict(json.loads(line))
+
+    def stderr(self) -> str:
+        return self.log_path.read_text() if self.log_path.exists() else ""
+
+    def signal(self, sig: int) -> None:
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGTERM (SIGCONT first, in case it is stopped), wait, kill if it hangs."""
+        self.signal(signal.SIGCONT)
+        self.signal(signal.SIGTERM)
+        try:
+            return self.popen.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            return self.popen.wait(timeout=5.0)
+        finally:
+            self._reader.join(timeout=5.0)
+            if self.popen.stdout is not None:
+                self.popen.stdout.close()
+
+
+def start_router(tmp: Path, listen: str | int, *extra: str) -> Proc:
+    """`fleetsafe router` on `listen` (an endpoint, or a loopback tcp port), ready."""
+    endpoint = f"tcp/127.0.0.1:{listen}" if isinstance(listen, int) else listen
+    args = ["-m", "supervisor.cli", "router", "--listen", endpoint, *extra]
+    proc = Proc(args, tmp / f"router-{endpoint.rsplit(':', 1)[-1]}.log")
+    proc.next_line(lambda s: "ready" in s, 20.0)
+    return proc
+
+
+def client(
+    endpoint: str,
+    user: str | None = None,
+    password: str | None = None,
+    tls: docs.TlsFiles | None = None,
+    lease_ms: int = docs.DEFAULT_LEASE_MS,
+) -> zenoh.Config:
+    auth = docs.UserPassword(user, password) if user is not None else None
+    return docs.to_config(docs.client_document([endpoint], tls=tls, auth=auth, lease_ms=lease_ms))
+
+
+def wait_for(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.01) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(poll_s)
+    return predicate()
