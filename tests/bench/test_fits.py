@@ -57,3 +57,17 @@ def test_conservative_polynomial_is_on_the_safe_side_of_the_bound() -> None:
 def test_valid_range_widens_to_min_span() -> None:
     assert valid_range(np.array([3.30, 3.32]), 0.1) == pytest.approx((3.26, 3.36))
     assert valid_range(np.array([3.0, 3.5]), 0.1) == (3.0, 3.5)
+
+
+def test_single_trial_builds_but_cannot_be_conservative(tmp_path) -> None:
+    from profiles.bench.build import build_profile
+    from profiles.bench.params import FitParams
+    from tests.bench.conftest import make_synthetic
+
+    syn = make_synthetic(tmp_path / "one", ["flywoo-0"], trials=1, seed=1)
+    prof, _ = build_profile(syn.campaign)
+    lo, hi = prof.impact_models[0].restitution.valid_speed_mps
+    assert hi - lo == pytest.approx(0.1)  # widened to min_valid_span_mps around the one speed
+    assert prof.impact_models[0].n_trials == 1 and prof.impact_models[0].f_max_sd_n == 0.0
+    with pytest.raises(FitError, match=r"flywoo-flylens-0°: conservative bounds: .*n = 1"):
+        build_profile(syn.campaign, FitParams(conservative=True))
