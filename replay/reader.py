@@ -124,6 +124,7 @@ class LogReader:
     def messages(self) -> Iterator[LogMessage]:
         rep = self.report
         data_ended = False
+        footer = False
         try:
             for rec in StreamReader(self.stream, emit_chunks=True).records:
                 if isinstance(rec, Chunk):
@@ -151,7 +152,9 @@ class LogReader:
                 elif isinstance(rec, DataEnd):
                     data_ended = True
                 elif isinstance(rec, Footer):
-                    rep.complete = True
+                    footer = True
+            # the closing magic after the footer was read too: the writer finished the file
+            rep.complete = footer
             if rep.complete:
                 rep.parsed_bytes = rep.size_bytes
         except Exception as exc:  # a torn tail: keep what was read
