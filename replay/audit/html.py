@@ -1,0 +1,327 @@
+"""The audit's self-contained HTML report: tables and inline SVG plots, no scripts, no network.
+
+Plots: speed against cap over time per drone; distance to the nearest person coloured by
+speed (the paper's validation figure, bottom); trajectories coloured by speed with each
+person's collaborative-space radius S(v_max) (the figure's top).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from html import escape
+from typing import Any
+
+from replay.audit.run import AuditResult
+from replay.audit.series import DroneSeries
+from replay.audit.svg import Plot, speed_colour, stride
+from supervisor.core.separation import separation_distance_m
+
+MAX_DRONE_PLOTS = 8
+_CSS = """
+body{font-family:sans-serif;margin:24px;color:#222;max-width:1100px}
+h1{font-size:22px}h2{font-size:17px;margin-top:28px;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;font-size:13px;margin:6px 0}
+td,th{border:1px solid #ddd;padding:3px 8px;text-align:left}th{background:#f4f4f4}
+.PASS{background:#2e7d32}.WARN{background:#ef6c00}.FAIL{background:#c62828}
+.verdict{color:#fff;padding:10px 16px;font-size:20px;display:inline-block;border-radius:4px}
+.ok{color:#2e7d32}.bad{color:#c62828;font-weight:bold}code{font-size:12px}
+"""
+
+
+def _t0(result: AuditResult) -> int:
+    firsts = [s.t_ns[0] for s in result.series.drones.values() if s.t_ns]
+    return min(firsts) if firsts else 0
+
+
+def _table(head: list[str], rows: list[list[Any]]) -> str:
+    h = "".join(f"<th>{escape(c)}</th>" for c in head)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in r) + "</tr>" for r in rows
+    )
+    return f"<table><tr>{h}</tr>{body}</table>"
+
+
+def _speed_plot(d: str, s: DroneSeries, t0: int, v_max: float) -> str:
+    k = stride(len(s.t_ns))
+    t = [(x - t0) / 1e9 for x in s.t_ns[::k]]
+    top = max([v_max, *(c for c in s.cap_mps if math.isfinite(c))]) * 1.05
+    p = Plot(
+        (t[0] if t else 0.0, t[-1] if t else 1.0),
+        (0.0, top),
+        x_label="log time (s)",
+        y_label="speed (m/s)",
+        title=f"drone {d}",
+        height=220,
+    )
+    p.line(t, s.cap_mps[::k], "#c62828", 1.6, label="cap")
+    p.line(t, s.output_mps[::k], "#1565c0", 1.2, label="output command")
+    p.line(t, s.speed_mps[::k], "#2e7d32", 1.2, "4 2", label="measured speed")
+    p.legend([("cap", "#c62828"), ("output command", "#1565c0"), ("measured", "#2e7d32")])
+    return p.svg()
+
+
+def _distance_plot(d: str, s: DroneSeries, t0: int, v_max: float, radius_m: float) -> str:
+    k = stride(len(s.t_ns))
+    t = [(x - t0) / 1e9 for x in s.t_ns[::k]]
+    dist = s.distance_m[::k]
+    finite = [x for x in dist if math.isfinite(x)]
+    top = max([radius_m * 1.3, *finite]) if finite else radius_m * 1.3
+    p = Plot(
+        (t[0] if t else 0.0, t[-1] if t else 1.0),
+        (0.0, top),
+        x_label="log time (s)",
+        y_label="distance to nearest person (m)",
+        title=f"drone {d}",
+        height=220,
+    )
+    p.line(
+        [t[0], t[-1]] if t else [],
+        [radius_m, radius_m] if t else [],
+        "#888",
+        1.0,
+        "6 3",
+        label="collaborative radius S(v_max)",
+    )
+    p.points(t, dist, [speed_colour(v, v_max) for v in s.speed_mps[::k]])
+    p.text(t[0] if t else 0.0, radius_m, f"S(v_max) = {radius_m:.1f} m", "#666")
+    p.colourbar(v_max, "m/s")
+    return p.svg()
+
+
+def _trajectory_plot(result: AuditResult, v_max: float, radius_m: float) -> str:
+    xs: list[float] = []
+    ys: list[float] = []
+    for s in result.series.drones.values():
+        xs += [x for x in s.x_m if math.isfinite(x)]
+        ys += [y for y in s.y_m if math.isfinite(y)]
+    persons = {
+        pid: (sum(x for x, _ in pts) / len(pts), sum(y for _, y in pts) / len(pts))
+        for pid, pts in result.series.persons.items()
+        if pts
+    }
+    for x, y in persons.values():
+        xs += [x - radius_m, x + radius_m]
+        ys += [y - radius_m, y + radius_m]
+    for _zid, poly, _lim in result.series.zones:
+        xs += [x for x, _ in poly]
+        ys += [y for _, y in poly]
+    if not xs:
+        return "<p>no positions logged</p>"
+    p = Plot(
+        (min(xs), max(xs)),
+        (min(ys), max(ys)),
+        width=900,
+        height=520,
+        x_label="x (m)",
+        y_label="y (m)",
+        equal_aspect=True,
+    )
+    for zid, poly, lim in result.series.zones:
+        label = (
+            f"{zid} ({'no-fly' if lim == 0 else f'{lim} m/s' if lim is not None else 'override'})"
+        )
+        p.polygon(poly, "#8d6e63", "rgba(141,110,99,0.12)", label)
+    for pid, (x, y) in persons.items():
+        p.circle(x, y, radius_m, "#c62828", "rgba(198,40,40,0.05)", "5 3")
+        p.circle(x, y, 0.25, "#c62828", "#c62828")
+        p.text(x, y, pid, "#c62828")
+    for d, s in result.series.drones.items():
+        k = stride(len(s.x_m), 3000)
+        p.points(s.x_m[::k], s.y_m[::k], [speed_colour(v, v_max) for v in s.speed_mps[::k]], 1.4)
+        if s.x_m:
+            p.text(s.x_m[0], s.y_m[0], d)
+    p.colourbar(v_max, "m/s")
+    return p.svg()
+
+
+def render(result: AuditResult) -> str:
+    rep = result.report
+    core = result.core
+    v_max, radius_m = 1.0, 0.0
+    if core is not None:
+        m, pol = core.model, core.model.policy
+        v_max = float(max(m.max_speed_mps))
+        radius_m = float(
+            separation_distance_m(
+                v_max,
+                pol.response_latency_s,
+                float(min(m.max_decel_mps2)),
+                pol.margin_m,
+                pol.human_speed_mps,
+            )
+        )
+    t0 = _t0(result)
+    out = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>fleetsafe audit</title>"
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>fleetsafe compliance audit</h1>",
+        f"<div class='verdict {rep['verdict']}'>{rep['verdict']}</div>",
+    ]
+    out.append("<ul>" + "".join(f"<li>{escape(r)}</li>" for r in rep["reasons"]) + "</ul>")
+    out.append("<h2>Logs</h2>")
+    out.append(
+        _table(
+            ["file", "state", "messages", "recovered bytes"],
+            [
+                [
+                    f["file"],
+                    "complete" if f["complete"] else f"truncated: {f['error']}",
+                    f["messages"],
+                    f"{f['recovered_bytes']}/{f['size_bytes']}",
+                ]
+                for f in rep["files"]
+            ],
+        )
+    )
+    s = rep.get("session")
+    if s:
+        out.append(
+            f"<p>session <code>{escape(s['session_id'])}</code>, supervisor "
+            f"{escape(s['supervisor_id'])} v{escape(s['supervisor_version'])}, policy "
+            f"<b>{escape(str(s['policy']))}</b>, {len(s['drones'])} drones</p>"
+        )
+        out.append(
+            _table(["file in force", "sha256"], [[a["name"], a["sha256"]] for a in s["artifacts"]])
+        )
+    c = rep["command_compliance"]
+    cls = "ok" if c["violations"] == 0 else "bad"
+    out.append("<h2>Command compliance</h2>")
+    out.append(
+        f"<p class='{cls}'>{c['within_cap']} of {c['decisions']} outputs within their cap "
+        f"({c['percent']:.3f} %). Recomputed from the logged inputs and profiles: "
+        f"{c['recomputed_identical']} identical, {c['recomputed_different']} different."
+        "</p>"
+    )
+    if c["examples"]:
+        out.append(
+            _table(
+                ["stamp_ns", "drone", "output m/s", "cap m/s"],
+                [
+                    [e["stamp_ns"], e["drone_id"], f"{e['output_mps']:.3f}", f"{e['cap_mps']:.3f}"]
+                    for e in c["examples"]
+                ],
+            )
+        )
+    st = rep["state_compliance"]
+    if st:
+        out.append("<h2>State compliance</h2>")
+        out.append(
+            f"<p>{st['within_cap']} of {st['pose_samples']} pose samples within the cap "
+            f"(+{st['tolerance_mps']} m/s) once the response time had passed "
+            f"({st['percent']:.2f} %); worst excess {st['worst_excess_mps']:.3f} m/s.</p>"
+        )
+    out.append("<h2>Speed against cap</h2>")
+    drones = list(result.series.drones.items())[:MAX_DRONE_PLOTS]
+    out += [_speed_plot(d, sr, t0, v_max) for d, sr in drones]
+    out.append("<h2>Distance to the nearest person, coloured by speed</h2>")
+    out += [_distance_plot(d, sr, t0, v_max, radius_m) for d, sr in drones]
+    if len(result.series.drones) > MAX_DRONE_PLOTS:
+        out.append(
+            f"<p>plots show the first {MAX_DRONE_PLOTS} of {len(result.series.drones)} drones</p>"
+        )
+    out.append("<h2>Trajectories, coloured by speed</h2>")
+    out.append(f"<p>dashed circles: collaborative-space radius S(v_max) = {radius_m:.1f} m</p>")
+    out.append(_trajectory_plot(result, v_max, radius_m))
+    g = rep["gaps"]
+    out.append(f"<h2>Gaps in the record ({g.get('count', 0)})</h2>")
+    out.append(
+        _table(
+            ["stream", "from (s)", "silent for (s)"],
+            [
+                [x["stream"], f"{(x['start_ns'] - t0) / 1e9:.2f}", f"{x['duration_s']:.2f}"]
+                for x in g.get("gaps", [])
+            ],
+        )
+    )
+    e = rep["stale_inputs"]
+    out.append(f"<h2>Stale-input episodes ({e['count']})</h2>")
+    out.append(
+        _table(
+            ["drone", "kind", "from (s)", "duration (s)", "decisions", "handled"],
+            [
+                [
+                    x["drone_id"],
+                    x["kind"],
+                    f"{(x['start_ns'] - t0) / 1e9:.2f}",
+                    f"{x['duration_s']:.2f}",
+                    x["decisions"],
+                    "conservatively" if x["handled_conservatively"] else "NOT",
+                ]
+                for x in e["episodes"]
+            ],
+        )
+    )
+    x = rep["exposure"]
+    if x:
+        out.append("<h2>Exposure</h2>")
+        rows = [
+            [d, f"{v:.1f}", f"{x['force_cap_binding_s'].get(d, 0.0):.1f}"]
+            for d, v in sorted(x["collaborative_space_s"].items())
+        ]
+        out.append(_table(["drone", "in collaborative space (s)", "force cap binding (s)"], rows))
+        out.append(
+            _table(
+                ["drone/zone", "time (s)"],
+                [[k, f"{v:.1f}"] for k, v in sorted(x["policy_zone_s"].items())],
+            )
+        )
+        out.append(
+            _table(
+                [
+                    "body region",
+                    "worst force at output speed (N)",
+                    "output speed (m/s)",
+                    "limit (N)",
+                    "within",
+                    "worst force at measured speed (N)",
+                ],
+                [
+                    [
+                        rid,
+                        f"{r['output_force_n']:.1f}",
+                        f"{r.get('output_speed_mps', 0.0):.2f}",
+                        f"{r['limit_n']:.1f}",
+                        "yes" if r["within_limit"] else "NO",
+                        f"{r['measured_force_n']:.1f}",
+                    ]
+                    for rid, r in sorted(x["contact_force_by_region"].items())
+                ],
+            )
+        )
+    h = rep["hash_chain"]
+    out.append(f"<h2>Hash chain: {'verified' if h['ok'] else 'BROKEN'}</h2>")
+    out.append(
+        _table(
+            [
+                "file",
+                "records",
+                "verified",
+                "checkpoints",
+                "signed",
+                "closed",
+                "dropped",
+                "problems",
+            ],
+            [
+                [
+                    f["file"],
+                    f["records"],
+                    f["verified_records"],
+                    f["checkpoints"],
+                    f"{f['signatures_verified']} verified" if f["signed"] else "no",
+                    "yes" if f["closed_cleanly"] else "no",
+                    f["dropped_by_recorder"],
+                    "; ".join(f["problems"][:3]),
+                ]
+                for f in h["files"]
+            ],
+        )
+    )
+    out.append(
+        "<h2>Verdict (JSON)</h2><pre style='font-size:11px;white-space:pre-wrap'>"
+        + escape(json.dumps({"verdict": rep["verdict"], "reasons": rep["reasons"]}, indent=1))
+        + "</pre>"
+    )
+    out.append("</body></html>")
+    return "\n".join(out)
