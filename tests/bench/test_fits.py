@@ -62,7 +62,7 @@ def test_valid_range_widens_to_min_span() -> None:
 def test_single_trial_builds_but_cannot_be_conservative(tmp_path) -> None:
     from profiles.bench.build import build_profile
     from profiles.bench.params import FitParams
-    from tests.bench.conftest import make_synthetic
+    from tests.bench.campaigns import make_synthetic
 
     syn = make_synthetic(tmp_path / "one", ["flywoo-0"], trials=1, seed=1)
     prof, _ = build_profile(syn.campaign)

@@ -13,7 +13,7 @@ from profiles.bench.pipeline import process_trial
 from profiles.bench.synth import SynthNoise
 from profiles.bench.trial_data import load_trial
 from profiles.bench.velocity import reject_outliers
-from tests.bench.conftest import make_synthetic
+from tests.bench.campaigns import make_synthetic
 
 
 def test_median_rejection_on_a_ramp() -> None:

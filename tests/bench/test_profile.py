@@ -25,7 +25,7 @@ from profiles.bench.params import FitParams
 from profiles.loading import load_airframe, load_body_regions, load_policy
 from profiles.models import AirframeProfile, ImpactModelKind, Policy
 from profiles.physics import force_cap_table
-from tests.bench.conftest import Synthetic, make_synthetic
+from tests.bench.campaigns import Synthetic, make_synthetic
 
 AIRFRAMES = {
     "cognifly-bamboo": ["bamboo-0"],

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from profiles.bench.paper_rows import ROWS
-from tests.bench.conftest import Synthetic
+from tests.bench.campaigns import Synthetic
 
 
 @pytest.mark.parametrize("key", sorted(ROWS))
