@@ -43,6 +43,7 @@ SCALAR_FIELDS = (
     "body_region",
     "zone_id",
     "stale_source_id",
+    "reason",
 )
 
 
@@ -72,6 +73,7 @@ def recomputed_fields(batch: DecisionBatch, i: int) -> dict[str, Any]:
         "body_region": batch.region_ids[int(batch.region_index[i])],
         "zone_id": batch.zone_ids[z] if z >= 0 else "",
         "stale_source_id": batch.source_ids[s] if s >= 0 else "",
+        "reason": batch.reason(i),
         "limited_velocity_mps": (float(lim[0]), float(lim[1]), float(lim[2])),
         "command_velocity_mps": (float(cmd[0]), float(cmd[1]), float(cmd[2])),
     }
@@ -132,13 +134,33 @@ def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
     elif isinstance(value, Detections):
         core.detections.apply(value, recv_ns)
     elif isinstance(value, Rejected):
-        key = value.key
-        if value.drone_id in core.fleet.index and key.endswith("/pose"):
-            core.fleet.reject_pose(value.drone_id, value.reason)
-        elif value.drone_id in core.fleet.index and key.endswith("/cmd_vel"):
-            core.fleet.reject_command(value.drone_id, value.reason)
-        elif value.source_id is not None and "/detections/" in key:
-            core.detections.reject(value.source_id)
+        _reject(core, value)
+
+
+def _reject(core: Core, r: Rejected) -> None:
+    """The service's rule (supervisor/service/ingest.py): a payload refused for its content
+    marks the input invalid until the next valid one; a refused key (unknown drone, wrong
+    codec, bad source id) changes no state. Reasons read "<kind>: <field>: <problem>"."""
+    kind, _, detail = r.reason.partition(": ")
+    if kind not in ("pose", "cmd_vel", "detections"):  # no kind prefix: infer it from the key
+        kind = (
+            "pose"
+            if r.key.endswith("/pose")
+            else "detections"
+            if "/detections/" in r.key
+            else "cmd_vel"
+        )
+        detail = r.reason
+    if detail.startswith("key: "):
+        return
+    if kind == "detections":
+        if r.source_id is not None:
+            core.detections.reject(r.source_id)
+    elif r.drone_id is not None and r.drone_id in core.fleet.index:
+        if kind == "pose":
+            core.fleet.reject_pose(r.drone_id, detail)
+        else:
+            core.fleet.reject_command(r.drone_id, detail)
 
 
 @dataclass

@@ -114,8 +114,9 @@ class SyntheticFleet:
         for i, d in enumerate(self.ids):
             key = f"fleetsafe/drone/{d}/cmd_vel"
             if faults and i == len(self.ids) - 1 and self.tick == int(2.0 * self.spec.rate_hz):
-                rej = Rejected(key, d, None, "velocity_mps: must be 3 finite numbers")
-                self.fleet.reject_command(d, rej.reason)
+                problem = "velocity_mps: must be 3 finite numbers"  # as the service words it
+                rej = Rejected(key, d, None, f"cmd_vel: {problem}")
+                self.fleet.reject_command(d, problem)
                 sink.on_input("rejected", key, now_ns, rej)
                 continue
             cmd = VelocityCommand(d, now_ns - 1_000_000, _t3(cmds[i]))
