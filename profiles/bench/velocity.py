@@ -9,10 +9,12 @@
    m²/s⁴ (the paper's "system variance"), R = σ² of the rangefinder. Outliers are skipped
    (prediction only).
 
-The pre-impact speed is the filter run forwards over the approach window, predicted to the
+The pre-impact speed is the filter run forwards over the approach window, ending at the
 contact start; the rebound speed is the same filter run *backwards in time* over the rebound
-window (dt < 0 is valid for this model), predicted to the contact end. Each estimate is thus
-the filter's best value at the instant it is needed, with no lag across the impact.
+window (dt < 0 is valid for this model), ending at the contact end. Neither filter sees the
+impact, so neither lags across it. With the paper's small σ_s the filter is nearly
+constant-velocity and returns about the window's mean velocity (rail friction biases v_i up
+and v_r down by a·T/2); with a larger σ_s each direction tracks the speed at its own end.
 """
 
 from __future__ import annotations
