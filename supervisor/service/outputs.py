@@ -4,63 +4,61 @@ Limited command: on every served command, and from the watchdog as a hover/zero 
 pose or command is stale or invalid (on the transition, then every `hover_repeat_s`). Caps: with
 a served command when the binding changed or `caps_interval_s` passed, and from the watchdog at
 least every `caps_keepalive_s`. `seq` increases per supervisor and message kind.
+
+Rows: `k` indexes the `DecisionBatch` (which may cover a subset of the fleet), `i` the fleet.
 """
 
 from __future__ import annotations
 
-import math
+import json
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.reasons import Binding
 from supervisor.core.state import NEVER
+from supervisor.service.caps_body import caps_body
 from supervisor.service.config import FleetConfig
 from supervisor.service.transport import Put, Transport
 from supervisor.shim import envelope
 from supervisor.shim.keys import load_key
 from supervisor.wire import keys, ros2
 
-_STOPS = np.array([int(b) for b in Binding if b.hovers], dtype=np.int64)
+STOPS = np.array([int(b) for b in Binding if b.hovers], dtype=np.int64)
 _LABELS = {int(b): b.label for b in Binding}
 
 
-def _finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
-
-
-def caps_body(batch: DecisionBatch, i: int) -> dict[str, Any]:
-    d = batch.row(i).to_dict()
-    d["caps_mps"] = {k: _finite(v) for k, v in d["caps_mps"].items()}
-    near = d["nearest_person"]
-    if near is not None:
-        near["distance_m"] = _finite(near["distance_m"])
-    d["impact_tilt_deg"] = _finite(d["impact_tilt_deg"])
-    d["tilt_deg"] = _finite(d["tilt_deg"])
-    return d
+def _unsigned_limited(
+    drone_json: str, sid_json: str, seq: int, now: int, cmd_stamp: int,
+    vel: tuple[float, float, float], yaw: float, cap: float, binding: str, reason: str,
+) -> bytes:  # fmt: skip
+    """The unsigned limited command, keys sorted like the envelope's canonical form."""
+    return (
+        f'{{"binding":"{binding}","cap_mps":{cap!r},"cmd_stamp_ns":{cmd_stamp},'
+        f'"drone_id":{drone_json},"reason":{json.dumps(reason, ensure_ascii=False)},"seq":{seq},'
+        f'"stamp_ns":{now},"supervisor_id":{sid_json},'
+        f'"velocity_mps":[{vel[0]!r},{vel[1]!r},{vel[2]!r}],"yaw_rate_rps":{yaw!r}}}'
+    ).encode()
 
 
 class Outputs:
     def __init__(self, config: FleetConfig, transport: Transport) -> None:
         n = len(config.drones)
         self.supervisor_id = config.supervisor_id
+        self._sid_json = json.dumps(config.supervisor_id)
         self.ids = [d.id for d in config.drones]
+        self._ids_json = [json.dumps(d) for d in self.ids]
         self.keys: list[bytes | None] = [
             None if d.key_file is None else load_key(d.key_file) for d in config.drones
         ]
         self.limited: list[Put] = []
         self.ros: list[bool] = []
         for d in config.drones:
-            if d.codec == "ros2" and d.ros_namespace:
-                self.limited.append(
-                    transport.publisher(keys.ros_cmd_vel_limited(d.ros_namespace), cdr=True)
-                )
-                self.ros.append(True)
-            else:
-                self.limited.append(transport.publisher(keys.cmd_vel_limited(d.id)))
-                self.ros.append(False)
+            ros = d.codec == "ros2" and d.ros_namespace is not None
+            key = keys.ros_cmd_vel_limited(d.ros_namespace or "") if ros else None
+            self.limited.append(transport.publisher(key or keys.cmd_vel_limited(d.id), cdr=ros))
+            self.ros.append(ros)
         self.caps: list[Put] = [transport.publisher(keys.caps(d.id)) for d in config.drones]
         self.caps_interval_ns = round(config.caps_interval_s * 1e9)
         self.caps_keepalive_ns = round(config.caps_keepalive_s * 1e9)
@@ -73,61 +71,79 @@ class Outputs:
         self.published_limited = 0
         self.published_caps = 0
 
-    def _limited(self, batch: DecisionBatch, i: int) -> None:
-        v = batch.limited_velocity_mps[i]
+    def _limited(self, batch: DecisionBatch, k: int, i: int) -> None:
+        v = batch.limited_velocity_mps[k]
         vel = (float(v[0]), float(v[1]), float(v[2]))
-        yaw = float(batch.limited_yaw_rate_rps[i])
+        yaw = float(batch.limited_yaw_rate_rps[k])
+        self.published_limited += 1
         if self.ros[i]:
             self.limited[i](ros2.encode_limited_twist(vel, yaw))
+            return
+        self.seq_limited += 1
+        cmd_stamp = int(batch.command_stamp_ns[k])
+        cmd_stamp = cmd_stamp if cmd_stamp != NEVER else 0
+        cap = float(batch.cap_mps[k])
+        binding = _LABELS[int(batch.binding[k])]
+        key = self.keys[i]
+        if key is None:
+            payload = _unsigned_limited(
+                self._ids_json[i], self._sid_json, self.seq_limited, batch.now_ns, cmd_stamp,
+                vel, yaw, cap, binding, batch.reason(k),
+            )  # fmt: skip
         else:
-            self.seq_limited += 1
-            cmd_stamp = int(batch.command_stamp_ns[i])
             fields = {
                 "drone_id": self.ids[i],
                 "supervisor_id": self.supervisor_id,
                 "seq": self.seq_limited,
                 "stamp_ns": batch.now_ns,
-                "cmd_stamp_ns": cmd_stamp if cmd_stamp != NEVER else 0,
+                "cmd_stamp_ns": cmd_stamp,
                 "velocity_mps": list(vel),
                 "yaw_rate_rps": yaw,
-                "cap_mps": float(batch.cap_mps[i]),
-                "binding": _LABELS[int(batch.binding[i])],
-                "reason": batch.reason(i),
+                "cap_mps": cap,
+                "binding": binding,
+                "reason": batch.reason(k),
             }
-            self.limited[i](envelope.seal(fields, self.keys[i], envelope.KIND_LIMITED))
-        self.published_limited += 1
+            payload = envelope.seal(fields, key, envelope.KIND_LIMITED)
+        self.limited[i](payload)
 
-    def _caps(self, batch: DecisionBatch, i: int) -> None:
+    def _caps(self, batch: DecisionBatch, k: int, i: int) -> None:
         self.seq_caps += 1
-        body = caps_body(batch, i)
-        body["supervisor_id"] = self.supervisor_id
-        body["seq"] = self.seq_caps
-        self.caps[i](envelope.seal(body, self.keys[i], envelope.KIND_CAPS))
+        body = caps_body(batch, k, self.supervisor_id, self.seq_caps)
+        key = self.keys[i]
+        if key is None:
+            payload = json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
+        else:
+            payload = envelope.seal(body, key, envelope.KIND_CAPS)
+        self.caps[i](payload)
         self.last_caps_ns[i] = batch.now_ns
-        self.last_caps_binding[i] = int(batch.binding[i])
+        self.last_caps_binding[i] = int(batch.binding[k])
         self.published_caps += 1
 
-    def serve(self, batch: DecisionBatch, rows: Sequence[int]) -> None:
-        """Answer the commands of `rows`: a limited command each, and caps when due."""
+    def serve(
+        self, batch: DecisionBatch, batch_rows: Sequence[int], drone_rows: Sequence[int]
+    ) -> None:
+        """Answer the commands of `drone_rows` (batch rows `batch_rows`): a limited command
+        each, and caps when due."""
         now = batch.now_ns
-        for i in rows:
-            self._limited(batch, i)
+        for k, i in zip(batch_rows, drone_rows, strict=True):
+            self._limited(batch, k, i)
             if (
                 now - self.last_caps_ns[i] >= self.caps_interval_ns
-                or self.last_caps_binding[i] != batch.binding[i]
+                or self.last_caps_binding[i] != batch.binding[k]
             ):
-                self._caps(batch, i)
-        if len(rows):
-            idx = np.asarray(rows, dtype=np.int64)
-            stops = np.isin(batch.binding[idx], _STOPS)
+                self._caps(batch, k, i)
+        if len(drone_rows):
+            idx = np.asarray(drone_rows, dtype=np.int64)
+            stops = np.isin(batch.binding[np.asarray(batch_rows, dtype=np.int64)], STOPS)
             self.last_hover_ns[idx[stops]] = now
             self.last_hover_ns[idx[~stops]] = NEVER
 
     def watchdog(self, batch: DecisionBatch, served: Sequence[int]) -> list[int]:
-        """Hover/zero for stale or invalid drones and caps keepalives; the rows it published."""
+        """Hover/zero for stale or invalid drones and caps keepalives, from a whole-fleet
+        batch (batch row = fleet row). Returns the rows it published."""
         now = batch.now_ns
         heard = (batch.pose_stamp_ns != NEVER) | (batch.command_stamp_ns != NEVER)
-        stops = np.isin(batch.binding, _STOPS) & heard
+        stops = np.isin(batch.binding, STOPS) & heard
         hover_due = stops & (now - self.last_hover_ns >= self.hover_repeat_ns)
         caps_due = heard & (
             (now - self.last_caps_ns >= self.caps_keepalive_ns)
@@ -139,10 +155,10 @@ class Outputs:
         out = []
         for i in np.flatnonzero(hover_due | caps_due).tolist():
             if hover_due[i]:
-                self._limited(batch, i)
+                self._limited(batch, i, i)
                 self.last_hover_ns[i] = now
             if caps_due[i]:
-                self._caps(batch, i)
+                self._caps(batch, i, i)
             out.append(i)
         self.last_hover_ns[~stops] = NEVER  # the next stop is sent at once
         return out

@@ -27,8 +27,9 @@ class DecisionSink(Protocol):
         """One decoded (or rejected) input, as it was applied to the state."""
 
     def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
-        """A decision batch and the rows of it that were published (served commands and
-        watchdog outputs); rows not listed were computed but not sent."""
+        """A decision batch and the rows of it (indices into the batch, whose `drone_ids` name
+        the drones) that were published: served commands and watchdog outputs. A batch may
+        cover only the drones whose commands arrived; rows not listed were not sent."""
 
     def close(self) -> None:
         """Flush and finish; called once when the service stops."""

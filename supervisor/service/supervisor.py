@@ -16,6 +16,7 @@ import time
 from collections.abc import Sequence
 
 from supervisor.core.clock import Clock, SystemClock
+from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.service import setup
 from supervisor.service.config import FleetConfig
@@ -114,25 +115,34 @@ class Supervisor:
                 log.exception("decision loop iteration failed")
 
     def step(self, tick: bool) -> list[int]:
-        """One iteration (tests call it directly with a manual clock). Returns published rows."""
+        """One iteration (tests call it directly with a manual clock). Returns the fleet rows
+        it published for. The sink gets the batch and the batch rows published."""
         items = self.inbox.drain()
         served = self.ingest.process(items) if items else []
         if not served and not tick:
             return []
         t0 = time.perf_counter_ns()
         now = self.clock.now_ns()
-        batch = decide(
-            self.loaded.model, self.fleet, self.detections.snapshot(now), now, self.loaded.timeouts
-        )
-        t1 = time.perf_counter_ns()
-        self.outputs.serve(batch, served)
-        published: Sequence[int] = served
-        if tick:
+        persons = self.detections.snapshot(now)
+        model, timeouts = self.loaded.model, self.loaded.timeouts
+        if tick:  # the whole fleet: the watchdog looks at every drone
+            batch = decide(model, self.fleet, persons, now, timeouts)
+            t1 = time.perf_counter_ns()
+            self.outputs.serve(batch, served, served)
             published = served + self.outputs.watchdog(batch, served)
             self.stats.ticks += 1
+        else:  # only the drones whose command arrived
+            batch = decide(model, self.fleet, persons, now, timeouts, rows=served)
+            t1 = time.perf_counter_ns()
+            published = list(range(len(served)))
+            self.outputs.serve(batch, published, served)
         self.sink.on_decisions(batch, published)
         self.stats.record(len(items), len(served), t1 - t0, time.perf_counter_ns() - t1)
-        return list(published)
+        return self._drone_rows(batch, published)
+
+    def _drone_rows(self, batch: DecisionBatch, rows: Sequence[int]) -> list[int]:
+        index = self.fleet.index
+        return [index[batch.drone_ids[k]] for k in rows]
 
     # ------------------------------------------------------------------ status
     def status(self) -> bytes:
