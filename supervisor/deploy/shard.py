@@ -92,8 +92,14 @@ def session_document(args: argparse.Namespace) -> dict[str, Any]:
     )
 
 
+_emit_lock = threading.Lock()
+
+
 def _emit(event: str, **fields: object) -> None:
-    print(json.dumps({"event": event, "t_ns": time.time_ns(), **fields}), flush=True)
+    """One JSON line on stdout (the liveliness callback and the main thread both emit)."""
+    line = json.dumps({"event": event, "t_ns": time.time_ns(), **fields})
+    with _emit_lock:
+        print(line, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:

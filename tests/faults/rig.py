@@ -1,0 +1,201 @@
+"""The fault-injection rig: a fleet config with keys, a router, supervisor shards, and the
+drones' side in this test process.
+
+The drones' side publishes every drone's pose and velocity command at 50 Hz (and the camera's
+heartbeat at 10 Hz) and runs, per drone, the shim's own `Watchdog` (real key, real MAC, TTL and
+replay checks) on every limited command that arrives. So "commanded" means exactly what it means
+on a drone: a command the shim accepted, received within its TTL.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from supervisor.shim import envelope as env
+from supervisor.shim.keys import write_key_file
+from supervisor.shim.watchdog import Watchdog, WatchdogConfig
+from supervisor.wire import keys
+from tests.deploy.loopback import Proc
+
+TTL_NS = 250_000_000
+RATE_HZ = 50.0
+
+
+def write_fleet(tmp: Path, drones: Sequence[str], source_timeout_s: float = 0.5) -> Path:
+    """A fleet config with a key file per drone; returns its path."""
+    lines = [
+        'supervisor_id = "sup-x"',
+        "",
+        "[[sources]]",
+        'id = "cam-1"',
+        f"timeout_s = {source_timeout_s}",
+        "",
+    ]
+    (tmp / "keys").mkdir(exist_ok=True)
+    for d in drones:
+        key_file = tmp / "keys" / f"{d}.key"
+        if not key_file.exists():
+            write_key_file(key_file, os.urandom(32))
+        lines += ["[[drones]]", f'id = "{d}"', f'key_file = "{key_file}"', ""]
+    path = tmp / "fleet.toml"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def drone_key(tmp: Path, drone: str) -> bytes:
+    return bytes.fromhex((tmp / "keys" / f"{drone}.key").read_text().strip())
+
+
+def start_shard(tmp: Path, fleet: Path, sid: str, endpoint: str, *extra: str) -> Proc:
+    args = [
+        "-m",
+        "supervisor.deploy.shard",
+        "--config",
+        str(fleet),
+        "--supervisor-id",
+        sid,
+        "--connect",
+        endpoint,
+        *extra,
+    ]
+    return Proc(args, tmp / f"{sid}.log")
+
+
+@dataclass
+class DroneLog:
+    """What one drone's shim saw: accepted commands (monotonic receive ns, supervisor id)."""
+
+    watchdog: Watchdog
+    accepted: list[tuple[int, str]] = field(default_factory=list)
+    refused: int = 0
+    caps: list[tuple[int, dict[str, object]]] = field(default_factory=list)
+
+
+class DroneSide:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        tmp: Path,
+        drones: Sequence[str],
+        velocity_mps: tuple[float, float, float] = (1.0, 0.0, 0.0),
+        detector: bool = True,
+    ) -> None:
+        self.session = session
+        self.drones = list(drones)
+        self.velocity_mps = velocity_mps
+        self.detector = detector
+        cfg = WatchdogConfig(ttl_ns=TTL_NS)
+        self.logs = {d: DroneLog(Watchdog(d, drone_key(tmp, d), cfg)) for d in drones}
+        self.lock = threading.Lock()
+        self.sent_ns: dict[int, int] = {}  # command stamp -> monotonic send time
+        self.latency_ns: dict[str, list[tuple[int, int]]] = {d: [] for d in drones}
+        self._stop = threading.Event()
+        self._subs = [
+            session.declare_subscriber(keys.ALL_LIMITED, self._on_limited),
+            session.declare_subscriber(f"{keys.PREFIX}/drone/*/{keys.CAPS}", self._on_caps),
+        ]
+        self._pubs = {
+            d: (session.declare_publisher(keys.pose(d)), session.declare_publisher(keys.cmd_vel(d)))
+            for d in drones
+        }
+        self._det = session.declare_publisher(keys.detections("cam-1"))
+        self._thread = threading.Thread(target=self._publish, daemon=True)
+
+    def start(self) -> DroneSide:
+        self._thread.start()
+        return self
+
+    def _on_limited(self, sample: zenoh.Sample) -> None:
+        t = time.monotonic_ns()
+        drone = keys.drone_id_of(str(sample.key_expr))
+        log = self.logs.get(drone or "")
+        if log is None:
+            return
+        payload = sample.payload.to_bytes()
+        with self.lock:
+            result = log.watchdog.on_command(payload, t, time.time_ns())
+            if isinstance(result, env.Refusal):
+                log.refused += 1
+                return
+            log.accepted.append((t, result.supervisor_id))
+            sent = self.sent_ns.get(result.cmd_stamp_ns)
+            if sent is not None:
+                self.latency_ns[log.watchdog.drone_id].append((t, t - sent))
+
+    def _on_caps(self, sample: zenoh.Sample) -> None:
+        drone = keys.drone_id_of(str(sample.key_expr))
+        if drone in self.logs:
+            body = json.loads(sample.payload.to_bytes())
+            with self.lock:
+                self.logs[drone].caps.append((time.monotonic_ns(), body))
+
+    def _publish(self) -> None:
+        period_ns = round(1e9 / RATE_HZ)
+        next_ns = time.monotonic_ns()
+        n = 0
+        while not self._stop.is_set():
+            stamp = time.time_ns()
+            for d in self.drones:
+                pose, cmd = self._pubs[d]
+                pose.put(
+                    json.dumps(
+                        {
+                            "stamp_ns": stamp,
+                            "position_m": [0.0, 0.0, 1.5],
+                            "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
+                            "velocity_mps": [0.0, 0.0, 0.0],
+                        }
+                    )
+                )
+                with self.lock:
+                    self.sent_ns[stamp] = time.monotonic_ns()
+                cmd.put(json.dumps({"stamp_ns": stamp, "velocity_mps": list(self.velocity_mps)}))
+                stamp += 1  # a distinct stamp per drone, to match latencies
+            if self.detector and n % 5 == 0:
+                self._det.put(json.dumps({"stamp_ns": time.time_ns(), "persons": []}))
+            n += 1
+            next_ns += period_ns
+            self._stop.wait(max(0.0, (next_ns - time.monotonic_ns()) / 1e9))
+
+    def owners_since(self, t_ns: int) -> dict[str, set[str]]:
+        with self.lock:
+            return {d: {s for t, s in log.accepted if t >= t_ns} for d, log in self.logs.items()}
+
+    def accepted(self, drone: str) -> list[tuple[int, str]]:
+        with self.lock:
+            return list(self.logs[drone].accepted)
+
+    def max_gap_ns(self, drone: str, start_ns: int, end_ns: int) -> int:
+        """Longest time without an accepted command within [start, end]."""
+        return self.worst_gap(drone, start_ns, end_ns)[1]
+
+    def worst_gap(self, drone: str, start_ns: int, end_ns: int) -> tuple[int, int]:
+        """(start of the longest time without an accepted command in [start, end], its length)."""
+        times = [start_ns] + [t for t, _ in self.accepted(drone) if start_ns <= t <= end_ns]
+        gaps = np.diff([*times, end_ns])
+        i = int(np.argmax(gaps))
+        return times[i], int(gaps[i])
+
+    def latencies_ms(self, drones: Sequence[str], start_ns: int, end_ns: int) -> np.ndarray:
+        with self.lock:
+            lat = [v for d in drones for t, v in self.latency_ns[d] if start_ns <= t <= end_ns]
+        return np.asarray(lat, dtype=float) / 1e6
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        for s in self._subs:
+            s.undeclare()
+        for pose, cmd in self._pubs.values():
+            pose.undeclare()
+            cmd.undeclare()
+        self._det.undeclare()
