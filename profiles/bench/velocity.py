@@ -3,7 +3,8 @@
 1. A `median_window`-point (5) sliding median; a sample whose residual from the local median
    exceeds `outlier_sigma` (3) robust standard deviations σ of the rangefinder is an outlier
    and is dropped (non-finite samples too). σ = 1.4826 · MAD of the second differences / √6,
-   floored at `min_range_sigma_m`.
+   floored at `min_range_sigma_m` and at q/√12 for a sensor of resolution q (the smallest
+   step seen); a residual of 1.5 q or less is never an outlier.
 2. A Kalman filter on x = [p, v] with the constant-acceleration (white-acceleration)
    discrete model F = [[1, dt], [0, 1]], Q = σ_s · g gᵀ with g = [dt²/2, dt] and σ_s = 0.01
    m²/s⁴ (the paper's "system variance"), R = σ² of the rangefinder. Outliers are skipped
@@ -31,7 +32,8 @@ MAD_TO_SIGMA = 1.4826
 class OutlierResult:
     outlier: np.ndarray  # (M,) bool
     median_m: np.ndarray  # (M,) sliding median
-    sigma_m: float  # robust σ of the residuals
+    sigma_m: float  # robust σ of the rangefinder
+    quantum_m: float  # its resolution, the smallest step between samples
 
 
 def reject_outliers(
@@ -52,9 +54,14 @@ def reject_outliers(
     # one of the samples, and rangefinders quantize).
     d2 = filled[2:] - 2.0 * filled[1:-1] + filled[:-2]
     mad = float(np.median(np.abs(d2 - np.median(d2))))
-    sigma = max(MAD_TO_SIGMA * mad / np.sqrt(6.0), min_sigma_m)
-    outlier = ~finite | (np.abs(resid) > n_sigma * sigma)
-    return OutlierResult(outlier, med, sigma)
+    # A quantizing sensor (TFmini-S: 1 cm) can make the MAD 0 or one step: its resolution
+    # (smallest step seen) floors σ at q/√12, and a residual of one step is never an outlier.
+    steps = np.abs(np.diff(filled))
+    steps = steps[steps > 1e-9]
+    quantum = float(steps.min()) if steps.size else 0.0
+    sigma = max(MAD_TO_SIGMA * mad / np.sqrt(6.0), min_sigma_m, quantum / np.sqrt(12.0))
+    outlier = ~finite | (np.abs(resid) > max(n_sigma * sigma, 1.5 * quantum))
+    return OutlierResult(outlier, med, sigma, quantum)
 
 
 @dataclass(frozen=True)

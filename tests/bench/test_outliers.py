@@ -58,3 +58,14 @@ def test_without_rejection_the_estimate_is_wrong(noisy) -> None:
         t = noisy.truth[entry.id]
         worst = max(worst, abs(r.ec_r - t["ec_r"]), abs(r.speed_mps / t["speed_mps"] - 1))
     assert worst > 0.02
+
+
+def test_centimetre_quantization_is_not_an_outlier_storm(tmp_path: Path) -> None:
+    """A TFmini-S reports whole centimetres: its steps must not read as outliers."""
+    noise = SynthNoise(range_quantum_m=0.01, range_sigma_m=0.002)
+    syn = make_synthetic(tmp_path, ["carbon-0"], 3, seed=1, noise=noise)
+    for r in syn.campaign.results:
+        injected = set(syn.truth[r.trial_id]["outlier_indices"])
+        flagged = set(np.flatnonzero(r.trace.outlier).tolist())
+        assert injected <= flagged and len(flagged - injected) <= 5, r.trial_id
+        assert r.speed_mps == pytest.approx(syn.truth[r.trial_id]["speed_mps"], rel=0.015)
