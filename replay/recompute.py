@@ -167,6 +167,7 @@ def _reject(core: Core, r: Rejected) -> None:
 class LogReplay:
     paths: Sequence[Path]
     decoder: SchemaDecoder = field(default_factory=SchemaDecoder)
+    redecide: bool = True  # False: rebuild state only (viewers), no decide per batch
     reports: list[ReadReport] = field(default_factory=list)
 
     def run(self, visitor: Visitor) -> None:
@@ -183,7 +184,7 @@ class LogReplay:
                     m = self.decoder.decode(msg.schema, msg.data, reader.schema_data)
                     visitor.on_message(msg, m)
                     if short == "Decision":
-                        if core is not None and m.batch_seq != batch_seq:
+                        if self.redecide and core is not None and m.batch_seq != batch_seq:
                             batch_seq = m.batch_seq
                             det = core.detections.snapshot(m.stamp_ns)
                             batch = decide(core.model, core.fleet, det, m.stamp_ns, core.timeouts)
