@@ -7,9 +7,9 @@ compared with the shipped profile of the same airframe:
 - under the bench model alone with "hold" extrapolation: every 0° cap within 15 %, except
   carbon-0° (the shipped E_r is the paper's quadratic, which falls to 0 at 2.6 and 3.7 m/s
   where ours is a constant): median within 15 %, all within 25 %;
-- Carbon-45°: the table's J (1.468 N·s) exceeds m·v·(1 + e) (1.056 N·s), so the shipped
-  ratio F_max·Δt/J under-predicts the row's own F_max at its speed; a campaign that does obey
-  J = m·v·(1 + e) gives caps lower by about that factor (0.72): asserted in [0.5, 0.85].
+- Carbon-45°: the table's J (1.468 N·s) exceeds m·v·(1 + e) (1.056 N·s); the shipped profile
+  uses the effective Δt that reproduces the row's measured average and peak force, which is
+  what a campaign obeying J = m·v·(1 + e) recovers: within 15 % too.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def test_caps_close_to_the_shipped_profile(built, aid: str) -> None:
     assert np.all(np.abs(default[0] - 1) <= 0.12), default[0]
     if aid == "cognifly-carbon":
         assert abs(np.median(hold[0]) - 1) <= 0.15 and np.all(np.abs(hold[0] - 1) <= 0.25)
-        assert np.all((hold[1] >= 0.5) & (hold[1] <= 0.85)), hold[1]
+        assert np.all(np.abs(hold[1] - 1) <= 0.15), hold[1]
     else:
         assert np.all(np.abs(hold[0] - 1) <= 0.15), hold[0]
 

@@ -61,7 +61,7 @@ def test_constant_restitution_of_one(tmp_path: Path) -> None:
 
 
 def test_zero_contact_duration(tmp_path: Path) -> None:
-    path = _write(tmp_path, "dt.toml", CARBON, "coeffs = [0.0383]", "coeffs = [0.0]")
+    path = _write(tmp_path, "dt.toml", CARBON, "coeffs = [0.02755]", "coeffs = [0.0]")
     err = _error(load_airframe, path)
     assert err.field == "impact_models[1].contact_duration_s.coeffs"
     assert "> 0 s" in err.reason

@@ -18,7 +18,7 @@ from profiles.loading import (
     load_policy,
 )
 from profiles.models import ForceMetric, ImpactModelKind
-from profiles.physics import average_force_n, predicted_impulse_ns
+from profiles.physics import average_force_n, bench_force_n, predicted_impulse_ns
 
 # The paper's table "Experimental Results" (means, n = 4): (airframe, tilt) ->
 # (F_max N, Δt s, J N·s, EC_i J, EC_r fraction).
@@ -92,7 +92,18 @@ def test_row_derivations(key: tuple[str, float]) -> None:
     assert model.f_max_n == f_max
     # ratio = F_max / (J / Δt)
     assert model.peak_to_average_ratio == pytest.approx(f_max / (j / dt), rel=1e-3)
-    assert model.contact_duration_s(model.tested_speed_mps) == pytest.approx(dt)
+    # Δt is the table's, unless the row's J exceeds m·v·(1+e) (Carbon-45°): then the effective
+    # Δt = m·v·(1+e)/(J/Δt) that reproduces the measured average force (the safe side).
+    momentum = airframe.mass_kg * model.tested_speed_mps * (1 + math.sqrt(ec_r))
+    dt_expected = dt if momentum >= j * 0.999 else momentum / (j / dt)
+    assert model.contact_duration_s(model.tested_speed_mps) == pytest.approx(dt_expected, rel=2e-3)
+    # so the model never predicts less than the bench measured, at the bench's speed
+    v = model.tested_speed_mps
+    peak = bench_force_n(model, airframe.mass_kg, v, ForceMetric.PEAK, "hold")
+    assert peak >= f_max * (1 - 2e-3)
+    assert bench_force_n(model, airframe.mass_kg, v, ForceMetric.AVERAGE, "hold") >= (j / dt) * (
+        1 - 2e-3
+    )
     assert model.n_trials == 4
     # E_r at the tested speed: the table's EC_r (the carbon 0° fit: within 0.5 points)
     assert model.restitution(model.tested_speed_mps) == pytest.approx(ec_r, abs=0.005)
