@@ -11,6 +11,7 @@ Optional faults: a pose dropout, a silent detector and a rejected command.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -20,10 +21,13 @@ from profiles.loading import (
     load_policy_with_hash,
 )
 from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.clock import ManualClock
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
 from supervisor.core.state import DetectionState, FleetState, Source
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.recorder import Recorder
 from supervisor.recording.session import Artifact, SessionInfo
 from supervisor.service.sink import DecisionSink
 
@@ -156,3 +160,31 @@ class SyntheticFleet:
 
 def _t3(v: np.ndarray) -> tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def record_scenario(
+    out_dir: Path,
+    spec: ScenarioSpec,
+    duration_s: float,
+    start_ns: int,
+    session_id: str = "scenario",
+) -> Path:
+    """Record `duration_s` of the scenario, deterministically: a ManualClock drives the core and
+    the recorder, and checkpoints come from explicit flushes every 0.5 s of log time."""
+    clock = ManualClock(start_ns)
+    fleet = SyntheticFleet(spec, start_ns)
+    ticks = round(duration_s * spec.rate_hz)
+    config = RecorderConfig(
+        directory=out_dir, flush_interval_s=10.0, queue_max_records=max(65536, 8 * ticks)
+    )
+    rec = Recorder(config, fleet.session_info(), clock=clock, session_id=session_id)
+    period_ns = round(1e9 / spec.rate_hz)
+    flush_every = round(0.5 * spec.rate_hz)
+    for k in range(ticks):
+        clock.set(start_ns + k * period_ns)
+        fleet.step(rec, clock.now_ns())
+        if k % flush_every == flush_every - 1:
+            rec.flush()
+    rec.close()
+    (path,) = rec.stats().files
+    return path

@@ -45,8 +45,8 @@ def _norm(v: Sequence[float]) -> float:
     return math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
 
 
-def encode_pose(p: Pose, recv_ns: int) -> Record:
-    m = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=p.stamp_ns, drone_id=p.drone_id)
+def encode_pose(p: Pose, recv_ns: int, key: str = "") -> Record:
+    m = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=p.stamp_ns, drone_id=p.drone_id, key=key)
     _set3(m.position_m, p.position_m)
     q = m.orientation_wxyz
     q.w, q.x, q.y, q.z = (float(c) for c in p.orientation_wxyz)
@@ -55,17 +55,21 @@ def encode_pose(p: Pose, recv_ns: int) -> Record:
     return pose_topic(p.drone_id), recv_ns, "Pose", m.SerializeToString()
 
 
-def encode_command(c: VelocityCommand, recv_ns: int) -> Record:
+def encode_command(c: VelocityCommand, recv_ns: int, key: str = "") -> Record:
     m = schemas.VelocityCommandMsg(
-        recv_ns=recv_ns, stamp_ns=c.stamp_ns, drone_id=c.drone_id, yaw_rate_rps=c.yaw_rate_rps
+        recv_ns=recv_ns,
+        stamp_ns=c.stamp_ns,
+        drone_id=c.drone_id,
+        yaw_rate_rps=c.yaw_rate_rps,
+        key=key,
     )
     _set3(m.velocity_mps, c.velocity_mps)
     m.speed_mps = _norm(c.velocity_mps)
     return cmd_topic(c.drone_id), recv_ns, "VelocityCommand", m.SerializeToString()
 
 
-def encode_detections(d: Detections, recv_ns: int) -> Record:
-    m = schemas.DetectionsMsg(recv_ns=recv_ns, stamp_ns=d.stamp_ns, source_id=d.source_id)
+def encode_detections(d: Detections, recv_ns: int, key: str = "") -> Record:
+    m = schemas.DetectionsMsg(recv_ns=recv_ns, stamp_ns=d.stamp_ns, source_id=d.source_id, key=key)
     for p in d.persons:
         pm = m.persons.add(id=p.id, position_sigma_m=p.position_sigma_m)
         pm.height_m = math.nan if p.height_m is None else p.height_m

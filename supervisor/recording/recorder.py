@@ -115,13 +115,13 @@ class Recorder:
         if isinstance(item[0], DecisionBatch):
             batch, rows, seq = item
             return encoding.encode_decisions(batch, rows, seq)
-        kind, _key, recv_ns, value = item
+        kind, key, recv_ns, value = item
         if isinstance(value, Pose):
-            return [encoding.encode_pose(value, recv_ns)]
+            return [encoding.encode_pose(value, recv_ns, key)]
         if isinstance(value, VelocityCommand):
-            return [encoding.encode_command(value, recv_ns)]
+            return [encoding.encode_command(value, recv_ns, key)]
         if isinstance(value, Detections):
-            return [encoding.encode_detections(value, recv_ns)]
+            return [encoding.encode_detections(value, recv_ns, key)]
         if isinstance(value, Rejected):
             return [encoding.encode_rejected(kind, value, recv_ns)]
         raise TypeError(f"cannot record {type(value).__name__}")

@@ -45,6 +45,7 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("orientation_wxyz", "Quaternion", False),
         ("velocity_mps", "Vector3", False),
         ("speed_mps", "double", False),  # |velocity|, for plotting
+        ("key", "string", False),  # the zenoh key it arrived on
     ],
     "VelocityCommand": [
         ("recv_ns", "int64", False),
@@ -53,6 +54,7 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("velocity_mps", "Vector3", False),
         ("yaw_rate_rps", "double", False),
         ("speed_mps", "double", False),
+        ("key", "string", False),
     ],
     "Person": [
         ("id", "string", False),
@@ -66,6 +68,7 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("stamp_ns", "int64", False),
         ("source_id", "string", False),
         ("persons", "Person", True),
+        ("key", "string", False),
     ],
     "Rejected": [
         ("recv_ns", "int64", False),
