@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
             assert n_audit == n
         size = path.stat().st_size
     rate = {k: n / v for k, v in best.items()}
-    print(f"log: {n} decisions, {size / 1e6:.2f} MB ({args.drones} drones, {args.seconds:g} s)")
+    what = str(args.log) if args.log else f"{args.drones} drones, {args.seconds:g} s at 50 Hz"
+    print(f"log: {n} decisions, {size / 1e6:.2f} MB ({what})")
     print(f"  mcap iter_messages (raw):          {rate['raw']:10.0f} decisions/s")
     print(f"  mcap iter_decoded_messages:        {rate['decoded']:10.0f} decisions/s")
     print(f"  fleetsafe audit (full):            {rate['audit']:10.0f} decisions/s")

@@ -1,9 +1,12 @@
 """A truncation-tolerant reader of MCAP logs: every complete record before a damaged tail.
 
 mcap's `make_reader` seeks to the summary at the end of the file and fails on a file whose
-writer was killed. This reader walks the file forwards with mcap's non-seeking
-`StreamReader` (chunks emitted whole) and unpacks chunks itself, so a torn last chunk costs
-only that chunk, and `ReadReport` says how much was recovered. Readers take `IO[bytes]`.
+writer was killed (mcap's non-seeking `StreamReader` gets as far as the tear, but raises
+there and does not say where). This reader walks the top-level records forwards itself: a
+record is used only once all its bytes are there, chunks are unpacked here, message indexes
+are skipped, and `ReadReport` says how many bytes and messages were recovered. Rare records
+(schema, channel, attachment, metadata) are parsed with mcap's record classes. Readers take
+`IO[bytes]`.
 """
 
 from __future__ import annotations
@@ -16,12 +19,14 @@ from io import BytesIO
 from typing import IO
 
 from mcap.data_stream import ReadDataStream
-from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
+MAGIC = b"\x89MCAP0\r\n"
+_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
+_OP_ATTACHMENT, _OP_METADATA, _OP_DATA_END = 0x09, 0x0C, 0x0F
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,39 +128,79 @@ class LogReader:
 
     def messages(self) -> Iterator[LogMessage]:
         rep = self.report
-        data_ended = False
+        f = self.stream
         footer = False
+        data_ended = False
         try:
-            for rec in StreamReader(self.stream, emit_chunks=True).records:
-                if isinstance(rec, Chunk):
-                    if data_ended:
-                        continue
-                    msgs = self._unpack(rec)
-                    rep.parsed_bytes = self.stream.tell()
+            if f.read(8) != MAGIC:
+                raise ValueError("not an MCAP file (bad magic)")
+            pos = rep.parsed_bytes = 8
+            while True:
+                head = f.read(9)
+                if len(head) < 9:
+                    raise EOFError(f"record header cut at byte {pos}" if head else "no footer")
+                op, length = _REC.unpack(head)
+                body = f.read(length)
+                if len(body) < length:
+                    raise EOFError(f"record of {length} bytes cut at byte {pos}")
+                pos += 9 + length
+                if op == _OP_CHUNK and not data_ended:
+                    msgs = self._unpack(_chunk(body))
+                    rep.parsed_bytes = pos
                     rep.chunks += 1
                     if msgs:
                         rep.messages += len(msgs)
                         if rep.first_log_time_ns is None:
                             rep.first_log_time_ns = msgs[0].log_time_ns
-                        rep.last_log_time_ns = max(rep.last_log_time_ns or 0, msgs[-1].log_time_ns)
+                        last = max(m.log_time_ns for m in msgs)
+                        rep.last_log_time_ns = max(rep.last_log_time_ns or 0, last)
                     yield from msgs
                     continue
-                rep.parsed_bytes = self.stream.tell()
-                if isinstance(rec, Schema) and not data_ended:
-                    self._schema(rec)
-                elif isinstance(rec, Channel) and not data_ended:
-                    self._channel(rec)
-                elif isinstance(rec, Attachment):
-                    self.attachments[rec.name] = rec
-                elif isinstance(rec, Metadata):
-                    self.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, DataEnd):
-                    data_ended = True
-                elif isinstance(rec, Footer):
+                rep.parsed_bytes = pos
+                if op == _OP_FOOTER:
+                    if f.read(8) != MAGIC:
+                        raise EOFError("closing magic missing after the footer")
                     footer = True
-            # the closing magic after the footer was read too: the writer finished the file
-            rep.complete = footer
-            if rep.complete:
-                rep.parsed_bytes = rep.size_bytes
+                    break
+                if op == _OP_DATA_END:
+                    data_ended = True
+                elif data_ended:
+                    continue  # the summary repeats what the data section held
+                elif op == _OP_SCHEMA:
+                    self._schema(Schema.read(_stream(body)))
+                elif op == _OP_CHANNEL:
+                    self._channel(Channel.read(_stream(body)))
+                elif op == _OP_ATTACHMENT:
+                    att = Attachment.read(_stream(body))
+                    self.attachments[att.name] = att
+                elif op == _OP_METADATA:
+                    md = Metadata.read(_stream(body))
+                    self.metadata[md.name] = dict(md.metadata)
+                # message indexes and everything else: not needed to read forwards
         except Exception as exc:  # a torn tail: keep what was read
             rep.error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        rep.complete = footer
+        if footer:
+            rep.parsed_bytes = rep.size_bytes
+
+
+def _stream(body: bytes) -> ReadDataStream:
+    return ReadDataStream(BytesIO(body))
+
+
+def _chunk(body: bytes) -> Chunk:
+    """A Chunk record's fields (mcap's own parser, minus a copy)."""
+    start, end, size, crc, clen = _CHUNK_HEAD.unpack_from(body, 0)
+    off = _CHUNK_HEAD.size
+    compression = body[off : off + clen].decode()
+    off += clen
+    (rlen,) = struct.unpack_from("<Q", body, off)
+    off += 8
+    return Chunk(
+        message_start_time=start,
+        message_end_time=end,
+        uncompressed_size=size,
+        uncompressed_crc=crc,
+        compression=compression,
+        data=body[off : off + rlen],
+    )

@@ -10,6 +10,7 @@ input, and every logged decision next to its recomputed batch.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,8 +23,9 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
 
-# Decision fields compared between the log and the recomputation (exact, NaN equals NaN).
-SCALAR_FIELDS = (
+# Decision fields compared between the log and the recomputation (exact; NaN equals NaN).
+FIELDS = (
+    "drone_id",
     "cap_mps",
     "binding_code",
     "flags",
@@ -31,7 +33,13 @@ SCALAR_FIELDS = (
     "zone_cap_mps",
     "force_cap_mps",
     "separation_cap_mps",
+    "limited_velocity_mps.x",
+    "limited_velocity_mps.y",
+    "limited_velocity_mps.z",
     "limited_yaw_rate_rps",
+    "command_velocity_mps.x",
+    "command_velocity_mps.y",
+    "command_velocity_mps.z",
     "command_stamp_ns",
     "pose_stamp_ns",
     "nearest_distance_m",
@@ -43,40 +51,56 @@ SCALAR_FIELDS = (
     "body_region",
     "zone_id",
     "stale_source_id",
-    "reason",
 )
+_LOGGED = operator.attrgetter(*FIELDS)
 
 
-def recomputed_fields(batch: DecisionBatch, i: int) -> dict[str, Any]:
-    p = int(batch.nearest_person[i])
-    z = int(batch.zone_index[i])
-    s = int(batch.stale_source[i])
-    lim = batch.limited_velocity_mps[i]
-    cmd = batch.command_velocity_mps[i]
-    return {
-        "cap_mps": float(batch.cap_mps[i]),
-        "binding_code": int(batch.binding[i]),
-        "flags": int(batch.flags[i]),
-        "platform_cap_mps": float(batch.platform_cap_mps[i]),
-        "zone_cap_mps": float(batch.zone_cap_mps[i]),
-        "force_cap_mps": float(batch.force_cap_mps[i]),
-        "separation_cap_mps": float(batch.separation_cap_mps[i]),
-        "limited_yaw_rate_rps": float(batch.limited_yaw_rate_rps[i]),
-        "command_stamp_ns": int(batch.command_stamp_ns[i]),
-        "pose_stamp_ns": int(batch.pose_stamp_ns[i]),
-        "nearest_distance_m": float(batch.nearest_distance_m[i]),
-        "impact_tilt_deg": float(batch.impact_tilt_deg[i]),
-        "tilt_deg": float(batch.tilt_deg[i]),
-        "model_index": int(batch.model_index[i]),
-        "nearest_person_id": batch.person_ids[p] if p >= 0 else "",
-        "nearest_source_id": batch.person_sources[p] if p >= 0 else "",
-        "body_region": batch.region_ids[int(batch.region_index[i])],
-        "zone_id": batch.zone_ids[z] if z >= 0 else "",
-        "stale_source_id": batch.source_ids[s] if s >= 0 else "",
-        "reason": batch.reason(i),
-        "limited_velocity_mps": (float(lim[0]), float(lim[1]), float(lim[2])),
-        "command_velocity_mps": (float(cmd[0]), float(cmd[1]), float(cmd[2])),
-    }
+class Recomputed:
+    """A re-decided batch, with its rows spelled as tuples in `FIELDS` order (built once per
+    batch from the arrays, so comparing a logged row is one tuple comparison)."""
+
+    def __init__(self, batch: DecisionBatch) -> None:
+        self.batch = batch
+        self._rows: list[tuple[Any, ...]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.batch)
+
+    def rows(self) -> list[tuple[Any, ...]]:
+        if self._rows is None:
+            b = self.batch
+            pid = [b.person_ids[p] if p >= 0 else "" for p in b.nearest_person.tolist()]
+            psrc = [b.person_sources[p] if p >= 0 else "" for p in b.nearest_person.tolist()]
+            lim = b.limited_velocity_mps.T.tolist()
+            cmd = b.command_velocity_mps.T.tolist()
+            self._rows = list(
+                zip(
+                    b.drone_ids,
+                    b.cap_mps.tolist(),
+                    b.binding.tolist(),
+                    b.flags.tolist(),
+                    b.platform_cap_mps.tolist(),
+                    b.zone_cap_mps.tolist(),
+                    b.force_cap_mps.tolist(),
+                    b.separation_cap_mps.tolist(),
+                    *lim,
+                    b.limited_yaw_rate_rps.tolist(),
+                    *cmd,
+                    b.command_stamp_ns.tolist(),
+                    b.pose_stamp_ns.tolist(),
+                    b.nearest_distance_m.tolist(),
+                    b.impact_tilt_deg.tolist(),
+                    b.tilt_deg.tolist(),
+                    b.model_index.tolist(),
+                    pid,
+                    psrc,
+                    [b.region_ids[r] for r in b.region_index.tolist()],
+                    [b.zone_ids[z] if z >= 0 else "" for z in b.zone_index.tolist()],
+                    [b.source_ids[x] if x >= 0 else "" for x in b.stale_source.tolist()],
+                    strict=True,
+                )
+            )
+        return self._rows
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -85,21 +109,21 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def decision_diff(logged: Any, batch: DecisionBatch, i: int) -> dict[str, tuple[Any, Any]]:
-    """Fields where the logged decision differs from the recomputed row: name -> (log, new)."""
-    new = recomputed_fields(batch, i)
+def decision_diff(
+    logged: Any, rec: Recomputed, i: int, with_reason: bool = False
+) -> dict[str, tuple[Any, Any]]:
+    """Fields where the logged decision differs from recomputed row i: name -> (log, new).
+    `with_reason` also compares the reason text (replay; the audit compares its inputs)."""
+    if i >= len(rec):
+        return {"row": (i, len(rec))}
+    old, new = _LOGGED(logged), rec.rows()[i]
     out: dict[str, tuple[Any, Any]] = {}
-    for name in SCALAR_FIELDS:
-        old = getattr(logged, name)
-        if not _same(old, new[name]):
-            out[name] = (old, new[name])
-    for name in ("limited_velocity_mps", "command_velocity_mps"):
-        v = getattr(logged, name)
-        old3 = (v.x, v.y, v.z)
-        if not all(_same(a, b) for a, b in zip(old3, new[name], strict=True)):
-            out[name] = (old3, new[name])
-    if logged.drone_id != batch.drone_ids[i]:
-        out["drone_id"] = (logged.drone_id, batch.drone_ids[i])
+    if old != new:  # NaN != NaN: look field by field
+        out = {n: (a, b) for n, a, b in zip(FIELDS, old, new, strict=True) if not _same(a, b)}
+    if with_reason:
+        reason = rec.batch.reason(i)
+        if logged.reason != reason:
+            out["reason"] = (logged.reason, reason)
     return out
 
 
@@ -108,7 +132,7 @@ class Visitor(Protocol):
     def on_message(self, msg: LogMessage, decoded: Any) -> None: ...
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None: ...
     def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None: ...
-    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None: ...
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None: ...
     def on_checkpoint(self, checkpoint: Any) -> None: ...
     def on_file_end(self, path: Path, report: ReadReport) -> None: ...
 
@@ -118,7 +142,7 @@ class NullVisitor:
     def on_message(self, msg: LogMessage, decoded: Any) -> None: ...
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None: ...
     def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None: ...
-    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None: ...
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None: ...
     def on_checkpoint(self, checkpoint: Any) -> None: ...
     def on_file_end(self, path: Path, report: ReadReport) -> None: ...
 
@@ -173,14 +197,17 @@ class LogReplay:
     def run(self, visitor: Visitor) -> None:
         core: Core | None = None
         session_id = None
+        shorts: dict[str, str] = {}
         for path in self.paths:
             with open(path, "rb") as f:
                 reader = LogReader(f)
                 visitor.on_file(Path(path), reader)
                 batch_seq = -1
-                batch: DecisionBatch | None = None
+                rec: Recomputed | None = None
                 for msg in reader.messages():
-                    short = msg.schema.rsplit(".", 1)[-1]
+                    short = shorts.get(msg.schema)
+                    if short is None:
+                        short = shorts[msg.schema] = msg.schema.rsplit(".", 1)[-1]
                     m = self.decoder.decode(msg.schema, msg.data, reader.schema_data)
                     visitor.on_message(msg, m)
                     if short == "Decision":
@@ -188,7 +215,8 @@ class LogReplay:
                             batch_seq = m.batch_seq
                             det = core.detections.snapshot(m.stamp_ns)
                             batch = decide(core.model, core.fleet, det, m.stamp_ns, core.timeouts)
-                        visitor.on_decision(m, batch if core is not None else None, core)
+                            rec = Recomputed(batch)
+                        visitor.on_decision(m, rec if core is not None else None, core)
                     elif short == "Checkpoint":
                         visitor.on_checkpoint(m)
                     elif short == "Session":

@@ -14,8 +14,7 @@ from typing import Any
 
 from replay.logsession import Core
 from replay.reader import ReadReport
-from replay.recompute import LogReplay, NullVisitor, decision_diff
-from supervisor.core.decision import DecisionBatch
+from replay.recompute import LogReplay, NullVisitor, Recomputed, decision_diff
 
 
 @dataclass
@@ -47,14 +46,13 @@ class _DiffVisitor(NullVisitor):
         if error:
             self.result.errors.append(error)
 
-    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None:
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
         r = self.result
         r.decisions += 1
-        if batch is None:
+        if rec is None:
             r.n_diff += 1
             return
-        row = int(logged.row)
-        d = decision_diff(logged, batch, row) if row < len(batch) else {"row": (row, len(batch))}
+        d = decision_diff(logged, rec, int(logged.row), with_reason=True)
         if d:
             r.n_diff += 1
             if len(r.diffs) < self.keep:

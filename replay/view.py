@@ -18,9 +18,8 @@ import rerun as rr
 from replay.decode import InputValue
 from replay.logsession import Core
 from replay.reader import LogMessage
-from replay.recompute import LogReplay, NullVisitor
+from replay.recompute import LogReplay, NullVisitor, Recomputed
 from replay.rerun_scene import RerunScene
-from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -44,7 +43,7 @@ class _ViewVisitor(NullVisitor):
             self.scene.on_detections(recv_ns, value)
             self.counts["detections"] += 1
 
-    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None:
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
         if self.scene is None:
             return
         v = logged.limited_velocity_mps

@@ -20,6 +20,9 @@ from replay.reader import LogMessage
 
 _TAG = b"fleetsafe-chain-v1"
 _CKPT = b"fleetsafe-checkpoint-v1"
+_PREFIX_LEN = len("fleetsafe.log.")
+_LINK = struct.Struct("<IHQ")
+_U32 = struct.Struct("<I")
 
 
 @dataclass
@@ -45,6 +48,7 @@ class ChainVerifier:
     _count: int = 0
     _last_final: bytes | None = None
     _started: bool = False
+    _topics: dict[str, bytes] = field(default_factory=dict)
 
     def start_file(self, name: str) -> None:
         if self.files and self._started:
@@ -59,7 +63,7 @@ class ChainVerifier:
 
     def feed(self, msg: LogMessage, decoded: Any) -> None:
         f = self.files[-1]
-        short = msg.schema.rsplit(".", 1)[-1]
+        short = msg.schema[_PREFIX_LEN:]
         if not self._started:
             if short != "Session":
                 self._fail("the file does not start with a Session record")
@@ -86,13 +90,12 @@ class ChainVerifier:
                 )
         if short == "Checkpoint":
             self._checkpoint(f, decoded)
-        t = msg.topic.encode()
-        h = hashlib.sha256(self._head)
-        h.update(struct.pack("<IHQ", msg.sequence, len(t), msg.log_time_ns))
-        h.update(t)
-        h.update(struct.pack("<I", len(msg.data)))
-        h.update(msg.data)
-        self._head = h.digest()
+        t = self._topics.get(msg.topic)
+        if t is None:
+            t = self._topics[msg.topic] = msg.topic.encode()
+        link = _LINK.pack(msg.sequence, len(t), msg.log_time_ns)
+        size = _U32.pack(len(msg.data))
+        self._head = hashlib.sha256(b"".join((self._head, link, t, size, msg.data))).digest()
         self._count += 1
         f.records = self._count
 

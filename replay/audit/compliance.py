@@ -3,7 +3,6 @@ within the cap once the drone has had time to respond)."""
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -12,10 +11,6 @@ from supervisor.core.decision import DecisionBatch
 
 # |limited| is computed from the logged vector; allow for the norm's rounding only.
 OUTPUT_TOLERANCE_MPS = 1e-9
-
-
-def _speed(v: Any) -> float:
-    return math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
 
 
 @dataclass
@@ -27,9 +22,11 @@ class CommandCompliance:
     examples: list[dict[str, Any]] = field(default_factory=list)
     mismatch_examples: list[dict[str, Any]] = field(default_factory=list)
 
-    def feed(self, d: Any, batch: DecisionBatch | None, diff: dict[str, Any] | None) -> None:
+    def feed(
+        self, d: Any, batch: DecisionBatch | None, diff: dict[str, Any] | None, out: float
+    ) -> None:
+        """`out`: |limited velocity| of the logged output."""
         self.decisions += 1
-        out = _speed(d.limited_velocity_mps)
         cap = d.cap_mps
         if batch is not None and int(d.row) < len(batch):
             cap = min(cap, float(batch.cap_mps[int(d.row)]))  # the recomputed cap too

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from supervisor.core.reasons import Flag
+
 HOVER_BINDINGS = {
     "pose_stale",
     "pose_invalid",
@@ -18,6 +20,7 @@ HOVER_BINDINGS = {
     "input_nonfinite",
 }
 _SOURCE_FLAGS = {"source_stale", "no_sources"}
+_SOURCE_BITS = int(Flag.SOURCE_STALE | Flag.NO_SOURCES)
 
 
 @dataclass
@@ -46,6 +49,8 @@ def _kinds(d: Any) -> set[str]:
     kinds = set()
     if d.binding in HOVER_BINDINGS:
         kinds.add(d.binding)
+    if not d.flags & _SOURCE_BITS:
+        return kinds
     for f in d.flag_labels:
         if f in _SOURCE_FLAGS:
             kinds.add(f"{f}:{d.stale_source_id}" if d.stale_source_id else f)
@@ -66,6 +71,8 @@ class StaleEpisodes:
 
     def feed(self, d: Any) -> None:
         now = _kinds(d)
+        if not now and not self._open:
+            return
         for key in [k for k in self._open if k[0] == d.drone_id and k[1] not in now]:
             ep = self._open.pop(key)
             ep.end_ns = d.stamp_ns

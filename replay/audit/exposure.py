@@ -49,6 +49,8 @@ class Exposure:
     worst: dict[str, dict[str, Any]] = field(default_factory=dict)
     _last: dict[str, tuple[int, Any]] = field(default_factory=dict)
     measured_speed_mps: dict[str, float] = field(default_factory=dict)
+    _limits: dict[tuple[str, str], tuple[Policy, float]] = field(default_factory=dict)
+    _forces: dict[tuple[Any, ...], float] = field(default_factory=dict)
 
     def _policy(self, zone_id: str) -> Policy:
         for v in self.model.variants[1:]:
@@ -59,7 +61,26 @@ class Exposure:
     def on_pose(self, drone_id: str, speed_mps: float) -> None:
         self.measured_speed_mps[drone_id] = speed_mps
 
-    def feed(self, d: Any, settled: bool) -> None:
+    def _limit(self, zone_id: str, region_id: str) -> tuple[Policy, float]:
+        key = (zone_id, region_id)
+        hit = self._limits.get(key)
+        if hit is None:
+            policy = self._policy(zone_id)
+            region = self.model.regions.regions[self.model.regions.index(region_id)]
+            hit = self._limits[key] = (policy, force_limit_n(region, policy))
+        return hit
+
+    def _force(self, af: int, d: Any, policy: Policy, speed_mps: float) -> float:
+        key = (af, d.model_index, d.body_region, d.zone_id, speed_mps)
+        f = self._forces.get(key)
+        if f is None:  # capped outputs repeat the same speed: evaluate each once
+            if len(self._forces) > 100_000:
+                self._forces.clear()
+            f = predicted_force_n(self.model, af, d.model_index, d.body_region, policy, speed_mps)
+            self._forces[key] = f
+        return f
+
+    def feed(self, d: Any, settled: bool, output_mps: float) -> None:
         """`settled`: the cap has held for the response time, so the measured speed counts."""
         prev = self._last.get(d.drone_id)
         self._last[d.drone_id] = (d.stamp_ns, d)
@@ -68,14 +89,11 @@ class Exposure:
         if d.binding != "force":
             return
         af = self.fleet_airframe.get(d.drone_id, 0)
-        policy = self._policy(d.zone_id)
-        region = self.model.regions.regions[self.model.regions.index(d.body_region)]
-        limit = force_limit_n(region, policy)
-        lim = d.limited_velocity_mps
-        out = math.sqrt(lim.x * lim.x + lim.y * lim.y + lim.z * lim.z)
-        f_out = predicted_force_n(self.model, af, d.model_index, d.body_region, policy, out)
+        policy, limit = self._limit(d.zone_id, d.body_region)
+        out = output_mps
+        f_out = self._force(af, d, policy, out)
         meas = self.measured_speed_mps.get(d.drone_id, 0.0)
-        f_meas = predicted_force_n(self.model, af, d.model_index, d.body_region, policy, meas)
+        f_meas = self._force(af, d, policy, meas) if settled else 0.0
         w = self.worst.setdefault(
             d.body_region,
             {

@@ -23,8 +23,7 @@ from replay.audit.series import Series
 from replay.decode import InputValue
 from replay.logsession import Core
 from replay.reader import LogMessage, LogReader, ReadReport
-from replay.recompute import LogReplay, decision_diff
-from supervisor.core.decision import DecisionBatch
+from replay.recompute import LogReplay, Recomputed, decision_diff
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -112,18 +111,17 @@ class _Auditor:
         elif kind == "cmd_vel":
             self.gaps.feed(f"/drone/{getattr(value, 'drone_id', '?')}/cmd_vel", kind, recv_ns)
 
-    def on_decision(self, logged: Any, batch: DecisionBatch | None, core: Core | None) -> None:
-        diff = None
-        if batch is not None:
-            row = int(logged.row)
-            diff = decision_diff(logged, batch, row) if row < len(batch) else {"row": (row, 0)}
-        self.command.feed(logged, batch, diff)
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
+        diff = None if rec is None else decision_diff(logged, rec, int(logged.row))
+        v = logged.limited_velocity_mps
+        out = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
+        self.command.feed(logged, None if rec is None else rec.batch, diff, out)
         self.episodes.feed(logged)
-        self.series.on_decision(logged)
+        self.series.on_decision(logged, out)
         if self.state is not None and self.exposure is not None and self.gaps is not None:
             self.state.on_decision(logged)
             settled = self.state.settled(logged.drone_id, logged.stamp_ns, logged.cap_mps)
-            self.exposure.feed(logged, settled)
+            self.exposure.feed(logged, settled, out)
             self.gaps.feed(f"/drone/{logged.drone_id}/decision", "decision", logged.stamp_ns)
 
     def on_checkpoint(self, checkpoint: Any) -> None:

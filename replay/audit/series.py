@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+_NO_POSE = (math.nan, math.nan, math.nan)
+
 
 @dataclass
 class DroneSeries:
@@ -36,14 +38,16 @@ class Series:
         for p in persons:
             self.persons.setdefault(p.id, []).append((p.position_m[0], p.position_m[1]))
 
-    def on_decision(self, d: Any) -> None:
-        s = self.drones.setdefault(d.drone_id, DroneSeries())
-        x, y, v = self._pose.get(d.drone_id, (math.nan, math.nan, math.nan))
-        lim = d.limited_velocity_mps
+    def on_decision(self, d: Any, output_mps: float) -> None:
+        drone = d.drone_id
+        s = self.drones.get(drone)
+        if s is None:
+            s = self.drones[drone] = DroneSeries()
+        x, y, v = self._pose.get(drone, _NO_POSE)
         s.t_ns.append(d.stamp_ns)
         s.speed_mps.append(v)
         s.cap_mps.append(d.cap_mps)
-        s.output_mps.append(math.sqrt(lim.x * lim.x + lim.y * lim.y + lim.z * lim.z))
+        s.output_mps.append(output_mps)
         s.distance_m.append(d.nearest_distance_m)
         s.x_m.append(x)
         s.y_m.append(y)
