@@ -15,7 +15,9 @@ Grants (everything not listed is denied by the router, in both directions):
 - router: everything (router-to-router links of a mesh).
 
 The rules are checked where a message enters the router (ingress) and where it leaves it toward
-a client (egress), so a message reaches a subscriber only if both faces allow it.
+a client (egress), so a message reaches a subscriber only if both faces allow it. Subscription
+declarations under `fleetsafe/**` are passed to everyone: a zenoh client sends a publication
+only toward subscribers it has been told of (measured: without them nothing is sent at all).
 """
 
 from __future__ import annotations
@@ -104,16 +106,30 @@ def _observer() -> list[Grant]:
     ]
 
 
+def _declarations(p: Principal, ros: Sequence[str]) -> Grant:
+    """Which subscriptions the router tells this principal about. A zenoh client publishes only
+    toward subscribers it knows of, so every publisher must be told; key expressions are no
+    secret (a hostile client ignores them anyway), the data behind them is what the ACL guards."""
+    extra: list[str] = []
+    if p.role == "drone" and p.ros_namespace:
+        extra = [keys.ros_odom(p.ros_namespace), keys.ros_cmd_vel(p.ros_namespace)]
+    elif p.role == "supervisor":
+        extra = [keys.ros_cmd_vel_limited(ns) for ns in ros]
+    return (EGRESS, [SUB], [f"{keys.PREFIX}/**", *extra])
+
+
 def grants(p: Principal, ros_namespaces: Sequence[str] = ()) -> list[Grant]:
+    if p.role == "router":
+        return [(flow, ALL_MESSAGES, ["**"]) for flow in (INGRESS, EGRESS)]
     if p.role == "drone":
-        return _drone(p)
-    if p.role == "detector":
-        return [(INGRESS, [PUT], [keys.detections(p.id)])]
-    if p.role == "supervisor":
-        return _supervisor(p, ros_namespaces)
-    if p.role == "observer":
-        return _observer()
-    return [(flow, ALL_MESSAGES, ["**"]) for flow in (INGRESS, EGRESS)]
+        own = _drone(p)
+    elif p.role == "detector":
+        own = [(INGRESS, [PUT], [keys.detections(p.id)])]
+    elif p.role == "supervisor":
+        own = _supervisor(p, ros_namespaces)
+    else:
+        own = _observer()
+    return [*own, _declarations(p, ros_namespaces)]
 
 
 def principals(

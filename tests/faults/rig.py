@@ -76,6 +76,8 @@ class DroneLog:
 
     watchdog: Watchdog
     accepted: list[tuple[int, str]] = field(default_factory=list)
+    accepted_commands: list[env.LimitedCommand] = field(default_factory=list)
+    raw: list[bytes] = field(default_factory=list)  # every payload received, in order
     refused: int = 0
     caps: list[tuple[int, dict[str, object]]] = field(default_factory=list)
 
@@ -88,7 +90,10 @@ class DroneSide:
         drones: Sequence[str],
         velocity_mps: tuple[float, float, float] = (1.0, 0.0, 0.0),
         detector: bool = True,
+        also_listen: Sequence[zenoh.Session] = (),
     ) -> None:
+        """`also_listen`: more sessions whose limited commands reach the same shims (a drone
+        reachable on a second network path)."""
         self.session = session
         self.drones = list(drones)
         self.velocity_mps = velocity_mps
@@ -99,9 +104,19 @@ class DroneSide:
         self.sent_ns: dict[int, int] = {}  # command stamp -> monotonic send time
         self.latency_ns: dict[str, list[tuple[int, int]]] = {d: [] for d in drones}
         self._stop = threading.Event()
+        # one subscription per drone and key (an ACL grants a drone its own keys, no wildcards)
         self._subs = [
-            session.declare_subscriber(keys.ALL_LIMITED, self._on_limited),
-            session.declare_subscriber(f"{keys.PREFIX}/drone/*/{keys.CAPS}", self._on_caps),
+            sub
+            for d in drones
+            for sub in (
+                session.declare_subscriber(keys.cmd_vel_limited(d), self._on_limited),
+                session.declare_subscriber(keys.caps(d), self._on_caps),
+            )
+        ]
+        self._subs += [
+            extra.declare_subscriber(keys.cmd_vel_limited(d), self._on_limited)
+            for extra in also_listen
+            for d in drones
         ]
         self._pubs = {
             d: (session.declare_publisher(keys.pose(d)), session.declare_publisher(keys.cmd_vel(d)))
@@ -122,11 +137,13 @@ class DroneSide:
             return
         payload = sample.payload.to_bytes()
         with self.lock:
+            log.raw.append(payload)
             result = log.watchdog.on_command(payload, t, time.time_ns())
             if isinstance(result, env.Refusal):
                 log.refused += 1
                 return
             log.accepted.append((t, result.supervisor_id))
+            log.accepted_commands.append(result)
             sent = self.sent_ns.get(result.cmd_stamp_ns)
             if sent is not None:
                 self.latency_ns[log.watchdog.drone_id].append((t, t - sent))
