@@ -134,10 +134,10 @@ def test_generated_document_shape():
         "supervisor-s2",
     }
     assert all(s["usernames"] == s["cert_common_names"] == [s["id"]] for s in block["subjects"])
-    drone_keys = {
-        k for r in block["rules"] if r["id"].startswith("drone-d1/") for k in r["key_exprs"]
-    }
-    assert all("/d1/" in k for k in drone_keys)
+    drone_rules = [r for r in block["rules"] if r["id"].startswith("drone-d1/")]
+    for r in drone_rules:  # its own keys only, but for being told of subscriptions
+        if r["messages"] != ["declare_subscriber"] or r["flows"] != ["egress"]:
+            assert all("/d1/" in k for k in r["key_exprs"]), r
     # only supervisors may put limited commands
     putters = {
         r["id"].split("/")[0]
