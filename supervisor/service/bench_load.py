@@ -5,7 +5,10 @@
 Commands are spread evenly over each period (drones are not synchronized), poses go at
 `--pose-rate`, and a detector heartbeat at 10 Hz. Every reply on `*/cmd_vel_limited` is
 timestamped on arrival; latency is arrival minus the command's own stamp (`cmd_stamp_ns` in a
-supervisor reply, `stamp_ns` in a relayed command), on this host's clock. Prints one JSON line.
+supervisor reply, `stamp_ns` in a relayed command), on this host's clock. Throughput and
+latency count the replies that arrived during the measured window (after a warm-up), so an
+overloaded server shows up as a throughput below the offered rate and a growing latency, not
+as missing data. Prints one JSON line.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import argparse
 import json
 import threading
 import time
+from collections import Counter
 
 import numpy as np
 import zenoh
@@ -98,12 +102,14 @@ def main() -> int:
         sub.undeclare()
     window = (wall_measure_ns, wall_measure_ns + int(args.duration * 1e9))
     lat = []
+    bindings: Counter[str] = Counter()
     for t, payload in got:
         msg = json.loads(payload)
         stamp = msg.get("cmd_stamp_ns", msg.get("stamp_ns"))
+        bindings[msg.get("binding", "relayed")] += 1
         if msg.get("binding", "") in ("pose_stale", "command_stale"):
             continue
-        if window[0] <= stamp < window[1]:
+        if window[0] <= t < window[1]:  # replies that arrived during the measured window
             lat.append(t - stamp)
     arr = np.array(lat, dtype=np.float64) * 1e-6
     result = {
@@ -116,6 +122,8 @@ def main() -> int:
         "max_ms": float(arr.max()) if len(arr) else float("nan"),
         "sent": sent,
         "late_ticks": late,
+        "raw_replies": len(got),
+        "bindings": dict(bindings),
     }
     print(json.dumps(result), flush=True)
     return 0

@@ -53,7 +53,9 @@ def main() -> int:
                         )
                     pub.put(payload)
 
-        sub = session.declare_subscriber(keys.ALL_COMMANDS, on_cmd)
+        sub = session.declare_subscriber(
+            keys.ALL_COMMANDS, zenoh.handlers.Callback(on_cmd, indirect=False)
+        )
         worker = threading.Thread(target=loop, daemon=True)
         worker.start()
         print("relay ready", flush=True)

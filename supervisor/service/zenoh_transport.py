@@ -34,7 +34,11 @@ class ZenohTransport:
         def on_sample(sample: zenoh.Sample) -> None:
             callback(str(sample.key_expr), sample.payload.to_bytes())
 
-        self._entities.append(self.session.declare_subscriber(key_expr, on_sample))
+        # Direct (not indirect) callbacks: run on zenoh's receive thread, so inputs from one
+        # link keep their order across subscribers (a pose published before its command is
+        # ingested before it), and there is no thread hop. They only enqueue.
+        handler = zenoh.handlers.Callback(on_sample, indirect=False)
+        self._entities.append(self.session.declare_subscriber(key_expr, handler))
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
         pub = self._publishers.get(key)

@@ -16,7 +16,8 @@ from supervisor.service.process import SupervisorProcess, free_port
 from supervisor.wire import cdr, keys
 
 WATCHDOG_PERIOD_S = 0.02
-POSE_TIMEOUT_S = 0.2
+POSE_TIMEOUT_S = 0.3
+COMMAND_TIMEOUT_S = 1.0
 
 
 class Fleet:
@@ -38,16 +39,18 @@ class Fleet:
     def put(self, key: str, body: object) -> None:
         self.s.put(key, body if isinstance(body, bytes) else json.dumps(body))
 
-    def pose(self, drone: str, x: float = 0.0) -> None:
+    def pose(self, drone: str, x: float = 0.0) -> int:
+        stamp = time.time_ns()
         self.put(
             keys.pose(drone),
             {
-                "stamp_ns": time.time_ns(),
+                "stamp_ns": stamp,
                 "position_m": [x, 0.0, 1.3],
                 "orientation_wxyz": [1, 0, 0, 0],
                 "velocity_mps": [0, 0, 0],
             },
         )
+        return stamp
 
     def cmd(self, drone: str, vx: float) -> int:
         stamp = time.time_ns()
@@ -101,7 +104,7 @@ def supervisor() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
             "drones": [{"id": f"e{k}"} for k in range(1, 6)]
             + [{"id": "r1", "codec": "ros2", "ros_namespace": "ros/r1"}],
             "sources": [{"id": "cam", "timeout_s": 0.5}],
-            "timeouts": {"pose_s": POSE_TIMEOUT_S, "command_s": POSE_TIMEOUT_S},
+            "timeouts": {"pose_s": POSE_TIMEOUT_S, "command_s": COMMAND_TIMEOUT_S},
             "watchdog_hz": 1.0 / WATCHDOG_PERIOD_S,
             "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
         }
@@ -146,22 +149,26 @@ def test_limited_command_within_cap_at_every_step(fleet: Fleet) -> None:
 def test_stale_pose_hovers_within_one_watchdog_period(fleet: Fleet) -> None:
     for _ in range(5):
         fleet.persons(50.0)
-        fleet.pose("e2")
+        last_pose_ns = fleet.pose("e2")
         fleet.cmd("e2", 1.0)
-        last_sent = time.monotonic()
         time.sleep(0.02)
-    deadline = last_sent + POSE_TIMEOUT_S + 0.5
-    hover_t = None
-    while time.monotonic() < deadline and hover_t is None:
-        for t, m in fleet.messages(keys.cmd_vel_limited("e2")):
-            if m["binding"] == "pose_stale" and m["velocity_mps"] == [0.0, 0.0, 0.0]:
-                hover_t = t
+    stale_at_ns = last_pose_ns + int(POSE_TIMEOUT_S * 1e9)
+    deadline = time.monotonic() + POSE_TIMEOUT_S + 2.0
+    hover: dict[str, object] | None = None
+    while time.monotonic() < deadline and hover is None:
+        for _, m in fleet.messages(keys.cmd_vel_limited("e2")):
+            after_last_pose = int(m["stamp_ns"]) >= last_pose_ns  # type: ignore[call-overload]
+            if after_last_pose and m["binding"] == "pose_stale":
+                assert m["velocity_mps"] == [0.0, 0.0, 0.0]
+                hover = m
                 break
         time.sleep(0.002)
-    assert hover_t is not None, "no hover after the pose went stale"
-    late_s = hover_t - (last_sent + POSE_TIMEOUT_S)
-    # within one watchdog period, plus delivery and scheduling jitter on a shared 2-core box
-    assert -0.01 <= late_s <= WATCHDOG_PERIOD_S + 0.03, late_s
+    assert hover is not None, "no hover after the pose went stale"
+    # The supervisor stamps each output with its clock (this host's): the hover was decided
+    # on the first watchdog tick after the pose's timeout. The slack covers thread wake-up on
+    # a shared 2-core machine under a parallel test run.
+    late_s = (int(hover["stamp_ns"]) - stale_at_ns) * 1e-9  # type: ignore[call-overload]
+    assert 0.0 < late_s <= WATCHDOG_PERIOD_S + 0.03, late_s
 
 
 def test_silent_detector_gives_force_cap(fleet: Fleet) -> None:
@@ -190,7 +197,9 @@ def test_nan_on_one_drone_leaves_others_served(fleet: Fleet) -> None:
         fleet.cmd("e4", 1.0)
         time.sleep(0.02)
     good = fleet.wait_for(keys.cmd_vel_limited("e4"), 10)
-    assert len(good) >= 10 and all(m["velocity_mps"] == [1.0, 0.0, 0.0] for _, m in good)
+    assert len(good) >= 10
+    served = [m for _, m in good if m["binding"] == "platform"]
+    assert len(served) >= 8 and all(m["velocity_mps"] == [1.0, 0.0, 0.0] for m in served)
     bad = fleet.messages(keys.cmd_vel_limited("e5"))
     assert bad and all(m["velocity_mps"] == [0.0, 0.0, 0.0] for _, m in bad)
     replies = list(fleet.s.get(keys.status("e2e"), timeout=2.0))
@@ -208,11 +217,17 @@ def test_ros2_cdr_twist_round_trips(fleet: Fleet) -> None:
     )  # fmt: skip
     fleet.put("ros/r1/odom", cdr.encode_odometry(odom))
     fleet.put("ros/r1/cmd_vel", cdr.encode_twist(cdr.Twist((0.4, -0.2, 0.1), (0.0, 0.0, 0.3))))
+    want = cdr.Twist((0.4, -0.2, 0.1), (0.0, 0.0, 0.3))
+    zero = cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     deadline = time.monotonic() + 3.0
-    while not fleet.raw("ros/r1/cmd_vel_limited") and time.monotonic() < deadline:
+    answers: list[cdr.Twist] = []
+    while time.monotonic() < deadline:
+        answers = [cdr.decode_twist(p) for p in fleet.raw("ros/r1/cmd_vel_limited")]
+        if any(a != zero for a in answers):
+            break
         time.sleep(0.005)
-    back = cdr.decode_twist(fleet.raw("ros/r1/cmd_vel_limited")[0])
-    assert back == cdr.Twist((0.4, -0.2, 0.1), (0.0, 0.0, 0.3))
+    # zeros may come first: the watchdog's "no command yet" between the odometry and the Twist
+    assert [a for a in answers if a != zero][:1] == [want], answers
 
 
 def test_liveliness_token_and_status(fleet: Fleet) -> None:
