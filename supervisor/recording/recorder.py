@@ -1,13 +1,15 @@
 """`Recorder`: the service's `DecisionSink` that writes the compliance log on its own thread.
 
-The service's loop only enqueues (a `put_nowait` per call): serialization, hashing, compression
-and disk I/O all happen on the writer thread. A full queue drops the record, counts it and
-never blocks; the count goes into every checkpoint, so the audit reports it.
+The service's loop only enqueues (one deque append per call, no lock, no wake-up): serialization,
+hashing, compression and disk I/O all happen on the writer thread, which drains the queue in
+bursts every `POLL_S` and yields the interpreter between slices of work so the decision loop
+is never held up for long. A full queue drops the record, counts it and never blocks; the
+count goes into every checkpoint, so the audit reports it.
 """
 
 from __future__ import annotations
 
-import queue
+import collections
 import threading
 import time
 import uuid
@@ -26,7 +28,8 @@ from supervisor.recording.writer import LogWriter
 
 _STOP = object()
 _FLUSH = object()
-_DRAIN_MAX = 4096  # items written between two looks at the flush deadline
+POLL_S = 0.05  # the writer looks at the queue this often (it is never woken per record)
+_YIELD_EVERY = 64  # items written between two yields of the interpreter
 
 
 @dataclass(frozen=True)
@@ -51,7 +54,9 @@ class Recorder:
         self.config = config
         self._clock = clock or SystemClock()
         self._mono = monotonic_s
-        self._queue: queue.Queue[Any] = queue.Queue(maxsize=config.queue_max_records)
+        self._queue: collections.deque[Any] = collections.deque()
+        self._max = config.queue_max_records
+        self._wake = threading.Event()
         self._enqueued = 0
         self._dropped = 0  # written by the service's thread only
         self._lost_after_error = 0  # written by the writer thread only
@@ -70,11 +75,11 @@ class Recorder:
     # ------------------------------------------------------------------ the sink (hot path)
 
     def _put(self, item: Any) -> None:
-        try:
-            self._queue.put_nowait(item)
-            self._enqueued += 1
-        except queue.Full:
+        if len(self._queue) >= self._max:
             self._dropped += 1
+        else:
+            self._queue.append(item)  # deque.append is atomic: no lock
+            self._enqueued += 1
 
     def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
         self._put((kind, key, recv_ns, value))
@@ -88,7 +93,8 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._queue.put(_STOP)  # blocks only at shutdown, until there is room
+        self._queue.append(_STOP)
+        self._wake.set()
         self._thread.join()
 
     # ------------------------------------------------------------------ for the service
@@ -98,7 +104,7 @@ class Recorder:
             enqueued=self._enqueued,
             dropped=self._dropped + self._lost_after_error,
             records_written=self._writer.records_written,
-            queue_depth=self._queue.qsize(),
+            queue_depth=len(self._queue),
             files=tuple(self._writer.files),
             error=self._error,
         )
@@ -106,7 +112,8 @@ class Recorder:
     def flush(self, timeout_s: float = 5.0) -> bool:
         """Write out everything queued so far and flush it to the OS (tests, scenarios)."""
         self._flushed.clear()
-        self._queue.put(_FLUSH)
+        self._queue.append(_FLUSH)
+        self._wake.set()
         return self._flushed.wait(timeout_s)
 
     # ------------------------------------------------------------------ writer thread
@@ -146,44 +153,34 @@ class Recorder:
         except Exception as exc:
             self._error = f"{type(exc).__name__}: {exc}"
 
+    def _drain(self) -> bool:
+        """Write everything queued; True once the stop marker is reached."""
+        n = 0
+        while self._queue:
+            item = self._queue.popleft()
+            if item is _STOP:
+                return True
+            if item is _FLUSH:
+                self._flush()
+                self._flushed.set()
+            else:
+                self._write(item)
+            n += 1
+            if n % _YIELD_EVERY == 0:
+                time.sleep(0)  # let the decision loop take the interpreter
+        return False
+
     def _run(self) -> None:
         interval = self.config.flush_interval_s
         deadline = self._mono() + interval
-        stop = False
-        while not stop:
-            try:
-                item = self._queue.get(timeout=max(0.0, deadline - self._mono()))
-            except queue.Empty:
-                item = None
-            n = 0
-            while item is not None:
-                if item is _STOP:
-                    stop = True
-                    break
-                if item is _FLUSH:
-                    self._flush()
-                    deadline = self._mono() + interval
-                    self._flushed.set()
-                else:
-                    self._write(item)
-                n += 1
-                if n >= _DRAIN_MAX:
-                    break
-                try:
-                    item = self._queue.get_nowait()
-                except queue.Empty:
-                    item = None
+        while True:
+            self._wake.wait(min(POLL_S, max(0.0, deadline - self._mono())))
+            self._wake.clear()
+            if self._drain():
+                break
             if self._mono() >= deadline:
                 self._flush()
                 deadline = self._mono() + interval
-        # drain whatever arrived before the stop, then finish the file
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                break
-            if item is not _STOP and item is not _FLUSH:
-                self._write(item)
         try:
             self._writer.close(self._clock.now_ns(), self._dropped)
         except Exception as exc:

@@ -1,0 +1,121 @@
+"""`fleetsafe bench record`: recording overhead on supervisor throughput, and log size.
+
+The supervisor loop is replayed as fast as it goes: each tick applies its inputs to the state,
+calls `decide` and tells the sink, exactly as the service does. The same precomputed input
+stream runs with the `NullSink` and with the `Recorder` (writing zstd MCAP to a temp dir),
+alternately, in the same process; the ratio of their rates is the overhead. The writer's drain
+time at close is reported separately, with its sustained record rate, and log size per
+drone-hour follows from the file size over the log time recorded (50 Hz poses, commands and
+decisions, 10 Hz detections).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from replay.recompute import apply_input
+from replay.scenario import ScenarioSpec, SyntheticFleet
+from supervisor.core.clock import ManualClock
+from supervisor.core.engine import decide
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.recorder import Recorder
+from supervisor.service.sink import NullSink
+
+START_NS = 1_765_500_000_000_000_000
+
+
+class _Capture(NullSink):
+    def __init__(self) -> None:
+        self.ticks: list[tuple[int, list[tuple[str, str, int, Any]]]] = []
+        self._cur: list[tuple[str, str, int, Any]] = []
+
+    def on_input(self, kind: Any, key: str, recv_ns: int, value: Any) -> None:
+        self._cur.append((kind, key, recv_ns, value))
+
+    def on_decisions(self, batch: Any, drone_indices: Any) -> None:
+        self.ticks.append((batch.now_ns, self._cur))
+        self._cur = []
+
+
+def _stream(drones: int, ticks: int) -> tuple[SyntheticFleet, list[Any]]:
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=drones, faults=False), START_NS)
+    cap = _Capture()
+    for k in range(ticks):
+        fleet.step(cap, START_NS + k * 20_000_000)
+    return fleet, cap.ticks
+
+
+def _loop(fleet: SyntheticFleet, ticks: list[Any], sink: Any) -> float:
+    """The service's loop body per tick; returns seconds."""
+    from replay.logsession import Core
+    from supervisor.core.state import DetectionState, FleetState
+
+    core = Core(
+        fleet.model,
+        FleetState(fleet.ids, [0] * len(fleet.ids)),
+        DetectionState(list(fleet.detections.sources[:1])),
+        fleet.timeouts,
+        None,
+    )
+    rows = range(len(fleet.ids))
+    t0 = time.perf_counter()
+    for now_ns, inputs in ticks:
+        for kind, key, recv_ns, value in inputs:
+            apply_input(core, kind, recv_ns, value)
+            sink.on_input(kind, key, recv_ns, value)
+        batch = decide(
+            core.model, core.fleet, core.detections.snapshot(now_ns), now_ns, core.timeouts
+        )
+        sink.on_decisions(batch, rows)
+    return time.perf_counter() - t0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--drones", type=int, default=20)
+    parser.add_argument("--seconds", type=float, default=30.0, help="log time per run (50 Hz)")
+    parser.add_argument("--repeat", type=int, default=3)
+
+
+def run(args: argparse.Namespace) -> int:
+    n_ticks = round(args.seconds * 50)
+    fleet, ticks = _stream(args.drones, n_ticks)
+    n_inputs = sum(len(i) for _, i in ticks)
+    best_null, best_rec, drain, size, written, dropped = 1e9, 1e9, 0.0, 0, 0, 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.repeat):
+            best_null = min(best_null, _loop(fleet, ticks, NullSink()))
+            cfg = RecorderConfig(
+                directory=Path(tmp) / f"run{r}", queue_max_records=n_inputs + n_ticks + 16
+            )
+            rec = Recorder(cfg, fleet.session_info(), clock=ManualClock(START_NS))
+            t_loop = _loop(fleet, ticks, rec)
+            t0 = time.perf_counter()
+            rec.close()
+            t_drain = time.perf_counter() - t0
+            if t_loop < best_rec:
+                best_rec, drain = t_loop, t_drain
+            st = rec.stats()
+            size = sum(f.stat().st_size for f in st.files)
+            written, dropped = st.records_written, st.dropped
+    decisions = n_ticks * args.drones
+    drone_hours = args.drones * args.seconds / 3600.0
+    print(
+        f"{args.drones} drones, {args.seconds:g} s of 50 Hz log time "
+        f"({n_ticks} ticks, {decisions} decisions, {n_inputs} inputs), best of {args.repeat}"
+    )
+    print(f"  loop without recording: {decisions / best_null:10.0f} decisions/s")
+    print(
+        f"  loop with recording:    {decisions / best_rec:10.0f} decisions/s "
+        f"(+ {drain:.2f} s writer drain at close)"
+    )
+    print(f"  throughput ratio with/without recording: {best_null / best_rec:.3f}")
+    print(
+        f"  writer sustained: {written / (best_rec + drain):.0f} records/s; "
+        f"needed at 50 Hz real time: {written / args.seconds:.0f} records/s; dropped {dropped}"
+    )
+    print(f"  log size: {size / 1e6:.2f} MB = {size / drone_hours / 1e6:.1f} MB per drone-hour")
+    return 0
