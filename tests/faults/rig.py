@@ -30,16 +30,28 @@ TTL_NS = 250_000_000
 RATE_HZ = 50.0
 
 
-def write_fleet(tmp: Path, drones: Sequence[str], source_timeout_s: float = 0.5) -> Path:
-    """A fleet config with a key file per drone; returns its path."""
+def write_fleet(
+    tmp: Path,
+    drones: Sequence[str],
+    source_timeout_s: float = 0.5,
+    ros: Sequence[tuple[str, str]] = (),
+) -> Path:
+    """A fleet config with a key file per JSON drone (and keyless ROS 2 drones `(id, ns)`),
+    zenoh as a client of the router given on the command line; returns its path."""
     lines = [
         'supervisor_id = "sup-x"',
+        "",
+        "[zenoh]",
+        'mode = "client"',
+        "listen = []",
         "",
         "[[sources]]",
         'id = "cam-1"',
         f"timeout_s = {source_timeout_s}",
         "",
     ]
+    for d, ns in ros:
+        lines += ["[[drones]]", f'id = "{d}"', 'codec = "ros2"', f'ros_namespace = "{ns}"', ""]
     (tmp / "keys").mkdir(exist_ok=True)
     for d in drones:
         key_file = tmp / "keys" / f"{d}.key"
