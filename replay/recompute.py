@@ -61,10 +61,14 @@ class Recomputed:
 
     def __init__(self, batch: DecisionBatch) -> None:
         self.batch = batch
+        self.n = len(batch.drone_ids)
         self._rows: list[tuple[Any, ...]] | None = None
 
     def __len__(self) -> int:
-        return len(self.batch)
+        return self.n
+
+    def cap_mps(self, i: int) -> float:
+        return float(self.rows()[i][1])
 
     def rows(self) -> list[tuple[Any, ...]]:
         if self._rows is None:
@@ -114,8 +118,8 @@ def decision_diff(
 ) -> dict[str, tuple[Any, Any]]:
     """Fields where the logged decision differs from recomputed row i: name -> (log, new).
     `with_reason` also compares the reason text (replay; the audit compares its inputs)."""
-    if i >= len(rec):
-        return {"row": (i, len(rec))}
+    if i >= rec.n:
+        return {"row": (i, rec.n)}
     old, new = _LOGGED(logged), rec.rows()[i]
     out: dict[str, tuple[Any, Any]] = {}
     if old != new:  # NaN != NaN: look field by field

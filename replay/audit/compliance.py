@@ -7,7 +7,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from supervisor.core.decision import DecisionBatch
+from replay.recompute import Recomputed
 
 # |limited| is computed from the logged vector; allow for the norm's rounding only.
 OUTPUT_TOLERANCE_MPS = 1e-9
@@ -22,14 +22,12 @@ class CommandCompliance:
     examples: list[dict[str, Any]] = field(default_factory=list)
     mismatch_examples: list[dict[str, Any]] = field(default_factory=list)
 
-    def feed(
-        self, d: Any, batch: DecisionBatch | None, diff: dict[str, Any] | None, out: float
-    ) -> None:
+    def feed(self, d: Any, rec: Recomputed | None, diff: dict[str, Any] | None, out: float) -> None:
         """`out`: |limited velocity| of the logged output."""
         self.decisions += 1
         cap = d.cap_mps
-        if batch is not None and int(d.row) < len(batch):
-            cap = min(cap, float(batch.cap_mps[int(d.row)]))  # the recomputed cap too
+        if rec is not None and d.row < rec.n:
+            cap = min(cap, rec.cap_mps(d.row))  # the recomputed cap too
         if not out <= cap + OUTPUT_TOLERANCE_MPS:
             self.violations += 1
             if len(self.examples) < 10:

@@ -115,7 +115,7 @@ class _Auditor:
         diff = None if rec is None else decision_diff(logged, rec, int(logged.row))
         v = logged.limited_velocity_mps
         out = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
-        self.command.feed(logged, None if rec is None else rec.batch, diff, out)
+        self.command.feed(logged, rec, diff, out)
         self.episodes.feed(logged)
         self.series.on_decision(logged, out)
         if self.state is not None and self.exposure is not None and self.gaps is not None:
