@@ -68,7 +68,7 @@ def _line(name: str, g: str, u: str) -> str:
 
 
 def report(g: Summary, u: Summary, collab_m: float, margin_m: float, recorded: str) -> str:
-    ratio = g.crossings_per_min / u.crossings_per_min if u.crossings_per_min > 0 else float("nan")
+    ratio = f"{g.crossings_per_min / u.crossings_per_min:.2f}" if u.crossings_per_min > 0 else "n/a"
 
     def force(s: Summary) -> str:
         if s.worst_ratio == 0.0:
@@ -109,7 +109,7 @@ def report(g: Summary, u: Summary, collab_m: float, margin_m: float, recorded: s
             "closest approach to a person, m", f"{g.min_distance_m:.2f}", f"{u.min_distance_m:.2f}"
         ),
         "",
-        f"  throughput governed / ungoverned: {ratio:.2f}",
+        f"  throughput governed / ungoverned: {ratio}",
         f"  force limit {'met' if max(g.worst_ratio, g.reach_ratio) <= 1.0 else 'EXCEEDED'}"
         f" under the governor (worst {max(g.worst_ratio, g.reach_ratio):.2f} of the limit);"
         f" ungoverned worst {max(u.worst_ratio, u.reach_ratio):.2f}",

@@ -63,8 +63,12 @@ class ZenohConfig(Frozen):
     multicast_scouting: bool = False
 
 
-class RecordingConfig(Frozen):
-    """Filled in by the recorder (supervisor/recording); `directory` unset records nothing."""
+class RecordingConfig(BaseModel):
+    """The `[recording]` section. `directory` unset records nothing. Every other member
+    belongs to the recorder (supervisor.recording.config.RecorderConfig: chunk size, rotation,
+    signing key, ...) and is validated by it when the recorder opens."""
+
+    model_config = ConfigDict(frozen=True, extra="allow")
 
     directory: Path | None = None
 

@@ -11,6 +11,8 @@ import threading
 from pathlib import Path
 from types import FrameType
 
+import zenoh
+
 from profiles.loading import ProfileError
 from supervisor.service import setup
 from supervisor.service.config import ConfigError, FleetConfig, load_config
@@ -29,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ...")
 
 
-def open_sink(config: FleetConfig) -> DecisionSink:
+def open_sink(config: FleetConfig, loaded: setup.Loaded) -> DecisionSink:
     """The recorder when `[recording] directory` is set and supervisor.recording is installed."""
     if config.recording.directory is None:
         return NullSink()
@@ -38,7 +40,8 @@ def open_sink(config: FleetConfig) -> DecisionSink:
     except ModuleNotFoundError:
         log.warning("recording requested but supervisor.recording is not available")
         return NullSink()
-    sink: DecisionSink = recording.open_sink(config)
+    sink: DecisionSink = recording.open_sink(config, loaded)
+    log.info("recording to %s", config.recording.directory)
     return sink
 
 
@@ -62,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = _overrides(load_config(args.config), args)
         loaded = setup.load_model(config)  # every force cap computed before serving
-    except (ConfigError, ProfileError) as exc:
+        sink = open_sink(config, loaded)
+    except (ConfigError, ProfileError, ValueError) as exc:
         print(f"fleetsafe run: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()
@@ -72,9 +76,15 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    transport = ZenohTransport(config.zenoh)
     try:
-        sup = Supervisor(config, transport, sink=open_sink(config), loaded=loaded)
+        transport = ZenohTransport(config.zenoh)
+    except zenoh.ZError as exc:
+        sink.close()
+        print(f"fleetsafe run: zenoh: {exc}", file=sys.stderr)
+        return 2
+    sup: Supervisor | None = None
+    try:
+        sup = Supervisor(config, transport, sink=sink, loaded=loaded)
         sup.start()
         print(
             f"fleetsafe: supervisor {config.supervisor_id} ready on "
@@ -84,7 +94,10 @@ def run(args: argparse.Namespace) -> int:
         while not stop.wait(0.5):
             pass
         log.info("stopping")
-        sup.stop()
     finally:
+        if sup is not None:
+            sup.stop()  # the loop ends, then the sink finishes its files
+        else:
+            sink.close()
         transport.close()
     return 0
