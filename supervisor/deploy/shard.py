@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     sharded = ShardedTransport(transport, membership, clock, drone_resolver(ros))
     try:
         membership.attach(transport.session)
-        sink = open_sink(config) if args.record is not None else None
+        sink = open_sink(config, loaded) if args.record is not None else None
         sup = Supervisor(config, sharded, clock=clock, sink=sink, loaded=loaded)
         sup.start()
         _emit(
