@@ -101,15 +101,15 @@ class _Auditor:
         if isinstance(value, Pose):
             v = value.velocity_mps
             speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            self.gaps.feed(f"/drone/{value.drone_id}/pose", "pose", recv_ns)
+            self.gaps.feed(value.drone_id, "pose", recv_ns)
             self.state.on_pose(value.drone_id, recv_ns, speed)
             self.exposure.on_pose(value.drone_id, speed)
             self.series.on_pose(value.drone_id, value.position_m[0], value.position_m[1], speed)
         elif isinstance(value, Detections):
-            self.gaps.feed(f"/detections/{value.source_id}", "detections", recv_ns)
+            self.gaps.feed(value.source_id, "detections", recv_ns)
             self.series.on_persons(value.persons)
         elif kind == "cmd_vel":
-            self.gaps.feed(f"/drone/{getattr(value, 'drone_id', '?')}/cmd_vel", kind, recv_ns)
+            self.gaps.feed(getattr(value, "drone_id", "?"), kind, recv_ns)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
         diff = None if rec is None else decision_diff(logged, rec, int(logged.row))
@@ -120,9 +120,11 @@ class _Auditor:
         self.series.on_decision(logged, out)
         if self.state is not None and self.exposure is not None and self.gaps is not None:
             self.state.on_decision(logged)
-            settled = self.state.settled(logged.drone_id, logged.stamp_ns, logged.cap_mps)
+            settled = logged.binding == "force" and self.state.settled(
+                logged.drone_id, logged.stamp_ns, logged.cap_mps
+            )
             self.exposure.feed(logged, settled, out)
-            self.gaps.feed(f"/drone/{logged.drone_id}/decision", "decision", logged.stamp_ns)
+            self.gaps.feed(logged.drone_id, "decision", logged.stamp_ns)
 
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None
