@@ -1,14 +1,19 @@
-"""Where transport callbacks leave raw inputs for the decision loop.
+"""Where transport callbacks leave raw inputs for the decision loop: the newest per key.
 
-A callback does one `deque.append` (atomic under the GIL) and, if the loop is asleep, sets an
-event; it never decodes, never takes a lock the loop holds, and never waits. The loop drains
-everything that arrived since its last iteration and serves it with one `decide`.
+A callback stores (kind, key, payload, recv_ns) under its key in a dict, behind a lock held for
+one assignment, and, if the loop is asleep, sets an event; it never decodes and never waits on
+the loop. An input that arrives while an older one on the same key is still waiting replaces
+it (counted as `superseded`): a newer pose, command or detector frame makes the older one
+irrelevant, so under overload the loop always works on the freshest state and its backlog is
+bounded by the number of keys, instead of growing and answering ever older commands.
+
+`drain` hands the loop everything pending, in the order each key first arrived (so a pose
+published before its command is applied before it).
 """
 
 from __future__ import annotations
 
 import threading
-from collections import deque
 from typing import Literal
 
 from supervisor.core.clock import Clock
@@ -18,24 +23,31 @@ Item = tuple[Kind, str, bytes, int]  # kind, key, payload, recv_ns
 
 
 class Inbox:
-    def __init__(self, clock: Clock, max_items: int = 200_000) -> None:
+    def __init__(self, clock: Clock, max_keys: int = 1_000_000) -> None:
         self._clock = clock
-        self._items: deque[Item] = deque()
-        self._max_items = max_items
+        self._pending: dict[str, Item] = {}
+        self._lock = threading.Lock()
+        self._max_keys = max_keys
         self._ready = threading.Event()
-        self.dropped = 0  # items refused because the loop fell this far behind
+        self.superseded = 0  # inputs replaced by a newer one on the same key before the loop ran
+        self.dropped = 0  # inputs on new keys refused because `max_keys` were pending
 
     def push(self, kind: Kind, key: str, payload: bytes) -> None:
-        if len(self._items) >= self._max_items:
-            self.dropped += 1
-            return
-        self._items.append((kind, key, payload, self._clock.now_ns()))
+        item = (kind, key, payload, self._clock.now_ns())
+        with self._lock:
+            pending = self._pending
+            if key in pending:
+                self.superseded += 1
+            elif len(pending) >= self._max_keys:
+                self.dropped += 1
+                return
+            pending[key] = item
         if not self._ready.is_set():
             self._ready.set()
 
     def wait(self, timeout_s: float) -> None:
         """Sleep until something arrives or the timeout passes."""
-        if not self._items:
+        if not self._pending:
             self._ready.wait(timeout_s)
         self._ready.clear()
 
@@ -43,12 +55,9 @@ class Inbox:
         self._ready.set()
 
     def drain(self) -> list[Item]:
-        items = self._items
-        out: list[Item] = []
-        pop = items.popleft
-        for _ in range(len(items)):
-            out.append(pop())
-        return out
+        with self._lock:
+            pending, self._pending = self._pending, {}
+        return list(pending.values())
 
     def __len__(self) -> int:
-        return len(self._items)
+        return len(self._pending)

@@ -58,6 +58,7 @@ def status_json(sup: Supervisor) -> bytes:
             "mean_decide_ms": s.decide_ns_total / it * 1e-6,
             "mean_publish_ms": s.publish_ns_total / it * 1e-6,
             "inbox_backlog": len(sup.inbox),
+            "inbox_superseded": sup.inbox.superseded,
             "inbox_dropped": sup.inbox.dropped,
         },
     }

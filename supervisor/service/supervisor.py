@@ -1,11 +1,12 @@
 """The supervisor: inputs in, one vectorized decision per loop iteration, outputs out.
 
-One thread runs the loop. Each iteration drains the inbox (everything that arrived since the
-last one), applies it to the state, and, if any command arrived or the watchdog tick is due,
-calls `decide` once for the whole fleet with the freshest state and publishes: a limited
-command for every drone whose command arrived, plus the watchdog's hovers and caps keepalives.
-Under load one `decide` therefore serves many commands, which is what lets a Python process
-keep up with a large fleet.
+One thread runs the loop. Each iteration drains the inbox (the newest input per key that
+arrived since the last iteration), applies it to the state, and, if any command arrived or the
+watchdog tick is due, calls `decide` once with the freshest state: for the drones whose command
+arrived (between ticks), or for the whole fleet (on a tick). It then publishes a limited command
+for every drone whose command arrived, plus the watchdog's hovers and caps keepalives. Under
+load one `decide` serves many commands, which is what lets one Python process keep up with a
+large fleet; under overload, older inputs are superseded rather than queued.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ class Supervisor:
         self.detections = setup.new_detections(config)
         self.rejections = Rejections(round(config.reject_log_interval_s * 1e9))
         self.ingest = Ingest(config, self.fleet, self.detections, self.rejections, self.sink)
-        self.inbox = Inbox(self.clock)
+        # bounded by the keys that can matter: every drone's pose and command, every source
+        self.inbox = Inbox(self.clock, max_keys=4 * len(config.drones) + 4096)
         self.outputs = Outputs(config, transport)
         self.stats = LoopStats()
         self.period_s = 1.0 / config.watchdog_hz
