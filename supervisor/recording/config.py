@@ -13,10 +13,11 @@ MIN_KEY_BYTES = 16
 
 
 class RecorderConfig(BaseModel):
+    """Field meanings: docs/notes/recording.md ("Recorder config")."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    enabled: bool = True
-    directory: Path = Path("logs")
+    directory: Path | None = None  # unset: record nothing (the service attaches no recorder)
     file_prefix: str = Field(default="fleetsafe", pattern=r"^[A-Za-z0-9_\-]+$")
     # Small chunks and a periodic flush bound what a SIGKILL loses (mcap's default 1 MiB
     # chunk would hold minutes of a small fleet's records in memory).

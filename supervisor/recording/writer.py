@@ -51,6 +51,9 @@ class LogWriter:
         self.session_id = session_id
         self.start_ns = start_ns
         self.key = key
+        if config.directory is None:
+            raise ValueError("recording.directory is not set")
+        self.directory: Path = config.directory
         self.files: list[Path] = []
         self.records_written = 0
         self._seq = -1
@@ -61,13 +64,13 @@ class LogWriter:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._file_start_ns = start_ns
-        config.directory.mkdir(parents=True, exist_ok=True)
+        self.directory.mkdir(parents=True, exist_ok=True)
 
     # ------------------------------------------------------------------ files
 
     def open_next(self, now_ns: int) -> Path:
         self._seq += 1
-        path = self.config.directory / file_name(self.config.file_prefix, self.start_ns, self._seq)
+        path = self.directory / file_name(self.config.file_prefix, self.start_ns, self._seq)
         self._stream = open(path, "xb")  # noqa: SIM115 - closed in _finish
         self._mcap = Writer(
             self._stream,

@@ -55,3 +55,24 @@ def test_open_sink_from_fleet_config(tmp_path: Path) -> None:
         }
         key = f"{kind}:{ident}" if ident else "body_regions:body_regions"
         assert logged[key] == sha
+
+
+def test_recording_section_maps_onto_recorder_config(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from pydantic import BaseModel, ValidationError
+
+    from supervisor.recording.service_hook import recorder_config
+
+    class Section(BaseModel):  # what the fleet config's [recording] may grow into
+        directory: Path | None = None
+        flush_interval_s: float | None = None
+        bogus: int | None = None
+
+    cfg = recorder_config(
+        SimpleNamespace(recording=Section(directory=tmp_path, flush_interval_s=0.25))
+    )
+    assert cfg.directory == tmp_path and cfg.flush_interval_s == 0.25
+    assert cfg.chunk_size_bytes == 64 * 1024
+    with pytest.raises(ValidationError):
+        recorder_config(SimpleNamespace(recording=Section(directory=tmp_path, bogus=1)))
