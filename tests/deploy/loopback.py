@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import zenoh
 
@@ -33,7 +33,10 @@ def free_port() -> int:
 
 
 class Proc:
-    """A child process whose stdout lines are queued as they come."""
+    """A child process whose stdout lines are queued as they come. Every Proc still running
+    when a test ends is stopped by the `conftest.py` fixture (`stop_leftovers`)."""
+
+    started: ClassVar[list[Proc]] = []
 
     def __init__(self, args: Sequence[str], log_path: Path) -> None:
         env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -51,6 +54,7 @@ class Proc:
         self.history: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
+        Proc.started.append(self)
 
     def _read(self) -> None:
         assert self.popen.stdout is not None
@@ -129,3 +133,16 @@ def wait_for(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.
             return True
         time.sleep(poll_s)
     return predicate()
+
+
+def stop_leftovers() -> int:
+    """Stop every Proc a test left running (a failure before its own cleanup); how many."""
+    left = [p for p in Proc.started if p.popen.poll() is None]
+    for p in left:
+        p.stop(timeout_s=5.0)
+    for p in Proc.started:
+        if p.popen.stdout is not None and not p.popen.stdout.closed:
+            p._reader.join(timeout=1.0)
+            p.popen.stdout.close()
+    Proc.started.clear()
+    return len(left)

@@ -1,0 +1,170 @@
+"""`fleetsafe bench scale`: the fleet size 1, 2 and 3 supervisor shards serve at 50 Hz.
+
+For each shard count, a router (`fleetsafe router`) and that many shards
+(`python -m supervisor.deploy.shard`) start on loopback; once every shard sees all the others,
+the service's load generator (`supervisor.service.bench_load`, its own process) drives N drones
+at `--rate` through the router. A size is *served* when the limited commands that come back
+reach `--min-served` of the offered rate and their p99 latency (arrival minus the command's
+stamp) stays under `--p99-ms`. Sizes are tried in increasing order until one is not served.
+
+Every process shares this machine's cores, the load generator and the router included, so the
+figures are the machine's, not a shard's. Speed goals are printed, never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from supervisor.service.config import parse_config
+from supervisor.service.process import free_port, write_config
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--shards", default="1,2,3", help="shard counts (default 1,2,3)")
+    parser.add_argument("--drones", default="100,200,400,800,1600", help="sizes, increasing")
+    parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
+    parser.add_argument("--pose-rate", type=float, default=10.0)
+    parser.add_argument("--duration", type=float, default=3.0, help="measured seconds per run")
+    parser.add_argument("--p99-ms", type=float, default=20.0, help="latency bound for 'served'")
+    parser.add_argument("--min-served", type=float, default=0.98, help="fraction of offered")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+
+
+class _Child:
+    """A subprocess whose stdout lines are queued by a reader thread."""
+
+    def __init__(self, args: list[str], log: Path) -> None:
+        with log.open("w") as err:
+            self.proc = subprocess.Popen(
+                [sys.executable, *args], stdout=subprocess.PIPE, stderr=err, text=True
+            )
+        self.lines: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.put(line)
+
+    def wait_for(self, text: str, deadline: float) -> str:
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=0.2)
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            if text in line:
+                return line
+        raise RuntimeError(f"{self.proc.args!r}: no {text!r} line")
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            self.proc.wait(15)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(5)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+
+
+def trial(shards: int, drones: int, args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
+    config = parse_config(
+        {
+            "supervisor_id": "s1",
+            "drones": [{"id": f"b{i}"} for i in range(drones)],
+            "sources": [{"id": "bench-cam", "timeout_s": 0.5}],
+            "timeouts": {"pose_s": max(0.2, 2.0 / args.pose_rate)},
+            "zenoh": {"mode": "client", "listen": []},
+            "reject_log_interval_s": 60.0,
+        },
+        "<bench scale>",
+    )
+    path = write_config(config, tmp / "fleet.toml")
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    children: list[_Child] = []
+    try:
+        router = _Child(["-m", "supervisor.cli", "router", "--listen", endpoint], tmp / "r.log")
+        children.append(router)
+        router.wait_for("ready", time.monotonic() + 20)
+        ids = [f"s{i + 1}" for i in range(shards)]
+        for sid in ids:
+            cmd = ["-m", "supervisor.deploy.shard", "--config", str(path), "--supervisor-id",
+                   sid, "--connect", endpoint]  # fmt: skip
+            children.append(_Child(cmd, tmp / f"{sid}.log"))
+        deadline = time.monotonic() + 60 + drones / 100
+        for child in children[1:]:  # every shard sees all: its last event lists them all
+            want = json.dumps(ids)[1:-1]
+            child.wait_for(want, deadline)
+        load = subprocess.run(
+            [sys.executable, "-m", "supervisor.service.bench_load", "--connect", endpoint,
+             "--drones", str(drones), "--rate", str(args.rate), "--pose-rate",
+             str(args.pose_rate), "--duration", str(args.duration)],
+            capture_output=True, text=True, timeout=120 + 2 * args.duration, check=False,
+        )  # fmt: skip
+        if load.returncode != 0:
+            raise RuntimeError(f"load generator failed:\n{load.stderr[-1500:]}")
+        result: dict[str, Any] = json.loads(load.stdout.strip().splitlines()[-1])
+    finally:
+        for child in reversed(children):
+            child.stop()
+    offered = drones * args.rate
+    result["shards"] = shards
+    result["served_fraction"] = result["received_per_s"] / offered if offered else 0.0
+    result["served"] = bool(
+        result["served_fraction"] >= args.min_served and result["p99_ms"] <= args.p99_ms
+    )
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    counts = [int(x) for x in str(args.shards).split(",") if x.strip()]
+    sizes = sorted(int(x) for x in str(args.drones).split(",") if x.strip())
+    print(
+        f"fleetsafe bench scale: {args.rate:g} Hz commands, served = >= "
+        f"{args.min_served:.0%} returned with p99 <= {args.p99_ms:g} ms; "
+        f"{os.cpu_count()} CPUs shared by router, shards and load generator"
+    )
+    print(
+        f"{'shards':>6} {'drones':>6} {'offered/s':>9} {'recv/s':>8} {'p50 ms':>7} "
+        f"{'p99 ms':>7}  served"
+    )
+    results: list[dict[str, Any]] = []
+    best: dict[int, dict[str, Any] | None] = {}
+    for k in counts:
+        best[k] = None
+        for n in sizes:
+            with tempfile.TemporaryDirectory(prefix="fleetsafe-scale-") as tmp:
+                r = trial(k, n, args, Path(tmp))
+            results.append(r)
+            print(
+                f"{k:>6} {n:>6} {n * args.rate:>9.0f} {r['received_per_s']:>8.0f} "
+                f"{r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f}  {'yes' if r['served'] else 'no'}",
+                flush=True,
+            )
+            if not r["served"]:
+                break
+            best[k] = dict(r)
+    for k, top in best.items():
+        if top is None:
+            print(f"  {k} shard(s): not even {sizes[0]} drones served")
+        else:
+            print(
+                f"  {k} shard(s): {top['drones']} drones served at {args.rate:g} Hz, "
+                f"p99 {top['p99_ms']:.2f} ms"
+            )
+    if args.json:
+        print(json.dumps(results))
+    return 0
