@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         url = rr.serve_grpc(recording=rec)
         if args.web:
             rr.serve_web_viewer(connect_to=url, open_browser=False)
-        print(f"serving on {url} (rerun --connect {url}); Ctrl-C to stop", flush=True)
+        print(f"serving on {url} (open it with: rerun {url}); Ctrl-C to stop", flush=True)
     else:
         out = args.output or Path(sorted(args.logs)[0]).with_suffix(".rrd")
         rec.save(str(out))
