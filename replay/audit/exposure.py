@@ -48,7 +48,8 @@ class Exposure:
     force_bound_s: dict[str, float] = field(default_factory=dict)
     worst: dict[str, dict[str, Any]] = field(default_factory=dict)
     _last: dict[str, tuple[int, Any]] = field(default_factory=dict)
-    measured_speed_mps: dict[str, float] = field(default_factory=dict)
+    # drone -> (x_m, y_m, measured speed) of its latest pose (shared with the series)
+    latest_pose: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     _limits: dict[tuple[str, str], tuple[Policy, float]] = field(default_factory=dict)
     _forces: dict[tuple[Any, ...], float] = field(default_factory=dict)
 
@@ -57,9 +58,6 @@ class Exposure:
             if self.model.policy.zones[v.zone_index].id == zone_id:
                 return v.policy
         return self.model.policy
-
-    def on_pose(self, drone_id: str, speed_mps: float) -> None:
-        self.measured_speed_mps[drone_id] = speed_mps
 
     def _limit(self, zone_id: str, region_id: str) -> tuple[Policy, float]:
         key = (zone_id, region_id)
@@ -92,7 +90,7 @@ class Exposure:
         policy, limit = self._limit(d.zone_id, d.body_region)
         out = output_mps
         f_out = self._force(af, d, policy, out)
-        meas = self.measured_speed_mps.get(d.drone_id, 0.0)
+        meas = self.latest_pose.get(d.drone_id, (0.0, 0.0, 0.0))[2]
         f_meas = self._force(af, d, policy, meas) if settled else 0.0
         w = self.worst.setdefault(
             d.body_region,

@@ -82,7 +82,7 @@ class _Auditor:
                 r_s = m.policy.response_latency_s + m.max_speed_mps[af] / m.max_decel_mps2[af]
             resp[d] = round(r_s * 1e9)
         self.state = StateCompliance(resp, self.options.state_tolerance_mps)
-        self.exposure = Exposure(m, af_of)
+        self.exposure = Exposure(m, af_of, latest_pose=self.series.latest_pose)
         self.gaps = Gaps(
             {
                 "pose": t.pose_ns,
@@ -99,12 +99,13 @@ class _Auditor:
     def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None:
         assert self.gaps is not None and self.state is not None and self.exposure is not None
         if isinstance(value, Pose):
-            v = value.velocity_mps
-            speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            self.gaps.feed(value.drone_id, "pose", recv_ns)
-            self.state.on_pose(value.drone_id, recv_ns, speed)
-            self.exposure.on_pose(value.drone_id, speed)
-            self.series.on_pose(value.drone_id, value.position_m[0], value.position_m[1], speed)
+            vx, vy, vz = value.velocity_mps
+            speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+            d = value.drone_id
+            self.gaps.feed(d, "pose", recv_ns)
+            self.state.on_pose(d, recv_ns, speed)
+            p = value.position_m
+            self.series.latest_pose[d] = (p[0], p[1], speed)
         elif isinstance(value, Detections):
             self.gaps.feed(value.source_id, "detections", recv_ns)
             self.series.on_persons(value.persons)

@@ -25,11 +25,9 @@ class Series:
     drones: dict[str, DroneSeries] = field(default_factory=dict)
     persons: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     zones: list[tuple[str, list[tuple[float, float]], float | None]] = field(default_factory=list)
-    _pose: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    # drone -> (x_m, y_m, measured speed) of its latest pose, written by the auditor
+    latest_pose: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     _det_count: int = 0
-
-    def on_pose(self, drone_id: str, x_m: float, y_m: float, speed_mps: float) -> None:
-        self._pose[drone_id] = (x_m, y_m, speed_mps)
 
     def on_persons(self, persons: Any) -> None:
         self._det_count += 1
@@ -43,7 +41,7 @@ class Series:
         s = self.drones.get(drone)
         if s is None:
             s = self.drones[drone] = DroneSeries()
-        x, y, v = self._pose.get(drone, _NO_POSE)
+        x, y, v = self.latest_pose.get(drone, _NO_POSE)
         s.t_ns.append(d.stamp_ns)
         s.speed_mps.append(v)
         s.cap_mps.append(d.cap_mps)
