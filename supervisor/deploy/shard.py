@@ -30,6 +30,7 @@ from profiles.loading import ProfileError
 from supervisor.core.clock import SystemClock
 from supervisor.deploy import zenoh_documents as docs
 from supervisor.deploy.membership import Change, ShardMembership
+from supervisor.deploy.shard_subscriptions import ShardSubscriptions
 from supervisor.deploy.sharded_transport import ShardedTransport, drone_resolver
 from supervisor.service import setup
 from supervisor.service.config import ConfigError, FleetConfig, load_config
@@ -54,6 +55,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", type=Path, metavar="DIR", help="log to DIR/<supervisor-id>")
     parser.add_argument("--replicas", type=int, default=1, help="supervisors per drone")
     parser.add_argument("--handoff-s", type=float, default=0.1)
+    parser.add_argument(
+        "--subscribe",
+        choices=["per-drone", "wildcard"],
+        default="per-drone",
+        help="per-drone: the router sends this shard only its drones' inputs",
+    )
     parser.add_argument("--lease-ms", type=int, default=docs.DEFAULT_LEASE_MS)
     parser.add_argument("--keep-alive", type=int, default=docs.DEFAULT_KEEP_ALIVE)
     parser.add_argument("--user", help="zenoh user name (usrpwd), e.g. supervisor-sup-2")
@@ -119,7 +126,11 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     clock = SystemClock()
 
+    subs: list[ShardSubscriptions] = []
+
     def on_change(change: Change) -> None:
+        for sub in subs:
+            sub.changed()
         _emit("change", members=change.members, gained=change.gained, lost=change.lost)
 
     drones = [d.id for d in config.drones]
@@ -133,12 +144,18 @@ def run(args: argparse.Namespace) -> int:
     )
     ros = [(d.id, d.ros_namespace) for d in config.drones if d.ros_namespace]
     transport = SessionTransport(zenoh.open(docs.to_config(doc)))
-    sharded = ShardedTransport(transport, membership, clock, drone_resolver(ros))
+    if args.subscribe == "per-drone":
+        subs.append(ShardSubscriptions(transport.session, membership, clock))
+    sharded = ShardedTransport(
+        transport, membership, clock, drone_resolver(ros), subs[0] if subs else None
+    )
     try:
         membership.attach(transport.session)
         sink = open_sink(config, loaded) if args.record is not None else None
         sup = Supervisor(config, sharded, clock=clock, sink=sink, loaded=loaded)
         sup.start()
+        for sub in subs:
+            sub.start()
         _emit(
             "ready",
             supervisor_id=config.supervisor_id,
@@ -156,6 +173,8 @@ def run(args: argparse.Namespace) -> int:
         )
     finally:
         membership.close()
+        for sub in subs:
+            sub.close()
         transport.close()
     return 0
 

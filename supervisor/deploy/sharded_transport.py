@@ -18,10 +18,12 @@ from typing import Any
 
 from supervisor.core.clock import Clock
 from supervisor.deploy.membership import ShardMembership
+from supervisor.deploy.shard_subscriptions import ShardSubscriptions
 from supervisor.service.transport import Callback, Put, Transport
 from supervisor.wire import keys
 
 DroneOf = Callable[[str], str | None]
+_PER_DRONE = {keys.ALL_POSES: keys.POSE, keys.ALL_COMMANDS: keys.CMD_VEL}
 
 
 def drone_resolver(ros_namespaces: Iterable[tuple[str, str]] = ()) -> DroneOf:
@@ -39,12 +41,20 @@ def drone_resolver(ros_namespaces: Iterable[tuple[str, str]] = ()) -> DroneOf:
 
 class ShardedTransport:
     def __init__(
-        self, inner: Transport, membership: ShardMembership, clock: Clock, drone_of: DroneOf
+        self,
+        inner: Transport,
+        membership: ShardMembership,
+        clock: Clock,
+        drone_of: DroneOf,
+        subscriptions: ShardSubscriptions | None = None,
     ) -> None:
+        """`subscriptions`: subscribe per served drone (the router then sends this shard only
+        its drones' inputs) instead of receiving every drone's and dropping the others'."""
         self.inner = inner
         self.membership = membership
         self._clock = clock
         self._drone_of = drone_of
+        self.subscriptions = subscriptions
         self.dropped_inputs = 0
         self.dropped_outputs = 0
 
@@ -58,7 +68,15 @@ class ShardedTransport:
             else:
                 self.dropped_inputs += 1
 
-        self.inner.subscribe(key_expr, filtered)
+        subs = self.subscriptions
+        kind = _PER_DRONE.get(key_expr)
+        if subs is not None and kind is not None:  # a wildcard over drones: one per drone
+            for d in self.membership.drone_ids:
+                subs.add(d, keys.drone_key(d, kind), filtered)
+        elif subs is not None and drone_of(key_expr) is not None:  # one drone's key (ROS 2)
+            subs.add(drone_of(key_expr) or "", key_expr, filtered)
+        else:
+            self.inner.subscribe(key_expr, filtered)
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
         put = self.inner.publisher(key, cdr=cdr)

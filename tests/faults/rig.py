@@ -9,6 +9,8 @@ on a drone: a command the shim accepted, received within its TTL.
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import json
 import os
 import threading
@@ -114,6 +116,7 @@ class DroneSide:
         self.logs = {d: DroneLog(Watchdog(d, drone_key(tmp, d), cfg)) for d in drones}
         self.lock = threading.Lock()
         self.sent_ns: dict[int, int] = {}  # command stamp -> monotonic send time
+        self.cycles_ns: list[int] = []  # monotonic start of every publishing cycle
         self.latency_ns: dict[str, list[tuple[int, int]]] = {d: [] for d in drones}
         self._stop = threading.Event()
         # one subscription per drone and key (an ACL grants a drone its own keys, no wildcards)
@@ -173,6 +176,8 @@ class DroneSide:
         n = 0
         while not self._stop.is_set():
             stamp = time.time_ns()
+            with self.lock:
+                self.cycles_ns.append(time.monotonic_ns())
             for d in self.drones:
                 pose, cmd = self._pubs[d]
                 pose.put(
@@ -213,6 +218,20 @@ class DroneSide:
         gaps = np.diff([*times, end_ns])
         i = int(np.argmax(gaps))
         return times[i], int(gaps[i])
+
+    def uncommanded_ns(self, drone: str, start_ns: int, end_ns: int) -> int:
+        """Longest wait, within [start, end], from a command sent (after the last accepted one)
+        to the next accepted limited command: the time the system left the drone uncommanded.
+        Unlike `max_gap_ns` it does not count stalls of this test's own publisher."""
+        times = [t for t, _ in self.accepted(drone) if start_ns <= t <= end_ns] + [end_ns]
+        with self.lock:
+            cycles = list(self.cycles_ns)
+        worst = 0
+        for a, b in itertools.pairwise(times):
+            i = bisect.bisect_right(cycles, a)
+            if i < len(cycles) and cycles[i] < b:
+                worst = max(worst, b - cycles[i])
+        return worst
 
     def latencies_ms(self, drones: Sequence[str], start_ns: int, end_ns: int) -> np.ndarray:
         with self.lock:

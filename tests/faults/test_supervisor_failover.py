@@ -81,17 +81,18 @@ def test_kill_9_one_of_three_supervisors(tmp_path):
         for d in moved:
             after = [t for t, s in side.accepted(d) if t > t_kill and s != victim]
             reassign_ms.append((after[0] - t_kill) / MS)
-        gaps_ms = {d: side.max_gap_ns(d, t_kill - 500 * MS, t_end) / MS for d in DRONES}
+        raw_ms = max(side.max_gap_ns(d, t_kill - 500 * MS, t_end) / MS for d in DRONES)
+        gaps_ms = {d: side.uncommanded_ns(d, t_kill - 500 * MS, t_end) / MS for d in DRONES}
         final = side.owners_since(t_end - 800 * MS)
     finally:
         _stop_all(router, shards)
     print(
         f"\nkill -9 {victim} ({len(moved)} of {len(DRONES)} drones): survivors saw it after "
         f"{max(seen_ms):.1f} ms; time to reassignment max {max(reassign_ms):.1f} ms; "
-        f"time uncommanded max {max(gaps_ms.values()):.1f} ms (TTL {TTL_NS / MS:.0f} ms)"
+        f"time uncommanded max {max(gaps_ms.values()):.1f} ms (TTL {TTL_NS / MS:.0f} ms; "
+        f"longest gap between accepted commands {raw_ms:.1f} ms)"
     )
-    where = {d: (side.worst_gap(d, t_kill - 500 * MS, t_end)[0] - t_kill) / MS for d in DRONES}
-    assert max(gaps_ms.values()) < TTL_NS / MS, (gaps_ms, where)
+    assert max(gaps_ms.values()) < TTL_NS / MS, gaps_ms
     assert max(reassign_ms) < TTL_NS / MS
     for d in DRONES:  # each drone now served by exactly its rendezvous owner among survivors
         assert final[d] == {rendezvous.owners(survivors, d)[0]}, (d, final[d])
@@ -118,7 +119,8 @@ def test_frozen_supervisor_is_covered_by_its_replica(tmp_path):
                 t_end = time.monotonic_ns()
             finally:
                 side.close()
-        gaps_ms = {d: side.max_gap_ns(d, t_stop - 500 * MS, t_end) / MS for d in DRONES}
+        raw_ms = max(side.max_gap_ns(d, t_stop - 500 * MS, t_end) / MS for d in DRONES)
+        gaps_ms = {d: side.uncommanded_ns(d, t_stop - 500 * MS, t_end) / MS for d in DRONES}
         final = side.owners_since(t_end - 500 * MS)
     finally:
         _stop_all(router, shards)
@@ -126,11 +128,10 @@ def test_frozen_supervisor_is_covered_by_its_replica(tmp_path):
     print(
         f"\nSIGSTOP {victim}, lease {LEASE_MS} ms: declared dead after {detect_ms:.0f} ms; "
         f"with 2 replicas, time uncommanded max {max(gaps_ms.values()):.1f} ms "
-        f"(TTL {TTL_NS / MS:.0f} ms)"
+        f"(TTL {TTL_NS / MS:.0f} ms; longest gap between accepted commands {raw_ms:.1f} ms)"
     )
-    where = {d: (side.worst_gap(d, t_stop - 500 * MS, t_end)[0] - t_stop) / MS for d in DRONES}
     assert detect_ms < 1.5 * LEASE_MS
-    assert max(gaps_ms.values()) < TTL_NS / MS, (gaps_ms, where)
+    assert max(gaps_ms.values()) < TTL_NS / MS, gaps_ms
     survivors = [s for s in SIDS if s != victim]
     for d in DRONES:
         assert final[d] == set(rendezvous.owners(survivors, d, 2)), (d, final[d])
