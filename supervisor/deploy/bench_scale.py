@@ -37,6 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=3.0, help="measured seconds per run")
     parser.add_argument("--p99-ms", type=float, default=20.0, help="latency bound for 'served'")
     parser.add_argument("--min-served", type=float, default=0.98, help="fraction of offered")
+    parser.add_argument(
+        "--subscribe", choices=["per-drone", "wildcard"], default="per-drone",
+        help="how shards subscribe to inputs (see supervisor.deploy.shard_subscriptions)",
+    )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
 
 
@@ -102,7 +106,7 @@ def trial(shards: int, drones: int, args: argparse.Namespace, tmp: Path) -> dict
         ids = [f"s{i + 1}" for i in range(shards)]
         for sid in ids:
             cmd = ["-m", "supervisor.deploy.shard", "--config", str(path), "--supervisor-id",
-                   sid, "--connect", endpoint]  # fmt: skip
+                   sid, "--connect", endpoint, "--subscribe", args.subscribe]  # fmt: skip
             children.append(_Child(cmd, tmp / f"{sid}.log"))
         deadline = time.monotonic() + 60 + drones / 100
         for child in children[1:]:  # every shard sees all: its last event lists them all
@@ -135,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"fleetsafe bench scale: {args.rate:g} Hz commands, served = >= "
         f"{args.min_served:.0%} returned with p99 <= {args.p99_ms:g} ms; "
-        f"{os.cpu_count()} CPUs shared by router, shards and load generator"
+        f"{os.cpu_count()} CPUs shared by router, shards and load generator; "
+        f"{args.subscribe} subscriptions"
     )
     print(
         f"{'shards':>6} {'drones':>6} {'offered/s':>9} {'recv/s':>8} {'p50 ms':>7} "
