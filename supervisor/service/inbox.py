@@ -31,10 +31,12 @@ class Inbox:
         self._ready = threading.Event()
         self.superseded = 0  # inputs replaced by a newer one on the same key before the loop ran
         self.dropped = 0  # inputs on new keys refused because `max_keys` were pending
+        self.received = {"pose": 0, "cmd_vel": 0, "detections": 0}
 
     def push(self, kind: Kind, key: str, payload: bytes) -> None:
         item = (kind, key, payload, self._clock.now_ns())
         with self._lock:
+            self.received[kind] += 1
             pending = self._pending
             if key in pending:
                 self.superseded += 1

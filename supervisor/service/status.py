@@ -6,6 +6,8 @@ import json
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from supervisor.core.state import NEVER
+
 if TYPE_CHECKING:
     from supervisor.service.supervisor import Supervisor
 
@@ -34,6 +36,8 @@ def status_json(sup: Supervisor) -> bytes:
     s = sup.stats
     now = sup.clock.now_ns()
     it = max(s.iterations, 1)
+    ages = [(now - int(t)) * 1e-6 for t in sup.fleet.pose_stamp_ns if t != NEVER]
+    ages.sort()
     body = {
         "supervisor_id": sup.config.supervisor_id,
         "uptime_s": (now - sup.started_ns) * 1e-9,
@@ -43,11 +47,16 @@ def status_json(sup: Supervisor) -> bytes:
         "airframes": list(sup.loaded.model.airframe_ids),
         "profile_sha256": sup.loaded.hashes,
         "watchdog_hz": sup.config.watchdog_hz,
+        "received": dict(sup.inbox.received),
         "accepted": dict(sup.ingest.accepted),
         "rejected": sup.rejections.summary(),
         "published": {
             "cmd_vel_limited": sup.outputs.published_limited,
             "caps": sup.outputs.published_caps,
+        },
+        "pose_age_ms": {
+            "median": ages[len(ages) // 2] if ages else None,
+            "max": ages[-1] if ages else None,
         },
         "loop": {
             "iterations": s.iterations,
