@@ -18,6 +18,10 @@ from supervisor.service.sink import DecisionSink
 from supervisor.wire import json_codec, keys, ros2
 from supervisor.wire.errors import WireError
 
+# Sources not in the config are accepted (their persons count); this many at most, so that a
+# flood of made-up source ids cannot grow the state without bound.
+MAX_UNCONFIGURED_SOURCES = 64
+
 
 class Ingest:
     def __init__(
@@ -40,6 +44,7 @@ class Ingest:
                 self.ros_routes[keys.ros_odom(d.ros_namespace)] = d.id
                 self.ros_routes[keys.ros_cmd_vel(d.ros_namespace)] = d.id
         self.accepted = {"pose": 0, "cmd_vel": 0, "detections": 0}
+        self.max_sources = len(config.sources) + MAX_UNCONFIGURED_SOURCES
 
     def process(self, items: Sequence[Item]) -> list[int]:
         """Apply `items` in arrival order; the rows of drones that got a valid command."""
@@ -102,6 +107,10 @@ class Ingest:
         src = keys.source_id_of(key)
         if src is None or not keys.valid_id(src):
             self._refuse("detections", key, None, src, WireError("key", "bad source id"), recv_ns)
+            return
+        if src not in self.detections.index and len(self.detections.sources) >= self.max_sources:
+            err = WireError("key", f"more than {MAX_UNCONFIGURED_SOURCES} unconfigured sources")
+            self._refuse("detections", key, None, src, err, recv_ns)
             return
         try:
             frame = json_codec.decode_detections(payload, src, recv_ns, self.max_future_ns)
