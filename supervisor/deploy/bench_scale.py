@@ -5,7 +5,8 @@ For each shard count, a router (`fleetsafe router`) and that many shards
 the service's load generator (`supervisor.service.bench_load`, its own process) drives N drones
 at `--rate` through the router. A size is *served* when the limited commands that come back
 reach `--min-served` of the offered rate and their p99 latency (arrival minus the command's
-stamp) stays under `--p99-ms`. Sizes are tried in increasing order until one is not served.
+stamp) stays under `--p99-ms`. Every size is tried for every shard count (a loaded machine
+can fail a small size and pass a larger one); the largest size served is reported.
 
 Every process shares this machine's cores, the load generator and the router included, so the
 figures are the machine's, not a shard's. Speed goals are printed, never asserted in tests.
@@ -159,9 +160,8 @@ def run(args: argparse.Namespace) -> int:
                 f"{r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f}  {'yes' if r['served'] else 'no'}",
                 flush=True,
             )
-            if not r["served"]:
-                break
-            best[k] = dict(r)
+            if r["served"]:
+                best[k] = dict(r)
     for k, top in best.items():
         if top is None:
             print(f"  {k} shard(s): not even {sizes[0]} drones served")
