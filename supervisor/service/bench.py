@@ -94,7 +94,8 @@ def _row(n: int, r: dict[str, Any], s: dict[str, Any], rate: float) -> str:
     return (
         f"{n:>6} {offered:>8.0f} {s['sent_per_s']:>8.0f} | "
         f"{r['p50_ms']:>6.2f} {r['p99_ms']:>7.2f} {r['received_per_s']:>8.0f} | "
-        f"{s['p50_ms']:>6.2f} {s['p99_ms']:>7.2f} {s['received_per_s']:>8.0f} | "
+        f"{s['p50_ms']:>6.2f} {s['p99_ms']:>7.2f} {s['received_per_s']:>8.0f} "
+        f"{s['stale_per_s']:>7.0f} | "
         f"{ratio50:>5.2f} {ratio99:>5.2f} {thr:>5.2f}"
     )
 
@@ -107,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"{'drones':>6} {'offered':>8} {'sent/s':>8} | {'relay p50':>6} {'p99':>7} {'recv/s':>8} | "
-        f"{'sup p50':>6} {'p99':>7} {'recv/s':>8} | {'p50×':>5} {'p99×':>5} {'thr×':>5}"
+        f"{'sup p50':>6} {'p99':>7} {'recv/s':>8} {'hover/s':>7} | "
+        f"{'p50×':>5} {'p99×':>5} {'thr×':>5}"
     )
     results: list[dict[str, Any]] = []
     for n in sizes:
@@ -117,7 +119,9 @@ def run(args: argparse.Namespace) -> int:
         results.append({"drones": n, "relay": relay, "supervisor": sup})
         print(_row(n, relay, sup, args.rate), flush=True)
     print(
-        f"latency in ms (arrival − command stamp, same host clock); ×: supervisor / relay. "
+        "latency in ms, arrival − command stamp (same host clock). recv/s: commands answered;\n"
+        "hover/s: fail-safe zeros, the drone's pose or command already older than its timeout\n"
+        "when decided (overload). ×: supervisor / relay. "
         f"Targets: p99 < {TARGET_P99_MS:g} ms, p50 within {TARGET_P50_RATIO:g}× the relay."
     )
     for r in results:

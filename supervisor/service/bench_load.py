@@ -103,20 +103,24 @@ def main() -> int:
     window = (wall_measure_ns, wall_measure_ns + int(args.duration * 1e9))
     lat = []
     bindings: Counter[str] = Counter()
+    stale = 0
     for t, payload in got:
         msg = json.loads(payload)
         stamp = msg.get("cmd_stamp_ns", msg.get("stamp_ns"))
         bindings[msg.get("binding", "relayed")] += 1
-        if msg.get("binding", "") in ("pose_stale", "command_stale"):
+        if not window[0] <= t < window[1]:  # only replies that arrived in the measured window
             continue
-        if window[0] <= t < window[1]:  # replies that arrived during the measured window
-            lat.append(t - stamp)
+        if msg.get("binding", "") in ("pose_stale", "command_stale"):
+            stale += 1  # a fail-safe hover/zero, not a served command
+            continue
+        lat.append(t - stamp)
     arr = np.array(lat, dtype=np.float64) * 1e-6
     result = {
         "drones": n,
         "sent_per_s": sent_measured / args.duration,
         "replies": len(lat),
         "received_per_s": len(lat) / args.duration,
+        "stale_per_s": stale / args.duration,
         "p50_ms": float(np.percentile(arr, 50)) if len(arr) else float("nan"),
         "p99_ms": float(np.percentile(arr, 99)) if len(arr) else float("nan"),
         "max_ms": float(arr.max()) if len(arr) else float("nan"),

@@ -7,6 +7,7 @@ as any operator would, and flies one drone with plain zenoh and JSON.
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -100,7 +101,7 @@ airframe = "cognifly-carbon"
             time.sleep(0.2)
             sub.undeclare()
     finally:
-        proc.terminate()
+        proc.send_signal(signal.SIGINT)  # Ctrl-C: a clean stop
         code = proc.wait(10)
         log.close()
     with lock:

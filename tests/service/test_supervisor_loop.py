@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +14,8 @@ from supervisor.service.config import FleetConfig, parse_config
 from supervisor.service.sink import InputKind, InputValue
 from supervisor.service.supervisor import Supervisor
 from supervisor.service.transport import Bus, InMemoryTransport
+from supervisor.shim import envelope
+from supervisor.shim.keys import write_key_file
 from supervisor.wire import cdr, keys
 
 T0 = 1_800_000_000_000_000_000
@@ -200,3 +203,22 @@ def test_ros2_twist_round_trip() -> None:
 def test_stop_closes_sink(rig: Rig) -> None:
     rig.sup.stop()
     assert rig.sink.closed
+
+
+def test_signed_outputs_verify_with_the_drones_key(tmp_path: Path) -> None:
+    key = bytes(range(32))
+    write_key_file(tmp_path / "d1.key", key)
+    rig = Rig(config(drones=[{"id": "d1", "key_file": str(tmp_path / "d1.key")}, {"id": "d2"}]))
+    rig.persons(3.0)
+    for d in ("d1", "d2"):
+        rig.pose(d)
+        rig.cmd(d, 4.0)
+    rig.sup.step(tick=False)
+    (signed,) = [p for k, p in rig.out if k == keys.cmd_vel_limited("d1")]
+    opened = envelope.open_envelope(signed, key, "d1")
+    assert isinstance(opened, envelope.LimitedCommand) and 0.0 < opened.cap_mps < 4.0
+    assert isinstance(envelope.open_envelope(signed, bytes(32), "d1"), envelope.Refusal)
+    (caps,) = [p for k, p in rig.out if k == keys.caps("d1")]
+    assert isinstance(envelope.open_caps(caps, key, "d1"), envelope.CapsMessage)
+    (unsigned,) = [p for k, p in rig.out if k == keys.cmd_vel_limited("d2")]
+    assert "mac" not in json.loads(unsigned)
