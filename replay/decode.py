@@ -46,8 +46,9 @@ def _v3(m: Any) -> tuple[float, float, float]:
 
 
 def to_input(schema: str, m: Any) -> tuple[str, int, InputValue] | None:
-    """(kind, recv_ns, value) for an input message; None for anything else."""
-    short = schema.rsplit(".", 1)[-1]
+    """(kind, recv_ns, value) for an input message; None for anything else. `schema` is the
+    full name (fleetsafe.log.Pose) or the short one (Pose)."""
+    short = schema.rsplit(".", 1)[-1] if "." in schema else schema
     if short == "Pose":
         q = m.orientation_wxyz
         pose = Pose(

@@ -153,10 +153,10 @@ class NullVisitor:
 
 def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
     """Exactly what the service does with each input (see supervisor.service.sink)."""
-    if isinstance(value, Pose):
+    if kind == "pose" and isinstance(value, Pose):
         if value.drone_id in core.fleet.index:
             core.fleet.apply_pose(value, recv_ns)
-    elif isinstance(value, VelocityCommand):
+    elif kind == "cmd_vel" and isinstance(value, VelocityCommand):
         if value.drone_id in core.fleet.index:
             core.fleet.apply_command(value, recv_ns)
     elif isinstance(value, Detections):
@@ -232,7 +232,7 @@ class LogReplay:
                             core, error = self._core(m, reader)
                         visitor.on_session(m, core, error)
                     elif core is not None:
-                        inp = to_input(msg.schema, m)
+                        inp = to_input(short, m)
                         if inp is not None:
                             apply_input(core, *inp)
                             visitor.on_input(*inp, core)
