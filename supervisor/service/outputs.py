@@ -25,7 +25,8 @@ from supervisor.shim import envelope
 from supervisor.shim.keys import load_key
 from supervisor.wire import keys, ros2
 
-STOPS = np.array([int(b) for b in Binding if b.hovers], dtype=np.int64)
+# binding code -> "a hover/zero": a lookup table (np.isin costs ~20 µs per call)
+IS_STOP = np.array([Binding(c).hovers for c in range(max(Binding) + 1)], dtype=bool)
 _LABELS = {int(b): b.label for b in Binding}
 
 
@@ -134,7 +135,7 @@ class Outputs:
                 self._caps(batch, k, i)
         if len(drone_rows):
             idx = np.asarray(drone_rows, dtype=np.int64)
-            stops = np.isin(batch.binding[np.asarray(batch_rows, dtype=np.int64)], STOPS)
+            stops = IS_STOP[batch.binding[np.asarray(batch_rows, dtype=np.int64)]]
             self.last_hover_ns[idx[stops]] = now
             self.last_hover_ns[idx[~stops]] = NEVER
 
@@ -143,7 +144,7 @@ class Outputs:
         batch (batch row = fleet row). Returns the rows it published."""
         now = batch.now_ns
         heard = (batch.pose_stamp_ns != NEVER) | (batch.command_stamp_ns != NEVER)
-        stops = np.isin(batch.binding, STOPS) & heard
+        stops = IS_STOP[batch.binding] & heard
         hover_due = stops & (now - self.last_hover_ns >= self.hover_repeat_ns)
         caps_due = heard & (
             (now - self.last_caps_ns >= self.caps_keepalive_ns)
