@@ -101,7 +101,10 @@ class StateCompliance:
     _windows: dict[str, _Window] = field(default_factory=dict)
 
     def on_decision(self, d: Any) -> None:
-        self._windows.setdefault(d.drone_id, _Window()).push(d.stamp_ns, d.cap_mps)
+        w = self._windows.get(d.drone_id)
+        if w is None:
+            w = self._windows[d.drone_id] = _Window()
+        w.push(d.stamp_ns, d.cap_mps)
 
     def settled(self, drone_id: str, t_ns: int, cap_mps: float) -> bool:
         """No larger cap within the response time: the drone has had time to comply."""

@@ -45,10 +45,14 @@ class Episode:
         }
 
 
-def _kinds(d: Any) -> set[str]:
-    kinds = set()
-    if d.binding in HOVER_BINDINGS:
-        kinds.add(d.binding)
+_NONE: frozenset[str] = frozenset()
+
+
+def _kinds(d: Any) -> frozenset[str] | set[str]:
+    hover = d.binding in HOVER_BINDINGS
+    if not hover and not d.flags & _SOURCE_BITS:
+        return _NONE
+    kinds = {d.binding} if hover else set()
     if not d.flags & _SOURCE_BITS:
         return kinds
     for f in d.flag_labels:

@@ -113,7 +113,7 @@ class _Auditor:
             self.gaps.feed(getattr(value, "drone_id", "?"), kind, recv_ns)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
-        diff = None if rec is None else decision_diff(logged, rec, int(logged.row))
+        diff = None if rec is None else decision_diff(logged, rec, logged.row)
         v = logged.limited_velocity_mps
         out = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
         self.command.feed(logged, rec, diff, out)
