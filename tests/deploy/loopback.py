@@ -38,13 +38,14 @@ class Proc:
 
     started: ClassVar[list[Proc]] = []
 
-    def __init__(self, args: Sequence[str], log_path: Path) -> None:
+    def __init__(self, args: Sequence[str], log_path: Path, stdin: bool = False) -> None:
         env = dict(os.environ, PYTHONPATH=str(REPO))
         with log_path.open("w") as log:
             self.popen = subprocess.Popen(
                 [sys.executable, *args],
                 cwd=REPO,
                 env=env,
+                stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
                 stdout=subprocess.PIPE,
                 stderr=log,
                 text=True,
@@ -102,8 +103,9 @@ class Proc:
             return self.popen.wait(timeout=5.0)
         finally:
             self._reader.join(timeout=5.0)
-            if self.popen.stdout is not None:
-                self.popen.stdout.close()
+            for pipe in (self.popen.stdin, self.popen.stdout):
+                if pipe is not None and not pipe.closed:
+                    pipe.close()
 
 
 def start_router(tmp: Path, listen: str | int, *extra: str) -> Proc:

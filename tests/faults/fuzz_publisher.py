@@ -1,0 +1,56 @@
+"""The fuzzing client, in its own process (so its publishing never holds the test's GIL).
+
+    python tests/faults/fuzz_publisher.py --connect EP --per-key 10000 --rounds 5 --seed 1
+
+Prints `ready`; then for each line `go` on stdin publishes the next round's payloads (about
+5,000 payloads/s over all keys) and prints `done <payloads>`; exits at end of input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import sys
+import time
+from pathlib import Path
+
+import zenoh
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from tests.faults.fuzz_payloads import FUZZ_KEYS, fuzz
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--connect", required=True)
+    parser.add_argument("--per-key", type=int, default=10_000)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=20261212)
+    args = parser.parse_args()
+    rng = random.Random(args.seed)
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
+    per_round = args.per_key // args.rounds
+    with zenoh.open(conf) as session:
+        pubs = [session.declare_publisher(k) for k in FUZZ_KEYS]
+        print("ready", flush=True)
+        for _ in range(args.rounds):
+            if sys.stdin.readline().strip() != "go":
+                break
+            batch = [[fuzz(k, rng) for k in FUZZ_KEYS] for _ in range(per_round)]
+            for i, payloads in enumerate(batch):
+                for pub, payload in zip(pubs, payloads, strict=True):
+                    pub.put(payload)
+                if i % 10 == 9:
+                    time.sleep(0.01)
+            print(f"done {per_round * len(pubs)}", flush=True)
+        for pub in pubs:
+            pub.undeclare()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
