@@ -117,7 +117,7 @@ def encode_decisions(batch: DecisionBatch, rows: Sequence[int], batch_seq: int) 
             stamp_ns=t,
             drone_id=batch.drone_ids[i],
             batch_seq=batch_seq,
-            row=i,
+            row=int(i),
             batch_rows=n_rows,
             cap_mps=float(batch.cap_mps[i]),
             binding=_BINDING_LABELS[code],

@@ -75,7 +75,7 @@ class Recorder:
     # ------------------------------------------------------------------ the sink (hot path)
 
     def _put(self, item: Any) -> None:
-        if len(self._queue) >= self._max:
+        if len(self._queue) >= self._max or self._closed:
             self._dropped += 1
         else:
             self._queue.append(item)  # deque.append is atomic: no lock
@@ -87,7 +87,7 @@ class Recorder:
     def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
         self._batch_seq += 1
         if len(drone_indices):
-            self._put((batch, tuple(int(i) for i in drone_indices), self._batch_seq))
+            self._put((batch, tuple(drone_indices), self._batch_seq))
 
     def close(self) -> None:
         if self._closed:
