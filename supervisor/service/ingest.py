@@ -45,15 +45,21 @@ class Ingest:
                 self.ros_routes[keys.ros_cmd_vel(d.ros_namespace)] = d.id
         self.accepted = {"pose": 0, "cmd_vel": 0, "detections": 0}
         self.max_sources = len(config.sources) + MAX_UNCONFIGURED_SOURCES
+        self.errors = 0  # inputs whose decoding raised something other than WireError
 
     def process(self, items: Sequence[Item]) -> list[int]:
         """Apply `items` in arrival order; the rows of drones that got a valid command."""
         served: list[int] = []
         for kind, key, payload, recv_ns in items:
-            if kind == "detections":
-                self._detections(key, payload, recv_ns)
+            try:
+                if kind == "detections":
+                    self._detections(key, payload, recv_ns)
+                    continue
+                i = self._drone_input(kind, key, payload, recv_ns)
+            except Exception as exc:  # a codec bug must cost one input, never the iteration
+                self.errors += 1
+                self.rejections.record(kind, key, "internal", f"{type(exc).__name__}", recv_ns)
                 continue
-            i = self._drone_input(kind, key, payload, recv_ns)
             if i is not None:
                 served.append(i)
         return list(dict.fromkeys(served))

@@ -30,6 +30,8 @@ def parse_object(payload: bytes) -> dict[str, Any]:
         raise
     except (ValueError, UnicodeDecodeError) as exc:
         raise WireError("payload", f"not JSON ({exc})") from None
+    except RecursionError:
+        raise WireError("payload", "nested too deeply") from None
     if not isinstance(obj, dict):
         raise WireError("payload", f"expected a JSON object, got {type(obj).__name__}")
     return obj

@@ -100,3 +100,8 @@ def test_keys() -> None:
     assert keys.drone_id_of("fleetsafe/detections/cam") is None
     assert keys.source_id_of("fleetsafe/detections/cam") == "cam"
     assert not keys.valid_id("a*b") and keys.valid_id("cam-1")
+
+
+def test_deeply_nested_payload_is_a_wire_error() -> None:
+    with pytest.raises(WireError, match="nested too deeply"):
+        json_codec.decode_command(b"[" * 100_000 + b"]" * 100_000, "d", NOW)
