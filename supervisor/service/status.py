@@ -62,6 +62,7 @@ def status_json(sup: Supervisor) -> bytes:
             "iterations": s.iterations,
             "ticks": s.ticks,
             "errors": s.errors,
+            "input_errors": sup.ingest.errors,
             "commands_served": s.commands_served,
             "max_commands_per_decide": s.max_batch,
             "mean_decide_ms": s.decide_ns_total / it * 1e-6,
