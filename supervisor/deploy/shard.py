@@ -29,6 +29,7 @@ import zenoh
 from profiles.loading import ProfileError
 from supervisor.core.clock import SystemClock
 from supervisor.deploy import zenoh_documents as docs
+from supervisor.deploy.masked_outputs import MaskedOutputs
 from supervisor.deploy.membership import Change, ShardMembership
 from supervisor.deploy.shard_subscriptions import ShardSubscriptions
 from supervisor.deploy.sharded_transport import ShardedTransport, drone_resolver
@@ -153,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         membership.attach(transport.session)
         sink = open_sink(config, loaded) if args.record is not None else None
         sup = Supervisor(config, sharded, clock=clock, sink=sink, loaded=loaded)
+        sup.outputs = MaskedOutputs(sup.outputs, membership)  # type: ignore[assignment]
         sup.start()
         for sub in subs:
             sub.start()

@@ -41,7 +41,7 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
                 assert wait_for(converged, 30.0)
                 time.sleep(2.0)
                 recent = side.owners_since(time.monotonic_ns() - 250 * MS)
-                victim = Counter(o.pop() for o in recent.values()).most_common(1)[0][0]
+                victim = Counter(o.pop() for o in recent.values() if o).most_common(1)[0][0]
                 wall_kill = time.time_ns()
                 shards[victim].signal(signal.SIGKILL)
                 time.sleep(1.5)
@@ -70,14 +70,14 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
         f"{killed['unreadable_bytes']} bytes unreadable, {killed['decisions']} decisions "
         f"recovered, audit {killed['verdict']}; records lost = {lost} of {len(received)} "
         f"commands the drones accepted from it (last {time_lost_ms:.0f} ms before the kill); "
-        f"fleet record {report['verdict']}, longest per-drone gap {worst_gap:.0f} ms"
+        f"fleet record {report['verdict']}, longest per-drone gap {worst_gap:.0f} ms; "
+        f"reasons: {report['reasons']}"
     )
     assert set(by_sid) == set(SIDS)  # every shard's session is in the fleet record
     assert killed["decisions"] > 0 and not killed["complete"]
     assert all(by_sid[s]["complete"] for s in SIDS if s != victim)
     assert time_lost_ms < 1500  # the recorder's bound: about 1 s of records on SIGKILL
     assert all(d["decisions"] > 0 for d in report["drones"].values())
-    # audited (its verdict is printed); the verdict itself is the audit's: at the time of
-    # writing it FAILs every session whose batches publish a subset of the fleet, because the
-    # recomputation pairs logged rows with other drones (see docs/notes/deploy.md)
+    # audited, its verdict printed; no output over its cap in any shard's record
     assert killed["verdict"] in ("PASS", "WARN", "FAIL")
+    assert not [r for r in report["reasons"] if "over cap" in r], report["reasons"]

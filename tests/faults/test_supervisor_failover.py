@@ -71,9 +71,8 @@ def test_kill_9_one_of_three_supervisors(tmp_path):
             try:
                 assert wait_for(lambda: _converged(side, 1), 30.0), side.owners_since(0)
                 time.sleep(0.5)
-                owners = {
-                    d: o.pop() for d, o in side.owners_since(time.monotonic_ns() - 250 * MS).items()
-                }
+                recent = side.owners_since(time.monotonic_ns() - 250 * MS)
+                owners = {d: o.pop() for d, o in recent.items() if o}
                 victim = Counter(owners.values()).most_common(1)[0][0]
                 moved = [d for d, o in owners.items() if o == victim]
                 t_kill, wall_kill = time.monotonic_ns(), time.time_ns()
