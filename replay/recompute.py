@@ -218,7 +218,10 @@ class LogReplay:
                         if self.redecide and core is not None and m.batch_seq != batch_seq:
                             batch_seq = m.batch_seq
                             det = core.detections.snapshot(m.stamp_ns)
-                            batch = decide(core.model, core.fleet, det, m.stamp_ns, core.timeouts)
+                            subset = list(m.subset_rows) or None  # a batch for part of the fleet
+                            batch = decide(
+                                core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
+                            )
                             rec = Recomputed(batch)
                         visitor.on_decision(m, rec if core is not None else None, core)
                     elif short == "Checkpoint":

@@ -101,11 +101,18 @@ def _flag_labels(bits: int) -> tuple[str, ...]:
 _BINDING_LABELS = {int(b): b.label for b in Binding}
 
 
-def encode_decisions(batch: DecisionBatch, rows: Sequence[int], batch_seq: int) -> list[Record]:
-    """One `Decision` per logged row; the rows of a batch are written consecutively."""
+def encode_decisions(
+    batch: DecisionBatch, rows: Sequence[int], batch_seq: int, fleet_index: dict[str, int]
+) -> list[Record]:
+    """One `Decision` per logged row; the rows of a batch are written consecutively. A batch
+    decided for part of the fleet names its fleet rows on its first record."""
     out: list[Record] = []
     t = batch.now_ns
     n_rows = len(rows)
+    size = len(batch.drone_ids)
+    fleet_rows = [fleet_index[d] for d in batch.drone_ids]
+    # a subset, or the whole fleet in another order (decide(..., rows=served) in arrival order)
+    subset = fleet_rows if fleet_rows != list(range(len(fleet_index))) else None
     for i in rows:
         p = int(batch.nearest_person[i])
         z = int(batch.zone_index[i])
@@ -142,7 +149,11 @@ def encode_decisions(batch: DecisionBatch, rows: Sequence[int], batch_seq: int) 
             flags=bits,
             flag_labels=_flag_labels(bits),
             model_index=int(batch.model_index[i]),
+            fleet_row=fleet_rows[i],
+            batch_size=size,
         )
+        if subset is not None and not out:
+            m.subset_rows.extend(subset)
         _set3(m.limited_velocity_mps, lim)
         _set3(m.command_velocity_mps, batch.command_velocity_mps[i])
         out.append((decision_topic(batch.drone_ids[i]), t, "Decision", m.SerializeToString()))

@@ -63,6 +63,7 @@ class Recorder:
         self._batch_seq = 0
         self._error: str | None = None
         self._closed = False
+        self._fleet_index = {d: i for i, d in enumerate(session.drone_ids)}
         start_ns = self._clock.now_ns()
         self._writer = LogWriter(
             config, session, session_id or uuid.uuid4().hex, start_ns, config.load_signing_key()
@@ -121,7 +122,7 @@ class Recorder:
     def _encode(self, item: Any) -> list[encoding.Record]:
         if isinstance(item[0], DecisionBatch):
             batch, rows, seq = item
-            return encoding.encode_decisions(batch, rows, seq)
+            return encoding.encode_decisions(batch, rows, seq, self._fleet_index)
         kind, key, recv_ns, value = item
         if isinstance(value, Pose):
             return [encoding.encode_pose(value, recv_ns, key)]

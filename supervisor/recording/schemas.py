@@ -111,6 +111,11 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("flag_labels", "string", True),
         ("model_index", "int32", False),
         ("batch_rows", "uint32", False),  # rows of this batch that were logged
+        ("fleet_row", "uint32", False),  # the drone's row in the fleet (Session.drones)
+        ("batch_size", "uint32", False),  # rows the batch was decided for
+        # on a batch's first logged row, when it was decided for a subset of the fleet:
+        # the fleet rows it covered, in batch order (decide(..., rows=subset_rows))
+        ("subset_rows", "uint32", True),
     ],
     "Checkpoint": [
         ("record_count", "uint64", False),  # chained records before this checkpoint
