@@ -72,7 +72,7 @@ def fuzz(key: str, rng: random.Random, deep: bool = False) -> bytes:
     if kind == 0:
         return rng.randbytes(rng.randrange(0, 600))
     if kind == 1:
-        return b"[" * rng.choice([10, 100, 900]) + b"]" * rng.randrange(3)  # nesting
+        return b"[" * rng.choice([10, 900, 2_000, 100_000]) + b"]" * rng.randrange(3)  # nesting
     if kind == 2:
         return json.dumps(valid(key, rng)).encode()[: rng.randrange(1, 60)]  # truncated
     if kind == 3:

@@ -107,14 +107,10 @@ def test_fuzzed_inputs_crash_nothing_and_delay_no_one(tmp_path: Path):
     assert late <= 0.05
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="found by this suite: supervisor/wire/json_codec.parse_object lets json's "
-    "RecursionError escape (only ValueError is caught), so one deeply nested payload aborts the "
-    "whole loop iteration and drops every other drone's inputs in it (841 loop errors in 50,000 "
-    "fuzzed payloads). Remove this marker once the codec refuses it as a WireError.",
-)
 def test_deeply_nested_json_is_refused_as_a_wire_error():
+    """Found by this suite: json's RecursionError escaped the codec, so one deeply nested
+    payload aborted a whole loop iteration and dropped every other drone's inputs in it (841
+    loop errors in 50,000 payloads). Fixed in the codec; kept as a regression test."""
     from supervisor.wire import json_codec
     from supervisor.wire.errors import WireError
 
