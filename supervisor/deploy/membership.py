@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -76,7 +77,7 @@ class ShardMembership:
         self._handoff_until = np.zeros(len(self.drone_ids), dtype=np.int64)
         self._owned = np.ones(len(self.drone_ids), dtype=bool)
         self._owned.setflags(write=False)
-        self.changes: list[Change] = []
+        self.changes: deque[Change] = deque(maxlen=1000)  # the latest, for figures and logs
         self.version = 0
         self._subscriber: Any = None
 

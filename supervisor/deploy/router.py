@@ -99,6 +99,20 @@ def document(args: argparse.Namespace) -> dict[str, Any]:
     )
 
 
+def warnings(doc: dict[str, Any]) -> list[str]:
+    """Configurations that would deny every client: ACL identities nothing can present."""
+    acl = doc.get("access_control") or {}
+    subjects = acl.get("subjects") or []
+    tls = doc["transport"]["link"].get("tls") or {}
+    usrpwd = doc["transport"].get("auth", {}).get("usrpwd", {})
+    out = []
+    if any("usernames" in s for s in subjects) and not usrpwd.get("dictionary_file"):
+        out.append("the ACL names users but there is no --usrpwd-dictionary: all are denied")
+    if any("cert_common_names" in s for s in subjects) and not tls.get("enable_mtls"):
+        out.append("the ACL names certificates but --mtls is off: all are denied")
+    return out
+
+
 def describe(doc: dict[str, Any]) -> str:
     tls = doc["transport"]["link"].get("tls")
     usrpwd = doc["transport"].get("auth", {}).get("usrpwd", {})
@@ -122,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError, zenoh.ZError) as exc:
         print(f"fleetsafe router: {exc}", file=sys.stderr)
         return 2
+    for warning in warnings(doc):
+        print(f"fleetsafe router: warning: {warning}", file=sys.stderr)
     if args.write_config is not None:
         full = json.loads(str(conf)) if base is not None else doc
         text = docs.dumps(full, "written by `fleetsafe router`; run with: zenohd -c <this file>")

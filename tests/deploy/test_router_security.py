@@ -214,3 +214,13 @@ def test_configuration_errors_exit_2(tmp_path, capsys):
     assert cli(["acl", str(tmp_path / "missing.toml")]) == 2
     with pytest.raises(ValueError):
         docs.client_document(["tcp/127.0.0.1:1"], lease_ms=10)
+
+
+def test_router_warns_when_the_acl_names_identities_nobody_can_present():
+    from supervisor.deploy.router import warnings
+
+    config = parse_config({"drones": [{"id": "d1"}]})
+    block = acl.access_control(acl.principals(config), "both")
+    doc = docs.router_document(["tcp/127.0.0.1:1"], access_control=block)
+    assert len(warnings(doc)) == 2
+    assert warnings(docs.router_document(["tcp/127.0.0.1:1"])) == []
