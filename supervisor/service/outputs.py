@@ -2,8 +2,9 @@
 
 Limited command: on every served command, and from the watchdog as a hover/zero while a drone's
 pose or command is stale or invalid (on the transition, then every `hover_repeat_s`). Caps: with
-a served command when the binding changed or `caps_interval_s` passed, and from the watchdog at
-least every `caps_keepalive_s`. `seq` increases per supervisor and message kind.
+a served command when the binding changed, or when the cap moved by more than 2 % and
+`caps_interval_s` passed since the last; with a command or from the watchdog at least every
+`caps_keepalive_s`. `seq` increases per supervisor and message kind.
 
 Rows: `k` indexes the `DecisionBatch` (which may cover a subset of the fleet), `i` the fleet.
 """
@@ -28,6 +29,8 @@ from supervisor.wire import keys, ros2
 # binding code -> "a hover/zero": a lookup table (np.isin costs ~20 µs per call)
 IS_STOP = np.array([Binding(c).hovers for c in range(max(Binding) + 1)], dtype=bool)
 _LABELS = {int(b): b.label for b in Binding}
+CAPS_CHANGE = 0.02  # a cap change worth a caps message before the keepalive: 2 % ...
+CAPS_CHANGE_MIN_MPS = 0.01  # ... and at least 1 cm/s
 
 
 def _unsigned_limited(
@@ -66,6 +69,7 @@ class Outputs:
         self.hover_repeat_ns = round(config.hover_repeat_s * 1e9)
         self.last_caps_ns = np.full(n, NEVER, dtype=np.int64)
         self.last_caps_binding = np.full(n, -1, dtype=np.int64)
+        self.last_caps_mps = np.full(n, np.nan)
         self.last_hover_ns = np.full(n, NEVER, dtype=np.int64)
         self.seq_limited = 0
         self.seq_caps = 0
@@ -118,7 +122,21 @@ class Outputs:
         self.caps[i](payload)
         self.last_caps_ns[i] = batch.now_ns
         self.last_caps_binding[i] = int(batch.binding[k])
+        self.last_caps_mps[i] = float(batch.cap_mps[k])
         self.published_caps += 1
+
+    def _caps_due(self, batch: DecisionBatch, k: int, i: int, now: int) -> bool:
+        """Binding changed: now. Cap moved by more than CAPS_CHANGE (relative, at least
+        CAPS_CHANGE_MIN_MPS): at most every caps_interval_s. Otherwise every keepalive."""
+        if self.last_caps_binding[i] != batch.binding[k]:
+            return True
+        age = now - self.last_caps_ns[i]
+        if age >= self.caps_keepalive_ns:
+            return True
+        if age < self.caps_interval_ns:
+            return False
+        last, cap = self.last_caps_mps[i], batch.cap_mps[k]
+        return bool(abs(cap - last) > max(CAPS_CHANGE * last, CAPS_CHANGE_MIN_MPS))
 
     def serve(
         self, batch: DecisionBatch, batch_rows: Sequence[int], drone_rows: Sequence[int]
@@ -128,10 +146,7 @@ class Outputs:
         now = batch.now_ns
         for k, i in zip(batch_rows, drone_rows, strict=True):
             self._limited(batch, k, i)
-            if (
-                now - self.last_caps_ns[i] >= self.caps_interval_ns
-                or self.last_caps_binding[i] != batch.binding[k]
-            ):
+            if self._caps_due(batch, k, i, now):
                 self._caps(batch, k, i)
         if len(drone_rows):
             idx = np.asarray(drone_rows, dtype=np.int64)

@@ -27,4 +27,6 @@ def test_demo_runs_and_reports() -> None:
     assert "force limit met under the governor" in text, text
     assert "limited commands received" in text
     received = int(text.split("limited commands received: ")[1].split(",")[0])
-    assert received > 3 * 4 * 50 * 0.8  # about one per command at 50 Hz
+    # about one per command at 50 Hz; fewer on a loaded machine (a drone whose two commands
+    # reach the supervisor within one loop iteration is answered once, with the newer)
+    assert received > 3 * 4 * 50 * 0.5
