@@ -9,6 +9,7 @@ a measured speed whose predicted force exceeds the limit.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -88,7 +89,7 @@ class _Auditor:
                 "pose": t.pose_ns,
                 "cmd_vel": t.command_ns,
                 "detections": t.detection_ns,
-                "decision": t.pose_ns,
+                "decision": _decision_gap_ns(session, t.pose_ns),
             }
         )
         self.series.zones = [
@@ -145,6 +146,16 @@ class _Auditor:
                 "summary": report.summary(),
             }
         )
+
+
+def _decision_gap_ns(session: Any, pose_timeout_ns: int) -> int:
+    """The service publishes a drone's decision when it commands, and otherwise at least every
+    `caps_keepalive_s` (fleet config): a decision stream is gapped past twice that."""
+    try:
+        keepalive_s = float(json.loads(session.config_json or "{}").get("caps_keepalive_s", 0.0))
+    except (ValueError, TypeError, AttributeError):
+        keepalive_s = 0.0
+    return max(pose_timeout_ns, round(2.0 * keepalive_s * 1e9))
 
 
 def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
