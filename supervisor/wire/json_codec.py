@@ -51,6 +51,17 @@ def _number(obj: dict[str, Any], name: str, path: str, bound: float) -> float:
 
 def _vector(obj: dict[str, Any], name: str, path: str, n: int, bound: float) -> tuple[float, ...]:
     v = obj.get(name)
+    if type(v) is list and len(v) == n:  # fast path: plain finite in-range numbers
+        t = tuple(v)
+        if all(type(x) is float or type(x) is int for x in t):
+            f = tuple(map(float, t))
+            if all(-bound <= x <= bound for x in f):  # false for NaN and inf
+                return f
+    return _vector_checked(v, path, n, bound)
+
+
+def _vector_checked(v: Any, path: str, n: int, bound: float) -> tuple[float, ...]:
+    """The slow path: find the first bad element and say what is wrong with it."""
     if v is None:
         raise WireError(path, "missing")
     if not isinstance(v, list) or len(v) != n:
