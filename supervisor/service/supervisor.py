@@ -14,10 +14,8 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Sequence
 
 from supervisor.core.clock import Clock, SystemClock
-from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.service import setup
 from supervisor.service.config import FleetConfig
@@ -132,19 +130,17 @@ class Supervisor:
             t1 = time.perf_counter_ns()
             self.outputs.serve(batch, served, served)
             published = served + self.outputs.watchdog(batch, served)
+            fleet_rows = published  # a whole-fleet batch: batch rows are fleet rows
             self.stats.ticks += 1
         else:  # only the drones whose command arrived
             batch = decide(model, self.fleet, persons, now, timeouts, rows=served)
             t1 = time.perf_counter_ns()
             published = list(range(len(served)))
             self.outputs.serve(batch, published, served)
+            fleet_rows = served
         self.sink.on_decisions(batch, published)
         self.stats.record(len(items), len(served), t1 - t0, time.perf_counter_ns() - t1)
-        return self._drone_rows(batch, published)
-
-    def _drone_rows(self, batch: DecisionBatch, rows: Sequence[int]) -> list[int]:
-        index = self.fleet.index
-        return [index[batch.drone_ids[k]] for k in rows]
+        return fleet_rows
 
     # ------------------------------------------------------------------ status
     def status(self) -> bytes:
