@@ -64,3 +64,19 @@ def test_deleting_a_checkpoint_fails_the_chain(tmp_path: Path) -> None:
     out = tmp_path / "no-ckpt.mcap"
     rewrite(SCENARIO, out, lambda i, t, d: None if i == target else d)
     assert not _chain(out)["ok"]
+
+
+def test_an_edited_profile_attachment_fails_the_audit(tmp_path: Path) -> None:
+    """Raising a limit in the attached body-region table is caught by its logged sha256."""
+
+    def loosen(name: str, data: bytes) -> bytes:
+        if name == "body_regions/body_regions.toml":
+            return data.replace(b"quasi_static_force_n = 140.0", b"quasi_static_force_n = 280.0")
+        return data
+
+    out = tmp_path / "profile.mcap"
+    rewrite(SCENARIO, out, lambda i, t, d: d, attachment=loosen)
+    assert out.read_bytes() != SCENARIO.read_bytes()
+    result = audit_logs([out])
+    assert result.verdict == "FAIL"
+    assert any("does not match its sha256" in e for e in result.report["errors"])

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -17,19 +19,23 @@ CHILD = Path(__file__).with_name("sigkill_child.py")
 
 def test_sigkill_loses_at_most_about_one_second(tmp_path: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[2])}
+    err = (tmp_path / "child.stderr").open("w")
     proc = subprocess.Popen(
         [sys.executable, str(CHILD), str(tmp_path)],
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=err,
         text=True,
         env=env,
     )
+    lines: queue.Queue[str] = queue.Queue()
+    assert proc.stdout is not None
+    reader = threading.Thread(target=lambda: [lines.put(ln) for ln in proc.stdout], daemon=True)
+    reader.start()
     try:
-        assert proc.stdout is not None
-        line = proc.stdout.readline()
-        assert line.startswith("ready"), (line, proc.stderr.read() if proc.stderr else "")
+        line = lines.get(timeout=60)
+        assert line.startswith("ready"), (line, (tmp_path / "child.stderr").read_text())
         log = Path(line.split(maxsplit=1)[1].strip())
-        while not proc.stdout.readline().startswith("tick 100"):  # 2 s of flight
+        while not lines.get(timeout=30).startswith("tick 100"):  # 2 s of flight
             pass
         time.sleep(0.33)  # kill between two flushes
         kill_ns = time.time_ns()
@@ -39,9 +45,9 @@ def test_sigkill_loses_at_most_about_one_second(tmp_path: Path) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+        reader.join(timeout=5)
+        proc.stdout.close()
+        err.close()
     assert proc.returncode == -signal.SIGKILL
 
     with open(log, "rb") as f:

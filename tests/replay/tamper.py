@@ -12,7 +12,13 @@ from mcap.writer import Writer
 Edit = Callable[[int, str, bytes], bytes | None]
 
 
-def rewrite(src: Path, dst: Path, edit: Edit, swap: tuple[int, int] | None = None) -> None:
+def rewrite(
+    src: Path,
+    dst: Path,
+    edit: Edit,
+    swap: tuple[int, int] | None = None,
+    attachment: Callable[[str, bytes], bytes] | None = None,
+) -> None:
     with open(src, "rb") as f:
         reader = make_reader(f)
         records = list(reader.iter_messages(log_time_order=False))
@@ -27,7 +33,8 @@ def rewrite(src: Path, dst: Path, edit: Edit, swap: tuple[int, int] | None = Non
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
         for att in attachments:
-            w.add_attachment(att.create_time, att.log_time, att.name, att.media_type, att.data)
+            data = att.data if attachment is None else attachment(att.name, att.data)
+            w.add_attachment(att.create_time, att.log_time, att.name, att.media_type, data)
         for md in metadata:
             w.add_metadata(md.name, dict(md.metadata))
         for i, (schema, channel, msg) in enumerate(records):
