@@ -1,9 +1,8 @@
 """rerun: `fleetsafe view` writes a recording; rerun's own MCAP loader reads our logs; the live
-sink streams the same view."""
+sink streams the same view. Only the rerun CLI's file commands run (no viewer, offline)."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -18,7 +17,6 @@ from supervisor.core.clock import ManualClock
 from tests.replay.conftest import SCENARIO, START_NS
 
 RERUN = shutil.which("rerun")
-ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 
 
 def _entities(rrd: Path) -> dict[str, int]:
