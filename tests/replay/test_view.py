@@ -27,7 +27,6 @@ def _entities(rrd: Path) -> dict[str, int]:
         text=True,
         check=True,
         timeout=60,
-        env=ENV,
     ).stdout
     rows: dict[str, int] = {}
     for line in out.splitlines():
@@ -67,7 +66,6 @@ def test_rerun_mcap_loader_decodes_our_protobuf_channels(tmp_path: Path) -> None
         text=True,
         check=True,
         timeout=60,
-        env=ENV,
     )
     text = subprocess.run(
         [RERUN or "rerun", "rrd", "print", str(out)],
@@ -75,7 +73,6 @@ def test_rerun_mcap_loader_decodes_our_protobuf_channels(tmp_path: Path) -> None
         text=True,
         check=True,
         timeout=60,
-        env=ENV,
     ).stdout
     decoded = [
         ln
