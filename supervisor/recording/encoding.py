@@ -113,48 +113,76 @@ def encode_decisions(
     fleet_rows = [fleet_index[d] for d in batch.drone_ids]
     # a subset, or the whole fleet in another order (decide(..., rows=served) in arrival order)
     subset = fleet_rows if fleet_rows != list(range(len(fleet_index))) else None
+    b = batch
+    # columns as Python lists once per batch: cheaper than indexing numpy scalars per field
+    cap, plat, zone, force, sep = (
+        a.tolist()
+        for a in (
+            b.cap_mps,
+            b.platform_cap_mps,
+            b.zone_cap_mps,
+            b.force_cap_mps,
+            b.separation_cap_mps,
+        )
+    )
+    yaw, dist, itilt, tilt = (
+        a.tolist()
+        for a in (b.limited_yaw_rate_rps, b.nearest_distance_m, b.impact_tilt_deg, b.tilt_deg)
+    )
+    binding, flags, person, zone_i, stale, region, model, cmd_t, pose_t = (
+        a.tolist()
+        for a in (
+            b.binding,
+            b.flags,
+            b.nearest_person,
+            b.zone_index,
+            b.stale_source,
+            b.region_index,
+            b.model_index,
+            b.command_stamp_ns,
+            b.pose_stamp_ns,
+        )
+    )
+    lim_all = b.limited_velocity_mps.tolist()
+    cmd_all = b.command_velocity_mps.tolist()
     for i in rows:
-        p = int(batch.nearest_person[i])
-        z = int(batch.zone_index[i])
-        s = int(batch.stale_source[i])
-        code = int(batch.binding[i])
-        bits = int(batch.flags[i])
-        lim = batch.limited_velocity_mps[i]
+        p, z, s, code, bits = person[i], zone_i[i], stale[i], binding[i], flags[i]
+        lim = lim_all[i]
         m = schemas.DecisionMsg(
             stamp_ns=t,
-            drone_id=batch.drone_ids[i],
+            drone_id=b.drone_ids[i],
             batch_seq=batch_seq,
             row=int(i),
             batch_rows=n_rows,
-            cap_mps=float(batch.cap_mps[i]),
+            cap_mps=cap[i],
             binding=_BINDING_LABELS[code],
             binding_code=code,
-            reason=batch.reason(i),
-            platform_cap_mps=float(batch.platform_cap_mps[i]),
-            zone_cap_mps=float(batch.zone_cap_mps[i]),
-            force_cap_mps=float(batch.force_cap_mps[i]),
-            separation_cap_mps=float(batch.separation_cap_mps[i]),
-            limited_yaw_rate_rps=float(batch.limited_yaw_rate_rps[i]),
+            reason=b.reason(i),
+            platform_cap_mps=plat[i],
+            zone_cap_mps=zone[i],
+            force_cap_mps=force[i],
+            separation_cap_mps=sep[i],
+            limited_yaw_rate_rps=yaw[i],
             limited_speed_mps=_norm(lim),
-            command_stamp_ns=int(batch.command_stamp_ns[i]),
-            pose_stamp_ns=int(batch.pose_stamp_ns[i]),
-            nearest_person_id=batch.person_ids[p] if p >= 0 else "",
-            nearest_source_id=batch.person_sources[p] if p >= 0 else "",
-            nearest_distance_m=float(batch.nearest_distance_m[i]),
-            body_region=batch.region_ids[int(batch.region_index[i])],
-            impact_tilt_deg=float(batch.impact_tilt_deg[i]),
-            tilt_deg=float(batch.tilt_deg[i]),
-            zone_id=batch.zone_ids[z] if z >= 0 else "",
-            stale_source_id=batch.source_ids[s] if s >= 0 else "",
+            command_stamp_ns=cmd_t[i],
+            pose_stamp_ns=pose_t[i],
+            nearest_person_id=b.person_ids[p] if p >= 0 else "",
+            nearest_source_id=b.person_sources[p] if p >= 0 else "",
+            nearest_distance_m=dist[i],
+            body_region=b.region_ids[region[i]],
+            impact_tilt_deg=itilt[i],
+            tilt_deg=tilt[i],
+            zone_id=b.zone_ids[z] if z >= 0 else "",
+            stale_source_id=b.source_ids[s] if s >= 0 else "",
             flags=bits,
             flag_labels=_flag_labels(bits),
-            model_index=int(batch.model_index[i]),
+            model_index=model[i],
             fleet_row=fleet_rows[i],
             batch_size=size,
         )
         if subset is not None and not out:
             m.subset_rows.extend(subset)
         _set3(m.limited_velocity_mps, lim)
-        _set3(m.command_velocity_mps, batch.command_velocity_mps[i])
-        out.append((decision_topic(batch.drone_ids[i]), t, "Decision", m.SerializeToString()))
+        _set3(m.command_velocity_mps, cmd_all[i])
+        out.append((decision_topic(b.drone_ids[i]), t, "Decision", m.SerializeToString()))
     return out
