@@ -1,32 +1,23 @@
-"""`fleetsafe demo` end to end: supervisor subprocess, fleet over zenoh, summary."""
+"""`fleetsafe demo` end to end: supervisor subprocess, fleet over zenoh, summary, recording."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 
-def test_demo_runs_and_reports() -> None:
+def test_demo_runs_and_reports(tmp_path: Path) -> None:
+    logs = tmp_path / "logs"
     out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "supervisor.cli",
-            "demo",
-            "--duration",
-            "4",
-            "--drones",
-            "3",
-            "--quiet",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=90,
-    )
+        [sys.executable, "-m", "supervisor.cli", "demo", "--duration", "4", "--drones", "3",
+         "--quiet", "--record", str(logs)],
+        capture_output=True, text=True, timeout=90,
+    )  # fmt: skip
     assert out.returncode == 0, out.stdout + out.stderr
     text = out.stdout
     assert "crossings per minute" in text and "throughput governed / ungoverned" in text
     assert "force limit met under the governor" in text, text
-    assert "limited commands received" in text
     received = int(text.split("limited commands received: ")[1].split(",")[0])
     # about one per command at 50 Hz; fewer on a loaded machine (a drone whose two commands
     # reach the supervisor within one loop iteration is answered once, with the newer)
     assert received > 3 * 4 * 50 * 0.5
+    assert "recorded: 1 file(s)" in text and list(logs.glob("*.mcap"))

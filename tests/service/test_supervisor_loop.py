@@ -222,3 +222,14 @@ def test_signed_outputs_verify_with_the_drones_key(tmp_path: Path) -> None:
     assert isinstance(envelope.open_caps(caps, key, "d1"), envelope.CapsMessage)
     (unsigned,) = [p for k, p in rig.out if k == keys.cmd_vel_limited("d2")]
     assert "mac" not in json.loads(unsigned)
+
+
+def test_flood_of_bad_payloads_costs_others_nothing(rig: Rig) -> None:
+    rig.persons(50.0)
+    rig.pose("d1")
+    for _ in range(5000):
+        rig.put(keys.cmd_vel("d2"), b'{"stamp_ns": "soon", "velocity_mps": [1, 2]}')
+    rig.cmd("d1", 1.0)
+    assert sorted(rig.sup.step(tick=False)) == [0, 1]  # one iteration: d1 served, d2 refused
+    assert rig.limited("d1")[-1]["velocity_mps"] == [1.0, 0.0, 0.0]
+    assert rig.sup.inbox.superseded == 4999 and rig.sup.rejections.total == 1
