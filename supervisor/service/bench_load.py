@@ -50,7 +50,10 @@ def main() -> int:
         cmd_pubs = [s.declare_publisher(keys.cmd_vel(d)) for d in ids]
         pose_pubs = [s.declare_publisher(keys.pose(d)) for d in ids]
         det = s.declare_publisher(keys.detections("bench-cam"))
-        sub = s.declare_subscriber(keys.ALL_LIMITED, on_reply)
+        # direct callback: stamped on zenoh's receive thread, no extra thread hop in the measure
+        sub = s.declare_subscriber(
+            keys.ALL_LIMITED, zenoh.handlers.Callback(on_reply, indirect=False)
+        )
         time.sleep(0.5)
         tick_s = 0.002
         per_period = round(1.0 / args.rate / tick_s)  # ticks per command period
