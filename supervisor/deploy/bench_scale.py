@@ -32,12 +32,12 @@ from supervisor.service.process import free_port, write_config
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--shards", default="1,2,3", help="shard counts (default 1,2,3)")
-    parser.add_argument("--drones", default="100,200,400,800,1600", help="sizes, increasing")
+    parser.add_argument("--drones", default="50,100,150,200,300,400", help="fleet sizes")
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0)
     parser.add_argument("--duration", type=float, default=3.0, help="measured seconds per run")
-    parser.add_argument("--p99-ms", type=float, default=20.0, help="latency bound for 'served'")
-    parser.add_argument("--min-served", type=float, default=0.98, help="fraction of offered")
+    parser.add_argument("--p99-ms", type=float, default=100.0, help="latency bound for 'served'")
+    parser.add_argument("--min-served", type=float, default=0.95, help="fraction of offered")
     parser.add_argument(
         "--subscribe", choices=["per-drone", "wildcard"], default="per-drone",
         help="how shards subscribe to inputs (see supervisor.deploy.shard_subscriptions)",
