@@ -144,7 +144,11 @@ def run(args: argparse.Namespace) -> int:
         on_change=on_change,
     )
     ros = [(d.id, d.ros_namespace) for d in config.drones if d.ros_namespace]
-    transport = SessionTransport(zenoh.open(docs.to_config(doc)))
+    try:
+        transport = SessionTransport(zenoh.open(docs.to_config(doc)))
+    except zenoh.ZError as exc:  # unreachable router, refused credentials or certificate
+        print(f"fleetsafe shard: {exc}", file=sys.stderr)
+        return 2
     if args.subscribe == "per-drone":
         subs.append(ShardSubscriptions(transport.session, membership, clock))
     sharded = ShardedTransport(
