@@ -224,3 +224,12 @@ def test_router_warns_when_the_acl_names_identities_nobody_can_present():
     doc = docs.router_document(["tcp/127.0.0.1:1"], access_control=block)
     assert len(warnings(doc)) == 2
     assert warnings(docs.router_document(["tcp/127.0.0.1:1"])) == []
+
+
+def test_router_stops_cleanly_on_sigint(tmp_path):
+    import signal
+
+    router = start_router(tmp_path, free_port())
+    router.signal(signal.SIGINT)
+    assert router.popen.wait(timeout=10.0) == 0
+    assert router.next_line(lambda s: "stopped" in s, 5.0)
