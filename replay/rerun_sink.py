@@ -49,6 +49,10 @@ class RerunSink:
         sink.url = rr.serve_grpc(recording=sink.rec)
         return sink
 
+    def health(self) -> dict[str, object]:
+        inner = self.then.health() if self.then is not None else {"kind": "none"}
+        return {"kind": "rerun", "url": self.url, "dropped": self.dropped, "then": inner}
+
     def _put(self, item: Any) -> None:
         try:
             self._q.put_nowait(item)

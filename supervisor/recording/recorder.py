@@ -110,6 +110,18 @@ class Recorder:
             error=self._error,
         )
 
+    def health(self) -> dict[str, object]:
+        st = self.stats()
+        return {
+            "kind": "mcap",
+            "enqueued": st.enqueued,
+            "dropped": st.dropped,
+            "records_written": st.records_written,
+            "queue_depth": st.queue_depth,
+            "files": [str(f) for f in st.files],
+            "error": st.error,
+        }
+
     def flush(self, timeout_s: float = 5.0) -> bool:
         """Write out everything queued so far and flush it to the OS (tests, scenarios)."""
         self._flushed.clear()

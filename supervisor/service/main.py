@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--listen", action="append", help="zenoh endpoint to listen on")
     parser.add_argument("--connect", action="append", help="zenoh endpoint to connect to")
     parser.add_argument("--record", type=Path, metavar="DIR", help="write MCAP logs to DIR")
+    parser.add_argument(
+        "--rerun", action="store_true", help="serve a live rerun view (gRPC; prints its URL)"
+    )
     parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ...")
 
 
@@ -66,6 +69,11 @@ def run(args: argparse.Namespace) -> int:
         config = _overrides(load_config(args.config), args)
         loaded = setup.load_model(config)  # every force cap computed before serving
         sink = open_sink(config, loaded)
+        if args.rerun:
+            from replay.rerun_sink import RerunSink
+
+            sink = RerunSink.serve(loaded.model, then=sink)
+            print(f"fleetsafe: live rerun view at {sink.url}", flush=True)
     except (ConfigError, ProfileError, ValueError) as exc:
         print(f"fleetsafe run: {exc}", file=sys.stderr)
         return 2
@@ -100,4 +108,5 @@ def run(args: argparse.Namespace) -> int:
         else:
             sink.close()
         transport.close()
+        log.info("sink at exit: %s", sink.health())
     return 0

@@ -34,6 +34,9 @@ class DecisionSink(Protocol):
     def close(self) -> None:
         """Flush and finish; called once when the service stops."""
 
+    def health(self) -> dict[str, object]:
+        """Counters for the status queryable: records dropped, errors, files written."""
+
 
 class NullSink:
     """The default sink: records nothing."""
@@ -46,3 +49,6 @@ class NullSink:
 
     def close(self) -> None:
         return None
+
+    def health(self) -> dict[str, object]:
+        return {"kind": "none"}

@@ -54,6 +54,7 @@ def status_json(sup: Supervisor) -> bytes:
             "cmd_vel_limited": sup.outputs.published_limited,
             "caps": sup.outputs.published_caps,
         },
+        "recording": sup.sink.health(),
         "pose_age_ms": {
             "median": ages[len(ages) // 2] if ages else None,
             "max": ages[-1] if ages else None,

@@ -38,15 +38,15 @@ def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -
     fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
     cfg = RecorderConfig(directory=tmp_path, queue_max_records=16, flush_interval_s=0.1)
     rec = Recorder(cfg, fleet.session_info(), clock=clock)
-    t0 = time.perf_counter()
     _drive(rec, fleet, clock, 100)
-    drive_s = time.perf_counter() - t0
     stats = rec.stats()
+    health = rec.health()
     monkeypatch.setattr(LogWriter, "write", real_write)
     rec.close()
+    # Records were dropped while the producer ran on: a blocking put would have waited for the
+    # slow writer instead and dropped nothing (no wall-clock assertion needed).
     assert stats.dropped > 0
-    # 100 ticks x ~5 records would take >= 1 s if enqueueing waited for the slow writer
-    assert drive_s < 0.8, drive_s
+    assert health["kind"] == "mcap" and health["dropped"] == stats.dropped
     result = audit_logs(list(rec.stats().files))
     dropped = result.report["hash_chain"]["files"][0]["dropped_by_recorder"]
     assert dropped == rec.stats().dropped

@@ -37,6 +37,9 @@ class RecordingSink:
     def close(self) -> None:
         self.closed = True
 
+    def health(self) -> dict[str, object]:
+        return {"kind": "test", "inputs": len(self.inputs)}
+
 
 class Rig:
     def __init__(self, config: FleetConfig) -> None:
@@ -178,6 +181,7 @@ def test_malformed_payload_on_one_drone_leaves_others_served(rig: Rig) -> None:
     status = json.loads(rig.bus.get(keys.status("sup-1")) or b"{}")
     assert status["rejected"]["total"] == 3 and status["accepted"]["cmd_vel"] == 1
     assert [k for k, _ in rig.sink.inputs].count("rejected") == 3
+    assert status["recording"]["kind"] == "test"  # the sink's health is part of the status
 
 
 def test_ros2_twist_round_trip() -> None:
