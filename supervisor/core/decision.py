@@ -176,7 +176,7 @@ class DecisionBatch:
             tilt_deg=float(self.tilt_deg[i]),
             zone_id=self.zone_ids[z] if z >= 0 else None,
             stale_source_id=self.source_ids[s] if s >= 0 else None,
-            flags=tuple(flag_labels(int(self.flags[i]))),
+            flags=flag_labels(int(self.flags[i])),
         )
 
     def rows(self) -> list[Decision]:

@@ -6,6 +6,7 @@ wire and in reports. Never renumber: logs store the integers.
 
 from __future__ import annotations
 
+import functools
 from enum import IntEnum, IntFlag
 
 
@@ -44,5 +45,7 @@ class Flag(IntFlag):
         return [f.name.lower() for f in Flag if f and f in self and f.name]
 
 
-def flag_labels(bits: int) -> list[str]:
-    return Flag(int(bits)).labels()
+@functools.lru_cache(maxsize=1024)
+def flag_labels(bits: int) -> tuple[str, ...]:
+    """Names of the set flags; cached (iterating an IntFlag costs ~10 µs per call)."""
+    return tuple(Flag(int(bits)).labels())

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from functools import lru_cache
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
@@ -93,11 +92,6 @@ def encode_rejected(kind: str, r: Rejected, recv_ns: int) -> Record:
     return REJECTED_TOPIC, recv_ns, "Rejected", m.SerializeToString()
 
 
-@lru_cache(maxsize=4096)
-def _flag_labels(bits: int) -> tuple[str, ...]:
-    return tuple(flag_labels(bits))
-
-
 _BINDING_LABELS = {int(b): b.label for b in Binding}
 
 
@@ -175,7 +169,7 @@ def encode_decisions(
             zone_id=b.zone_ids[z] if z >= 0 else "",
             stale_source_id=b.source_ids[s] if s >= 0 else "",
             flags=bits,
-            flag_labels=_flag_labels(bits),
+            flag_labels=flag_labels(bits),
             model_index=model[i],
             fleet_row=fleet_rows[i],
             batch_size=size,

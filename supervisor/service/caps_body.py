@@ -8,18 +8,12 @@ row out, which matters at thousands of caps per second.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from typing import Any
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.reasons import Binding, flag_labels
 
 _LABELS = {int(b): b.label for b in Binding}
-
-
-@lru_cache(maxsize=1024)
-def _flags(bits: int) -> tuple[str, ...]:
-    return tuple(flag_labels(bits))
 
 
 def _f(x: Any) -> float | None:
@@ -57,5 +51,5 @@ def caps_body(batch: DecisionBatch, k: int, supervisor_id: str, seq: int) -> dic
         "tilt_deg": _f(batch.tilt_deg[k]),
         "zone": batch.zone_ids[z] if z >= 0 else None,
         "stale_source": batch.source_ids[s] if s >= 0 else None,
-        "flags": list(_flags(int(batch.flags[k]))),
+        "flags": list(flag_labels(int(batch.flags[k]))),
     }
