@@ -61,10 +61,25 @@ class CapModel:
         for i, a in enumerate(self.airframes):
             self.tilts_deg[i, : len(a.impact_models)] = [m.tilt_deg for m in a.impact_models]
         self.n_models = np.array([len(a.impact_models) for a in self.airframes])
+        # For bracketing a tilt between measured models without sorting per call: each model's
+        # neighbours (±inf past the ends) and each airframe's measured range.
+        self.models_valid = ~np.isnan(self.tilts_deg)
+        padded = np.where(self.models_valid, self.tilts_deg, np.inf)
+        self.tilt_next_deg = np.concatenate(
+            [padded[:, 1:], np.full((len(self.airframes), 1), np.inf)], axis=1
+        )
+        low_padded = np.where(self.models_valid, self.tilts_deg, -np.inf)
+        self.tilt_prev_deg = np.concatenate(
+            [np.full((len(self.airframes), 1), -np.inf), low_padded[:, :-1]], axis=1
+        )
+        self.tilt_lo_deg = np.nanmin(self.tilts_deg, axis=1)
+        self.tilt_hi_deg = np.nanmax(self.tilts_deg, axis=1)
         self.mass_kg = np.array([a.mass_kg for a in self.airframes])
         self.max_speed_mps = np.array([a.max_speed_mps for a in self.airframes])
         self.max_decel_mps2 = np.array([a.max_decel_mps2 for a in self.airframes])
         self.radius_m = np.array([a.radius_m for a in self.airframes])
+        self.region_ids = tuple(r.id for r in regions.regions)
+        self.zone_ids = tuple(z.id for z in policy.zones)
         self.bands_m = np.array([r.height_band_m for r in regions.regions], dtype=np.float64)
         self.zone_speed_mps = np.array(
             [np.inf if z.speed_limit_mps is None else z.speed_limit_mps for z in policy.zones]

@@ -225,10 +225,10 @@ def decide(
         zone_index=zone_idx,
         stale_source=stale_source,
         person_ids=persons.person_ids,
-        person_sources=tuple(persons.source_ids[int(s)] for s in persons.source_index),
+        person_sources=persons.person_source_ids,
         source_ids=persons.source_ids,
-        region_ids=tuple(r.id for r in model.regions.regions),
-        zone_ids=tuple(z.id for z in model.policy.zones),
+        region_ids=model.region_ids,
+        zone_ids=model.zone_ids,
         invalid_reason=tuple(fleet.invalid_reason),
     )
 

@@ -20,23 +20,21 @@ Bool = npt.NDArray[np.bool_]
 
 
 def impact_model_mask(model: CapModel, af: I64, tilt: F64) -> tuple[Bool, Bool]:
-    """Measured impact models bracketing each tilt; all models (flagged) beyond the range."""
+    """Measured impact models bracketing each tilt; all models (flagged) beyond the range.
+
+    Model k brackets t when it is the last one at or below t (its successor is above t) or
+    the first one at or above t (its predecessor is below t).
+    """
     t_models = model.tilts_deg[af]  # (N, K) NaN-padded
-    valid = ~np.isnan(t_models)
+    valid = model.models_valid[af]
     t = tilt[:, None]
-    le = valid & (t_models <= t)
-    ge = valid & (t_models >= t)
-    k = t_models.shape[1]
-    below = np.where(le.any(1), k - 1 - np.argmax(le[:, ::-1], axis=1), -1)
-    above = np.where(ge.any(1), np.argmax(ge, axis=1), -1)
-    mask = np.zeros_like(valid)
-    rows = np.arange(len(af))
-    mask[rows[below >= 0], below[below >= 0]] = True
-    mask[rows[above >= 0], above[above >= 0]] = True
-    lo = np.nanmin(t_models, axis=1)
-    hi = np.nanmax(t_models, axis=1)
-    extrap = (tilt > hi + TILT_TOLERANCE_DEG) | (tilt < lo - TILT_TOLERANCE_DEG)
-    return np.where(extrap[:, None], valid, mask), extrap
+    below = (t_models <= t) & (model.tilt_next_deg[af] > t)
+    above = (t_models >= t) & (model.tilt_prev_deg[af] < t)
+    extrap = (tilt > model.tilt_hi_deg[af] + TILT_TOLERANCE_DEG) | (
+        tilt < model.tilt_lo_deg[af] - TILT_TOLERANCE_DEG
+    )
+    mask = valid & (below | above | extrap[:, None])
+    return mask, extrap
 
 
 def region_mask(

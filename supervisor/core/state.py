@@ -127,6 +127,7 @@ class PersonSnapshot:
     age_ns: I64  # (M,) age of the frame the person came from
     source_index: I64  # (M,)
     person_ids: tuple[str, ...]
+    person_source_ids: tuple[str, ...]  # the source of each person
     source_ids: tuple[str, ...]
     source_stale: npt.NDArray[np.bool_]  # (S,) required sources past timeout or invalid
     source_required: npt.NDArray[np.bool_]  # (S,)
@@ -240,6 +241,7 @@ class DetectionState:
             age_ns=age,
             source_index=src,
             person_ids=pids,
+            person_source_ids=tuple(self.sources[int(i)].id for i in src),
             source_ids=tuple(s.id for s in self.sources),
             source_stale=stale,
             source_required=np.array([s.required for s in self.sources], dtype=bool),
