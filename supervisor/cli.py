@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "play": ("replay.play", "republish a log's inputs onto zenoh"),
     "view": ("replay.view", "write or serve a rerun recording of a log"),
     "shim": ("supervisor.shim.cli", "the drone-side watchdog and command authenticator"),
+    "shard": ("supervisor.deploy.shard", "run the supervisor as one shard of a fleet"),
     "router": ("supervisor.deploy.router", "run a zenoh router in-process"),
     "acl": ("supervisor.deploy.acl", "generate zenoh access control from a fleet config"),
     "bench": ("supervisor.benchmarks", "benchmarks that print figures (core, e2e, ...)"),
