@@ -3,6 +3,7 @@ record, and the records lost counted against what the drones actually received."
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 from collections import Counter
@@ -11,6 +12,7 @@ import pytest
 import zenoh
 
 from supervisor.deploy.fleet_audit import fleet_audit
+from supervisor.deploy.fleet_audit import main as fleet_audit_main
 from tests.deploy.loopback import client, free_port, start_router, wait_for
 from tests.faults.rig import DroneSide, start_shard, write_fleet
 
@@ -52,6 +54,8 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
             p.stop()
         router.stop()
     report = fleet_audit([logs])
+    assert fleet_audit_main([str(logs), "--json", str(tmp_path / "fleet.json")]) in (0, 1)
+    assert json.loads((tmp_path / "fleet.json").read_text())["verdict"] == report["verdict"]
     by_sid = {s["supervisor_id"]: s for s in report["shards"]}
     killed = by_sid[victim]
     with side.lock:
