@@ -145,7 +145,8 @@ def test_rogue_limited_commands_are_dropped_by_the_router_and_refused_by_the_shi
                         _flood(rogue, attacks)
                 with side.lock:
                     delivered_via_router = side.logs["d1"].refused - refused_before
-                    raw_mid = len(side.logs["d1"].raw)
+                    attack_set = set(attacks)
+                    rogue_seen = sum(p in attack_set for p in side.logs["d1"].raw[raw_before:])
                 accepted_via_router = _rogue_accepted(side)
                 # bypassing the router: straight to the drone's listener
                 direct = client(f"tcp/127.0.0.1:{drone_port}")
@@ -164,12 +165,13 @@ def test_rogue_limited_commands_are_dropped_by_the_router_and_refused_by_the_shi
         router.stop()
     sent = 2 * len(attacks)
     print(
-        f"\nrogue: via router {sent} sent, {delivered_via_router} delivered, "
+        f"\nrogue: via router {sent} sent, {rogue_seen} delivered ({delivered_via_router} "
+        f"refused), "
         f"{accepted_via_router} accepted; bypassing the router {len(attacks)} sent, "
         f"{refused_direct} refused by the shim {reasons}; rogue commands accepted = "
         f"{accepted_total}"
     )
-    assert raw_mid - raw_before < 200  # legit traffic only (50 Hz for ~2 s), no rogue flood
+    assert rogue_seen == 0  # not one of the attack payloads reached the drone via the router
     assert delivered_via_router == 0
     assert accepted_total == 0
     assert refused_direct >= 0.9 * len(attacks)  # delivered directly, and refused
