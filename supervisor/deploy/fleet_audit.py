@@ -127,11 +127,18 @@ def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> d
     }
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m supervisor.deploy.fleet_audit")
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("logs", nargs="+", type=Path, help="shard log files or directories")
     parser.add_argument("--json", type=Path, help="write the fleet verdict here")
-    args = parser.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m supervisor.deploy.fleet_audit")
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
     rep = fleet_audit(args.logs)
     for s in rep["shards"]:
         state = "complete" if s["complete"] else f"TRUNCATED ({s['unreadable_bytes']} B lost)"

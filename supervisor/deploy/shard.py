@@ -1,6 +1,6 @@
-"""`python -m supervisor.deploy.shard`: the supervisor service as one shard of a fleet.
+"""`fleetsafe shard`: the supervisor service as one shard of a fleet.
 
-    python -m supervisor.deploy.shard --config fleet.toml --supervisor-id sup-2 \
+    fleetsafe shard --config fleet.toml --supervisor-id sup-2 \
         --connect tls/router:7447 --tls-ca ca.pem --user supervisor-sup-2 --password-file pw
 
 Every shard loads the same fleet config and is given its own `--supervisor-id`. It joins the
