@@ -89,6 +89,8 @@ def _apply_table(settings: ShimSettings, table: dict[str, Any], base: Path) -> N
             z.connect = list(value.get("connect", z.connect))
             z.listen = list(value.get("listen", z.listen))
             z.multicast_scouting = bool(value.get("multicast_scouting", z.multicast_scouting))
+            if "config_file" in value:
+                z.config_file = str((base / str(value["config_file"])).expanduser())
         elif name in ("key_files", "key_file"):
             paths = [value] if isinstance(value, str) else list(value)
             settings.key_files = [str((base / p).expanduser()) for p in paths]
@@ -138,6 +140,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--connect", action="append", help="zenoh endpoint to connect to; repeatable")
     a("--listen", action="append", help="zenoh endpoint to listen on; repeatable")
     a("--no-multicast-scouting", action="store_true", default=None)
+    a("--zenoh-config", help="zenoh JSON5 file to start from (TLS, user/password, lease)")
     a("-v", "--verbose", action="count", default=0)
 
 
@@ -162,5 +165,7 @@ def from_args(args: argparse.Namespace) -> ShimSettings:
         z.listen = list(args.listen)
     if args.no_multicast_scouting:
         z.multicast_scouting = False
+    if getattr(args, "zenoh_config", None):
+        z.config_file = args.zenoh_config
     settings.validate()
     return settings

@@ -38,9 +38,12 @@ class ZenohSettings:
     connect: list[str] = field(default_factory=list)
     listen: list[str] = field(default_factory=list)
     multicast_scouting: bool = True
+    # A zenoh JSON5 file to start from (TLS certificates, user/password, lease): how the shim
+    # joins a secured router as its `drone-<id>` principal. The settings above are laid over it.
+    config_file: str | None = None
 
     def config(self) -> zenoh.Config:
-        conf = zenoh.Config()
+        conf = zenoh.Config.from_file(self.config_file) if self.config_file else zenoh.Config()
         conf.insert_json5("mode", json.dumps(self.mode))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
         if self.connect:
