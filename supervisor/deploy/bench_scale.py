@@ -106,7 +106,7 @@ def trial(shards: int, drones: int, args: argparse.Namespace, tmp: Path) -> dict
         router.wait_for("ready", time.monotonic() + 20)
         ids = [f"s{i + 1}" for i in range(shards)]
         for sid in ids:
-            cmd = ["-m", "supervisor.deploy.shard", "--config", str(path), "--supervisor-id",
+            cmd = ["-m", "supervisor.cli", "shard", "--config", str(path), "--supervisor-id",
                    sid, "--connect", endpoint, "--subscribe", args.subscribe]  # fmt: skip
             children.append(_Child(cmd, tmp / f"{sid}.log"))
         deadline = time.monotonic() + 60 + drones / 100

@@ -72,7 +72,8 @@ def drone_key(tmp: Path, drone: str) -> bytes:
 def start_shard(tmp: Path, fleet: Path, sid: str, endpoint: str, *extra: str) -> Proc:
     args = [
         "-m",
-        "supervisor.deploy.shard",
+        "supervisor.cli",
+        "shard",
         "--config",
         str(fleet),
         "--supervisor-id",
