@@ -4,11 +4,15 @@ Baselines: mcap's `make_reader(...).iter_messages()` (raw records) and
 `iter_decoded_messages()` with `mcap_protobuf`'s decoder (what any consumer of the log pays to
 look at the values). The audit reads, hash-checks, decodes, rebuilds the state, re-decides every
 batch and runs every check. Rates are decisions per second of wall time; best of `--repeat`.
+The audit verifies the hash chain in a second (spawned) process by default: it is also run
+single-process, and its CPU time (this process plus the reaped child, startup included) is
+set against the baselines' CPU time, so the parallel win cannot hide extra work.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -16,8 +20,14 @@ from pathlib import Path
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from replay.audit.run import audit_logs
+from replay.audit.run import AuditOptions, audit_logs
 from replay.scenario import ScenarioSpec, record_scenario
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and of its children that have been waited for."""
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + c.ru_utime + c.ru_stime
 
 
 def _plain(path: Path, decoded: bool) -> tuple[float, int]:
@@ -34,10 +44,17 @@ def _plain(path: Path, decoded: bool) -> tuple[float, int]:
     return time.perf_counter() - t0, n
 
 
-def _audit(path: Path) -> tuple[float, int]:
+def _audit(path: Path, chain_process: bool) -> tuple[float, int]:
     t0 = time.perf_counter()
-    rep = audit_logs([path]).report
+    rep = audit_logs([path], AuditOptions(chain_process=chain_process)).report
     return time.perf_counter() - t0, int(rep["command_compliance"]["decisions"])
+
+
+def _timed(fn: object, *args: object) -> tuple[float, float, int]:
+    """(wall s, CPU s, decisions) of one call."""
+    c0 = _cpu()
+    wall, n = fn(*args)  # type: ignore[operator]
+    return wall, _cpu() - c0, n
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,23 +71,39 @@ def run(args: argparse.Namespace) -> int:
             spec = ScenarioSpec(n_drones=args.drones)
             path = record_scenario(Path(tmp), spec, args.seconds, 1_765_500_000_000_000_000)
         audit_logs([path])  # warm: the cap model precompute is shared by repeats
-        best = {"raw": 1e9, "decoded": 1e9, "audit": 1e9}
+        runs = {
+            "raw": (_plain, False),
+            "decoded": (_plain, True),
+            "audit": (_audit, True),
+            "audit1": (_audit, False),
+        }
+        best = {k: 1e9 for k in runs}
+        cpu = {k: 1e9 for k in runs}
         n = 0
         for _ in range(args.repeat):
-            t, n = _plain(path, False)
-            best["raw"] = min(best["raw"], t)
-            t, _ = _plain(path, True)
-            best["decoded"] = min(best["decoded"], t)
-            t, n_audit = _audit(path)
-            best["audit"] = min(best["audit"], t)
-            assert n_audit == n
+            for k, (fn, arg) in runs.items():
+                wall, used, got = _timed(fn, path, arg)
+                best[k] = min(best[k], wall)
+                cpu[k] = min(cpu[k], used)
+                if k == "raw":
+                    n = got
+                assert got == n
         size = path.stat().st_size
     rate = {k: n / v for k, v in best.items()}
+    crate = {k: n / v for k, v in cpu.items()}
     what = str(args.log) if args.log else f"{args.drones} drones, {args.seconds:g} s at 50 Hz"
     print(f"log: {n} decisions, {size / 1e6:.2f} MB ({what})")
     print(f"  mcap iter_messages (raw):          {rate['raw']:10.0f} decisions/s")
     print(f"  mcap iter_decoded_messages:        {rate['decoded']:10.0f} decisions/s")
-    print(f"  fleetsafe audit (full):            {rate['audit']:10.0f} decisions/s")
-    print(f"  audit / raw iteration:     {rate['audit'] / rate['raw']:.2f}")
-    print(f"  audit / decoded iteration: {rate['audit'] / rate['decoded']:.2f}  (target >= 0.5)")
+    print(f"  fleetsafe audit (full, chain in a 2nd process): {rate['audit']:10.0f} decisions/s")
+    print(f"  fleetsafe audit (full, one process):            {rate['audit1']:10.0f} decisions/s")
+    for k, what in (("audit", "2 processes"), ("audit1", "1 process")):
+        print(
+            f"  audit ({what}) / raw iteration:     wall {rate[k] / rate['raw']:.2f}"
+            f"  CPU {crate[k] / crate['raw']:.2f}"
+        )
+        print(
+            f"  audit ({what}) / decoded iteration: wall {rate[k] / rate['decoded']:.2f}"
+            f"  CPU {crate[k] / crate['decoded']:.2f}  (target >= 0.5)"
+        )
     return 0

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from replay.audit.chain_check import ChainVerifier
+from replay.audit.chain_proc import ChainJob
 from replay.audit.compliance import CommandCompliance, StateCompliance
 from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
@@ -33,6 +33,7 @@ class AuditOptions:
     key: bytes | None = None
     response_time_s: float | None = None  # default: policy latency + v_max / a_max
     state_tolerance_mps: float = 0.05
+    chain_process: bool = False  # verify the hash chain in a second (spawned) process
 
 
 @dataclass
@@ -47,7 +48,6 @@ class AuditResult:
 @dataclass
 class _Auditor:
     options: AuditOptions
-    chain: ChainVerifier
     command: CommandCompliance = field(default_factory=CommandCompliance)
     episodes: StaleEpisodes = field(default_factory=StaleEpisodes)
     series: Series = field(default_factory=Series)
@@ -60,10 +60,10 @@ class _Auditor:
     session: Any = None
 
     def on_file(self, path: Path, reader: LogReader) -> None:
-        self.chain.start_file(path.name)
+        return None
 
     def on_message(self, msg: LogMessage, decoded: Any) -> None:
-        self.chain.feed(msg, decoded)
+        return None  # the chain is verified by a ChainJob over the same files
 
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
@@ -196,8 +196,10 @@ def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
 
 def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditResult:
     options = options or AuditOptions()
-    a = _Auditor(options, ChainVerifier(options.key))
+    job = ChainJob(list(paths), options.key, in_process=not options.chain_process)
+    a = _Auditor(options)
     LogReplay(paths).run(a)
+    chain = job.result()
     s = a.session
     rep: dict[str, Any] = {
         "files": a.files,
@@ -216,7 +218,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         "gaps": a.gaps.result() if a.gaps else {},
         "stale_inputs": a.episodes.result(),
         "exposure": a.exposure.result() if a.exposure else {},
-        "hash_chain": a.chain.verdict(),
+        "hash_chain": chain.verdict(),
         "errors": a.errors,
     }
     verdict, reasons = _verdict(a, rep)

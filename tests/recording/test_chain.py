@@ -80,3 +80,15 @@ def test_an_edited_profile_attachment_fails_the_audit(tmp_path: Path) -> None:
     result = audit_logs([out])
     assert result.verdict == "FAIL"
     assert any("does not match its sha256" in e for e in result.report["errors"])
+
+
+@pytest.mark.parametrize("change", ["none", "edit"])
+def test_chain_in_a_second_process_gives_the_same_verdict(tmp_path: Path, change: str) -> None:
+    out = SCENARIO
+    if change == "edit":
+        out = tmp_path / "edit.mcap"
+        rewrite(SCENARIO, out, _edit_pose(topic_index(SCENARIO, "/drone/d01/pose", 120)))
+    inline = audit_logs([out]).report["hash_chain"]
+    spawned = audit_logs([out], AuditOptions(chain_process=True)).report["hash_chain"]
+    assert spawned == inline
+    assert spawned["ok"] is (change == "none")
