@@ -3,7 +3,7 @@
     python tests/faults/fuzz_publisher.py --connect EP --per-key 10000 --rounds 5 --seed 1
 
 Prints `ready`; then for each line `go` on stdin publishes the next round's payloads (about
-5,000 payloads/s over all keys) and prints `done <payloads>`; exits at end of input.
+2,500 payloads/s over all keys) and prints `done <payloads>`; exits at end of input.
 """
 
 from __future__ import annotations
@@ -36,15 +36,18 @@ def main() -> int:
     per_round = args.per_key // args.rounds
     with zenoh.open(conf) as session:
         pubs = [session.declare_publisher(k) for k in FUZZ_KEYS]
+        rounds = [  # generated up front: no payload is built while the others are measured
+            [[fuzz(k, rng) for k in FUZZ_KEYS] for _ in range(per_round)]
+            for _ in range(args.rounds)
+        ]
         print("ready", flush=True)
-        for _ in range(args.rounds):
+        for batch in rounds:
             if sys.stdin.readline().strip() != "go":
                 break
-            batch = [[fuzz(k, rng) for k in FUZZ_KEYS] for _ in range(per_round)]
             for i, payloads in enumerate(batch):
                 for pub, payload in zip(pubs, payloads, strict=True):
                     pub.put(payload)
-                if i % 10 == 9:
+                if i % 5 == 4:
                     time.sleep(0.01)
             print(f"done {per_round * len(pubs)}", flush=True)
         for pub in pubs:
