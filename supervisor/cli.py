@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "profiles": ("profiles.listing", "list the shipped airframe profiles and policies"),
     "profile": ("profiles.bench.cli", "build a profile from bench trials, or synthesize trials"),
     "audit": ("replay.audit.cli", "certification audit of MCAP compliance logs"),
+    "fleet-audit": ("supervisor.deploy.fleet_audit", "audit several shards' logs as one fleet"),
     "replay": ("replay.rerun_core", "re-run a log's inputs through the core and diff decisions"),
     "play": ("replay.play", "republish a log's inputs onto zenoh"),
     "view": ("replay.view", "write or serve a rerun recording of a log"),
