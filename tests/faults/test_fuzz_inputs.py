@@ -4,8 +4,9 @@ and the other drones' command-to-limited-command latency stays within its normal
 The fuzz comes from its own process (`fuzz_publisher.py`), in rounds alternating with normal
 windows, so that load from elsewhere on the machine falls on both alike. "Within its normal
 p99": the share of the other drones' commands answered later than the normal windows' p99 stays
-near the 1 % it is by definition without fuzz (at most 5 % on a shared, loaded 2-core machine;
-the codec bug below took the others to half their rate).
+near the 1 % it is by definition without fuzz (2.7–4.3 % measured on this shared 2-core
+machine, the fuzzer and router included; at most 8 % allowed; a systematic delay puts tens of
+per cent there, and the codec bug below took the others to half their rate).
 """
 
 from __future__ import annotations
@@ -104,7 +105,7 @@ def test_fuzzed_inputs_crash_nothing_and_delay_no_one(tmp_path: Path):
     assert len(fuzzed) > 0.8 * 50 * len(SERVED) * fuzz_s  # the others kept being served
     # by definition 1 % of normal commands exceed the normal p99; allow noise of a shared
     # 2-core machine on top, not a systematic delay
-    assert late <= 0.05
+    assert late <= 0.08
 
 
 def test_deeply_nested_json_is_refused_as_a_wire_error():
