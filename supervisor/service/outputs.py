@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from json.encoder import encode_basestring  # what json.dumps(str, ensure_ascii=False) returns
 
 import numpy as np
 
@@ -31,16 +32,18 @@ IS_STOP = np.array([Binding(c).hovers for c in range(max(Binding) + 1)], dtype=b
 _LABELS = {int(b): b.label for b in Binding}
 CAPS_CHANGE = 0.02  # a cap change worth a caps message before the keepalive: 2 % ...
 CAPS_CHANGE_MIN_MPS = 0.01  # ... and at least 1 cm/s
+# json.dumps(body, separators=(",", ":"), allow_nan=False) without building an encoder per call
+_CAPS_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
 
 def _unsigned_limited(
     drone_json: str, sid_json: str, seq: int, now: int, cmd_stamp: int,
-    vel: tuple[float, float, float], yaw: float, cap: float, binding: str, reason: str,
+    vel: Sequence[float], yaw: float, cap: float, binding: str, reason: str,
 ) -> bytes:  # fmt: skip
     """The unsigned limited command, keys sorted like the envelope's canonical form."""
     return (
         f'{{"binding":"{binding}","cap_mps":{cap!r},"cmd_stamp_ns":{cmd_stamp},'
-        f'"drone_id":{drone_json},"reason":{json.dumps(reason, ensure_ascii=False)},"seq":{seq},'
+        f'"drone_id":{drone_json},"reason":{encode_basestring(reason)},"seq":{seq},'
         f'"stamp_ns":{now},"supervisor_id":{sid_json},'
         f'"velocity_mps":[{vel[0]!r},{vel[1]!r},{vel[2]!r}],"yaw_rate_rps":{yaw!r}}}'
     ).encode()
@@ -77,12 +80,11 @@ class Outputs:
         self.published_caps = 0
 
     def _limited(self, batch: DecisionBatch, k: int, i: int) -> None:
-        v = batch.limited_velocity_mps[k]
-        vel = (float(v[0]), float(v[1]), float(v[2]))
+        vel: list[float] = batch.limited_velocity_mps[k].tolist()
         yaw = float(batch.limited_yaw_rate_rps[k])
         self.published_limited += 1
         if self.ros[i]:
-            self.limited[i](ros2.encode_limited_twist(vel, yaw))
+            self.limited[i](ros2.encode_limited_twist((vel[0], vel[1], vel[2]), yaw))
             return
         self.seq_limited += 1
         cmd_stamp = int(batch.command_stamp_ns[k])
@@ -102,7 +104,7 @@ class Outputs:
                 "seq": self.seq_limited,
                 "stamp_ns": batch.now_ns,
                 "cmd_stamp_ns": cmd_stamp,
-                "velocity_mps": list(vel),
+                "velocity_mps": vel,
                 "yaw_rate_rps": yaw,
                 "cap_mps": cap,
                 "binding": binding,
@@ -116,7 +118,7 @@ class Outputs:
         body = caps_body(batch, k, self.supervisor_id, self.seq_caps)
         key = self.keys[i]
         if key is None:
-            payload = json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
+            payload = _CAPS_JSON(body).encode()
         else:
             payload = envelope.seal(body, key, envelope.KIND_CAPS)
         self.caps[i](payload)

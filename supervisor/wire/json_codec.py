@@ -21,11 +21,27 @@ def _reject_constant(name: str) -> float:
     raise WireError("payload", f"non-finite number {name} is not JSON")
 
 
+# One decoder for every payload: `json.loads(..., parse_constant=...)` builds a new one per call
+# and sniffs the encoding, about 3 of its 4.5 µs for a command.
+_DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+
+
+def _loads(payload: bytes) -> Any:
+    """`json.loads(payload, parse_constant=_reject_constant)`, same results and errors.
+
+    A payload opening with `{` and a non-NUL byte is UTF-8 by `json.detect_encoding`'s rules
+    (no BOM, not UTF-16/32), so it is decoded as such without sniffing; anything else takes
+    `json.loads` itself."""
+    if payload[:1] == b"{" and payload[1:2] != b"\x00":
+        return _DECODER.decode(payload.decode("utf-8", "surrogatepass"))
+    return json.loads(payload, parse_constant=_reject_constant)
+
+
 def parse_object(payload: bytes) -> dict[str, Any]:
     if len(payload) > limits.MAX_PAYLOAD_BYTES:
         raise WireError("payload", f"{len(payload)} bytes exceeds {limits.MAX_PAYLOAD_BYTES}")
     try:
-        obj = json.loads(payload, parse_constant=_reject_constant)
+        obj = _loads(payload)
     except WireError:
         raise
     except (ValueError, UnicodeDecodeError) as exc:

@@ -2,6 +2,8 @@ import json
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from supervisor.wire import json_codec, keys
 from supervisor.wire.errors import WireError
@@ -105,3 +107,34 @@ def test_keys() -> None:
 def test_deeply_nested_payload_is_a_wire_error() -> None:
     with pytest.raises(WireError, match="nested too deeply"):
         json_codec.decode_command(b"[" * 100_000 + b"]" * 100_000, "d", NOW)
+
+
+def _outcome(fn: object, payload: bytes) -> object:
+    try:
+        return ("ok", fn(payload))  # type: ignore[operator]
+    except WireError as e:
+        return ("refused", str(e))
+    except (ValueError, UnicodeDecodeError, RecursionError) as e:
+        return ("error", type(e).__name__, str(e))
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    payload=st.one_of(
+        st.binary(max_size=64),
+        st.builds(lambda b: b"{" + b, st.binary(max_size=64)),
+        st.builds(
+            lambda s, enc: s.encode(enc, "surrogatepass"),
+            st.text(max_size=32).map(lambda t: '{"a":' + json.dumps(t) + "}"),
+            st.sampled_from(["utf-8", "utf-16", "utf-16-le", "utf-32", "utf-8-sig"]),
+        ),
+        st.sampled_from([b'{"x":NaN}', b'{"x":-Infinity}', b'{"x":1} x', b"{", b'{"a":1}  ']),
+    )
+)
+def test_fast_loads_equals_json_loads(payload: bytes) -> None:
+    """The decoder fast path gives what json.loads gives: values, and the same errors."""
+
+    def reference(p: bytes) -> object:
+        return json.loads(p, parse_constant=json_codec._reject_constant)
+
+    assert _outcome(json_codec._loads, payload) == _outcome(reference, payload)

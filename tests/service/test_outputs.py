@@ -7,15 +7,18 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from profiles import loading
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
+from supervisor.core.reasons import Binding
 from supervisor.core.state import DetectionState, FleetState, Source
 from supervisor.service.caps_body import caps_body
-from supervisor.service.outputs import _unsigned_limited
+from supervisor.service.outputs import _CAPS_JSON, _unsigned_limited
 from supervisor.shim import envelope
 
 NOW = 10**18
@@ -85,3 +88,56 @@ def test_unsigned_limited_is_the_envelope_canonical_form(batch: DecisionBatch) -
     opened = envelope.open_envelope(ours, None, "a")
     assert isinstance(opened, envelope.LimitedCommand) and opened.seq == 3
     assert np.isclose(math.hypot(*opened.velocity_mps), min(batch.cap_mps[k], math.hypot(6, 1)))
+
+
+_floats = st.floats(allow_nan=False, allow_infinity=False) | st.sampled_from([0.0, -0.0, 5e-324])
+_ids = st.from_regex(r"\A[A-Za-z0-9_\-.]{1,64}\Z")
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    drone=_ids,
+    sid=_ids,
+    seq=st.integers(0, 2**63),
+    stamps=st.tuples(st.integers(0, 2**63), st.integers(0, 2**63)),
+    vel=st.tuples(_floats, _floats, _floats),
+    yaw=_floats,
+    cap=_floats,
+    binding=st.sampled_from([b.label for b in Binding]),
+    reason=st.text(),
+)
+def test_unsigned_limited_equals_the_canonical_form_over_random_inputs(
+    drone: str,
+    sid: str,
+    seq: int,
+    stamps: tuple[int, int],
+    vel: tuple[float, float, float],
+    yaw: float,
+    cap: float,
+    binding: str,
+    reason: str,
+) -> None:
+    """The template encoder against `envelope.seal` (json.dumps, sorted, ensure_ascii=False)."""
+    fields = {
+        "drone_id": drone,
+        "supervisor_id": sid,
+        "seq": seq,
+        "stamp_ns": stamps[0],
+        "cmd_stamp_ns": stamps[1],
+        "velocity_mps": list(vel),
+        "yaw_rate_rps": yaw,
+        "cap_mps": cap,
+        "binding": binding,
+        "reason": reason,
+    }
+    ours = _unsigned_limited(
+        json.dumps(drone), json.dumps(sid), seq, stamps[0], stamps[1], list(vel), yaw, cap,
+        binding, reason,
+    )  # fmt: skip
+    assert ours == envelope.seal(fields, None)
+
+
+def test_caps_encoder_equals_json_dumps(batch: DecisionBatch) -> None:
+    for k in range(len(batch)):
+        body = caps_body(batch, k, "sup", 7)
+        assert _CAPS_JSON(body) == json.dumps(body, separators=(",", ":"), allow_nan=False)
