@@ -43,6 +43,14 @@ class Ingest:
             if d.codec == "ros2" and d.ros_namespace:
                 self.ros_routes[keys.ros_odom(d.ros_namespace)] = d.id
                 self.ros_routes[keys.ros_cmd_vel(d.ros_namespace)] = d.id
+        # a configured JSON drone's keys -> its id, so an input needs no key parsing (ROS
+        # routes keep precedence, as before)
+        self.json_routes = {
+            k: d
+            for d in self.json_drones
+            for k in (keys.pose(d), keys.cmd_vel(d))
+            if k not in self.ros_routes
+        }
         self.accepted = {"pose": 0, "cmd_vel": 0, "detections": 0}
         self.max_sources = len(config.sources) + MAX_UNCONFIGURED_SOURCES
         self.errors = 0  # inputs whose decoding raised something other than WireError
@@ -71,8 +79,11 @@ class Ingest:
         self.sink.on_input("rejected", key, now, Rejected(key, drone, src, f"{kind}: {e}"))
 
     def _drone_input(self, kind: str, key: str, payload: bytes, recv_ns: int) -> int | None:
-        ros_id = self.ros_routes.get(key)
-        drone_id = ros_id if ros_id is not None else keys.drone_id_of(key)
+        ros_id = None
+        drone_id = self.json_routes.get(key)
+        if drone_id is None:
+            ros_id = self.ros_routes.get(key)
+            drone_id = ros_id if ros_id is not None else keys.drone_id_of(key)
         if drone_id is None or drone_id not in self.fleet.index:
             self._refuse(kind, key, drone_id, None, WireError("key", "unknown drone"), recv_ns)
             return None
