@@ -91,6 +91,7 @@ class CapModel:
             if z.overrides is not None:
                 variants.append(self._variant(policy.with_overrides(z.overrides), zi))
         self.variants = tuple(variants)
+        self.variant_zone_index = np.array([v.zone_index for v in variants], dtype=np.int64)
         # zone index -> variant index (or -1 when the zone only limits speed)
         self.zone_variant = np.full(len(policy.zones), -1, dtype=np.int64)
         for vi, v in enumerate(self.variants):

@@ -16,6 +16,8 @@ from supervisor.core.reasons import Binding, flag_labels
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+# code -> member, without `Binding(code)` (an enum call costs ~1.5 µs per reason)
+_BINDING_OF = {int(b): b for b in Binding}
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,7 @@ class DecisionBatch:
         return len(self.drone_ids)
 
     def reason(self, i: int) -> str:
-        b = Binding(int(self.binding[i]))
+        b = _BINDING_OF[int(self.binding[i])]
         cap = float(self.cap_mps[i])
         if b == Binding.PLATFORM:
             return f"platform max speed {cap:.2f} m/s"

@@ -164,7 +164,7 @@ def decide(
         extra_flags = np.where(take, fl, extra_flags)
     flags |= extra_flags
     flags[orient_extrap] |= _F_ORIENTATION_EXTRAPOLATED
-    override_zone = np.array([v.zone_index for v in model.variants], dtype=np.int64)[vbest]
+    override_zone = model.variant_zone_index[vbest]
     zone_idx = np.where(zone_idx >= 0, zone_idx, override_zone)
 
     # ---- fuse, bind, and let every stale or invalid input force the conservative answer

@@ -19,7 +19,7 @@ def tilt_deg(quat_wxyz: F64) -> F64:
     with np.errstate(invalid="ignore", divide="ignore"):
         c = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2) / n2
     c = np.where(n2 > 1e-12, c, np.nan)
-    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+    return np.degrees(np.arccos(np.minimum(np.maximum(c, -1.0), 1.0)))  # np.clip, cheaper
 
 
 def points_in_polygon(xy: F64, polygon_xy: F64) -> Bool:

@@ -31,7 +31,7 @@ def person_distances_m(
     p = fleet.position_m
     dxy = p[:, None, :2] - persons.position_m[None, :, :2]
     z = p[:, 2:3]
-    dz = z - np.clip(z, 0.0, h[None, :])
+    dz = z - np.minimum(np.maximum(z, 0.0), h[None, :])  # np.clip, without its ~3 µs wrapper
     d = np.sqrt(np.einsum("nmk,nmk->nm", dxy, dxy) + dz * dz)
     d = d - persons.sigma_m[None, :] - walk[None, :] - model.radius_m[fleet.airframe_index][:, None]
     j = np.argmin(d, axis=1)
