@@ -52,7 +52,7 @@ FIELDS = (
     "zone_id",
     "stale_source_id",
 )
-_LOGGED = operator.attrgetter(*FIELDS)
+LOGGED_FIELDS = operator.attrgetter(*FIELDS)  # a logged Decision's FIELDS as a tuple
 
 
 class Recomputed:
@@ -120,7 +120,7 @@ def decision_diff(
     `with_reason` also compares the reason text (replay; the audit compares its inputs)."""
     if i >= rec.n:
         return {"row": (i, rec.n)}
-    old, new = _LOGGED(logged), rec.rows()[i]
+    old, new = LOGGED_FIELDS(logged), rec.rows()[i]
     out: dict[str, tuple[Any, Any]] = {}
     if old != new:  # NaN != NaN: look field by field
         out = {n: (a, b) for n, a, b in zip(FIELDS, old, new, strict=True) if not _same(a, b)}

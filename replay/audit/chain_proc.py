@@ -5,7 +5,8 @@ bytes, so `ChainJob` reads the files again in a `spawn`ed child (a fresh interpr
 forked threads or locks) with the same truncation-tolerant reader and feeds every record to
 `ChainVerifier`, decoding only the records the chain reads (Session, Checkpoint). The
 parent keeps deciding meanwhile and collects the verifier at the end. Without a usable
-child process (or with `in_process=True`) the same function runs inline.
+child process the same function runs inline (`AuditOptions.chain_process=False`, the
+default, feeds the verifier from the audit's own pass instead).
 """
 
 from __future__ import annotations
@@ -41,12 +42,10 @@ def verify_files(paths: list[str], key: bytes | None) -> ChainVerifier:
 class ChainJob:
     """`result()` is the verifier after every file; started at construction."""
 
-    def __init__(self, paths: list[Path], key: bytes | None, in_process: bool = False) -> None:
+    def __init__(self, paths: list[Path], key: bytes | None) -> None:
         self._args = ([str(p) for p in paths], key)
         self._pool: ProcessPoolExecutor | None = None
         self._future: Future[ChainVerifier] | None = None
-        if in_process:
-            return
         try:
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)

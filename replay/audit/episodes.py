@@ -32,6 +32,7 @@ class Episode:
     decisions: int = 0
     handled: bool = True
     detail: str = ""
+    opened: int = 0  # the order episodes were opened in (ties in start_ns keep it)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -71,20 +72,27 @@ def _handled(kind: str, d: Any) -> bool:
 @dataclass
 class StaleEpisodes:
     episodes: list[Episode] = field(default_factory=list)
-    _open: dict[tuple[str, str], Episode] = field(default_factory=dict)
+    _open: dict[str, dict[str, Episode]] = field(default_factory=dict)  # drone -> kind -> open
+    _opened: int = 0
 
     def feed(self, d: Any) -> None:
         now = _kinds(d)
-        if not now and not self._open:
+        drone = d.drone_id
+        mine = self._open.get(drone)
+        if not now and not mine:
             return
-        for key in [k for k in self._open if k[0] == d.drone_id and k[1] not in now]:
-            ep = self._open.pop(key)
+        if mine is None:
+            mine = self._open[drone] = {}
+        for kind in [k for k in mine if k not in now]:
+            ep = mine.pop(kind)
             ep.end_ns = d.stamp_ns
             self.episodes.append(ep)
         for kind in now:
-            ep = self._open.setdefault(
-                (d.drone_id, kind), Episode(d.drone_id, kind, d.stamp_ns, d.stamp_ns)
-            )
+            hit = mine.get(kind)
+            if hit is None:
+                hit = mine[kind] = Episode(drone, kind, d.stamp_ns, d.stamp_ns, opened=self._opened)
+                self._opened += 1
+            ep = hit
             ep.decisions += 1
             ep.end_ns = d.stamp_ns
             if not _handled(kind, d):
@@ -92,7 +100,10 @@ class StaleEpisodes:
                 ep.detail = d.reason
 
     def result(self) -> dict[str, Any]:
-        eps = sorted([*self.episodes, *self._open.values()], key=lambda e: e.start_ns)
+        still = sorted(
+            (ep for mine in self._open.values() for ep in mine.values()), key=lambda e: e.opened
+        )
+        eps = sorted([*self.episodes, *still], key=lambda e: e.start_ns)
         return {
             "episodes": [e.as_dict() for e in eps],
             "count": len(eps),

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from replay.audit.chain_check import ChainVerifier
 from replay.audit.chain_proc import ChainJob
 from replay.audit.compliance import CommandCompliance, StateCompliance
 from replay.audit.episodes import StaleEpisodes
@@ -24,7 +25,7 @@ from replay.audit.series import Series
 from replay.decode import InputValue
 from replay.logsession import Core
 from replay.reader import LogMessage, LogReader, ReadReport
-from replay.recompute import LogReplay, Recomputed, decision_diff
+from replay.recompute import LOGGED_FIELDS, LogReplay, Recomputed, decision_diff
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -48,6 +49,7 @@ class AuditResult:
 @dataclass
 class _Auditor:
     options: AuditOptions
+    chain: ChainVerifier | None  # None: a ChainJob verifies the chain in a second process
     command: CommandCompliance = field(default_factory=CommandCompliance)
     episodes: StaleEpisodes = field(default_factory=StaleEpisodes)
     series: Series = field(default_factory=Series)
@@ -60,10 +62,12 @@ class _Auditor:
     session: Any = None
 
     def on_file(self, path: Path, reader: LogReader) -> None:
-        return None
+        if self.chain is not None:
+            self.chain.start_file(path.name)
 
     def on_message(self, msg: LogMessage, decoded: Any) -> None:
-        return None  # the chain is verified by a ChainJob over the same files
+        if self.chain is not None:
+            self.chain.feed(msg, decoded)
 
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
@@ -114,7 +118,11 @@ class _Auditor:
             self.gaps.feed(getattr(value, "drone_id", "?"), kind, recv_ns)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
-        diff = None if rec is None else decision_diff(logged, rec, logged.row)
+        diff = None
+        if rec is not None:
+            row = logged.row  # the common case, identical: one tuple comparison
+            same = row < rec.n and LOGGED_FIELDS(logged) == rec.rows()[row]
+            diff = {} if same else decision_diff(logged, rec, row)
         v = logged.limited_velocity_mps
         out = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
         self.command.feed(logged, rec, diff, out)
@@ -196,10 +204,11 @@ def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
 
 def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditResult:
     options = options or AuditOptions()
-    job = ChainJob(list(paths), options.key, in_process=not options.chain_process)
-    a = _Auditor(options)
+    job = ChainJob(list(paths), options.key) if options.chain_process else None
+    a = _Auditor(options, None if job else ChainVerifier(options.key))
     LogReplay(paths).run(a)
-    chain = job.result()
+    chain = job.result() if job else a.chain
+    assert chain is not None
     s = a.session
     rep: dict[str, Any] = {
         "files": a.files,
