@@ -208,11 +208,16 @@ class LogReplay:
                 visitor.on_file(Path(path), reader)
                 batch_seq = -1
                 rec: Recomputed | None = None
+                parse: dict[str, Any] = {}  # schema name -> its class's FromString, this file
                 for msg in reader.messages():
                     short = shorts.get(msg.schema)
                     if short is None:
                         short = shorts[msg.schema] = msg.schema.rsplit(".", 1)[-1]
-                    m = self.decoder.decode(msg.schema, msg.data, reader.schema_data)
+                    from_string = parse.get(msg.schema)
+                    if from_string is None:
+                        cls = self.decoder.message_class(msg.schema, reader.schema_data)
+                        from_string = parse[msg.schema] = cls.FromString
+                    m = from_string(msg.data)
                     visitor.on_message(msg, m)
                     if short == "Decision":
                         if self.redecide and core is not None and m.batch_seq != batch_seq:
