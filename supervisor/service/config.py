@@ -61,6 +61,9 @@ class ZenohConfig(Frozen):
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     multicast_scouting: bool = False
+    # A zenoh JSON5 file to start from: TLS certificates, user/password, a short lease, ACL
+    # identity. mode, listen, connect and multicast_scouting above are laid over it.
+    config_file: Path | None = None
 
 
 class RecordingConfig(BaseModel):

@@ -16,7 +16,7 @@ CDR = zenoh.Encoding.APPLICATION_CDR
 
 
 def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
-    conf = zenoh.Config()
+    conf = zenoh.Config.from_file(str(cfg.config_file)) if cfg.config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(cfg.mode))
     conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))

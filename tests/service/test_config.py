@@ -34,3 +34,25 @@ def test_bad_toml_names_file(tmp_path: Path) -> None:
     f.write_text("drones = [")
     with pytest.raises(ConfigError, match=r"x.toml: not valid TOML"):
         load_config(f)
+
+
+def test_zenoh_config_file_is_the_base_of_the_session(tmp_path: Path) -> None:
+    import json
+
+    from supervisor.service.zenoh_transport import zenoh_config
+
+    z = tmp_path / "sup.json5"
+    z.write_text(
+        "{ transport: { link: { tx: { lease: 1000 } },"
+        ' auth: { usrpwd: { user: "supervisor-sup-1", password: "pw" } } } }'
+    )
+    f = tmp_path / "fleet.toml"
+    f.write_text(
+        f'[zenoh]\nmode = "client"\nconnect = ["tcp/127.0.0.1:1"]\nlisten = []\n'
+        f'config_file = "{z}"\n'
+    )
+    conf = zenoh_config(load_config(f).zenoh)
+    assert json.loads(conf.get_json("transport/link/tx/lease")) == 1000
+    assert json.loads(conf.get_json("transport/auth/usrpwd/user")) == "supervisor-sup-1"
+    assert json.loads(conf.get_json("mode")) == "client"
+    assert json.loads(conf.get_json("connect/endpoints")) == ["tcp/127.0.0.1:1"]
