@@ -2,7 +2,7 @@
 
 Rules (see supervisor/recording/chain.py for the writer's side):
     h_0 = SHA-256("fleetsafe-chain-v1" | session_id | u32 file_seq | prev_file_final_hash)
-    h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | topic | u64 log_time | u32 len | data)
+    h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | u64 log_time | topic | u32 len | data)
 A checkpoint record states (record_count, h_count) for the records before it, and optionally
 an HMAC-SHA256 over them. Every checkpoint must match; the MCAP sequence numbers must count
 0, 1, 2, ... in file order.
