@@ -16,12 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
 import time
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import zenoh
@@ -36,6 +34,7 @@ from supervisor.deploy.sharded_transport import ShardedTransport, drone_resolver
 from supervisor.service import setup
 from supervisor.service.config import ConfigError, FleetConfig, load_config
 from supervisor.service.main import open_sink
+from supervisor.service.signals import stop_event_on_signals
 from supervisor.service.supervisor import Supervisor
 from supervisor.service.zenoh_transport import ZenohTransport
 
@@ -118,13 +117,7 @@ def run(args: argparse.Namespace) -> int:
     except (ConfigError, ProfileError, ValueError, OSError) as exc:
         print(f"fleetsafe shard: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_event_on_signals()
     clock = SystemClock()
 
     subs: list[ShardSubscriptions] = []

@@ -9,13 +9,13 @@ per-drone declared publishers as the supervisor, so the difference is the superv
 from __future__ import annotations
 
 import argparse
-import signal
 import threading
 from collections import deque
 
 import zenoh
 
 from supervisor.service.config import ZenohConfig
+from supervisor.service.signals import stop_event_on_signals
 from supervisor.service.zenoh_transport import zenoh_config
 from supervisor.wire import keys
 
@@ -24,9 +24,7 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--listen", required=True)
     args = p.parse_args()
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = stop_event_on_signals()
     inbox: deque[tuple[str, bytes]] = deque()
     ready = threading.Event()
     conf = zenoh_config(ZenohConfig(listen=(args.listen,)))

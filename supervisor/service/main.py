@@ -5,17 +5,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
-import signal
 import sys
-import threading
 from pathlib import Path
-from types import FrameType
 
 import zenoh
 
 from profiles.loading import ProfileError
 from supervisor.service import setup
 from supervisor.service.config import ConfigError, FleetConfig, load_config
+from supervisor.service.signals import stop_event_on_signals
 from supervisor.service.sink import DecisionSink, NullSink
 from supervisor.service.supervisor import Supervisor
 from supervisor.service.zenoh_transport import ZenohTransport
@@ -77,13 +75,7 @@ def run(args: argparse.Namespace) -> int:
     except (ConfigError, ProfileError, ValueError) as exc:
         print(f"fleetsafe run: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_event_on_signals()
     try:
         transport = ZenohTransport(config.zenoh)
     except zenoh.ZError as exc:
