@@ -32,6 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--tolerance-mps", type=float, default=0.05, help="state compliance speed tolerance"
     )
+    parser.add_argument(
+        "--chain-process",
+        action="store_true",
+        help="verify the hash chain in a second process (faster with a core to spare)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no terminal summary")
 
 
@@ -52,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         from supervisor.recording.config import read_key_file
 
         key = read_key_file(args.key_file)
-    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps)
+    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, args.chain_process)
     result = audit_logs(sorted(args.logs), opts)
     rep = _clean(result.report)
     if not args.quiet:

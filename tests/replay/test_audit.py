@@ -81,6 +81,13 @@ def test_scenario_passes_command_compliance_and_exit_zero(tmp_path: Path, capsys
         assert r["within_limit"] and r["output_force_n"] <= r["limit_n"] * (1 + 1e-9)
 
 
+def test_chain_process_flag_gives_the_same_verdict(tmp_path: Path) -> None:
+    one, two = tmp_path / "one.json", tmp_path / "two.json"
+    assert main(["audit", str(SCENARIO), "--quiet", "--json", str(one)]) == 0
+    assert main(["audit", str(SCENARIO), "--quiet", "--chain-process", "--json", str(two)]) == 0
+    assert json.loads(one.read_text()) == json.loads(two.read_text())
+
+
 def test_truncated_log_recovers_every_complete_chunk() -> None:
     data = SCENARIO.read_bytes()
     whole = LogReader(io.BytesIO(data))
