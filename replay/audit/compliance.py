@@ -24,10 +24,16 @@ class CommandCompliance:
 
     def feed(self, d: Any, rec: Recomputed | None, diff: dict[str, Any] | None, out: float) -> None:
         """`out`: |limited velocity| of the logged output."""
+        rec_cap = rec.cap_mps(d.row) if rec is not None and d.row < rec.n else None
+        self.feed_row(d, d.cap_mps, rec_cap, diff, out)
+
+    def feed_row(
+        self, d: Any, cap: float, rec_cap: float | None, diff: dict[str, Any] | None, out: float
+    ) -> None:
+        """`cap`: the logged cap; `rec_cap`: the recomputed one (None: not recomputed)."""
         self.decisions += 1
-        cap = d.cap_mps
-        if rec is not None and d.row < rec.n:
-            cap = min(cap, rec.cap_mps(d.row))  # the recomputed cap too
+        if rec_cap is not None:
+            cap = min(cap, rec_cap)  # the recomputed cap too
         if not out <= cap + OUTPUT_TOLERANCE_MPS:
             self.violations += 1
             if len(self.examples) < 10:
@@ -101,10 +107,13 @@ class StateCompliance:
     _windows: dict[str, _Window] = field(default_factory=dict)
 
     def on_decision(self, d: Any) -> None:
-        w = self._windows.get(d.drone_id)
+        self.on_cap(d.drone_id, d.stamp_ns, d.cap_mps)
+
+    def on_cap(self, drone_id: str, t_ns: int, cap_mps: float) -> None:
+        w = self._windows.get(drone_id)
         if w is None:
-            w = self._windows[d.drone_id] = _Window()
-        w.push(d.stamp_ns, d.cap_mps)
+            w = self._windows[drone_id] = _Window()
+        w.push(t_ns, cap_mps)
 
     def settled(self, drone_id: str, t_ns: int, cap_mps: float) -> bool:
         """No larger cap within the response time: the drone has had time to comply."""

@@ -118,23 +118,30 @@ class _Auditor:
             self.gaps.feed(getattr(value, "drone_id", "?"), kind, recv_ns)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
+        # every compared field read once (FIELDS order), and the checks fed from them
+        vals = LOGGED_FIELDS(logged)
+        drone, cap = vals[0], vals[1]
+        lx, ly, lz = vals[8], vals[9], vals[10]  # limited_velocity_mps
+        out = math.sqrt(lx * lx + ly * ly + lz * lz)
+        t_ns = logged.stamp_ns
         diff = None
+        rec_cap = None
         if rec is not None:
-            row = logged.row  # the common case, identical: one tuple comparison
-            same = row < rec.n and LOGGED_FIELDS(logged) == rec.rows()[row]
-            diff = {} if same else decision_diff(logged, rec, row)
-        v = logged.limited_velocity_mps
-        out = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
-        self.command.feed(logged, rec, diff, out)
+            row = logged.row
+            if row < rec.n:
+                new = rec.rows()[row]
+                rec_cap = float(new[1])
+                diff = {} if vals == new else decision_diff(logged, rec, row)
+            else:
+                diff = decision_diff(logged, rec, row)
+        self.command.feed_row(logged, cap, rec_cap, diff, out)
         self.episodes.feed(logged)
-        self.series.on_decision(logged, out)
+        self.series.on_row(drone, t_ns, cap, out, vals[17])  # nearest_distance_m
         if self.state is not None and self.exposure is not None and self.gaps is not None:
-            self.state.on_decision(logged)
-            settled = logged.binding == "force" and self.state.settled(
-                logged.drone_id, logged.stamp_ns, logged.cap_mps
-            )
+            self.state.on_cap(drone, t_ns, cap)
+            settled = logged.binding == "force" and self.state.settled(drone, t_ns, cap)
             self.exposure.feed(logged, settled, out)
-            self.gaps.feed(logged.drone_id, "decision", logged.stamp_ns)
+            self.gaps.feed(drone, "decision", t_ns)
 
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None

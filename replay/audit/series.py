@@ -37,15 +37,17 @@ class Series:
             self.persons.setdefault(p.id, []).append((p.position_m[0], p.position_m[1]))
 
     def on_decision(self, d: Any, output_mps: float) -> None:
-        drone = d.drone_id
+        self.on_row(d.drone_id, d.stamp_ns, d.cap_mps, output_mps, d.nearest_distance_m)
+
+    def on_row(self, drone: str, t_ns: int, cap: float, output_mps: float, dist: float) -> None:
         s = self.drones.get(drone)
         if s is None:
             s = self.drones[drone] = DroneSeries()
         x, y, v = self.latest_pose.get(drone, _NO_POSE)
-        s.t_ns.append(d.stamp_ns)
+        s.t_ns.append(t_ns)
         s.speed_mps.append(v)
-        s.cap_mps.append(d.cap_mps)
+        s.cap_mps.append(cap)
         s.output_mps.append(output_mps)
-        s.distance_m.append(d.nearest_distance_m)
+        s.distance_m.append(dist)
         s.x_m.append(x)
         s.y_m.append(y)
