@@ -145,7 +145,7 @@ def _describe(err: dict[str, Any]) -> tuple[str, str]:
         msg = m.group(2)
     field = _dotted(loc) or "(top level)"
     if err["type"] == "extra_forbidden":
-        msg = "unknown field (a typo? fields are listed in docs/notes/profiles.md)"
+        msg = "unknown field (a typo? fields are listed in docs/profiles.md)"
     elif err["type"] == "missing":
         msg = "required field is missing"
     elif (

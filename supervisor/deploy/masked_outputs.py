@@ -4,7 +4,7 @@ The service publishes through `Supervisor.outputs` and tells its recorder the ro
 published: those `serve` was given plus those `watchdog` returns. Wrapped here, `serve` answers
 only served rows and `watchdog` reports only served rows, so a shard's log records what the
 shard published (`ShardedTransport` already keeps the other rows' messages off the wire). The
-clean form of this is in the service itself; see docs/notes/deploy.md, "Integration".
+clean form of this is in the service itself; see docs/deploy.md, "Integration".
 """
 
 from __future__ import annotations

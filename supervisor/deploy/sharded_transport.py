@@ -5,7 +5,7 @@ message: a drone's inputs (pose, command) reach the service only while this shar
 its outputs (limited command, caps) leave only then; detections and everything that is not a
 drone's always pass. The service needs no change to run as a shard this way.
 
-What this cannot do from outside the service (see docs/notes/deploy.md, "Integration"): the
+What this cannot do from outside the service (see docs/deploy.md, "Integration"): the
 service still decides for, and tells its recorder it published, rows whose outputs were dropped
 here (hovers for drones handed to another shard), so a shard log over-reports such hovers. The
 in-service hook, masking rows with `served_mask(now_ns)` before publishing, removes both.

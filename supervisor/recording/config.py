@@ -13,7 +13,7 @@ MIN_KEY_BYTES = 16
 
 
 class RecorderConfig(BaseModel):
-    """Field meanings: docs/notes/recording.md ("Recorder config")."""
+    """Field meanings: docs/recording.md ("Recorder config")."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 

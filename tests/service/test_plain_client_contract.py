@@ -1,4 +1,4 @@
-"""A client that knows only the documented wire contract (docs/notes/service.md).
+"""A client that knows only the documented wire contract (docs/service.md).
 
 Imports nothing from fleetsafe: it writes a fleet config, starts `python -m supervisor.cli run`
 as any operator would, and flies one drone with plain zenoh and JSON.
