@@ -27,7 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p.set_defaults(_bench_module=mod_name)
         try:
             importlib.import_module(mod_name).add_arguments(p)
-        except ModuleNotFoundError:
+        except ModuleNotFoundError as exc:
+            if exc.name != mod_name:  # a real missing dependency inside the module: say so
+                raise
             p.set_defaults(_bench_missing=True)
 
 
