@@ -14,7 +14,7 @@ import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from replay.decode import InputValue, SchemaDecoder, to_input
 from replay.logsession import Core, build_core
@@ -131,24 +131,30 @@ def decision_diff(
     return out
 
 
-class Visitor(Protocol):
-    def on_file(self, path: Path, reader: LogReader) -> None: ...
-    def on_message(self, msg: LogMessage, decoded: Any) -> None: ...
-    def on_session(self, session: Any, core: Core | None, error: str | None) -> None: ...
-    def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None: ...
-    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None: ...
-    def on_checkpoint(self, checkpoint: Any) -> None: ...
-    def on_file_end(self, path: Path, report: ReadReport) -> None: ...
+class Visitor:
+    """What a pass over a log tells its observer; every hook defaults to doing nothing, so a
+    visitor overrides only the ones it needs."""
 
+    def on_file(self, path: Path, reader: LogReader) -> None:
+        return None
 
-class NullVisitor:
-    def on_file(self, path: Path, reader: LogReader) -> None: ...
-    def on_message(self, msg: LogMessage, decoded: Any) -> None: ...
-    def on_session(self, session: Any, core: Core | None, error: str | None) -> None: ...
-    def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None: ...
-    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None: ...
-    def on_checkpoint(self, checkpoint: Any) -> None: ...
-    def on_file_end(self, path: Path, report: ReadReport) -> None: ...
+    def on_message(self, msg: LogMessage, decoded: Any) -> None:
+        return None
+
+    def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
+        return None
+
+    def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None:
+        return None
+
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
+        return None
+
+    def on_checkpoint(self, checkpoint: Any) -> None:
+        return None
+
+    def on_file_end(self, path: Path, report: ReadReport) -> None:
+        return None
 
 
 def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 
 from replay.logsession import Core
 from replay.reader import ReadReport
-from replay.recompute import LogReplay, NullVisitor, Recomputed, decision_diff
+from replay.recompute import LogReplay, Recomputed, Visitor, decision_diff
 
 
 @dataclass
@@ -37,7 +37,7 @@ class ReplayResult:
         return self.n_diff == 0 and not self.errors and self.decisions > 0
 
 
-class _DiffVisitor(NullVisitor):
+class _DiffVisitor(Visitor):
     def __init__(self, result: ReplayResult, keep: int) -> None:
         self.result = result
         self.keep = keep

@@ -18,12 +18,12 @@ import rerun as rr
 from replay.decode import InputValue
 from replay.logsession import Core
 from replay.reader import LogMessage
-from replay.recompute import LogReplay, NullVisitor, Recomputed
+from replay.recompute import LogReplay, Recomputed, Visitor
 from replay.rerun_scene import RerunScene
 from supervisor.core.inputs import Detections, Pose
 
 
-class _ViewVisitor(NullVisitor):
+class _ViewVisitor(Visitor):
     def __init__(self, rec: rr.RecordingStream) -> None:
         self.rec = rec
         self.scene: RerunScene | None = None

@@ -25,7 +25,7 @@ from replay.audit.series import Series
 from replay.decode import InputValue
 from replay.logsession import Core
 from replay.reader import LogMessage, LogReader, ReadReport
-from replay.recompute import LOGGED_FIELDS, LogReplay, Recomputed, decision_diff
+from replay.recompute import LOGGED_FIELDS, LogReplay, Recomputed, Visitor, decision_diff
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -47,7 +47,7 @@ class AuditResult:
 
 
 @dataclass
-class _Auditor:
+class _Auditor(Visitor):
     options: AuditOptions
     chain: ChainVerifier | None  # None: a ChainJob verifies the chain in a second process
     command: CommandCompliance = field(default_factory=CommandCompliance)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from replay.audit.run import AuditOptions, audit_logs
-from replay.recompute import LogReplay, NullVisitor
+from replay.recompute import LogReplay, Visitor
 
 _RANK = {"PASS": 0, "WARN": 1, "FAIL": 2}
 
@@ -41,7 +41,7 @@ class ShardRecord:
         return max((s[-1] for s in self.stamps_ns.values() if s), default=None)
 
 
-class _Collect(NullVisitor):
+class _Collect(Visitor):
     """Session ids per file and the decision stamps per drone (no re-deciding)."""
 
     def __init__(self) -> None:

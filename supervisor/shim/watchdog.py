@@ -22,8 +22,11 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from supervisor.shim import envelope as env
+
+_M = TypeVar("_M", env.LimitedCommand, env.CapsMessage)
 
 HOVER_NO_COMMAND = "no_command_yet"
 HOVER_TTL = "ttl_expired"
@@ -119,39 +122,39 @@ class Watchdog:
         self, payload: bytes, now_ns: int, wall_ns: int
     ) -> env.LimitedCommand | env.Refusal:
         """Handle one limited-command payload; the result says whether it was accepted."""
-        opened = env.open_envelope(payload, self.keys, self.drone_id)
-        if isinstance(opened, env.LimitedCommand):
-            why = self._cmd_seq.check(
-                opened.supervisor_id, opened.seq, opened.stamp_ns, wall_ns, self.config
-            )
-            if not why:
-                self._cmd_seq.last[opened.supervisor_id] = _Accepted(opened.seq, opened.stamp_ns)
-                self.commands[opened.supervisor_id] = (opened, now_ns)
-                self.accepted += 1
-                return opened
-            opened = env.Refusal(
-                why, f"seq {opened.seq} stamp_ns {opened.stamp_ns}", opened.supervisor_id
-            )
-        self.refusals[opened.reason] += 1
+        opened = self._admit(
+            env.open_envelope(payload, self.keys, self.drone_id), self._cmd_seq, wall_ns
+        )
+        if isinstance(opened, env.Refusal):
+            self.refusals[opened.reason] += 1
+            return opened
+        self.commands[opened.supervisor_id] = (opened, now_ns)
+        self.accepted += 1
         return opened
 
     def on_caps(self, payload: bytes, now_ns: int, wall_ns: int) -> env.CapsMessage | env.Refusal:
         """Handle one caps payload; an accepted cap clamps every later command."""
-        opened = env.open_caps(payload, self.keys, self.drone_id)
-        if isinstance(opened, env.CapsMessage):
-            why = self._caps_seq.check(
-                opened.supervisor_id, opened.seq, opened.stamp_ns, wall_ns, self.config
-            )
-            if not why:
-                self._caps_seq.last[opened.supervisor_id] = _Accepted(opened.seq, opened.stamp_ns)
-                self.caps[opened.supervisor_id] = (opened, now_ns)
-                self.last_caps = opened
-                self.accepted_caps += 1
-                return opened
-            opened = env.Refusal(
+        opened = self._admit(
+            env.open_caps(payload, self.keys, self.drone_id), self._caps_seq, wall_ns
+        )
+        if isinstance(opened, env.Refusal):
+            self.caps_refusals[opened.reason] += 1
+            return opened
+        self.caps[opened.supervisor_id] = (opened, now_ns)
+        self.last_caps = opened
+        self.accepted_caps += 1
+        return opened
+
+    def _admit(self, opened: _M | env.Refusal, table: _SeqWindow, wall_ns: int) -> _M | env.Refusal:
+        """The window and replay checks, shared by commands and caps; records the accepted seq."""
+        if isinstance(opened, env.Refusal):
+            return opened
+        why = table.check(opened.supervisor_id, opened.seq, opened.stamp_ns, wall_ns, self.config)
+        if why:
+            return env.Refusal(
                 why, f"seq {opened.seq} stamp_ns {opened.stamp_ns}", opened.supervisor_id
             )
-        self.caps_refusals[opened.reason] += 1
+        table.last[opened.supervisor_id] = _Accepted(opened.seq, opened.stamp_ns)
         return opened
 
     def last_received_ns(self) -> int | None:
