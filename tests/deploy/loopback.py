@@ -148,3 +148,15 @@ def stop_leftovers() -> int:
             p.popen.stdout.close()
     Proc.started.clear()
     return len(left)
+
+
+def write_acl(tmp: Path, fleet: Path, *extra: str, creds: Path | None = None) -> Path:
+    """Run `fleetsafe acl` on a fleet file: acl.json5 in `tmp`, credentials in `creds`
+    (default `tmp/c`). Returns the ACL file's path."""
+    from supervisor.cli import main as cli
+
+    out = tmp / "acl.json5"
+    creds = creds if creds is not None else tmp / "c"
+    argv = ["acl", str(fleet), *extra, "-o", str(out), "--credentials-dir", str(creds)]
+    assert cli(argv) == 0, argv
+    return out

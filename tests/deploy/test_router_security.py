@@ -23,7 +23,7 @@ from supervisor.deploy import acl
 from supervisor.deploy import zenoh_documents as docs
 from supervisor.service.config import parse_config
 from supervisor.wire import keys
-from tests.deploy.loopback import Proc, client, free_port, start_router, wait_for
+from tests.deploy.loopback import Proc, client, free_port, start_router, wait_for, write_acl
 
 FLEET = """
 supervisor_id = "sup-1"
@@ -155,19 +155,7 @@ def test_written_config_is_what_a_stock_zenohd_would_load(tmp_path):
     """`--write-config` output, opened as a router by zenoh itself, enforces the same ACL."""
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET)
-    assert (
-        cli(
-            [
-                "acl",
-                str(fleet),
-                "-o",
-                str(tmp_path / "acl.json5"),
-                "--credentials-dir",
-                str(tmp_path / "c"),
-            ]
-        )
-        == 0
-    )
+    write_acl(tmp_path, fleet)
     port = free_port()
     out = tmp_path / "zenohd.json5"
     assert (

@@ -14,7 +14,7 @@ from supervisor.cli import main as cli
 from supervisor.deploy import certificates
 from supervisor.deploy.zenoh_documents import TlsFiles
 from supervisor.wire import keys
-from tests.deploy.loopback import client, free_port, start_router, wait_for
+from tests.deploy.loopback import client, free_port, start_router, wait_for, write_acl
 from tests.deploy.test_router_security import FLEET, Inbox, _flood
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")
@@ -54,19 +54,7 @@ def _router_tls(pki: Path) -> list[str]:
 def test_server_tls_with_user_password(pki, tmp_path):
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET)
-    assert (
-        cli(
-            [
-                "acl",
-                str(fleet),
-                "-o",
-                str(tmp_path / "acl.json5"),
-                "--credentials-dir",
-                str(tmp_path / "c"),
-            ]
-        )
-        == 0
-    )
+    write_acl(tmp_path, fleet)
     port = free_port()
     tls_ep = f"tls/127.0.0.1:{port}"
     router = start_router(

@@ -17,10 +17,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from supervisor.cli import main as cli
 from supervisor.shim import envelope as env
 from supervisor.wire import keys
-from tests.deploy.loopback import client, free_port, start_router, wait_for
+from tests.deploy.loopback import client, free_port, start_router, wait_for, write_acl
 from tests.faults.rig import DroneSide, start_shard, write_fleet
 
 PER_KIND = 200
@@ -78,21 +77,7 @@ def test_rogue_limited_commands_are_dropped_by_the_router_and_refused_by_the_shi
 ):
     fleet = write_fleet(tmp_path, ["d1", "d2"])
     creds = tmp_path / "creds"
-    assert (
-        cli(
-            [
-                "acl",
-                str(fleet),
-                "--supervisor",
-                "sup-1",
-                "-o",
-                str(tmp_path / "acl.json5"),
-                "--credentials-dir",
-                str(creds),
-            ]
-        )
-        == 0
-    )
+    write_acl(tmp_path, fleet, "--supervisor", "sup-1", creds=creds)
     port, drone_port = free_port(), free_port()
     router_ep = f"tcp/127.0.0.1:{port}"
     router = start_router(
