@@ -1,8 +1,10 @@
 """`fleetsafe bench core`: decisions per second of the pure core, drones × persons.
 
-Each cell times one vectorized `decide` over the whole fleet (a "decision" is one drone's
-decision), beside a baseline measured in the same run: bare saturation of the same commands to
-a fixed cap (the least any limiter must do). The ratio shows what the physics costs.
+Each cell times one `decide` over the whole fleet (a "decision" is one drone's decision) as
+dispatched, and each of its two paths alone: the vectorized core and the per-drone fast path
+(bit-identical; the dispatcher picks the cheaper by a cost model this table checks). Beside
+them, a baseline measured in the same run: bare saturation of the same commands to a fixed
+cap (the least any limiter must do). The ratio shows what the physics costs.
 """
 
 from __future__ import annotations
@@ -15,15 +17,16 @@ import numpy as np
 
 from profiles.loading import load_airframe, load_body_regions, load_policy
 from supervisor.core.capmodel import CapModel, Timeouts
-from supervisor.core.engine import decide
+from supervisor.core.engine import decide, decide_vectorized
 from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
+from supervisor.core.scalar import decide_scalar
 from supervisor.core.state import DetectionState, FleetState, PersonSnapshot, Source
 
 NOW_NS = 1_700_000_000_000_000_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", type=int, nargs="+", default=[1, 100, 1000])
+    parser.add_argument("--drones", type=int, nargs="+", default=[1, 10, 100, 1000])
     parser.add_argument("--persons", type=int, nargs="+", default=[1, 10, 100])
     parser.add_argument("--profile", default="cognifly-carbon")
     parser.add_argument("--policy", default="default")
@@ -70,10 +73,13 @@ def run(args: argparse.Namespace) -> int:
     timeouts = Timeouts()
     rng = np.random.default_rng(args.seed)
     print(f"fleetsafe bench core  profile={args.profile} policy={args.policy}")
-    print("decisions/s = drones x vectorized decide calls/s; baseline = bare saturation")
+    print(
+        "decisions/s = drones x decide calls/s; us/call for the dispatched call, the\n"
+        "vectorized path and the fast path alone; baseline = bare saturation"
+    )
     header = (
         f"{'drones':>7} {'persons':>8} {'decide/s':>10} {'decisions/s':>13} "
-        f"{'us/call':>9} {'baseline/s':>12} {'ratio':>7}"
+        f"{'us/call':>9} {'vector':>9} {'fast':>9} {'baseline/s':>12} {'ratio':>7}"
     )
     print(header)
     for n in args.drones:
@@ -84,6 +90,12 @@ def run(args: argparse.Namespace) -> int:
             def core(fleet: FleetState = fleet, snap: PersonSnapshot = snap) -> None:
                 decide(model, fleet, snap, NOW_NS, timeouts)
 
+            def vector(fleet: FleetState = fleet, snap: PersonSnapshot = snap) -> None:
+                decide_vectorized(model, fleet, snap, NOW_NS, timeouts)
+
+            def fast(fleet: FleetState = fleet, snap: PersonSnapshot = snap, n: int = n) -> None:
+                decide_scalar(model, fleet, snap, NOW_NS, timeouts, range(n))
+
             def bare(fleet: FleetState = fleet) -> None:
                 v = fleet.cmd_velocity_mps
                 s = np.sqrt(np.einsum("ij,ij->i", v, v))
@@ -91,9 +103,12 @@ def run(args: argparse.Namespace) -> int:
                 _ = v * scale[:, None]
 
             r_core = _rate(core, args.seconds)
+            r_vec = _rate(vector, args.seconds / 2)
+            r_fast = _rate(fast, args.seconds / 2)
             r_bare = _rate(bare, args.seconds / 4)
             print(
                 f"{n:>7} {m:>8} {r_core:>10.0f} {r_core * n:>13.0f} {1e6 / r_core:>9.1f} "
+                f"{1e6 / r_vec:>9.1f} {1e6 / r_fast:>9.1f} "
                 f"{r_bare * n:>12.0f} {r_bare / r_core:>6.0f}x"
             )
     return 0

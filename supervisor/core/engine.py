@@ -11,6 +11,8 @@ detection source is silent ("silence is not absence").
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import numpy.typing as npt
 
@@ -19,6 +21,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
 from supervisor.core.proximity import person_distances_m
 from supervisor.core.reasons import Binding, Flag
+from supervisor.core.scalar import decide_scalar
 from supervisor.core.selection import impact_model_mask, region_mask
 from supervisor.core.separation import separation_cap_mps
 from supervisor.core.state import FleetState, PersonSnapshot
@@ -26,6 +29,12 @@ from supervisor.core.state import FleetState, PersonSnapshot
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 Bool = npt.NDArray[np.bool_]
+# Which path is cheaper, in rough microseconds measured with `fleetsafe bench core` (which
+# prints both): the fast path costs ~12 + 1 per person + 2 per zone for each drone; the
+# vectorized core ~170 + 50 per zone per call, nearly independent of the fleet size.
+SCALAR_ROW_US = 12
+VECTOR_CALL_US = 170
+VECTOR_ZONE_US = 50
 _SAFETY_SHRINK = 1.0 - 1e-12  # keeps |limited| <= cap despite rounding
 _B_PLATFORM = int(Binding.PLATFORM)
 _B_ZONE = int(Binding.ZONE)
@@ -54,7 +63,33 @@ def decide(
     timeouts: Timeouts,
     rows: npt.ArrayLike | None = None,
 ) -> DecisionBatch:
-    """Decide for every drone of `fleet`, or only for the drone indices in `rows`."""
+    """Decide for every drone of `fleet`, or only for the drone indices in `rows`.
+
+    A few drones near a few persons go through the per-drone fast path (`scalar.py`), which
+    returns the same batch bit for bit; everything else, and any unusual input, is decided by
+    `decide_vectorized`.
+    """
+    idx: Sequence[int] = (
+        range(len(fleet)) if rows is None else np.asarray(rows, dtype=np.int64).ravel().tolist()
+    )
+    n, nz = len(idx), len(model.zone_polygons)
+    row_us = SCALAR_ROW_US + len(persons.person_ids) + 2 * nz
+    if n > 0 and n * row_us <= VECTOR_CALL_US + VECTOR_ZONE_US * nz:
+        batch = decide_scalar(model, fleet, persons, now_ns, timeouts, idx)
+        if batch is not None:
+            return batch
+    return decide_vectorized(model, fleet, persons, now_ns, timeouts, rows)
+
+
+def decide_vectorized(
+    model: CapModel,
+    fleet: FleetState,
+    persons: PersonSnapshot,
+    now_ns: int,
+    timeouts: Timeouts,
+    rows: npt.ArrayLike | None = None,
+) -> DecisionBatch:
+    """The reference core: every drone of `fleet` (or of `rows`) at once, as arrays."""
     if rows is not None:
         fleet = fleet.take(rows)
     n = len(fleet)

@@ -15,9 +15,10 @@ def tilt_deg(quat_wxyz: F64) -> F64:
     Non-unit quaternions are normalised; a zero or non-finite one gives NaN.
     """
     q = np.asarray(quat_wxyz, dtype=np.float64)
-    n2 = np.einsum("ij,ij->i", q, q)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    n2 = w * w + x * x + y * y + z * z  # not einsum: its FMA/summation order varies by CPU
     with np.errstate(invalid="ignore", divide="ignore"):
-        c = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2) / n2
+        c = 1.0 - 2.0 * (x * x + y * y) / n2
     c = np.where(n2 > 1e-12, c, np.nan)
     return np.degrees(np.arccos(np.minimum(np.maximum(c, -1.0), 1.0)))  # np.clip, cheaper
 
@@ -38,4 +39,6 @@ def points_in_polygon(xy: F64, polygon_xy: F64) -> Bool:
 
 
 def norms(v: F64) -> F64:
-    return np.sqrt(np.einsum("ij,ij->i", v, v))
+    """Row lengths of (N, 3) vectors, summed left to right (IEEE-reproducible, unlike einsum)."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return np.sqrt(x * x + y * y + z * z)

@@ -32,7 +32,8 @@ def person_distances_m(
     dxy = p[:, None, :2] - persons.position_m[None, :, :2]
     z = p[:, 2:3]
     dz = z - np.minimum(np.maximum(z, 0.0), h[None, :])  # np.clip, without its ~3 µs wrapper
-    d = np.sqrt(np.einsum("nmk,nmk->nm", dxy, dxy) + dz * dz)
+    dx, dy = dxy[..., 0], dxy[..., 1]
+    d = np.sqrt(dx * dx + dy * dy + dz * dz)  # left to right, as the scalar path sums
     d = d - persons.sigma_m[None, :] - walk[None, :] - model.radius_m[fleet.airframe_index][:, None]
     j = np.argmin(d, axis=1)
     return np.maximum(d[np.arange(n), j], 0.0), j.astype(np.int64)

@@ -1,0 +1,304 @@
+"""The core's per-drone fast path: `engine.decide_vectorized`, one drone at a time, in floats.
+
+A supervisor answers most commands one or a few at a time, and replay re-decides one logged
+batch at a time. For a handful of drones the vectorized core spends nearly all of its ~0.2 ms
+on numpy's per-call overhead (about a hundred operations on arrays of length one), so this
+module does the same arithmetic on Python floats, in the same order, and builds the same
+`DecisionBatch`.
+
+It is an optimisation, never a second opinion: every operation mirrors one in the vectorized
+core (same operands, same order, so IEEE-754 gives the same bits; the one transcendental,
+arccos, goes through numpy's own ufunc), and tests/core/test_scalar_equivalence.py holds the
+two equal, field by field and bit for bit, over random fleets, persons, tilts, zones, policies
+and stale inputs. Anything unusual — a non-finite or degenerate input, a non-finite person, a
+table holding NaN — returns None, and the caller uses the vectorized core, which owns every
+conservative answer for bad input.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from supervisor.core.capmodel import TILT_TOLERANCE_DEG, CapModel, Timeouts
+from supervisor.core.decision import DecisionBatch
+from supervisor.core.reasons import Binding, Flag
+from supervisor.core.scalar_tables import (
+    Persons,
+    Tables,
+    VariantTables,
+    inside,
+    persons_of,
+    tables_of,
+)
+from supervisor.core.state import FleetState, PersonSnapshot
+
+_SAFETY_SHRINK = 1.0 - 1e-12  # as in engine.py
+_INF = math.inf
+_NAN = math.nan
+
+
+def decide_scalar(
+    model: CapModel,
+    fleet: FleetState,
+    persons: PersonSnapshot,
+    now_ns: int,
+    timeouts: Timeouts,
+    rows: Sequence[int],
+) -> DecisionBatch | None:
+    """The vectorized core's batch for fleet `rows`, or None where it must decide instead."""
+    t = tables_of(model)
+    if not t.usable:
+        return None
+    ps = persons_of(t, persons)
+    if ps is None:
+        return None
+    floats: list[tuple[float, ...]] = []
+    ints: list[tuple[int, ...]] = []
+    vectors: list[tuple[float, ...]] = []
+    reasons: list[str | None] = []
+    for i in rows:
+        row = _row(t, ps, fleet, int(i), now_ns, timeouts)
+        if row is None:
+            return None
+        floats.append(row[0])
+        ints.append(row[1])
+        vectors.append(row[2])
+        reasons.append(fleet.invalid_reason[i])
+    # one array per kind, one contiguous row per column
+    f = np.array(floats, dtype=np.float64).T.copy()
+    n = f.shape[1]
+    k = np.array(ints, dtype=np.int64).T.copy()
+    v = np.array(vectors, dtype=np.float64).reshape(n, 6)
+    return DecisionBatch(
+        now_ns=int(now_ns),
+        drone_ids=tuple(fleet.ids[i] for i in rows),
+        cap_mps=f[0],
+        binding=k[0],
+        flags=k[1],
+        platform_cap_mps=f[1],
+        zone_cap_mps=f[2],
+        force_cap_mps=f[3],
+        separation_cap_mps=f[4],
+        limited_velocity_mps=v[:, :3].copy(),
+        limited_yaw_rate_rps=f[5],
+        command_velocity_mps=v[:, 3:].copy(),
+        command_stamp_ns=k[2],
+        pose_stamp_ns=k[3],
+        nearest_person=k[4],
+        nearest_distance_m=f[6],
+        region_index=k[5],
+        model_index=k[6],
+        impact_tilt_deg=f[7],
+        tilt_deg=f[8],
+        zone_index=k[7],
+        stale_source=k[8],
+        person_ids=persons.person_ids,
+        person_sources=persons.person_source_ids,
+        source_ids=persons.source_ids,
+        region_ids=model.region_ids,
+        zone_ids=model.zone_ids,
+        invalid_reason=tuple(reasons),
+    )
+
+
+_F_SOURCE_STALE = int(Flag.SOURCE_STALE)
+_F_NO_SOURCES = int(Flag.NO_SOURCES)
+_F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
+_F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
+_F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
+_F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
+_F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)
+_F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
+_B_PLATFORM = int(Binding.PLATFORM)
+_B_ZONE = int(Binding.ZONE)
+_B_FORCE = int(Binding.FORCE)
+_B_SEPARATION = int(Binding.SEPARATION)
+_B_POSE_STALE = int(Binding.POSE_STALE)
+_B_POSE_INVALID = int(Binding.POSE_INVALID)
+_B_COMMAND_STALE = int(Binding.COMMAND_STALE)
+_B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
+
+
+def _row(
+    t: Tables, ps: Persons, fleet: FleetState, i: int, now_ns: int, timeouts: Timeouts
+) -> tuple[tuple[float, ...], tuple[int, ...], tuple[float, ...]] | None:
+    """One drone's decision columns, in engine.decide_vectorized's order of operations."""
+    px, py, pz = fleet.position_m[i].tolist()
+    qw, qx, qy, qz = fleet.orientation_wxyz[i].tolist()
+    vx, vy, vz = fleet.velocity_mps[i].tolist()
+    cx, cy, cz = fleet.cmd_velocity_mps[i].tolist()
+    cmd_yaw = float(fleet.cmd_yaw_rate_rps[i])
+    if not all(map(math.isfinite, (px, py, pz, qw, qx, qy, qz, vx, vy, vz, cx, cy, cz, cmd_yaw))):
+        return None
+    n2 = qw * qw + qx * qx + qy * qy + qz * qz
+    if not n2 > 1e-12:
+        return None
+    c = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
+    if not math.isfinite(c):
+        return None
+    tilt = float(np.degrees(np.arccos(min(max(c, -1.0), 1.0))))  # numpy's arccos, as vectorized
+    af = int(fleet.airframe_index[i])
+    platform = t.max_speed[af]
+    radius = t.radius[af]
+    pose_stamp = int(fleet.pose_stamp_ns[i])
+    cmd_stamp = int(fleet.cmd_stamp_ns[i])
+    flags = 0
+
+    # ---- nearest person (proximity.person_distances_m), then stale sources and no sources
+    j = -1
+    d_near = _INF
+    if ps.x:
+        best_d = _INF
+        for k in range(len(ps.x)):
+            dx = px - ps.x[k]
+            dy = py - ps.y[k]
+            dz = pz - min(max(pz, 0.0), ps.h[k])
+            sigma, walk = ps.shrink[k]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz) - sigma - walk - radius
+            if j < 0 or d < best_d:
+                best_d, j = d, k
+        d_near = max(best_d, 0.0)
+    stale_source = -1
+    for s, cov in zip(ps.stale, ps.coverage, strict=True):
+        if cov is None or inside(px, py, cov):
+            if stale_source < 0:
+                stale_source = s
+            d_near = 0.0
+    if stale_source >= 0:
+        flags |= _F_SOURCE_STALE
+    if not ps.any_required:
+        d_near = 0.0
+        flags |= _F_NO_SOURCES
+    near_h = ps.height[j] if j >= 0 else _NAN
+
+    # ---- zones and applicable policy variants
+    ins = [
+        inside(px, py, e) and pz >= z0 and pz <= z1
+        for e, (z0, z1) in zip(t.zone_edges, t.zone_z, strict=True)
+    ]
+    zone_cap = _INF
+    zone_idx = -1
+    for zi, speed_limit in enumerate(t.zone_speed):
+        if ins[zi] and speed_limit < zone_cap:
+            zone_cap, zone_idx = speed_limit, zi
+    variants = t.variants
+    applicable = [False] + [ins[v.zone_index] for v in variants[1:]]
+    applicable[0] = not any(applicable)
+
+    # ---- impact models bracketing the tilt (selection.impact_model_mask)
+    tm, valid = t.tilts[af], t.valid[af]
+    nxt, prv = t.tilt_next[af], t.tilt_prev[af]
+    extrap = tilt > t.tilt_hi[af] + TILT_TOLERANCE_DEG or tilt < t.tilt_lo[af] - TILT_TOLERANCE_DEG
+    kmask = [
+        valid[k]
+        and ((tm[k] <= tilt and nxt[k] > tilt) or (tm[k] >= tilt and prv[k] < tilt) or extrap)
+        for k in range(len(tm))
+    ]
+
+    # ---- force and separation caps per variant; the most restrictive applicable one wins
+    n_regions = t.n_regions
+    best = force = sep = _INF
+    region = kbest = vbest = extra = 0
+    for vi, var in enumerate(variants):
+        if not applicable[vi]:
+            continue
+        hit, nearest_band, scaled = _regions(t, var, af, pz, radius, near_h)
+        table = var.speed_mps[af]
+        f_v, idx = _INF, 0  # argmin over (model, region), first minimum, as np.argmin
+        for k, use in enumerate(kmask):
+            if use:
+                row_k = table[k]
+                for r in hit:
+                    if row_k[r] < f_v:
+                        f_v, idx = row_k[r], k * n_regions + r
+        k_v, r_v = idx // n_regions, idx % n_regions
+        s_v = _separation(d_near, var, t.decel[af])
+        if s_v is None:
+            return None
+        fused = max(f_v, s_v)
+        if fused < best:
+            best, force, sep, region, kbest, vbest = fused, f_v, s_v, r_v, k_v, vi
+            extra = (
+                (_F_SPEED_EXTRAPOLATED if var.extrapolated[af][k_v][r_v] else 0)
+                | (_F_NON_MONOTONIC_FIT if var.non_monotonic[af][k_v][r_v] else 0)
+                | (_F_REGION_NEAREST_BAND if nearest_band else 0)
+                | (_F_PERSON_HEIGHT_SCALED if scaled else 0)
+                | (_F_ZONE_OVERRIDE if vi > 0 else 0)
+            )
+    flags |= extra
+    if extrap:
+        flags |= _F_ORIENTATION_EXTRAPOLATED
+    if zone_idx < 0:
+        zone_idx = t.variant_zone_index[vbest]
+
+    # ---- fuse, bind, and let a stale or invalid input force the conservative answer
+    cap = min(min(platform, zone_cap), best)
+    if zone_cap <= min(platform, best):
+        binding = _B_ZONE
+    elif best <= platform:
+        binding = _B_FORCE if force >= sep else _B_SEPARATION
+    else:
+        binding = _B_PLATFORM
+    hover = -1
+    if (now_ns - cmd_stamp) > timeouts.command_ns:
+        hover = _B_COMMAND_STALE
+    if fleet.cmd_invalid[i]:
+        hover = _B_COMMAND_INVALID
+    if (now_ns - pose_stamp) > timeouts.pose_ns:
+        hover = _B_POSE_STALE
+    if fleet.pose_invalid[i]:
+        hover = _B_POSE_INVALID
+    stops = hover >= 0
+    if stops:
+        binding = hover
+    if hover in (_B_POSE_STALE, _B_POSE_INVALID):
+        cap = 0.0
+    speed = math.sqrt(cx * cx + cy * cy + cz * cz)
+    scale = cap / speed * _SAFETY_SHRINK if speed > cap else 1.0
+    limited = (0.0, 0.0, 0.0) if stops else (cx * scale, cy * scale, cz * scale)
+    yaw = 0.0 if stops else cmd_yaw
+    return (
+        (cap, platform, zone_cap, force, sep, yaw, d_near, t.tilts[af][kbest], tilt),
+        (binding, flags, cmd_stamp, pose_stamp, j, region, kbest, zone_idx, stale_source),
+        (*limited, cx, cy, cz),
+    )
+
+
+def _regions(
+    t: Tables, var: VariantTables, af: int, z: float, radius: float, near_h: float
+) -> tuple[list[int], bool, bool]:
+    """selection.region_mask for one drone: (regions in order, nearest band used, scaled)."""
+    if var.fixed_region is not None:
+        return [var.fixed_region], False, False
+    scaled = math.isfinite(near_h) and var.scale_by_height
+    if scaled:
+        s = near_h / t.ref_height_m
+        reach = radius + var.band_margin_m
+        lo = [b0 * s - reach for b0, _ in t.bands]
+        hi = [b1 * s + reach for _, b1 in t.bands]
+    else:
+        lo, hi = var.band_bounds[af]  # the same arithmetic with s = 1.0, done once
+    hit = [r for r in range(t.n_regions) if z >= lo[r] and z <= hi[r]]
+    if hit:
+        return hit, False, scaled
+    gaps = [max(a - z, z - b) for a, b in zip(lo, hi, strict=True)]  # the nearest band
+    return [gaps.index(min(gaps))], True, scaled
+
+
+def _separation(d: float, var: VariantTables, decel: float) -> float | None:
+    """separation.separation_cap_mps for one distance; None where it would divide by zero."""
+    if d == _INF:
+        return _INF
+    qa = 1.5 / decel
+    qb = var.latency_s + var.human_speed_mps / decel
+    qc = var.margin_m + var.human_speed_mps * var.latency_s - d
+    if not qc < 0.0:
+        return 0.0
+    disc = qb * qb - 4.0 * qa * qc
+    den = qb + math.sqrt(max(disc, 0.0))
+    if not den > 0.0:
+        return None
+    return max(-2.0 * qc / den, 0.0)

@@ -1,0 +1,180 @@
+"""The CapModel and the person snapshot as Python lists, for the per-drone fast path.
+
+Built once per model (cached weakly) and once per snapshot, so that `scalar.decide_scalar`
+reads floats from lists instead of indexing numpy arrays element by element.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from profiles.models import AltitudeBands
+from supervisor.core.capmodel import CapModel
+from supervisor.core.state import PersonSnapshot
+
+Edges = tuple[tuple[float, float, float, float], ...]  # (x0, y0, x1, y1) per polygon edge
+
+
+@dataclass(frozen=True)
+class VariantTables:
+    zone_index: int
+    latency_s: float
+    margin_m: float
+    human_speed_mps: float
+    fixed_region: int | None  # None: altitude bands
+    band_margin_m: float
+    scale_by_height: bool
+    # per airframe, the altitude band bounds (lo, hi) unscaled, as region_mask computes them
+    band_bounds: list[tuple[list[float], list[float]]]
+    speed_mps: list[list[list[float]]]  # [airframe][model][region]
+    extrapolated: list[list[list[bool]]]
+    non_monotonic: list[list[list[bool]]]
+
+
+@dataclass(frozen=True)
+class Tables:
+    """A CapModel's arrays as Python lists, built once per model."""
+
+    usable: bool  # False when a force table holds NaN (the vectorized core decides then)
+    n_regions: int
+    max_speed: list[float]
+    decel: list[float]
+    radius: list[float]
+    tilts: list[list[float]]
+    valid: list[list[bool]]
+    tilt_next: list[list[float]]
+    tilt_prev: list[list[float]]
+    tilt_lo: list[float]
+    tilt_hi: list[float]
+    bands: list[tuple[float, float]]
+    ref_height_m: float
+    walk_speed_mps: float
+    zone_edges: tuple[Edges, ...]
+    zone_z: list[tuple[float, float]]
+    zone_speed: list[float]
+    variants: tuple[VariantTables, ...]
+    variant_zone_index: list[int]
+
+
+_CACHE: weakref.WeakKeyDictionary[CapModel, Tables] = weakref.WeakKeyDictionary()
+
+
+def edges_of(polygon_xy: npt.NDArray[np.float64]) -> Edges:
+    """A polygon's edges, vertex k to vertex k+1 (wrapping), as points_in_polygon pairs them."""
+    pts = polygon_xy.tolist()
+    return tuple((*pts[k], *pts[(k + 1) % len(pts)]) for k in range(len(pts)))
+
+
+def inside(x: float, y: float, edges: Edges) -> bool:
+    """geometry.points_in_polygon for one point: even-odd rule, same arithmetic."""
+    crossings = 0
+    for x0, y0, x1, y1 in edges:
+        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+            crossings += 1
+    return crossings % 2 == 1
+
+
+def _bounds(model: CapModel, s: float, reach: float) -> tuple[list[float], list[float]]:
+    lo = [b0 * s - reach for b0, _ in model.bands_m.tolist()]
+    hi = [b1 * s + reach for _, b1 in model.bands_m.tolist()]
+    return lo, hi
+
+
+def tables_of(model: CapModel) -> Tables:
+    t = _CACHE.get(model)
+    if t is not None:
+        return t
+    variants = []
+    for v in model.variants:
+        p = v.policy
+        sel = p.region_selection
+        bands = sel if isinstance(sel, AltitudeBands) else None
+        margin = 0.0 if bands is None else bands.margin_m
+        variants.append(
+            VariantTables(
+                zone_index=v.zone_index,
+                latency_s=p.response_latency_s,
+                margin_m=p.margin_m,
+                human_speed_mps=p.human_speed_mps,
+                fixed_region=model.fixed_region(p),
+                band_margin_m=0.0 if bands is None else bands.margin_m,
+                scale_by_height=bands is not None and bands.scale_by_person_height,
+                band_bounds=[_bounds(model, 1.0, r + margin) for r in model.radius_m.tolist()],
+                speed_mps=v.speed_mps.tolist(),
+                extrapolated=v.extrapolated.tolist(),
+                non_monotonic=v.non_monotonic.tolist(),
+            )
+        )
+    t = Tables(
+        usable=not any(np.isnan(v.speed_mps).any() for v in model.variants)
+        and not np.isnan(model.zone_speed_mps).any(),
+        n_regions=model.n_regions,
+        max_speed=model.max_speed_mps.tolist(),
+        decel=model.max_decel_mps2.tolist(),
+        radius=model.radius_m.tolist(),
+        tilts=model.tilts_deg.tolist(),
+        valid=model.models_valid.tolist(),
+        tilt_next=model.tilt_next_deg.tolist(),
+        tilt_prev=model.tilt_prev_deg.tolist(),
+        tilt_lo=model.tilt_lo_deg.tolist(),
+        tilt_hi=model.tilt_hi_deg.tolist(),
+        bands=[(float(a), float(b)) for a, b in model.bands_m.tolist()],
+        ref_height_m=model.regions.reference_height_m,
+        walk_speed_mps=model.policy.human_speed_mps,
+        zone_edges=tuple(edges_of(poly) for poly in model.zone_polygons),
+        zone_z=[(float(a), float(b)) for a, b in model.zone_z_m.tolist()],
+        zone_speed=model.zone_speed_mps.tolist(),
+        variants=tuple(variants),
+        variant_zone_index=model.variant_zone_index.tolist(),
+    )
+    _CACHE[model] = t
+    return t
+
+
+@dataclass(frozen=True)
+class Persons:
+    """The snapshot as lists, with what proximity precomputes per person."""
+
+    x: list[float]
+    y: list[float]
+    h: list[float]  # reference height where unknown
+    height: list[float]  # as reported (NaN when unknown)
+    shrink: list[tuple[float, float]]  # (sigma, walk) subtracted in that order
+    stale: list[int]  # stale source indices, in order
+    coverage: list[Edges | None]
+    any_required: bool
+
+
+def persons_of(t: Tables, persons: PersonSnapshot) -> Persons | None:
+    pos = persons.position_m.tolist()
+    sigma = persons.sigma_m.tolist()
+    if not all(map(math.isfinite, (c for p in pos for c in p))):
+        return None
+    if not all(math.isfinite(s) and s >= 0 for s in sigma):
+        return None
+    height = persons.height_m.tolist()
+    speed = persons.speed_bound_mps.tolist()
+    age = persons.age_ns.tolist()
+    ref_h = t.ref_height_m
+    shrink = [
+        (s, (v if math.isfinite(v) else t.walk_speed_mps) * (a * 1e-9))
+        for s, v, a in zip(sigma, speed, age, strict=True)
+    ]
+    stale = np.flatnonzero(persons.source_stale).tolist()
+    polygons = [persons.source_coverage[s] for s in stale]
+    coverage = [None if poly is None else edges_of(poly) for poly in polygons]
+    return Persons(
+        x=[p[0] for p in pos],
+        y=[p[1] for p in pos],
+        h=[h if math.isfinite(h) else ref_h for h in height],
+        height=height,
+        shrink=shrink,
+        stale=stale,
+        coverage=coverage,
+        any_required=bool(persons.source_required.any()),
+    )
