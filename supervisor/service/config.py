@@ -90,6 +90,10 @@ class FleetConfig(Frozen):
     hover_repeat_s: Seconds = Field(default=0.1, description="re-send hover/zero this often")
     max_future_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.5
     reject_log_interval_s: Annotated[float, Field(ge=0.0, le=3600.0)] = 5.0
+    direct_commands: bool = Field(
+        default=True,
+        description="serve a command on the receive thread when the decision loop is idle",
+    )
     zenoh: ZenohConfig = ZenohConfig()
     recording: RecordingConfig = RecordingConfig()
 

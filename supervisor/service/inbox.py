@@ -33,7 +33,8 @@ class Inbox:
         self.dropped = 0  # inputs on new keys refused because `max_keys` were pending
         self.received = {"pose": 0, "cmd_vel": 0, "detections": 0}
 
-    def push(self, kind: Kind, key: str, payload: bytes) -> None:
+    def push(self, kind: Kind, key: str, payload: bytes, wake: bool = True) -> None:
+        """Store the input; `wake=False` when the caller runs the next iteration itself."""
         item = (kind, key, payload, self._clock.now_ns())
         with self._lock:
             self.received[kind] += 1
@@ -44,7 +45,7 @@ class Inbox:
                 self.dropped += 1
                 return
             pending[key] = item
-        if not self._ready.is_set():
+        if wake and not self._ready.is_set():
             self._ready.set()
 
     def wait(self, timeout_s: float) -> None:

@@ -16,6 +16,7 @@ if TYPE_CHECKING:
 class LoopStats:
     iterations: int = 0
     ticks: int = 0
+    direct: int = 0  # iterations run by the direct lane (on the receive thread)
     errors: int = 0
     inputs: int = 0
     commands_served: int = 0
@@ -62,6 +63,7 @@ def status_json(sup: Supervisor) -> bytes:
         "loop": {
             "iterations": s.iterations,
             "ticks": s.ticks,
+            "direct": s.direct,
             "errors": s.errors,
             "input_errors": sup.ingest.errors,
             "commands_served": s.commands_served,

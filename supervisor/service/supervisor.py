@@ -7,6 +7,14 @@ arrived (between ticks), or for the whole fleet (on a tick). It then publishes a
 for every drone whose command arrived, plus the watchdog's hovers and caps keepalives. Under
 load one `decide` serves many commands, which is what lets one Python process keep up with a
 large fleet; under overload, older inputs are superseded rather than queued.
+
+Direct lane (`direct_commands`, on by default): when a command arrives while the loop is idle
+(nothing pending, the state lock free), zenoh's receive callback runs that iteration itself
+instead of waking the loop — the thread hop is a third of a lightly loaded supervisor's
+latency. It never waits: the lock is only tried, and the lane closes whenever its work would
+take more than a quarter of the receive thread's time (`DIRECT_DUTY`), so under load every
+command goes through the inbox and is batched as above. One lock serialises iterations, so the
+state, the outputs and the sink see one iteration at a time whichever thread runs it.
 """
 
 from __future__ import annotations
@@ -29,6 +37,9 @@ from supervisor.service.transport import Transport
 from supervisor.wire import keys
 
 log = logging.getLogger("fleetsafe.service")
+# The direct lane's share of the receive thread: after a direct iteration of d ns, the next
+# command goes direct only (1 / DIRECT_DUTY - 1) * d ns later.
+DIRECT_DUTY = 0.25
 
 
 class Supervisor:
@@ -56,6 +67,9 @@ class Supervisor:
         self.period_s = 1.0 / config.watchdog_hz
         self.started_ns = self.clock.now_ns()
         self._stop = threading.Event()
+        self._lock = threading.Lock()  # one iteration at a time, loop or direct lane
+        self._direct = False  # opened by start(): tests driving step() by hand keep it shut
+        self._direct_after_ns = 0
         self._thread: threading.Thread | None = None
         self._next_tick = time.monotonic()
 
@@ -65,18 +79,43 @@ class Supervisor:
         push = self.inbox.push
         t = self.transport
         t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p))
-        t.subscribe(keys.ALL_COMMANDS, lambda k, p: push("cmd_vel", k, p))
+        t.subscribe(keys.ALL_COMMANDS, self.on_command)
         t.subscribe(keys.ALL_DETECTIONS, lambda k, p: push("detections", k, p))
         for d in self.config.drones:
             if d.codec == "ros2" and d.ros_namespace:
                 t.subscribe(keys.ros_odom(d.ros_namespace), lambda k, p: push("pose", k, p))
-                t.subscribe(keys.ros_cmd_vel(d.ros_namespace), lambda k, p: push("cmd_vel", k, p))
+                t.subscribe(keys.ros_cmd_vel(d.ros_namespace), self.on_command)
         sid = self.config.supervisor_id
         t.queryable(keys.status(sid), self.status)
         t.liveliness_token(keys.alive(sid))
 
+    def on_command(self, key: str, payload: bytes) -> None:
+        """A command from the transport: served at once when the loop is idle (the direct
+        lane), otherwise left in the inbox for the loop. Never waits, never raises."""
+        if (
+            not self._direct
+            or len(self.inbox)
+            or time.perf_counter_ns() < self._direct_after_ns
+            or not self._lock.acquire(blocking=False)
+        ):
+            self.inbox.push("cmd_vel", key, payload)
+            return
+        t0 = time.perf_counter_ns()
+        try:
+            self.inbox.push("cmd_vel", key, payload, wake=False)
+            self.step(False)
+            self.stats.direct += 1
+        except Exception:  # as in the loop: one bad iteration never stops the service
+            self.stats.errors += 1
+            log.exception("direct iteration failed")
+        finally:
+            t1 = time.perf_counter_ns()
+            self._direct_after_ns = t1 + round((t1 - t0) * (1.0 / DIRECT_DUTY - 1.0))
+            self._lock.release()
+
     def start(self) -> None:
         self.connect()
+        self._direct = self.config.direct_commands
         self._next_tick = time.monotonic() + self.period_s
         self._thread = threading.Thread(target=self._run, name="fleetsafe-decide", daemon=True)
         self._thread.start()
@@ -109,7 +148,8 @@ class Supervisor:
                 if self._next_tick < time.monotonic():  # fell behind: do not burst ticks
                     self._next_tick = time.monotonic() + self.period_s
             try:
-                self.step(tick)
+                with self._lock:
+                    self.step(tick)
             except Exception:  # never let one bad iteration kill the service
                 self.stats.errors += 1
                 log.exception("decision loop iteration failed")
