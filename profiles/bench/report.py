@@ -16,8 +16,8 @@ from profiles.bench.build import Configuration
 from profiles.bench.fits import PolyFit
 from profiles.bench.params import FitParams, PipelineParams
 from profiles.bench.pipeline import Campaign, TrialResult
-from profiles.bench.svg import Band, Series, Span, chart
 from profiles.bench.tables import fits_table, results_table, trials_table
+from profiles.chart.svg import Chart
 
 CSS = (
     "body{font-family:sans-serif;max-width:1000px;margin:24px auto;color:#222}"
@@ -26,23 +26,25 @@ CSS = (
 )
 
 
+def _chart(title: str, x_label: str, y_label: str) -> Chart:
+    return Chart(width=760, height=300, title=title, x_label=x_label, y_label=y_label)
+
+
 def _fit_chart(
     c: Configuration, fit: PolyFit, name: str, scale: float, unit: str, side: int, confidence: float
 ) -> str:
     lo, hi = c.speed_range_mps
     grid = np.linspace(lo, hi, 50)
-    series = [
-        Series(fit.x, scale * fit.y, "#1f77b4", "trials", points=True),
-        Series(grid, scale * fit.predict(grid), "#1f77b4", f"fit (order {fit.degree})"),
-    ]
-    bands: tuple[Band, ...] = ()
+    mean = scale * fit.predict(grid)
+    ch = _chart(f"{c.label}: {name}", "impact speed v (m/s)", f"{name}{unit}")
     if fit.dof >= 1 and fit.residual_sd is not None:
         edge = scale * fit.bound(grid, side, confidence)
-        mean = scale * fit.predict(grid)
         lo_b, hi_b = (mean, edge) if side > 0 else (edge, mean)
         label = f"{'upper' if side > 0 else 'lower'} {confidence:.0%} prediction bound"
-        bands = (Band(grid, lo_b, hi_b, "#ff7f0e", label),)
-    return chart(f"{c.label}: {name}", "impact speed v (m/s)", f"{name}{unit}", series, bands)
+        ch.band(grid, lo_b, hi_b, "#ff7f0e", label)
+    ch.points(fit.x, scale * fit.y, "#1f77b4", r=3, label="trials")
+    ch.line(grid, mean, "#1f77b4", width=1.3, label=f"fit (order {fit.degree})")
+    return ch.svg()
 
 
 def _trial_charts(r: TrialResult, params: PipelineParams) -> str:
@@ -50,54 +52,44 @@ def _trial_charts(r: TrialResult, params: PipelineParams) -> str:
     t, lo, hi = tr.force_time_s, w.start_s - 0.015, w.end_s + 0.025
     m = (t >= lo) & (t <= hi)
     ms = 1e3 * (t[m] - w.start_s)
-    force = chart(
+    force = _chart(
         f"{r.trial_id}: force (F_max {r.f_max_n:.1f} N, Δt {1e3 * r.duration_s:.1f} ms, "
         f"J {r.impulse_ns:.3f} N·s)",
         "time since contact start (ms)",
         "summed force (N)",
-        [
-            Series(ms, tr.force_raw_n[m], "#bbbbbb", "raw sum", width=0.8),
-            Series(ms, tr.force_n[m], "#1f77b4", "filtered"),
-            Series(ms, np.full(ms.size, params.force_onset_n), "#d62728", "onset", dash="4 3"),
-            Series(
-                np.array([1e3 * (r.peak_time_s - w.start_s)]),
-                np.array([r.f_max_n]),
-                "#d62728",
-                "F_max",
-                points=True,
-            ),
-        ],
-        spans=(Span(0.0, 1e3 * w.duration_s, "#2ca02c", "contact window"),),
     )
+    force.span(0.0, 1e3 * w.duration_s, "#2ca02c", "contact window")
+    force.line(ms, tr.force_raw_n[m], "#bbbbbb", width=0.8, label="raw sum")
+    force.line(ms, tr.force_n[m], "#1f77b4", width=1.3, label="filtered")
+    force.line(ms, np.full(ms.size, params.force_onset_n), "#d62728", dash="4 3", label="onset")
+    force.points([1e3 * (r.peak_time_s - w.start_s)], [r.f_max_n], "#d62728", r=3, label="F_max")
+
     rt, ok = tr.range_time_s, ~tr.outlier
-    dist = chart(
+    dist = _chart(
         f"{r.trial_id}: rangefinder ({r.n_outliers} outliers rejected, σ "
         f"{1e3 * r.range_sigma_m:.1f} mm)",
         "time since trigger (s)",
         "distance (m)",
-        [
-            Series(rt[ok], tr.distance_m[ok], "#1f77b4", "kept"),
-            Series(rt[~ok], tr.distance_m[~ok], "#d62728", "outliers", points=True),
-        ],
-        spans=(Span(w.start_s, w.end_s, "#2ca02c", "contact"),),
     )
+    dist.span(w.start_s, w.end_s, "#2ca02c", "contact")
+    dist.line(rt[ok], tr.distance_m[ok], "#1f77b4", width=1.3, label="kept")
+    dist.points(rt[~ok], tr.distance_m[~ok], "#d62728", r=3, label="outliers")
+
     # ±5-sample differences of the kept samples: readable, not the estimate (that is Kalman's)
     tk, dk = rt[ok], tr.distance_m[ok]
     vel = (dk[10:] - dk[:-10]) / (tk[10:] - tk[:-10])
     a, b = tr.approach, tr.rebound
-    speed = chart(
+    speed = _chart(
         f"{r.trial_id}: velocity (v_i {r.speed_mps:.3f} m/s, v_r {r.rebound_speed_mps:.3f} "
         f"m/s, EC_r {100 * r.ec_r:.1f} %)",
         "time since trigger (s)",
         "d′(t) (m/s)",
-        [
-            Series(tk[5:-5], vel, "#bbbbbb", "10-sample differences", width=0.8),
-            Series(a.time_s, a.velocity_mps, "#1f77b4", "Kalman, approach (forwards)", width=2),
-            Series(b.time_s, b.velocity_mps, "#ff7f0e", "Kalman, rebound (backwards)", width=2),
-        ],
-        spans=(Span(w.start_s, w.end_s, "#2ca02c", "contact"),),
     )
-    return force + "\n" + dist + "\n" + speed
+    speed.span(w.start_s, w.end_s, "#2ca02c", "contact")
+    speed.line(tk[5:-5], vel, "#bbbbbb", width=0.8, label="10-sample differences")
+    speed.line(a.time_s, a.velocity_mps, "#1f77b4", width=2, label="Kalman, approach (forwards)")
+    speed.line(b.time_s, b.velocity_mps, "#ff7f0e", width=2, label="Kalman, rebound (backwards)")
+    return "\n".join(ch.svg() for ch in (force, dist, speed))
 
 
 def write_report(

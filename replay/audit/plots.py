@@ -1,4 +1,4 @@
-"""The audit report's figures, as inline SVG.
+"""The audit report's figures, drawn as inline SVG with `profiles.chart`.
 
 Speed against cap over time per drone; distance to the nearest person coloured by speed (the
 paper's validation figure, bottom); trajectories coloured by speed with each person's
@@ -10,56 +10,54 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from profiles.chart.scale import ramp_colour
+from profiles.chart.svg import Chart
 from replay.audit.series import DroneSeries
-from replay.audit.svg import Plot, speed_colour, stride
 
 if TYPE_CHECKING:
     from replay.audit.run import AuditResult
 
 
+def _time_s(s: DroneSeries, t0: int) -> list[float]:
+    return [(x - t0) / 1e9 for x in s.t_ns]
+
+
+def _time_range(t: list[float]) -> tuple[float, float]:
+    return (t[0], t[-1]) if t else (0.0, 1.0)
+
+
 def speed_plot(d: str, s: DroneSeries, t0: int, v_max: float) -> str:
-    k = stride(len(s.t_ns))
-    t = [(x - t0) / 1e9 for x in s.t_ns[::k]]
+    t = _time_s(s, t0)
     top = max([v_max, *(c for c in s.cap_mps if math.isfinite(c))]) * 1.05
-    p = Plot(
-        (t[0] if t else 0.0, t[-1] if t else 1.0),
+    p = Chart(
+        _time_range(t),
         (0.0, top),
+        height=220,
         x_label="log time (s)",
         y_label="speed (m/s)",
-        title=f"drone {d}",
-        height=220,
+        note=f"drone {d}",
     )
-    p.line(t, s.cap_mps[::k], "#c62828", 1.6, label="cap")
-    p.line(t, s.output_mps[::k], "#1565c0", 1.2, label="output command")
-    p.line(t, s.speed_mps[::k], "#2e7d32", 1.2, "4 2", label="measured speed")
-    p.legend([("cap", "#c62828"), ("output command", "#1565c0"), ("measured", "#2e7d32")])
+    p.line(t, s.cap_mps, "#c62828", width=1.6, label="cap")
+    p.line(t, s.output_mps, "#1565c0", width=1.2, label="output command")
+    p.line(t, s.speed_mps, "#2e7d32", width=1.2, dash="4 2", label="measured")
     return p.svg()
 
 
 def distance_plot(d: str, s: DroneSeries, t0: int, v_max: float, radius_m: float) -> str:
-    k = stride(len(s.t_ns))
-    t = [(x - t0) / 1e9 for x in s.t_ns[::k]]
-    dist = s.distance_m[::k]
-    finite = [x for x in dist if math.isfinite(x)]
-    top = max([radius_m * 1.3, *finite]) if finite else radius_m * 1.3
-    p = Plot(
-        (t[0] if t else 0.0, t[-1] if t else 1.0),
-        (0.0, top),
+    t = _time_s(s, t0)
+    finite = [x for x in s.distance_m if math.isfinite(x)]
+    p = Chart(
+        _time_range(t),
+        (0.0, max([radius_m * 1.3, *finite])),
+        height=220,
         x_label="log time (s)",
         y_label="distance to nearest person (m)",
-        title=f"drone {d}",
-        height=220,
+        note=f"drone {d}",
     )
-    p.line(
-        [t[0], t[-1]] if t else [],
-        [radius_m, radius_m] if t else [],
-        "#888",
-        1.0,
-        "6 3",
-        label="collaborative radius S(v_max)",
-    )
-    p.points(t, dist, [speed_colour(v, v_max) for v in s.speed_mps[::k]])
-    p.text(t[0] if t else 0.0, radius_m, f"S(v_max) = {radius_m:.1f} m", "#666")
+    # named by the text beside it rather than in a legend (the colour bar has that row)
+    p.line(_time_range(t), (radius_m, radius_m), "#888", width=1.0, dash="6 3")
+    p.points(t, s.distance_m, [ramp_colour(v, v_max) for v in s.speed_mps])
+    p.text(_time_range(t)[0], radius_m, f"S(v_max) = {radius_m:.1f} m", "#666")
     p.colourbar(v_max, "m/s")
     return p.svg()
 
@@ -83,7 +81,7 @@ def trajectory_plot(result: AuditResult, v_max: float, radius_m: float) -> str:
         ys += [y for _, y in poly]
     if not xs:
         return "<p>no positions logged</p>"
-    p = Plot(
+    p = Chart(
         (min(xs), max(xs)),
         (min(ys), max(ys)),
         width=900,
@@ -102,8 +100,7 @@ def trajectory_plot(result: AuditResult, v_max: float, radius_m: float) -> str:
         p.circle(x, y, 0.25, "#c62828", "#c62828")
         p.text(x, y, pid, "#c62828")
     for d, s in result.series.drones.items():
-        k = stride(len(s.x_m), 3000)
-        p.points(s.x_m[::k], s.y_m[::k], [speed_colour(v, v_max) for v in s.speed_mps[::k]], 1.4)
+        p.points(s.x_m, s.y_m, [ramp_colour(v, v_max) for v in s.speed_mps], r=1.4)
         if s.x_m:
             p.text(s.x_m[0], s.y_m[0], d)
     p.colourbar(v_max, "m/s")
