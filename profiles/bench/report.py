@@ -14,6 +14,7 @@ import numpy as np
 
 from profiles.bench.build import Configuration
 from profiles.bench.fits import PolyFit
+from profiles.bench.impact import ContactWindow
 from profiles.bench.params import FitParams, PipelineParams
 from profiles.bench.pipeline import Campaign, TrialResult
 from profiles.bench.tables import fits_table, results_table, trials_table
@@ -28,6 +29,13 @@ CSS = (
 
 def _chart(title: str, x_label: str, y_label: str) -> Chart:
     return Chart(width=760, height=300, title=title, x_label=x_label, y_label=y_label)
+
+
+def _since_trigger(title: str, y_label: str, contact: ContactWindow) -> Chart:
+    """A chart over the time since the trigger, with the contact marked."""
+    ch = _chart(title, "time since trigger (s)", y_label)
+    ch.span(contact.start_s, contact.end_s, "#2ca02c", "contact")
+    return ch
 
 
 def _fit_chart(
@@ -65,13 +73,12 @@ def _trial_charts(r: TrialResult, params: PipelineParams) -> str:
     force.points([1e3 * (r.peak_time_s - w.start_s)], [r.f_max_n], "#d62728", r=3, label="F_max")
 
     rt, ok = tr.range_time_s, ~tr.outlier
-    dist = _chart(
+    dist = _since_trigger(
         f"{r.trial_id}: rangefinder ({r.n_outliers} outliers rejected, σ "
         f"{1e3 * r.range_sigma_m:.1f} mm)",
-        "time since trigger (s)",
         "distance (m)",
+        w,
     )
-    dist.span(w.start_s, w.end_s, "#2ca02c", "contact")
     dist.line(rt[ok], tr.distance_m[ok], "#1f77b4", width=1.3, label="kept")
     dist.points(rt[~ok], tr.distance_m[~ok], "#d62728", r=3, label="outliers")
 
@@ -79,13 +86,12 @@ def _trial_charts(r: TrialResult, params: PipelineParams) -> str:
     tk, dk = rt[ok], tr.distance_m[ok]
     vel = (dk[10:] - dk[:-10]) / (tk[10:] - tk[:-10])
     a, b = tr.approach, tr.rebound
-    speed = _chart(
+    speed = _since_trigger(
         f"{r.trial_id}: velocity (v_i {r.speed_mps:.3f} m/s, v_r {r.rebound_speed_mps:.3f} "
         f"m/s, EC_r {100 * r.ec_r:.1f} %)",
-        "time since trigger (s)",
         "d′(t) (m/s)",
+        w,
     )
-    speed.span(w.start_s, w.end_s, "#2ca02c", "contact")
     speed.line(tk[5:-5], vel, "#bbbbbb", width=0.8, label="10-sample differences")
     speed.line(a.time_s, a.velocity_mps, "#1f77b4", width=2, label="Kalman, approach (forwards)")
     speed.line(b.time_s, b.velocity_mps, "#ff7f0e", width=2, label="Kalman, rebound (backwards)")
