@@ -150,31 +150,73 @@ class Persons:
     any_required: bool
 
 
-def persons_of(t: Tables, persons: PersonSnapshot) -> Persons | None:
+@dataclass(frozen=True)
+class _PersonLists:
+    """What does not depend on `now`: the snapshot's person arrays as lists."""
+
+    ok: bool  # every position finite, every sigma finite and >= 0
+    x: list[float]
+    y: list[float]
+    h: list[float]
+    height: list[float]
+    sigma: list[float]
+    speed: list[float]  # the walk speed bound: reported |v|, else the policy's human speed
+
+
+# The last snapshot's lists, keyed by its (shared, read-only) person arrays and the tables:
+# DetectionState.snapshot reuses its fused arrays until a frame arrives, so consecutive
+# decisions convert them once. One entry; replacing it is a single atomic assignment.
+_LAST: tuple[tuple[object, ...], Tables, _PersonLists] | None = None
+
+
+def _lists(t: Tables, persons: PersonSnapshot) -> _PersonLists:
+    global _LAST
+    arrays = (persons.position_m, persons.sigma_m, persons.height_m, persons.speed_bound_mps)
+    last = _LAST
+    if (
+        last is not None
+        and last[1] is t
+        and all(a is b for a, b in zip(last[0], arrays, strict=True))
+    ):
+        return last[2]
     pos = persons.position_m.tolist()
     sigma = persons.sigma_m.tolist()
-    if not all(map(math.isfinite, (c for p in pos for c in p))):
-        return None
-    if not all(math.isfinite(s) and s >= 0 for s in sigma):
-        return None
+    ok = all(map(math.isfinite, (c for p in pos for c in p))) and all(
+        math.isfinite(s) and s >= 0 for s in sigma
+    )
     height = persons.height_m.tolist()
-    speed = persons.speed_bound_mps.tolist()
-    age = persons.age_ns.tolist()
-    ref_h = t.ref_height_m
-    shrink = [
-        (s, (v if math.isfinite(v) else t.walk_speed_mps) * (a * 1e-9))
-        for s, v, a in zip(sigma, speed, age, strict=True)
-    ]
-    stale = np.flatnonzero(persons.source_stale).tolist()
-    polygons = [persons.source_coverage[s] for s in stale]
-    coverage = [None if poly is None else edges_of(poly) for poly in polygons]
-    return Persons(
+    ref_h, walk = t.ref_height_m, t.walk_speed_mps
+    lists = _PersonLists(
+        ok=ok,
         x=[p[0] for p in pos],
         y=[p[1] for p in pos],
         h=[h if math.isfinite(h) else ref_h for h in height],
         height=height,
+        sigma=sigma,
+        speed=[v if math.isfinite(v) else walk for v in persons.speed_bound_mps.tolist()],
+    )
+    if not any(a.flags.writeable for a in arrays):  # only arrays nobody can change are cached
+        _LAST = (arrays, t, lists)
+    return lists
+
+
+def persons_of(t: Tables, persons: PersonSnapshot) -> Persons | None:
+    """The snapshot for the fast path; None when a person is non-finite (the vectorized core
+    then answers with hovers)."""
+    lists = _lists(t, persons)
+    if not lists.ok:
+        return None
+    age = persons.age_ns.tolist()
+    shrink = [(s, v * (a * 1e-9)) for s, v, a in zip(lists.sigma, lists.speed, age, strict=True)]
+    stale = [i for i, x in enumerate(persons.source_stale.tolist()) if x]
+    polygons = [persons.source_coverage[i] for i in stale]
+    return Persons(
+        x=lists.x,
+        y=lists.y,
+        h=lists.h,
+        height=lists.height,
         shrink=shrink,
         stale=stale,
-        coverage=coverage,
+        coverage=[None if poly is None else edges_of(poly) for poly in polygons],
         any_required=bool(persons.source_required.any()),
     )

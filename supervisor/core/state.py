@@ -172,6 +172,8 @@ class DetectionState:
         self.frames: list[Detections | None] = []
         self._arrays: list[_FrameArrays | None] = []
         self._coverage: list[F64 | None] = []
+        self._version = 0  # bumped by every change the fused person arrays depend on
+        self._fused: tuple[tuple[int, tuple[int, ...]], _Fused] | None = None
         for src in sources:
             self._add(src)
 
@@ -187,6 +189,7 @@ class DetectionState:
         self._arrays.append(None)
         cov = src.coverage_xy_m
         self._coverage.append(None if cov is None else np.array(cov, dtype=np.float64))
+        self._version += 1
         return i
 
     def _source(self, source_id: str) -> int:
@@ -201,49 +204,92 @@ class DetectionState:
         self._arrays[i] = _FrameArrays.of(frame)
         self.stamp_ns[i] = min(frame.stamp_ns, recv_ns)
         self.invalid[i] = False
+        self._version += 1
         return i
 
     def reject(self, source_id: str) -> int:
         """A malformed frame: the source counts as stale until its next valid frame."""
         i = self._source(source_id)
         self.invalid[i] = True
+        self._version += 1
         return i
 
     def snapshot(self, now_ns: int) -> PersonSnapshot:
         stale = np.zeros(len(self.sources), dtype=bool)
-        parts: list[tuple[int, int, _FrameArrays]] = []
+        fresh_ages: list[tuple[int, int]] = []  # (source, frame age) of fresh sources with persons
         for i, s in enumerate(self.sources):
             frame_age = now_ns - self.stamp_ns[i]
             arrays = self._arrays[i]
             fresh = arrays is not None and not self.invalid[i] and frame_age <= s.timeout_ns
             stale[i] = s.required and not fresh
             if fresh and arrays is not None and arrays.person_ids:
-                parts.append((i, max(0, frame_age), arrays))
+                fresh_ages.append((i, max(0, frame_age)))
+        # The fused arrays only change when a frame arrives or a source turns fresh or stale:
+        # reuse them while neither happened (the ages are recomputed every time).
+        key = (self._version, tuple(i for i, _ in fresh_ages))
+        if self._fused is None or self._fused[0] != key:
+            self._fused = (key, self._fuse([i for i, _ in fresh_ages]))
+        f = self._fused[1]
+        age = np.repeat(np.array([g for _, g in fresh_ages], dtype=np.int64), f.counts)
+        return PersonSnapshot(
+            position_m=f.position_m,
+            sigma_m=f.sigma_m,
+            height_m=f.height_m,
+            speed_bound_mps=f.speed_bound_mps,
+            age_ns=age,
+            source_index=f.source_index,
+            person_ids=f.person_ids,
+            person_source_ids=f.person_source_ids,
+            source_ids=f.source_ids,
+            source_stale=stale,
+            source_required=f.source_required,
+            source_coverage=f.source_coverage,
+        )
+
+    def _fuse(self, fresh: list[int]) -> _Fused:
+        parts = [a for a in (self._arrays[i] for i in fresh) if a is not None]
+        counts = [len(a.person_ids) for a in parts]
         if parts:
-            position = np.concatenate([a.position_m for _, _, a in parts])
-            sigma = np.concatenate([a.sigma_m for _, _, a in parts])
-            height = np.concatenate([a.height_m for _, _, a in parts])
-            speed = np.concatenate([a.speed_bound_mps for _, _, a in parts])
-            counts = [len(a.person_ids) for _, _, a in parts]
-            age = np.repeat(np.array([g for _, g, _ in parts], dtype=np.int64), counts)
-            src = np.repeat(np.array([i for i, _, _ in parts], dtype=np.int64), counts)
-            pids = tuple(pid for _, _, a in parts for pid in a.person_ids)
+            position = np.concatenate([a.position_m for a in parts])
+            sigma = np.concatenate([a.sigma_m for a in parts])
+            height = np.concatenate([a.height_m for a in parts])
+            speed = np.concatenate([a.speed_bound_mps for a in parts])
+            src = np.repeat(np.array(fresh, dtype=np.int64), counts)
+            pids = tuple(pid for a in parts for pid in a.person_ids)
         else:
             position = np.zeros((0, 3))
             sigma = height = speed = np.zeros(0)
-            age = src = np.zeros(0, dtype=np.int64)
+            src = np.zeros(0, dtype=np.int64)
             pids = ()
-        return PersonSnapshot(
+        for arr in (position, sigma, height, speed, src):
+            arr.flags.writeable = False  # shared by every snapshot until the next change
+        return _Fused(
             position_m=position,
             sigma_m=sigma,
             height_m=height,
             speed_bound_mps=speed,
-            age_ns=age,
             source_index=src,
+            counts=counts,
             person_ids=pids,
             person_source_ids=tuple(self.sources[int(i)].id for i in src),
             source_ids=tuple(s.id for s in self.sources),
-            source_stale=stale,
             source_required=np.array([s.required for s in self.sources], dtype=bool),
             source_coverage=tuple(self._coverage),
         )
+
+
+@dataclass(frozen=True)
+class _Fused:
+    """The fresh sources' persons concatenated, as `DetectionState.snapshot` shares them."""
+
+    position_m: F64
+    sigma_m: F64
+    height_m: F64
+    speed_bound_mps: F64
+    source_index: I64
+    counts: list[int]
+    person_ids: tuple[str, ...]
+    person_source_ids: tuple[str, ...]
+    source_ids: tuple[str, ...]
+    source_required: npt.NDArray[np.bool_]
+    source_coverage: tuple[F64 | None, ...]
