@@ -13,7 +13,7 @@ from collections import deque
 import numpy as np
 import rerun as rr
 
-from replay.audit.svg import speed_colour
+from profiles.chart.scale import ramp_colour as speed_colour
 from supervisor.core.capmodel import CapModel
 from supervisor.core.inputs import Detections, Pose
 from supervisor.core.separation import separation_distance_m

@@ -76,6 +76,6 @@ field (``trials[2].tilt_deg``) and the allowed range; every trial error names th
 Modules, one concept each: `manifest` (format), `trial_data` (reading, Stage 1 checks),
 `align` (trigger), `velocity` (median + Kalman), `force` (sum, offset, Butterworth),
 `impact` (contact window, impulse), `pipeline` (one trial, a campaign), `fits`, `build`
-(profile), `tables`, `report` and `svg` (plots), `pulse` and `synth` (synthetic campaigns),
-`paper_rows` (the paper's table), `cli`, `benchmark`.
+(profile), `tables` and `report` (plots, drawn by `profiles.chart`), `pulse` and `synth`
+(synthetic campaigns), `paper_rows` (the paper's table), `cli`, `benchmark`.
 """
