@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -136,8 +137,7 @@ def tables_of(model: CapModel) -> Tables:
     return t
 
 
-@dataclass(frozen=True)
-class Persons:
+class Persons(NamedTuple):  # a tuple: built for every decision, cheaper than a dataclass
     """The snapshot as lists, with what proximity precomputes per person."""
 
     x: list[float]
@@ -218,5 +218,5 @@ def persons_of(t: Tables, persons: PersonSnapshot) -> Persons | None:
         shrink=shrink,
         stale=stale,
         coverage=[None if poly is None else edges_of(poly) for poly in polygons],
-        any_required=bool(persons.source_required.any()),
+        any_required=True in persons.source_required.tolist(),
     )
