@@ -96,7 +96,8 @@ def _row(n: int, r: dict[str, Any], s: dict[str, Any], rate: float) -> str:
         f"{r['p50_ms']:>6.2f} {r['p99_ms']:>7.2f} {r['received_per_s']:>8.0f} | "
         f"{s['p50_ms']:>6.2f} {s['p99_ms']:>7.2f} {s['received_per_s']:>8.0f} "
         f"{s['stale_per_s']:>7.0f} | "
-        f"{ratio50:>5.2f} {ratio99:>5.2f} {thr:>5.2f}"
+        f"{ratio50:>5.2f} {ratio99:>5.2f} {thr:>5.2f} | "
+        f"{r['host_p99_ms']:>5.1f} {s['host_p99_ms']:>5.1f}"
     )
 
 
@@ -109,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{'drones':>6} {'offered':>8} {'sent/s':>8} | {'relay p50':>6} {'p99':>7} {'recv/s':>8} | "
         f"{'sup p50':>6} {'p99':>7} {'recv/s':>8} {'hover/s':>7} | "
-        f"{'p50×':>5} {'p99×':>5} {'thr×':>5}"
+        f"{'p50×':>5} {'p99×':>5} {'thr×':>5} | {'host p99':>5}"
     )
     results: list[dict[str, Any]] = []
     for n in sizes:
@@ -121,7 +122,9 @@ def run(args: argparse.Namespace) -> int:
     print(
         "latency in ms, arrival − command stamp (same host clock). recv/s: commands answered;\n"
         "hover/s: fail-safe zeros, the drone's pose or command already older than its timeout\n"
-        "when decided (overload). ×: supervisor / relay. "
+        "when decided (overload). ×: supervisor / relay. host p99: how late the load\n"
+        "generator itself woke (p99, ms; relay run, supervisor run): the machine's scheduling\n"
+        "noise, a floor under any p99 measured here.\n"
         f"Targets: p99 < {TARGET_P99_MS:g} ms, p50 within {TARGET_P50_RATIO:g}× the relay."
     )
     for r in results:

@@ -8,7 +8,9 @@ timestamped on arrival; latency is arrival minus the command's own stamp (`cmd_s
 supervisor reply, `stamp_ns` in a relayed command), on this host's clock. Throughput and
 latency count the replies that arrived during the measured window (after a warm-up), so an
 overloaded server shows up as a throughput below the offered rate and a growing latency, not
-as missing data. Prints one JSON line.
+as missing data. `host_p99_ms` is the 99th percentile of how late this process itself woke for
+its 2 ms send ticks: the host's scheduling noise, which bounds what a p99 here can show.
+Prints one JSON line.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ def main() -> int:
         k = 0
         period = 0
         late = 0
+        lateness_s: list[float] = []  # how late this process woke for each measured tick
         while True:
             t_tick = t_start + k * tick_s
             now_m = time.monotonic()
@@ -76,6 +79,8 @@ def main() -> int:
                 time.sleep(t_tick - now_m)
             elif now_m - t_tick > 0.02:
                 late += 1
+            if t_tick >= t_measure:
+                lateness_s.append(time.monotonic() - t_tick)
             slot = k % per_period
             if slot == 0:
                 period += 1
@@ -129,6 +134,8 @@ def main() -> int:
         "max_ms": float(arr.max()) if len(arr) else float("nan"),
         "sent": sent,
         "late_ticks": late,
+        # this process's own scheduling delay: a latency tail below it is not measurable here
+        "host_p99_ms": float(np.percentile(lateness_s, 99)) * 1e3 if lateness_s else float("nan"),
         "raw_replies": len(got),
         "bindings": dict(bindings),
     }
