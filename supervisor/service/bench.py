@@ -2,8 +2,9 @@
 
 For each fleet size, in the same run: the load generator (its own process) drives first a bare
 zenoh relay (subscribe + republish, no logic; `bench_relay`) and then the supervisor
-(`fleetsafe run`, its own process), with the same drones, rates and endpoint setup, and the
-ratios supervisor / relay are printed. Speed goals are reported here, never asserted in tests.
+(`fleetsafe run`, its own process), with the same drones, rates and endpoint setup, `--repeat`
+times interleaved; the medians and the ratios supervisor / relay are printed. Speed goals are
+reported here, never asserted in tests.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import subprocess
 import sys
 import time
 from typing import Any
+
+import numpy as np
 
 from supervisor.service.config import parse_config
 from supervisor.service.process import SupervisorProcess, free_port
@@ -28,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
     parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per run")
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="interleaved relay/supervisor runs per size (median)"
+    )
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
 
 
@@ -82,6 +88,15 @@ def _supervisor(n: int, args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def _median(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Each numeric figure's median over runs (other members from the last run)."""
+    out = dict(runs[-1])
+    for k, v in out.items():
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            out[k] = float(np.median([r[k] for r in runs]))
+    return out
+
+
 def _status_hint(sp: SupervisorProcess) -> str:
     return "exited" if sp.proc is None or sp.proc.poll() is not None else "running"
 
@@ -110,21 +125,29 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{'drones':>6} {'offered':>8} {'sent/s':>8} | {'relay p50':>6} {'p99':>7} {'recv/s':>8} | "
         f"{'sup p50':>6} {'p99':>7} {'recv/s':>8} {'hover/s':>7} | "
-        f"{'p50×':>5} {'p99×':>5} {'thr×':>5} | {'host p99':>5}"
+        f"{'p50×':>5} {'p99×':>5} {'thr×':>5} | {'host p99':>5} | p50× range"
     )
     results: list[dict[str, Any]] = []
     for n in sizes:
-        relay = _relay(n, args)
-        time.sleep(0.5)
-        sup = _supervisor(n, args)
-        results.append({"drones": n, "relay": relay, "supervisor": sup})
-        print(_row(n, relay, sup, args.rate), flush=True)
+        relays, sups = [], []
+        for _ in range(max(1, args.repeat)):  # interleaved, so both see the same drift in load
+            relays.append(_relay(n, args))
+            time.sleep(0.5)
+            sups.append(_supervisor(n, args))
+            time.sleep(0.5)
+        relay, sup = _median(relays), _median(sups)
+        ratios = [s["p50_ms"] / r["p50_ms"] for r, s in zip(relays, sups, strict=True)]
+        results.append({"drones": n, "relay": relay, "supervisor": sup, "runs": len(sups)})
+        print(
+            _row(n, relay, sup, args.rate) + f" | {min(ratios):.2f}–{max(ratios):.2f}", flush=True
+        )
     print(
         "latency in ms, arrival − command stamp (same host clock). recv/s: commands answered;\n"
         "hover/s: fail-safe zeros, the drone's pose or command already older than its timeout\n"
         "when decided (overload). ×: supervisor / relay. host p99: how late the load\n"
         "generator itself woke (p99, ms; relay run, supervisor run): the machine's scheduling\n"
-        "noise, a floor under any p99 measured here.\n"
+        "noise, a floor under any p99 measured here. Each row: medians of --repeat interleaved\n"
+        "relay and supervisor runs; p50× range: the per-run ratios.\n"
         f"Targets: p99 < {TARGET_P99_MS:g} ms, p50 within {TARGET_P50_RATIO:g}× the relay."
     )
     for r in results:

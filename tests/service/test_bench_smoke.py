@@ -11,10 +11,10 @@ import pytest
 def test_bench_e2e_smoke() -> None:
     out = subprocess.run(
         [sys.executable, "-m", "supervisor.cli", "bench", "e2e", "--drones", "5",
-         "--duration", "1", "--json"],
+         "--duration", "1", "--repeat", "2", "--json"],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     (result,) = json.loads(out.stdout.strip().splitlines()[-1])
-    assert result["drones"] == 5
+    assert result["drones"] == 5 and result["runs"] == 2
     assert result["relay"]["received_per_s"] > 0 and result["supervisor"]["received_per_s"] > 0
