@@ -7,6 +7,7 @@ file, as any third-party reader would.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
@@ -45,37 +46,56 @@ def _v3(m: Any) -> tuple[float, float, float]:
     return (m.x, m.y, m.z)
 
 
-def to_input(schema: str, m: Any) -> tuple[str, int, InputValue] | None:
+Decoded = tuple[str, int, InputValue]
+
+
+def _pose(m: Any) -> Decoded:
+    p, q, v = m.position_m, m.orientation_wxyz, m.velocity_mps
+    pose = Pose(m.drone_id, m.stamp_ns, (p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z))
+    return "pose", m.recv_ns, pose
+
+
+def _command(m: Any) -> Decoded:
+    v = m.velocity_mps
+    cmd = VelocityCommand(m.drone_id, m.stamp_ns, (v.x, v.y, v.z), m.yaw_rate_rps)
+    return "cmd_vel", m.recv_ns, cmd
+
+
+def _detections(m: Any) -> Decoded:
+    persons = tuple(
+        Person(
+            p.id,
+            _v3(p.position_m),
+            _v3(p.velocity_mps) if p.HasField("velocity_mps") else None,
+            None if math.isnan(p.height_m) else p.height_m,
+            p.position_sigma_m,
+        )
+        for p in m.persons
+    )
+    return "detections", m.recv_ns, Detections(m.source_id, m.stamp_ns, persons)
+
+
+def _rejected(m: Any) -> Decoded:
+    rej = Rejected(
+        m.key,
+        m.drone_id if m.has_drone_id else None,
+        m.source_id if m.has_source_id else None,
+        m.reason,
+    )
+    return m.kind, m.recv_ns, rej
+
+
+# input schemas (short names) -> (kind, recv_ns, value) of a decoded message
+INPUT_DECODERS: dict[str, Callable[[Any], Decoded]] = {
+    "Pose": _pose,
+    "VelocityCommand": _command,
+    "Detections": _detections,
+    "Rejected": _rejected,
+}
+
+
+def to_input(schema: str, m: Any) -> Decoded | None:
     """(kind, recv_ns, value) for an input message; None for anything else. `schema` is the
     full name (fleetsafe.log.Pose) or the short one (Pose)."""
-    short = schema.rsplit(".", 1)[-1] if "." in schema else schema
-    if short == "Pose":
-        q = m.orientation_wxyz
-        pose = Pose(
-            m.drone_id, m.stamp_ns, _v3(m.position_m), (q.w, q.x, q.y, q.z), _v3(m.velocity_mps)
-        )
-        return "pose", m.recv_ns, pose
-    if short == "VelocityCommand":
-        cmd = VelocityCommand(m.drone_id, m.stamp_ns, _v3(m.velocity_mps), m.yaw_rate_rps)
-        return "cmd_vel", m.recv_ns, cmd
-    if short == "Detections":
-        persons = tuple(
-            Person(
-                p.id,
-                _v3(p.position_m),
-                _v3(p.velocity_mps) if p.HasField("velocity_mps") else None,
-                None if math.isnan(p.height_m) else p.height_m,
-                p.position_sigma_m,
-            )
-            for p in m.persons
-        )
-        return "detections", m.recv_ns, Detections(m.source_id, m.stamp_ns, persons)
-    if short == "Rejected":
-        rej = Rejected(
-            m.key,
-            m.drone_id if m.has_drone_id else None,
-            m.source_id if m.has_source_id else None,
-            m.reason,
-        )
-        return m.kind, m.recv_ns, rej
-    return None
+    fn = INPUT_DECODERS.get(schema.rsplit(".", 1)[-1])
+    return None if fn is None else fn(m)

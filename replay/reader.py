@@ -23,6 +23,7 @@ from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
+_MSG_REC = struct.Struct("<BQHIQQ")  # a message record: opcode, length, then _MSG
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
 MAGIC = b"\x89MCAP0\r\n"
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
@@ -76,6 +77,7 @@ class LogReader:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, tuple[str, str]] = {}
         self.schema_data: dict[str, bytes] = {}
+        self.chunk_offset_bytes = 0  # where the chunk of the message last yielded starts
         if self.size_bytes is None:
             pos = self.stream.tell()
             self.size_bytes = self.stream.seek(0, 2)
@@ -108,23 +110,28 @@ class LogReader:
         if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
             raise ValueError("chunk CRC mismatch")
         out: list[LogMessage] = []
-        view = memoryview(raw)
+        append, new = out.append, tuple.__new__  # tuple.__new__: skips NamedTuple's __new__
+        head, rec = _MSG_REC.unpack_from, _REC.unpack_from
         pos, end = 0, len(raw)
         channels = self._channels
         while pos + 9 <= end:
-            op, length = _REC.unpack_from(view, pos)
+            if pos + _MSG_REC.size <= end:  # a message record's header and fields at once
+                op, length, ch, seq, log_time, _pub = head(raw, pos)
+            else:
+                (op, length), ch = rec(raw, pos), None
             body = pos + 9
             pos = body + length
             if pos > end:
                 raise ValueError("record overruns its chunk")
             if op == _OP_MESSAGE:
-                ch, seq, log_time, _pub = _MSG.unpack_from(view, body)
+                if length < _MSG.size or ch is None:
+                    raise ValueError("message record shorter than its fields")
                 topic, schema = channels[ch]
-                out.append(LogMessage(topic, schema, log_time, seq, bytes(view[body + 22 : pos])))
+                append(new(LogMessage, (topic, schema, log_time, seq, raw[body + 22 : pos])))
             elif op == _OP_CHANNEL:
-                self._channel(Channel.read(ReadDataStream(BytesIO(view[body:pos]))))
+                self._channel(Channel.read(_stream(raw[body:pos])))
             elif op == _OP_SCHEMA:
-                self._schema(Schema.read(ReadDataStream(BytesIO(view[body:pos]))))
+                self._schema(Schema.read(_stream(raw[body:pos])))
         return out
 
     def messages(self) -> Iterator[LogMessage]:
@@ -144,9 +151,10 @@ class LogReader:
                 body = f.read(length)
                 if len(body) < length:
                     raise EOFError(f"record of {length} bytes cut at byte {pos}")
-                pos += 9 + length
+                start, pos = pos, pos + 9 + length
                 if op == _OP_CHUNK and not data_ended:
                     msgs = self._unpack(_chunk(body))
+                    self.chunk_offset_bytes = start
                     rep.parsed_bytes = pos
                     rep.chunks += 1
                     if msgs:

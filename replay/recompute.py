@@ -4,131 +4,34 @@
 log's own schemas, applies inputs to the state exactly as the service did (same values, same
 `recv_ns`, same order) and, at the first logged row of each decision batch, calls `decide` at
 the logged decision time. The visitor sees every raw message (for the hash chain), every
-input, and every logged decision next to its recomputed batch.
+input, and every logged decision next to its recomputed batch. With a `Split` the pass
+re-decides only the log's head or its tail (the audit's two processes, `replay.split`).
 """
 
 from __future__ import annotations
 
-import math
-import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from replay.decode import InputValue, SchemaDecoder, to_input
+from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, decision_diff
+from replay.decode import INPUT_DECODERS, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
-from supervisor.core.decision import DecisionBatch
-from supervisor.core.engine import decide
+from replay.redecide import redecide
+from replay.split import NOT_SPLIT_RECORDS, Split
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
 
-# Decision fields compared between the log and the recomputation (exact; NaN equals NaN).
-FIELDS = (
-    "drone_id",
-    "cap_mps",
-    "binding_code",
-    "flags",
-    "platform_cap_mps",
-    "zone_cap_mps",
-    "force_cap_mps",
-    "separation_cap_mps",
-    "limited_velocity_mps.x",
-    "limited_velocity_mps.y",
-    "limited_velocity_mps.z",
-    "limited_yaw_rate_rps",
-    "command_velocity_mps.x",
-    "command_velocity_mps.y",
-    "command_velocity_mps.z",
-    "command_stamp_ns",
-    "pose_stamp_ns",
-    "nearest_distance_m",
-    "impact_tilt_deg",
-    "tilt_deg",
-    "model_index",
-    "nearest_person_id",
-    "nearest_source_id",
-    "body_region",
-    "zone_id",
-    "stale_source_id",
-)
-LOGGED_FIELDS = operator.attrgetter(*FIELDS)  # a logged Decision's FIELDS as a tuple
-
-
-class Recomputed:
-    """A re-decided batch, with its rows spelled as tuples in `FIELDS` order (built once per
-    batch from the arrays, so comparing a logged row is one tuple comparison)."""
-
-    def __init__(self, batch: DecisionBatch) -> None:
-        self.batch = batch
-        self.n = len(batch.drone_ids)
-        self._rows: list[tuple[Any, ...]] | None = None
-
-    def __len__(self) -> int:
-        return self.n
-
-    def cap_mps(self, i: int) -> float:
-        return float(self.rows()[i][1])
-
-    def rows(self) -> list[tuple[Any, ...]]:
-        if self._rows is None:
-            b = self.batch
-            pid = [b.person_ids[p] if p >= 0 else "" for p in b.nearest_person.tolist()]
-            psrc = [b.person_sources[p] if p >= 0 else "" for p in b.nearest_person.tolist()]
-            lim = b.limited_velocity_mps.T.tolist()
-            cmd = b.command_velocity_mps.T.tolist()
-            self._rows = list(
-                zip(
-                    b.drone_ids,
-                    b.cap_mps.tolist(),
-                    b.binding.tolist(),
-                    b.flags.tolist(),
-                    b.platform_cap_mps.tolist(),
-                    b.zone_cap_mps.tolist(),
-                    b.force_cap_mps.tolist(),
-                    b.separation_cap_mps.tolist(),
-                    *lim,
-                    b.limited_yaw_rate_rps.tolist(),
-                    *cmd,
-                    b.command_stamp_ns.tolist(),
-                    b.pose_stamp_ns.tolist(),
-                    b.nearest_distance_m.tolist(),
-                    b.impact_tilt_deg.tolist(),
-                    b.tilt_deg.tolist(),
-                    b.model_index.tolist(),
-                    pid,
-                    psrc,
-                    [b.region_ids[r] for r in b.region_index.tolist()],
-                    [b.zone_ids[z] if z >= 0 else "" for z in b.zone_index.tolist()],
-                    [b.source_ids[x] if x >= 0 else "" for x in b.stale_source.tolist()],
-                    strict=True,
-                )
-            )
-        return self._rows
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, float) and isinstance(b, float):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return bool(a == b)
-
-
-def decision_diff(
-    logged: Any, rec: Recomputed, i: int, with_reason: bool = False
-) -> dict[str, tuple[Any, Any]]:
-    """Fields where the logged decision differs from recomputed row i: name -> (log, new).
-    `with_reason` also compares the reason text (replay; the audit compares its inputs)."""
-    if i >= rec.n:
-        return {"row": (i, rec.n)}
-    old, new = LOGGED_FIELDS(logged), rec.rows()[i]
-    out: dict[str, tuple[Any, Any]] = {}
-    if old != new:  # NaN != NaN: look field by field
-        out = {n: (a, b) for n, a, b in zip(FIELDS, old, new, strict=True) if not _same(a, b)}
-    if with_reason:
-        reason = rec.batch.reason(i)
-        if logged.reason != reason:
-            out["reason"] = (logged.reason, reason)
-    return out
+__all__ = [
+    "FIELDS",
+    "LOGGED_FIELDS",
+    "LogReplay",
+    "Recomputed",
+    "Visitor",
+    "apply_input",
+    "decision_diff",
+]
 
 
 class Visitor:
@@ -148,6 +51,10 @@ class Visitor:
         return None
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
+        return None
+
+    def on_delegated(self, logged: Any, core: Core | None) -> None:
+        """A logged decision of the tail, re-decided by the other process (`split`)."""
         return None
 
     def on_checkpoint(self, checkpoint: Any) -> None:
@@ -203,38 +110,77 @@ class LogReplay:
     decoder: SchemaDecoder = field(default_factory=SchemaDecoder)
     redecide: bool = True  # False: rebuild state only (viewers), no decide per batch
     reports: list[ReadReport] = field(default_factory=list)
+    split: Split | None = None  # re-decide only the head or the tail (replay.split)
 
     def run(self, visitor: Visitor) -> None:
         core: Core | None = None
         session_id = None
         shorts: dict[str, str] = {}
+        split = self.split
+        head = split is not None and split.head
+        tail = split is not None and not split.head
+        # 0: before the split record (or no split); 1: after it, in the batch it interrupted;
+        # 2: from the first batch after the split record on (the tail's)
+        phase = 0
+        split_at = split.at_bytes if split is not None else 0
+        base_bytes = 0  # the size of the files before this one
+        on_message, on_input = visitor.on_message, visitor.on_input
         for path in self.paths:
             with open(path, "rb") as f:
                 reader = LogReader(f)
                 visitor.on_file(Path(path), reader)
-                batch_seq = -1
+                batch_seq = -1  # the batch last re-decided
+                seen_seq = -1  # the batch of the last decision met (for the split)
+                last_skipped: LogMessage | None = None  # the tail's last undecoded decision
                 rec: Recomputed | None = None
                 parse: dict[str, Any] = {}  # schema name -> its class's FromString, this file
                 for msg in reader.messages():
-                    short = shorts.get(msg.schema)
+                    schema = msg.schema
+                    short = shorts.get(schema)
                     if short is None:
-                        short = shorts[msg.schema] = msg.schema.rsplit(".", 1)[-1]
-                    from_string = parse.get(msg.schema)
+                        short = shorts[schema] = schema.rsplit(".", 1)[-1]
+                    if (
+                        phase == 0
+                        and split is not None
+                        and short not in NOT_SPLIT_RECORDS
+                        and base_bytes + reader.chunk_offset_bytes >= split_at
+                    ):
+                        phase = 1
+                        if last_skipped is not None:
+                            seen_seq = self._decode(parse, last_skipped, reader).batch_seq
+                    if tail and phase == 0 and short == "Decision":
+                        last_skipped = msg  # the head's: decoded only if the split follows
+                        on_message(msg, None)
+                        continue
+                    from_string = parse.get(schema)
                     if from_string is None:
-                        cls = self.decoder.message_class(msg.schema, reader.schema_data)
-                        from_string = parse[msg.schema] = cls.FromString
+                        from_string = self._parser(parse, schema, reader)
                     m = from_string(msg.data)
-                    visitor.on_message(msg, m)
+                    on_message(msg, m)
                     if short == "Decision":
+                        if m.batch_seq != seen_seq:
+                            seen_seq = m.batch_seq
+                            if phase == 1:
+                                phase = 2
+                        if phase == 2 and head:
+                            visitor.on_delegated(m, core)
+                            continue
+                        if phase < 2 and tail:
+                            continue  # a row of the batch the head re-decides
                         if self.redecide and core is not None and m.batch_seq != batch_seq:
                             batch_seq = m.batch_seq
                             det = core.detections.snapshot(m.stamp_ns)
                             subset = list(m.subset_rows) or None  # a batch for part of the fleet
-                            batch = decide(
+                            batch = redecide(
                                 core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
                             )
                             rec = Recomputed(batch)
                         visitor.on_decision(m, rec if core is not None else None, core)
+                    elif core is not None and short in INPUT_DECODERS:
+                        kind, recv_ns, value = INPUT_DECODERS[short](m)
+                        if not (head and phase == 2):  # the head decides nothing more
+                            apply_input(core, kind, recv_ns, value)
+                        on_input(kind, recv_ns, value, core)
                     elif short == "Checkpoint":
                         visitor.on_checkpoint(m)
                     elif short == "Session":
@@ -245,13 +191,17 @@ class LogReplay:
                         if core is None:
                             core, error = self._core(m, reader)
                         visitor.on_session(m, core, error)
-                    elif core is not None:
-                        inp = to_input(short, m)
-                        if inp is not None:
-                            apply_input(core, *inp)
-                            visitor.on_input(*inp, core)
                 self.reports.append(reader.report)
                 visitor.on_file_end(Path(path), reader.report)
+                base_bytes += reader.report.size_bytes
+
+    def _parser(self, parse: dict[str, Any], schema: str, reader: LogReader) -> Any:
+        from_string = self.decoder.message_class(schema, reader.schema_data).FromString
+        parse[schema] = from_string
+        return from_string
+
+    def _decode(self, parse: dict[str, Any], msg: LogMessage, reader: LogReader) -> Any:
+        return (parse.get(msg.schema) or self._parser(parse, msg.schema, reader))(msg.data)
 
     def _core(self, session: Any, reader: LogReader) -> tuple[Core | None, str | None]:
         from replay.logsession import SessionError

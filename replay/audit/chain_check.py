@@ -21,8 +21,7 @@ from replay.reader import LogMessage
 _TAG = b"fleetsafe-chain-v1"
 _CKPT = b"fleetsafe-checkpoint-v1"
 _PREFIX_LEN = len("fleetsafe.log.")
-_LINK = struct.Struct("<IHQ")
-_U32 = struct.Struct("<I")
+_sha256 = hashlib.sha256
 
 
 @dataclass
@@ -48,13 +47,24 @@ class ChainVerifier:
     _count: int = 0
     _last_final: bytes | None = None
     _started: bool = False
-    _topics: dict[str, bytes] = field(default_factory=dict)
+    _links: dict[str, tuple[struct.Struct, int, bytes]] = field(default_factory=dict)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled (from the audit's second process) without the per-topic structs."""
+        self._sync()
+        return {**self.__dict__, "_links": {}}
 
     def start_file(self, name: str) -> None:
+        self._sync()
         if self.files and self._started:
             self._last_final = self._head if self.files[-1].final else None
         self.files.append(FileChain(name))
         self._started = False
+
+    def _sync(self) -> None:
+        """The current file's record count (kept in `_count` while feeding)."""
+        if self.files and self._started:
+            self.files[-1].records = self._count
 
     def _fail(self, msg: str) -> None:
         f = self.files[-1]
@@ -62,6 +72,23 @@ class ChainVerifier:
             f.problems.append(msg)
 
     def feed(self, msg: LogMessage, decoded: Any) -> None:
+        topic, schema, log_time, seq, data = msg
+        if seq != self._count or not self._started or schema.endswith("Checkpoint"):
+            self._feed_slow(msg, decoded)
+            return
+        link = self._links.get(topic) or self._link(topic)
+        packed = link[0].pack(seq, link[1], log_time, link[2], len(data))
+        self._head = _sha256(b"".join((self._head, packed, data))).digest()
+        self._count += 1
+
+    def _link(self, topic: str) -> tuple[struct.Struct, int, bytes]:
+        """u32 seq | u16 len(topic) | u64 log_time | topic | u32 len, as one struct per topic."""
+        t = topic.encode()
+        link = self._links[topic] = (struct.Struct(f"<IHQ{len(t)}sI"), len(t), t)
+        return link
+
+    def _feed_slow(self, msg: LogMessage, decoded: Any) -> None:
+        """A file's first record, a checkpoint, or a record out of sequence."""
         f = self.files[-1]
         short = msg.schema[_PREFIX_LEN:]
         if not self._started:
@@ -90,12 +117,9 @@ class ChainVerifier:
                 )
         if short == "Checkpoint":
             self._checkpoint(f, decoded)
-        t = self._topics.get(msg.topic)
-        if t is None:
-            t = self._topics[msg.topic] = msg.topic.encode()
-        link = _LINK.pack(msg.sequence, len(t), msg.log_time_ns)
-        size = _U32.pack(len(msg.data))
-        self._head = hashlib.sha256(b"".join((self._head, link, t, size, msg.data))).digest()
+        link = self._links.get(msg.topic) or self._link(msg.topic)
+        packed = link[0].pack(msg.sequence, link[1], msg.log_time_ns, link[2], len(msg.data))
+        self._head = _sha256(b"".join((self._head, packed, msg.data))).digest()
         self._count += 1
         f.records = self._count
 
@@ -126,9 +150,11 @@ class ChainVerifier:
 
     @property
     def ok(self) -> bool:
+        self._sync()
         return bool(self.files) and all(not f.problems and f.checkpoints > 0 for f in self.files)
 
     def verdict(self) -> dict[str, Any]:
+        self._sync()
         return {
             "ok": self.ok,
             "files": [

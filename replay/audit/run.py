@@ -16,16 +16,18 @@ from pathlib import Path
 from typing import Any
 
 from replay.audit.chain_check import ChainVerifier
-from replay.audit.chain_proc import ChainJob
 from replay.audit.compliance import CommandCompliance, StateCompliance
 from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
 from replay.audit.gaps import Gaps
 from replay.audit.series import Series
-from replay.decode import InputValue
+from replay.audit.tail_proc import TailJob, TailResult
+from replay.compare import LOGGED_FIELDS, Recomputed, row_check
+from replay.decode import InputValue, SchemaDecoder
 from replay.logsession import Core
 from replay.reader import LogMessage, LogReader, ReadReport
-from replay.recompute import LOGGED_FIELDS, LogReplay, Recomputed, Visitor, decision_diff
+from replay.recompute import LogReplay, Visitor
+from replay.split import Split, head_fraction
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -34,7 +36,8 @@ class AuditOptions:
     key: bytes | None = None
     response_time_s: float | None = None  # default: policy latency + v_max / a_max
     state_tolerance_mps: float = 0.05
-    chain_process: bool = False  # verify the hash chain in a second (spawned) process
+    # a second (forked) process verifies the hash chain and re-decides the log's tail
+    chain_process: bool = False
 
 
 @dataclass
@@ -49,7 +52,7 @@ class AuditResult:
 @dataclass
 class _Auditor(Visitor):
     options: AuditOptions
-    chain: ChainVerifier | None  # None: a ChainJob verifies the chain in a second process
+    chain: ChainVerifier | None  # None: a TailJob verifies the chain in a second process
     command: CommandCompliance = field(default_factory=CommandCompliance)
     episodes: StaleEpisodes = field(default_factory=StaleEpisodes)
     series: Series = field(default_factory=Series)
@@ -60,6 +63,8 @@ class _Auditor(Visitor):
     errors: list[str] = field(default_factory=list)
     files: list[dict[str, Any]] = field(default_factory=list)
     session: Any = None
+    # the tail's rows (re-decided in the second process): (logged, cap, |output|)
+    delegated: list[tuple[Any, float, float]] = field(default_factory=list)
 
     def on_file(self, path: Path, reader: LogReader) -> None:
         if self.chain is not None:
@@ -118,30 +123,46 @@ class _Auditor(Visitor):
             self.gaps.feed(getattr(value, "drone_id", "?"), kind, recv_ns)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
-        # every compared field read once (FIELDS order), and the checks fed from them
-        vals = LOGGED_FIELDS(logged)
-        drone, cap = vals[0], vals[1]
+        vals = LOGGED_FIELDS(logged)  # every compared field read once (FIELDS order)
         lx, ly, lz = vals[8], vals[9], vals[10]  # limited_velocity_mps
         out = math.sqrt(lx * lx + ly * ly + lz * lz)
+        rec_cap, diff = row_check(logged, vals, rec)
+        self.command.feed_row(logged, vals[1], rec_cap, diff, out)
+        self._logged_checks(logged, vals[0], vals[1], out, vals[17])
+
+    def on_delegated(self, logged: Any, core: Core | None) -> None:
+        lim = logged.limited_velocity_mps
+        lx, ly, lz = lim.x, lim.y, lim.z
+        out = math.sqrt(lx * lx + ly * ly + lz * lz)
+        cap = logged.cap_mps
+        self.delegated.append((logged, cap, out))
+        self._logged_checks(logged, logged.drone_id, cap, out, logged.nearest_distance_m)
+
+    def _logged_checks(self, logged: Any, drone: str, cap: float, out: float, dist: float) -> None:
+        """Every check of a logged decision that does not need its recomputation."""
         t_ns = logged.stamp_ns
-        diff = None
-        rec_cap = None
-        if rec is not None:
-            row = logged.row
-            if row < rec.n:
-                new = rec.rows()[row]
-                rec_cap = float(new[1])
-                diff = {} if vals == new else decision_diff(logged, rec, row)
-            else:
-                diff = decision_diff(logged, rec, row)
-        self.command.feed_row(logged, cap, rec_cap, diff, out)
         self.episodes.feed(logged)
-        self.series.on_row(drone, t_ns, cap, out, vals[17])  # nearest_distance_m
+        self.series.on_row(drone, t_ns, cap, out, dist)
         if self.state is not None and self.exposure is not None and self.gaps is not None:
             self.state.on_cap(drone, t_ns, cap)
             settled = logged.binding == "force" and self.state.settled(drone, t_ns, cap)
             self.exposure.feed(logged, settled, out)
             self.gaps.feed(drone, "decision", t_ns)
+
+    def add_tail(self, tail: TailResult) -> None:
+        """The second process's row checks, paired in order with the rows it re-decided."""
+        if len(tail) != len(self.delegated):
+            self.errors.append(
+                f"the second process re-decided {len(tail)} rows of the log's tail, this one "
+                f"read {len(self.delegated)}: the files changed during the audit"
+            )
+        for (logged, cap, out), (rec_cap, diff) in zip(
+            self.delegated,
+            tail.checks(),
+            strict=False,  # a length mismatch is reported above
+        ):
+            self.command.feed_row(logged, cap, rec_cap, diff, out)
+        self.delegated.clear()
 
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None
@@ -209,12 +230,34 @@ def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
     return ("FAIL" if fail else "WARN" if warn else "PASS"), fail + warn
 
 
+def _split_at_bytes(paths: list[Path]) -> int:
+    """The head's share of the run's bytes, for the fleet size of the first file's session."""
+    n_drones = 0
+    with open(paths[0], "rb") as f:
+        reader = LogReader(f)
+        first = next(reader.messages(), None)
+        if first is not None and first.schema.endswith(".Session"):
+            session = SchemaDecoder().decode(first.schema, first.data, reader.schema_data)
+            n_drones = len(session.drones)
+    total = sum(Path(p).stat().st_size for p in paths)
+    return round(head_fraction(n_drones) * total)
+
+
 def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditResult:
     options = options or AuditOptions()
-    job = ChainJob(list(paths), options.key) if options.chain_process else None
+    job = None
+    if options.chain_process and paths:
+        job = TailJob(list(paths), options.key, _split_at_bytes(list(paths)))
+        if not job.started:
+            job = None
     a = _Auditor(options, None if job else ChainVerifier(options.key))
-    LogReplay(paths).run(a)
-    chain = job.result() if job else a.chain
+    split = Split(job.split_at_bytes, "head") if job else None
+    LogReplay(paths, split=split).run(a)
+    if job is not None:
+        tail = job.result()
+        a.add_tail(tail)
+        a.chain = tail.chain
+    chain = a.chain
     assert chain is not None
     s = a.session
     rep: dict[str, Any] = {

@@ -1,0 +1,121 @@
+"""The second process of an audit: the hash chain, and the re-decisions of the log's tail.
+
+`TailJob` forks a child that runs `run_tail`: the same reader and `LogReplay` over the same
+files, feeding every record to the `ChainVerifier`, replaying every input in order, and
+re-deciding and comparing only the batches of the log's tail (`replay.split`). The parent
+meanwhile re-decides the head and runs every check of the logged data, then pairs the tail's
+row checks with its own logged rows, in order. A fork, not a spawn: the child inherits the
+imported core and the cap model already built, so it starts in milliseconds, where a fresh
+interpreter spends ~0.7 s importing numpy, scipy and pydantic before reading a byte. Without
+fork (not POSIX, or other threads running, whose locks a fork would copy mid-state) the audit
+runs in one process; if the child dies, `result()` runs the same function inline.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+from replay.audit.chain_check import ChainVerifier
+from replay.compare import LOGGED_FIELDS, Diff, Recomputed, RowCheck, row_check
+from replay.logsession import Core
+from replay.reader import LogMessage, LogReader
+from replay.recompute import LogReplay, Visitor
+from replay.split import Split
+
+
+@dataclass
+class TailResult:
+    chain: ChainVerifier
+    rec_caps: list[float | None] = field(default_factory=list)  # per tail decision, in order
+    diffs: dict[int, Diff | None] = field(default_factory=dict)  # the rows not identical
+
+    def __len__(self) -> int:
+        return len(self.rec_caps)
+
+    def checks(self) -> Iterator[RowCheck]:
+        diffs = self.diffs
+        for i, cap in enumerate(self.rec_caps):
+            yield cap, diffs.get(i, {})
+
+
+class _Tail(Visitor):
+    def __init__(self, result: TailResult) -> None:
+        self.result = result
+        self.chain = result.chain
+
+    def on_file(self, path: Path, reader: LogReader) -> None:
+        self.chain.start_file(path.name)
+
+    def on_message(self, msg: LogMessage, decoded: Any) -> None:
+        self.chain.feed(msg, decoded)
+
+    def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
+        r = self.result
+        cap, diff = row_check(logged, LOGGED_FIELDS(logged), rec)
+        if diff != {}:
+            r.diffs[len(r.rec_caps)] = diff
+        r.rec_caps.append(cap)
+
+
+def run_tail(paths: list[str], key: bytes | None, split_at_bytes: int) -> TailResult:
+    """Every record through the chain; the tail's decisions re-decided and compared."""
+    result = TailResult(ChainVerifier(key))
+    LogReplay([Path(p) for p in paths], split=Split(split_at_bytes, "tail")).run(_Tail(result))
+    return result
+
+
+def _child(conn: Connection, paths: list[str], key: bytes | None, split_at: int) -> None:
+    try:
+        conn.send(run_tail(paths, key, split_at))
+    finally:
+        conn.close()
+
+
+class TailJob:
+    """Started at construction when a fork is safe (`started`); `result()` at the end."""
+
+    def __init__(self, paths: list[Path], key: bytes | None, split_at_bytes: int) -> None:
+        self._args = ([str(p) for p in paths], key, split_at_bytes)
+        self._conn: Connection | None = None
+        self._proc: Any = None
+        if threading.active_count() != 1 or "fork" not in multiprocessing.get_all_start_methods():
+            return
+        try:
+            ctx = multiprocessing.get_context("fork")
+            recv, send = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_child, args=(send, *self._args), daemon=True)
+            self._proc.start()
+            send.close()
+            self._conn = recv
+        except OSError:  # no processes here (sandbox limits)
+            self._proc = self._conn = None
+
+    @property
+    def split_at_bytes(self) -> int:
+        return self._args[2]
+
+    @property
+    def started(self) -> bool:
+        return self._proc is not None
+
+    def result(self) -> TailResult:
+        try:
+            if self._conn is not None:
+                got = self._conn.recv()
+                if isinstance(got, TailResult):
+                    return got
+        except (OSError, EOFError):  # the child died: do its part here
+            pass
+        finally:
+            if self._conn is not None:
+                self._conn.close()
+            if self._proc is not None:
+                self._proc.join()
+            self._conn = self._proc = None
+        return run_tail(*self._args)

@@ -1,0 +1,132 @@
+"""The audit's two processes: the head and the tail re-decide disjoint batches, and together
+they give the one-process audit's report exactly, wherever the split falls."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import replay.audit.run as run
+from replay.audit.run import AuditOptions, audit_logs
+from replay.audit.tail_proc import TailResult, run_tail
+from replay.compare import LOGGED_FIELDS, Recomputed, row_check
+from replay.recompute import LogReplay, Visitor
+from replay.redecide import redecide
+from replay.split import Split, head_fraction
+from supervisor.core.engine import decide_vectorized
+from supervisor.recording import schemas
+from tests.replay.conftest import SCENARIO
+from tests.replay.tamper import rewrite, topic_index
+
+
+def _report(paths: list[Path], two: bool) -> str:
+    return json.dumps(audit_logs(paths, AuditOptions(chain_process=two)).report, default=repr)
+
+
+def _edit_decision(target: int):  # type: ignore[no-untyped-def]
+    def edit(i: int, topic: str, data: bytes) -> bytes | None:
+        if i != target:
+            return data
+        m = schemas.DecisionMsg.FromString(data)
+        m.force_cap_mps += 0.25  # one field of one logged row
+        return m.SerializeToString()
+
+    return edit
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.13, 0.5, 0.77, 1.0])
+def test_split_anywhere_gives_the_one_process_report(
+    monkeypatch: pytest.MonkeyPatch, fraction: float
+) -> None:
+    size = SCENARIO.stat().st_size
+    monkeypatch.setattr(run, "_split_at_bytes", lambda paths: round(fraction * size))
+    assert _report([SCENARIO], True) == _report([SCENARIO], False)
+
+
+@pytest.mark.parametrize("nth", [30, 450])  # a row the head re-decides, one the tail does
+def test_a_changed_decision_is_found_on_either_side(tmp_path: Path, nth: int) -> None:
+    out = tmp_path / "edited.mcap"
+    rewrite(SCENARIO, out, _edit_decision(topic_index(SCENARIO, "/drone/d01/decision", nth)))
+    two = audit_logs([out], AuditOptions(chain_process=True)).report
+    one = audit_logs([out], AuditOptions(chain_process=False)).report
+    assert json.dumps(two, default=repr) == json.dumps(one, default=repr)
+    cmd = two["command_compliance"]
+    assert cmd["recomputed_different"] == 1 and two["verdict"] == "FAIL"
+    (ex,) = cmd["mismatch_examples"]
+    assert list(ex["fields"]) == ["force_cap_mps"]
+
+
+def test_the_tail_re_decides_only_its_batches() -> None:
+    size = SCENARIO.stat().st_size
+    tail = run_tail([str(SCENARIO)], None, size // 2)
+    assert tail.chain.ok and 0 < len(tail) < 1500
+    assert sum(1 for _, diff in tail.checks() if diff == {}) == len(tail)
+
+    class Head(Visitor):
+        decided = delegated = 0
+
+        def on_decision(self, logged, rec, core) -> None:  # type: ignore[no-untyped-def]
+            self.decided += 1
+
+        def on_delegated(self, logged, core) -> None:  # type: ignore[no-untyped-def]
+            self.delegated += 1
+
+    head = Head()
+    LogReplay([SCENARIO], split=Split(size // 2, "head")).run(head)
+    assert head.delegated == len(tail) and head.decided + head.delegated == 1500
+
+
+def test_a_tail_of_another_length_is_an_error() -> None:
+    a = run._Auditor(AuditOptions(), None)
+    a.add_tail(TailResult(chain=run.ChainVerifier(), rec_caps=[1.0]))
+    assert a.errors and "changed during the audit" in a.errors[0]
+
+
+def test_head_fraction_stays_inside_the_log() -> None:
+    for n in (0, 1, 3, 20, 100, 1000):
+        assert 0.0 < head_fraction(n) < 1.0
+
+
+def test_redecide_gives_the_vectorized_batch_bit_for_bit() -> None:
+    class Batches(Visitor):
+        def __init__(self) -> None:
+            self.checked = 0
+
+        def on_decision(self, logged, rec, core) -> None:  # type: ignore[no-untyped-def]
+            if logged.row != 0 or core is None:
+                return
+            det = core.detections.snapshot(logged.stamp_ns)
+            subset = list(logged.subset_rows) or None
+            args = (core.model, core.fleet, det, logged.stamp_ns, core.timeouts, subset)
+            fast, ref = Recomputed(redecide(*args)), Recomputed(decide_vectorized(*args))
+            assert repr(fast.rows()) == repr(ref.rows())  # repr: NaN and -0.0 spelled out
+            for i in range(ref.n):
+                assert fast.batch.reason(i) == ref.batch.reason(i)
+            self.checked += 1
+
+    v = Batches()
+    LogReplay([SCENARIO]).run(v)
+    assert v.checked == 500
+
+
+def test_row_check_finds_a_one_field_difference() -> None:
+    class Rows(Visitor):
+        def __init__(self) -> None:
+            self.rows: list[tuple[object, Recomputed]] = []
+
+        def on_decision(self, logged, rec, core) -> None:  # type: ignore[no-untyped-def]
+            if rec is not None and len(self.rows) < 40:
+                self.rows.append((logged, rec))
+
+    v = Rows()
+    LogReplay([SCENARIO]).run(v)
+    for logged, rec in v.rows:
+        cap, diff = row_check(logged, LOGGED_FIELDS(logged), rec)
+        assert diff == {} and cap == logged.cap_mps
+        changed = schemas.DecisionMsg.FromString(logged.SerializeToString())
+        changed.limited_velocity_mps.y += 1e-12
+        _, diff = row_check(changed, LOGGED_FIELDS(changed), rec)
+        assert diff is not None and list(diff) == ["limited_velocity_mps.y"]
+    assert row_check(v.rows[0][0], LOGGED_FIELDS(v.rows[0][0]), None) == (None, None)
