@@ -20,7 +20,25 @@ from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
 from supervisor.core.proximity import person_distances_m
-from supervisor.core.reasons import Binding, Flag
+from supervisor.core.reasons import (
+    B_COMMAND_INVALID,
+    B_COMMAND_STALE,
+    B_FORCE,
+    B_INPUT_NONFINITE,
+    B_PLATFORM,
+    B_POSE_INVALID,
+    B_POSE_STALE,
+    B_SEPARATION,
+    B_ZONE,
+    F_NO_SOURCES,
+    F_NON_MONOTONIC_FIT,
+    F_ORIENTATION_EXTRAPOLATED,
+    F_PERSON_HEIGHT_SCALED,
+    F_REGION_NEAREST_BAND,
+    F_SOURCE_STALE,
+    F_SPEED_EXTRAPOLATED,
+    F_ZONE_OVERRIDE,
+)
 from supervisor.core.scalar import decide_scalar
 from supervisor.core.selection import impact_model_mask, region_mask
 from supervisor.core.separation import separation_cap_mps
@@ -36,23 +54,6 @@ SCALAR_ROW_US = 12
 VECTOR_CALL_US = 170
 VECTOR_ZONE_US = 50
 _SAFETY_SHRINK = 1.0 - 1e-12  # keeps |limited| <= cap despite rounding
-_B_PLATFORM = int(Binding.PLATFORM)
-_B_ZONE = int(Binding.ZONE)
-_B_FORCE = int(Binding.FORCE)
-_B_SEPARATION = int(Binding.SEPARATION)
-_B_POSE_STALE = int(Binding.POSE_STALE)
-_B_POSE_INVALID = int(Binding.POSE_INVALID)
-_B_COMMAND_STALE = int(Binding.COMMAND_STALE)
-_B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
-_B_INPUT_NONFINITE = int(Binding.INPUT_NONFINITE)
-_F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
-_F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
-_F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
-_F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
-_F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)
-_F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
-_F_SOURCE_STALE = int(Flag.SOURCE_STALE)
-_F_NO_SOURCES = int(Flag.NO_SOURCES)
 
 
 def decide(
@@ -132,10 +133,10 @@ def decide_vectorized(
         hit = covered & (stale_source < 0)
         stale_source[hit] = s
         d_near = np.where(covered, 0.0, d_near)
-    flags[stale_source >= 0] |= _F_SOURCE_STALE
+    flags[stale_source >= 0] |= F_SOURCE_STALE
     if not persons.source_required.any():
         d_near = np.zeros(n)  # nobody is watching: a person could be anywhere
-        flags |= _F_NO_SOURCES
+        flags |= F_NO_SOURCES
     near_h = np.full(n, np.nan)
     has_p = j_near >= 0
     if has_p.any():
@@ -191,14 +192,14 @@ def decide_vectorized(
         region = np.where(take, r_v, region)
         kbest = np.where(take, k_v, kbest)
         vbest = np.where(take, vi, vbest)
-        fl = np.where(var.extrapolated[af, k_v, r_v], _F_SPEED_EXTRAPOLATED, 0)
-        fl |= np.where(var.non_monotonic[af, k_v, r_v], _F_NON_MONOTONIC_FIT, 0)
-        fl |= np.where(nearest_band, _F_REGION_NEAREST_BAND, 0)
-        fl |= np.where(scaled, _F_PERSON_HEIGHT_SCALED, 0)
-        fl |= np.where(vi > 0, _F_ZONE_OVERRIDE, 0)
+        fl = np.where(var.extrapolated[af, k_v, r_v], F_SPEED_EXTRAPOLATED, 0)
+        fl |= np.where(var.non_monotonic[af, k_v, r_v], F_NON_MONOTONIC_FIT, 0)
+        fl |= np.where(nearest_band, F_REGION_NEAREST_BAND, 0)
+        fl |= np.where(scaled, F_PERSON_HEIGHT_SCALED, 0)
+        fl |= np.where(vi > 0, F_ZONE_OVERRIDE, 0)
         extra_flags = np.where(take, fl, extra_flags)
     flags |= extra_flags
-    flags[orient_extrap] |= _F_ORIENTATION_EXTRAPOLATED
+    flags[orient_extrap] |= F_ORIENTATION_EXTRAPOLATED
     override_zone = model.variant_zone_index[vbest]
     zone_idx = np.where(zone_idx >= 0, zone_idx, override_zone)
 
@@ -206,26 +207,26 @@ def decide_vectorized(
     cap = np.minimum(np.minimum(platform, zone_cap), best)
     binding = np.where(
         zone_cap <= np.minimum(platform, best),
-        _B_ZONE,
+        B_ZONE,
         np.where(
             best <= platform,
-            np.where(force >= sep, _B_FORCE, _B_SEPARATION),
-            _B_PLATFORM,
+            np.where(force >= sep, B_FORCE, B_SEPARATION),
+            B_PLATFORM,
         ),
     ).astype(np.int64)
     hover = np.full(n, -1, dtype=np.int64)
-    hover = np.where(~cmd_ok, _B_COMMAND_INVALID, hover)
-    hover = np.where(cmd_stale, _B_COMMAND_STALE, hover)
-    hover = np.where(fleet.cmd_invalid, _B_COMMAND_INVALID, hover)
-    hover = np.where(pose_stale, _B_POSE_STALE, hover)
-    hover = np.where(fleet.pose_invalid, _B_POSE_INVALID, hover)
-    hover = np.where(~pose_ok, _B_INPUT_NONFINITE, hover)
+    hover = np.where(~cmd_ok, B_COMMAND_INVALID, hover)
+    hover = np.where(cmd_stale, B_COMMAND_STALE, hover)
+    hover = np.where(fleet.cmd_invalid, B_COMMAND_INVALID, hover)
+    hover = np.where(pose_stale, B_POSE_STALE, hover)
+    hover = np.where(fleet.pose_invalid, B_POSE_INVALID, hover)
+    hover = np.where(~pose_ok, B_INPUT_NONFINITE, hover)
     if not persons_ok:
-        hover[:] = _B_INPUT_NONFINITE
+        hover[:] = B_INPUT_NONFINITE
     stops = hover >= 0
     binding = np.where(stops, hover, binding)
     # A stale or invalid pose means we do not know where the drone is: its cap is 0.
-    pose_bad = (hover == _B_POSE_STALE) | (hover == _B_POSE_INVALID) | (hover == _B_INPUT_NONFINITE)
+    pose_bad = (hover == B_POSE_STALE) | (hover == B_POSE_INVALID) | (hover == B_INPUT_NONFINITE)
     cap = np.where(pose_bad, 0.0, cap)
 
     cmd = np.where(np.isfinite(fleet.cmd_velocity_mps), fleet.cmd_velocity_mps, 0.0)

@@ -49,3 +49,24 @@ class Flag(IntFlag):
 def flag_labels(bits: int) -> tuple[str, ...]:
     """Names of the set flags; cached (iterating an IntFlag costs ~10 µs per call)."""
     return tuple(Flag(int(bits)).labels())
+
+
+# The codes as plain ints, for the array code in engine.py and scalar.py (an enum member in a
+# numpy expression or a tight loop costs a conversion each time).
+B_PLATFORM = int(Binding.PLATFORM)
+B_ZONE = int(Binding.ZONE)
+B_FORCE = int(Binding.FORCE)
+B_SEPARATION = int(Binding.SEPARATION)
+B_POSE_STALE = int(Binding.POSE_STALE)
+B_POSE_INVALID = int(Binding.POSE_INVALID)
+B_COMMAND_STALE = int(Binding.COMMAND_STALE)
+B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
+B_INPUT_NONFINITE = int(Binding.INPUT_NONFINITE)
+F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
+F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
+F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
+F_SOURCE_STALE = int(Flag.SOURCE_STALE)
+F_NO_SOURCES = int(Flag.NO_SOURCES)
+F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
+F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
+F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)

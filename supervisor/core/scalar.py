@@ -24,7 +24,24 @@ import numpy as np
 
 from supervisor.core.capmodel import TILT_TOLERANCE_DEG, CapModel, Timeouts
 from supervisor.core.decision import DecisionBatch
-from supervisor.core.reasons import Binding, Flag
+from supervisor.core.reasons import (
+    B_COMMAND_INVALID,
+    B_COMMAND_STALE,
+    B_FORCE,
+    B_PLATFORM,
+    B_POSE_INVALID,
+    B_POSE_STALE,
+    B_SEPARATION,
+    B_ZONE,
+    F_NO_SOURCES,
+    F_NON_MONOTONIC_FIT,
+    F_ORIENTATION_EXTRAPOLATED,
+    F_PERSON_HEIGHT_SCALED,
+    F_REGION_NEAREST_BAND,
+    F_SOURCE_STALE,
+    F_SPEED_EXTRAPOLATED,
+    F_ZONE_OVERRIDE,
+)
 from supervisor.core.scalar_tables import (
     Persons,
     Tables,
@@ -104,24 +121,6 @@ def decide_scalar(
     )
 
 
-_F_SOURCE_STALE = int(Flag.SOURCE_STALE)
-_F_NO_SOURCES = int(Flag.NO_SOURCES)
-_F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
-_F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
-_F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
-_F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
-_F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)
-_F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
-_B_PLATFORM = int(Binding.PLATFORM)
-_B_ZONE = int(Binding.ZONE)
-_B_FORCE = int(Binding.FORCE)
-_B_SEPARATION = int(Binding.SEPARATION)
-_B_POSE_STALE = int(Binding.POSE_STALE)
-_B_POSE_INVALID = int(Binding.POSE_INVALID)
-_B_COMMAND_STALE = int(Binding.COMMAND_STALE)
-_B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
-
-
 def _row(
     t: Tables, ps: Persons, fleet: FleetState, i: int, now_ns: int, timeouts: Timeouts
 ) -> tuple[tuple[float, ...], tuple[int, ...], tuple[float, ...]] | None:
@@ -168,10 +167,10 @@ def _row(
                 stale_source = s
             d_near = 0.0
     if stale_source >= 0:
-        flags |= _F_SOURCE_STALE
+        flags |= F_SOURCE_STALE
     if not ps.any_required:
         d_near = 0.0
-        flags |= _F_NO_SOURCES
+        flags |= F_NO_SOURCES
     near_h = ps.height[j] if j >= 0 else _NAN
 
     # ---- zones and applicable policy variants
@@ -222,39 +221,39 @@ def _row(
         if fused < best:
             best, force, sep, region, kbest, vbest = fused, f_v, s_v, r_v, k_v, vi
             extra = (
-                (_F_SPEED_EXTRAPOLATED if var.extrapolated[af][k_v][r_v] else 0)
-                | (_F_NON_MONOTONIC_FIT if var.non_monotonic[af][k_v][r_v] else 0)
-                | (_F_REGION_NEAREST_BAND if nearest_band else 0)
-                | (_F_PERSON_HEIGHT_SCALED if scaled else 0)
-                | (_F_ZONE_OVERRIDE if vi > 0 else 0)
+                (F_SPEED_EXTRAPOLATED if var.extrapolated[af][k_v][r_v] else 0)
+                | (F_NON_MONOTONIC_FIT if var.non_monotonic[af][k_v][r_v] else 0)
+                | (F_REGION_NEAREST_BAND if nearest_band else 0)
+                | (F_PERSON_HEIGHT_SCALED if scaled else 0)
+                | (F_ZONE_OVERRIDE if vi > 0 else 0)
             )
     flags |= extra
     if extrap:
-        flags |= _F_ORIENTATION_EXTRAPOLATED
+        flags |= F_ORIENTATION_EXTRAPOLATED
     if zone_idx < 0:
         zone_idx = t.variant_zone_index[vbest]
 
     # ---- fuse, bind, and let a stale or invalid input force the conservative answer
     cap = min(min(platform, zone_cap), best)
     if zone_cap <= min(platform, best):
-        binding = _B_ZONE
+        binding = B_ZONE
     elif best <= platform:
-        binding = _B_FORCE if force >= sep else _B_SEPARATION
+        binding = B_FORCE if force >= sep else B_SEPARATION
     else:
-        binding = _B_PLATFORM
+        binding = B_PLATFORM
     hover = -1
     if (now_ns - cmd_stamp) > timeouts.command_ns:
-        hover = _B_COMMAND_STALE
+        hover = B_COMMAND_STALE
     if fleet.cmd_invalid[i]:
-        hover = _B_COMMAND_INVALID
+        hover = B_COMMAND_INVALID
     if (now_ns - pose_stamp) > timeouts.pose_ns:
-        hover = _B_POSE_STALE
+        hover = B_POSE_STALE
     if fleet.pose_invalid[i]:
-        hover = _B_POSE_INVALID
+        hover = B_POSE_INVALID
     stops = hover >= 0
     if stops:
         binding = hover
-    if hover in (_B_POSE_STALE, _B_POSE_INVALID):
+    if hover in (B_POSE_STALE, B_POSE_INVALID):
         cap = 0.0
     speed = math.sqrt(cx * cx + cy * cy + cz * cz)
     scale = cap / speed * _SAFETY_SHRINK if speed > cap else 1.0
