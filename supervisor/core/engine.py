@@ -47,12 +47,25 @@ from supervisor.core.state import FleetState, PersonSnapshot
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 Bool = npt.NDArray[np.bool_]
-# Which path is cheaper, in rough microseconds measured with `fleetsafe bench core` (which
-# prints both): the fast path costs ~12 + 1 per person + 2 per zone for each drone; the
-# vectorized core ~170 + 50 per zone per call, nearly independent of the fleet size.
-SCALAR_ROW_US = 12
-VECTOR_CALL_US = 170
-VECTOR_ZONE_US = 50
+# Which path is cheaper, in microseconds fitted to `fleetsafe bench core` and to replaying
+# logs on a 2-core box (shipped policies; 1-50 drones, 1-10 persons, 0-2 zones): the fast
+# path costs ~12 + 0.6 per person + 1 per zone for each drone; the vectorized core ~200 + 70
+# per zone (each zone adds a polygon test and usually a policy variant) + 1 per drone.
+SCALAR_ROW_US = 12.0
+SCALAR_PERSON_US = 0.6
+SCALAR_ZONE_US = 1.0
+VECTOR_CALL_US = 200.0
+VECTOR_ZONE_US = 70.0
+VECTOR_ROW_US = 1.0
+
+
+def fast_path_cheaper(n_rows: int, n_persons: int, n_zones: int) -> bool:
+    """Whether `decide_scalar` is expected to beat `decide_vectorized` for this call."""
+    scalar_us = n_rows * (SCALAR_ROW_US + SCALAR_PERSON_US * n_persons + SCALAR_ZONE_US * n_zones)
+    vector_us = VECTOR_CALL_US + VECTOR_ZONE_US * n_zones + VECTOR_ROW_US * n_rows
+    return n_rows > 0 and scalar_us <= vector_us
+
+
 _SAFETY_SHRINK = 1.0 - 1e-12  # keeps |limited| <= cap despite rounding
 
 
@@ -73,9 +86,7 @@ def decide(
     idx: Sequence[int] = (
         range(len(fleet)) if rows is None else np.asarray(rows, dtype=np.int64).ravel().tolist()
     )
-    n, nz = len(idx), len(model.zone_polygons)
-    row_us = SCALAR_ROW_US + len(persons.person_ids) + 2 * nz
-    if n > 0 and n * row_us <= VECTOR_CALL_US + VECTOR_ZONE_US * nz:
+    if fast_path_cheaper(len(idx), len(persons.person_ids), len(model.zone_polygons)):
         batch = decide_scalar(model, fleet, persons, now_ns, timeouts, idx)
         if batch is not None:
             return batch
