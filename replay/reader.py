@@ -2,7 +2,9 @@
 
 mcap's `make_reader` seeks to the summary at the end of the file and fails on a file whose
 writer was killed (mcap's non-seeking `StreamReader` gets as far as the tear, but raises
-there and does not say where). This reader walks the top-level records forwards itself: a
+there and does not say where). This reader reads the stream once and walks the top-level
+records forwards in memory (an audit's files are read whole anyway; record by record from the
+stream cost a read call per message index, one per channel per chunk): a
 record is used only once all its bytes are there, chunks are unpacked here, message indexes
 are skipped, and `ReadReport` says how many bytes and messages were recovered. Rare records
 (schema, channel, attachment, metadata) are parsed with mcap's record classes. Readers take
@@ -27,7 +29,7 @@ _MSG_REC = struct.Struct("<BQHIQQ")  # a message record: opcode, length, then _M
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
 MAGIC = b"\x89MCAP0\r\n"
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
-_OP_ATTACHMENT, _OP_METADATA, _OP_DATA_END = 0x09, 0x0C, 0x0F
+_OP_MESSAGE_INDEX, _OP_ATTACHMENT, _OP_METADATA, _OP_DATA_END = 0x07, 0x09, 0x0C, 0x0F
 
 
 class LogMessage(NamedTuple):
@@ -136,24 +138,29 @@ class LogReader:
 
     def messages(self) -> Iterator[LogMessage]:
         rep = self.report
-        f = self.stream
         footer = False
         data_ended = False
         try:
-            if f.read(8) != MAGIC:
+            data = self.stream.read()  # one read: walking records in memory is the cheap part
+            if data[:8] != MAGIC:
                 raise ValueError("not an MCAP file (bad magic)")
             pos = rep.parsed_bytes = 8
+            size = len(data)
+            header = _REC.unpack_from
             while True:
-                head = f.read(9)
-                if len(head) < 9:
-                    raise EOFError(f"record header cut at byte {pos}" if head else "no footer")
-                op, length = _REC.unpack(head)
-                body = f.read(length)
-                if len(body) < length:
-                    raise EOFError(f"record of {length} bytes cut at byte {pos}")
-                start, pos = pos, pos + 9 + length
+                if pos + 9 > size:
+                    raise EOFError(
+                        f"record header cut at byte {pos}" if pos < size else "no footer"
+                    )
+                op, length = header(data, pos)
+                start, body, pos = pos, pos + 9, pos + 9 + length
+                if pos > size:
+                    raise EOFError(f"record of {length} bytes cut at byte {start}")
+                if op == _OP_MESSAGE_INDEX:  # one per channel per chunk: not needed forwards
+                    rep.parsed_bytes = pos
+                    continue
                 if op == _OP_CHUNK and not data_ended:
-                    msgs = self._unpack(_chunk(body))
+                    msgs = self._unpack(_chunk(data, body, pos))
                     self.chunk_offset_bytes = start
                     rep.parsed_bytes = pos
                     rep.chunks += 1
@@ -161,13 +168,13 @@ class LogReader:
                         rep.messages += len(msgs)
                         if rep.first_log_time_ns is None:
                             rep.first_log_time_ns = msgs[0].log_time_ns
-                        last = max(m.log_time_ns for m in msgs)
+                        last = max(m[2] for m in msgs)  # log_time_ns
                         rep.last_log_time_ns = max(rep.last_log_time_ns or 0, last)
                     yield from msgs
                     continue
                 rep.parsed_bytes = pos
                 if op == _OP_FOOTER:
-                    if f.read(8) != MAGIC:
+                    if data[pos : pos + 8] != MAGIC:
                         raise EOFError("closing magic missing after the footer")
                     footer = True
                     break
@@ -176,16 +183,16 @@ class LogReader:
                 elif data_ended:
                     continue  # the summary repeats what the data section held
                 elif op == _OP_SCHEMA:
-                    self._schema(Schema.read(_stream(body)))
+                    self._schema(Schema.read(_stream(data[body:pos])))
                 elif op == _OP_CHANNEL:
-                    self._channel(Channel.read(_stream(body)))
+                    self._channel(Channel.read(_stream(data[body:pos])))
                 elif op == _OP_ATTACHMENT:
-                    att = Attachment.read(_stream(body))
+                    att = Attachment.read(_stream(data[body:pos]))
                     self.attachments[att.name] = att
                 elif op == _OP_METADATA:
-                    md = Metadata.read(_stream(body))
+                    md = Metadata.read(_stream(data[body:pos]))
                     self.metadata[md.name] = dict(md.metadata)
-                # message indexes and everything else: not needed to read forwards
+                # everything else: not needed to read forwards
         except Exception as exc:  # a torn tail: keep what was read
             rep.error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
         rep.complete = footer
@@ -197,13 +204,17 @@ def _stream(body: bytes) -> ReadDataStream:
     return ReadDataStream(BytesIO(body))
 
 
-def _chunk(body: bytes) -> Chunk:
-    """A Chunk record's fields (mcap's own parser, minus a copy)."""
-    start, end, size, crc, clen = _CHUNK_HEAD.unpack_from(body, 0)
-    off = _CHUNK_HEAD.size
-    compression = body[off : off + clen].decode()
+def _chunk(data: bytes, off: int, stop: int) -> Chunk:
+    """The fields of the Chunk record in data[off:stop] (mcap's parser, minus a copy)."""
+    if off + _CHUNK_HEAD.size > stop:
+        raise ValueError("chunk record shorter than its header")
+    start, end, size, crc, clen = _CHUNK_HEAD.unpack_from(data, off)
+    off += _CHUNK_HEAD.size
+    if off + clen + 8 > stop:
+        raise ValueError("chunk record shorter than its header")
+    compression = data[off : off + clen].decode()
     off += clen
-    (rlen,) = struct.unpack_from("<Q", body, off)
+    (rlen,) = struct.unpack_from("<Q", data, off)
     off += 8
     return Chunk(
         message_start_time=start,
@@ -211,5 +222,5 @@ def _chunk(body: bytes) -> Chunk:
         uncompressed_size=size,
         uncompressed_crc=crc,
         compression=compression,
-        data=body[off : off + rlen],
+        data=data[off : min(off + rlen, stop)],
     )

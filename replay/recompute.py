@@ -10,17 +10,17 @@ re-decides only the log's head or its tail (the audit's two processes, `replay.s
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, decision_diff
-from replay.decode import INPUT_DECODERS, InputValue, SchemaDecoder
+from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.redecide import redecide
-from replay.split import NOT_SPLIT_RECORDS, Split
+from replay.split import Split
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
 
 __all__ = [
@@ -104,6 +104,13 @@ def _reject(core: Core, r: Rejected) -> None:
             core.fleet.reject_command(r.drone_id, detail)
 
 
+# How a schema's records are handled. Codes below _DECISION can be the split record.
+_INPUT, _SESSION, _OTHER, _DECISION, _CHECKPOINT = 0, 1, 2, 3, 4
+_CODES = {"Session": _SESSION, "Decision": _DECISION, "Checkpoint": _CHECKPOINT}
+# (code, the schema class's FromString, the input decoder for input schemas)
+_Kind = tuple[int, Callable[[bytes], Any], Callable[[Any], Decoded] | None]
+
+
 @dataclass
 class LogReplay:
     paths: Sequence[Path]
@@ -115,15 +122,17 @@ class LogReplay:
     def run(self, visitor: Visitor) -> None:
         core: Core | None = None
         session_id = None
-        shorts: dict[str, str] = {}
         split = self.split
         head = split is not None and split.head
         tail = split is not None and not split.head
         # 0: before the split record (or no split); 1: after it, in the batch it interrupted;
         # 2: from the first batch after the split record on (the tail's)
         phase = 0
+        watch = split is not None  # still looking for the split record
         split_at = split.at_bytes if split is not None else 0
         base_bytes = 0  # the size of the files before this one
+        feed = type(visitor).on_message is not Visitor.on_message  # raw records wanted
+        inputs_seen = type(visitor).on_input is not Visitor.on_input
         on_message, on_input = visitor.on_message, visitor.on_input
         for path in self.paths:
             with open(path, "rb") as f:
@@ -133,31 +142,34 @@ class LogReplay:
                 seen_seq = -1  # the batch of the last decision met (for the split)
                 last_skipped: LogMessage | None = None  # the tail's last undecoded decision
                 rec: Recomputed | None = None
-                parse: dict[str, Any] = {}  # schema name -> its class's FromString, this file
+                kinds: dict[str, _Kind] = {}  # schema name -> how to handle it, this file
                 for msg in reader.messages():
-                    schema = msg.schema
-                    short = shorts.get(schema)
-                    if short is None:
-                        short = shorts[schema] = schema.rsplit(".", 1)[-1]
+                    kind = kinds.get(msg[1]) or self._kind(kinds, msg[1], reader)
+                    code = kind[0]
                     if (
-                        phase == 0
-                        and split is not None
-                        and short not in NOT_SPLIT_RECORDS
+                        watch
+                        and code < _DECISION
                         and base_bytes + reader.chunk_offset_bytes >= split_at
                     ):
-                        phase = 1
+                        phase, watch = 1, False
                         if last_skipped is not None:
-                            seen_seq = self._decode(parse, last_skipped, reader).batch_seq
-                    if tail and phase == 0 and short == "Decision":
+                            seen_seq = self._decode(kinds, last_skipped, reader).batch_seq
+                    if code == _DECISION and tail and phase == 0:
                         last_skipped = msg  # the head's: decoded only if the split follows
-                        on_message(msg, None)
+                        if feed:
+                            on_message(msg, None)
                         continue
-                    from_string = parse.get(schema)
-                    if from_string is None:
-                        from_string = self._parser(parse, schema, reader)
-                    m = from_string(msg.data)
-                    on_message(msg, m)
-                    if short == "Decision":
+                    m = kind[1](msg[4])
+                    if feed:
+                        on_message(msg, m)
+                    if code == _INPUT:
+                        if core is not None:
+                            what, recv_ns, value = kind[2](m)  # type: ignore[misc]
+                            if phase < 2 or not head:  # the head decides nothing more
+                                apply_input(core, what, recv_ns, value)
+                            if inputs_seen:
+                                on_input(what, recv_ns, value, core)
+                    elif code == _DECISION:
                         if m.batch_seq != seen_seq:
                             seen_seq = m.batch_seq
                             if phase == 1:
@@ -176,14 +188,9 @@ class LogReplay:
                             )
                             rec = Recomputed(batch)
                         visitor.on_decision(m, rec if core is not None else None, core)
-                    elif core is not None and short in INPUT_DECODERS:
-                        kind, recv_ns, value = INPUT_DECODERS[short](m)
-                        if not (head and phase == 2):  # the head decides nothing more
-                            apply_input(core, kind, recv_ns, value)
-                        on_input(kind, recv_ns, value, core)
-                    elif short == "Checkpoint":
+                    elif code == _CHECKPOINT:
                         visitor.on_checkpoint(m)
-                    elif short == "Session":
+                    elif code == _SESSION:
                         if m.session_id != session_id or core is None:
                             # a new session (not a rotation of the one in progress): new state
                             session_id, core = m.session_id, None
@@ -195,13 +202,16 @@ class LogReplay:
                 visitor.on_file_end(Path(path), reader.report)
                 base_bytes += reader.report.size_bytes
 
-    def _parser(self, parse: dict[str, Any], schema: str, reader: LogReader) -> Any:
-        from_string = self.decoder.message_class(schema, reader.schema_data).FromString
-        parse[schema] = from_string
-        return from_string
+    def _kind(self, kinds: dict[str, _Kind], schema: str, reader: LogReader) -> _Kind:
+        short = schema.rsplit(".", 1)[-1]
+        parse = self.decoder.message_class(schema, reader.schema_data).FromString
+        to_value = INPUT_DECODERS.get(short)
+        code = _CODES.get(short, _INPUT if to_value is not None else _OTHER)
+        kind = kinds[schema] = (code, parse, to_value)
+        return kind
 
-    def _decode(self, parse: dict[str, Any], msg: LogMessage, reader: LogReader) -> Any:
-        return (parse.get(msg.schema) or self._parser(parse, msg.schema, reader))(msg.data)
+    def _decode(self, kinds: dict[str, _Kind], msg: LogMessage, reader: LogReader) -> Any:
+        return (kinds.get(msg.schema) or self._kind(kinds, msg.schema, reader))[1](msg.data)
 
     def _core(self, session: Any, reader: LogReader) -> tuple[Core | None, str | None]:
         from replay.logsession import SessionError

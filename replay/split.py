@@ -3,7 +3,8 @@
 The state a decision reads is built by every input before it, so each side replays the inputs
 it needs in order and re-decides only its own batches. The split is a byte position over the
 run's files (previous files' sizes plus a chunk's offset in its file): the *split record* is
-the first input or session record in a chunk at or after it; the tail's batches are every
+the first record other than a decision or a checkpoint (those can fall between the rows of
+one batch) in a chunk at or after it; the tail's batches are every
 decision batch that starts after the split record (a batch it interrupts stays with the
 head). Both sides read the same bytes, so they agree on every boundary without talking.
 """
@@ -12,9 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal
-
-# Records that never mark the split (they can fall between the rows of one batch).
-NOT_SPLIT_RECORDS = frozenset({"Decision", "Checkpoint"})
 
 
 @dataclass(frozen=True)
@@ -27,18 +25,23 @@ class Split:
         return self.side == "head"
 
 
-def head_fraction(n_drones: int) -> float:
-    """The head's share of the log's bytes, balancing the two processes' measured costs.
+# Per logged decision, in us, measured on this 2-core box (`fleetsafe bench audit`, 20 and
+# 100 drones): what the head pays whatever the split (reading, decoding, every check of the
+# logged data), what the tail pays whatever the split (reading, hashing every record,
+# replaying every input), and what moves with the split: applying the inputs, comparing, and
+# re-deciding, whose cost per batch is ~0.43 ms on the vectorized core and ~18 us per drone
+# on the fast path (replay.redecide picks the cheaper).
+HEAD_FIXED_US = 18.0
+TAIL_FIXED_US = 15.0
+MOVING_US = 6.7
+FAST_PATH_ROW_US = 18.5
+VECTOR_BATCH_US = 430.0
 
-    The head also runs every check of the logged data (~6 us per decision); the tail also
-    replays every input and hashes every record. Re-deciding costs ~0.4 ms per batch whatever
-    the fleet size, so with few drones per batch the re-decisions dominate and the split is
-    near the middle; with many, the checks do, and the tail takes more of the log.
-    """
+
+def head_fraction(n_drones: int) -> float:
+    """The head's share of the log's bytes that gives both processes the same work."""
     if n_drones <= 0:
         return 0.5
-    # per decision: head ~6 us of checks + its share of batches; tail ~5 us of inputs + hashing
-    batch_us_per_decision = 420.0 / n_drones
-    head_fixed, tail_fixed = 6.0, 5.0
-    share = (tail_fixed + batch_us_per_decision - head_fixed) / (2.0 * batch_us_per_decision)
-    return min(0.7, max(0.2, share))
+    moving = MOVING_US + min(FAST_PATH_ROW_US, VECTOR_BATCH_US / n_drones)
+    share = (TAIL_FIXED_US + moving - HEAD_FIXED_US) / (2.0 * moving)
+    return min(0.8, max(0.2, share))

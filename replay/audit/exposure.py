@@ -47,7 +47,8 @@ class Exposure:
     zone_s: dict[str, float] = field(default_factory=dict)
     force_bound_s: dict[str, float] = field(default_factory=dict)
     worst: dict[str, dict[str, Any]] = field(default_factory=dict)
-    _last: dict[str, tuple[int, Any]] = field(default_factory=dict)
+    # drone -> its last decision: (stamp, in collaborative space, force cap bound, zone id)
+    _last: dict[str, tuple[int, bool, bool, str]] = field(default_factory=dict)
     # drone -> (x_m, y_m, measured speed) of its latest pose (shared with the series)
     latest_pose: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     _limits: dict[tuple[str, str], tuple[Policy, float]] = field(default_factory=dict)
@@ -80,11 +81,17 @@ class Exposure:
 
     def feed(self, d: Any, settled: bool, output_mps: float) -> None:
         """`settled`: the cap has held for the response time, so the measured speed counts."""
-        prev = self._last.get(d.drone_id)
-        self._last[d.drone_id] = (d.stamp_ns, d)
+        drone, t_ns, binding = d.drone_id, d.stamp_ns, d.binding
+        prev = self._last.get(drone)
+        self._last[drone] = (
+            t_ns,
+            d.separation_cap_mps < d.platform_cap_mps,
+            binding == "force",
+            d.zone_id,
+        )
         if prev is not None:
-            self._account(prev[1], min(d.stamp_ns - prev[0], MAX_STEP_NS) / 1e9)
-        if d.binding != "force":
+            self._account(drone, prev, min(t_ns - prev[0], MAX_STEP_NS) / 1e9)
+        if binding != "force":
             return
         af = self.fleet_airframe.get(d.drone_id, 0)
         policy, limit = self._limit(d.zone_id, d.body_region)
@@ -123,13 +130,15 @@ class Exposure:
                 measured_drone=d.drone_id,
             )
 
-    def _account(self, d: Any, dt_s: float) -> None:
-        if d.separation_cap_mps < d.platform_cap_mps:
-            self.collaborative_s[d.drone_id] = self.collaborative_s.get(d.drone_id, 0.0) + dt_s
-        if d.binding == "force":
-            self.force_bound_s[d.drone_id] = self.force_bound_s.get(d.drone_id, 0.0) + dt_s
-        if d.zone_id:
-            key = f"{d.drone_id}/{d.zone_id}"
+    def _account(self, drone: str, last: tuple[int, bool, bool, str], dt_s: float) -> None:
+        """The time since a drone's previous decision, by what that decision found."""
+        _, collaborative, force_bound, zone_id = last
+        if collaborative:
+            self.collaborative_s[drone] = self.collaborative_s.get(drone, 0.0) + dt_s
+        if force_bound:
+            self.force_bound_s[drone] = self.force_bound_s.get(drone, 0.0) + dt_s
+        if zone_id:
+            key = f"{drone}/{zone_id}"
             self.zone_s[key] = self.zone_s.get(key, 0.0) + dt_s
 
     def result(self) -> dict[str, Any]:

@@ -70,10 +70,6 @@ class _Auditor(Visitor):
         if self.chain is not None:
             self.chain.start_file(path.name)
 
-    def on_message(self, msg: LogMessage, decoded: Any) -> None:
-        if self.chain is not None:
-            self.chain.feed(msg, decoded)
-
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
             self.errors.append(error)
@@ -184,6 +180,13 @@ class _Auditor(Visitor):
         )
 
 
+class _ChainedAuditor(_Auditor):
+    """The one-process audit: the same pass also feeds every record to the chain."""
+
+    def on_message(self, msg: LogMessage, decoded: Any) -> None:
+        self.chain.feed(msg, decoded)  # type: ignore[union-attr]
+
+
 def _decision_gap_ns(session: Any, pose_timeout_ns: int) -> int:
     """The service publishes a drone's decision when it commands, and otherwise at least every
     `caps_keepalive_s` (fleet config): a decision stream is gapped past twice that."""
@@ -250,7 +253,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         job = TailJob(list(paths), options.key, _split_at_bytes(list(paths)))
         if not job.started:
             job = None
-    a = _Auditor(options, None if job else ChainVerifier(options.key))
+    a = _Auditor(options, None) if job else _ChainedAuditor(options, ChainVerifier(options.key))
     split = Split(job.split_at_bytes, "head") if job else None
     LogReplay(paths, split=split).run(a)
     if job is not None:
