@@ -4,9 +4,10 @@ Baselines: mcap's `make_reader(...).iter_messages()` (raw records) and
 `iter_decoded_messages()` with `mcap_protobuf`'s decoder (what any consumer of the log pays to
 look at the values). The audit reads, hash-checks, decodes, rebuilds the state, re-decides every
 batch and runs every check. Rates are decisions per second of wall time; best of `--repeat`.
-The audit verifies the hash chain in a second (spawned) process by default: it is also run
-single-process, and its CPU time (this process plus the reaped child, startup included) is
-set against the baselines' CPU time, so the parallel win cannot hide extra work.
+The audit runs twice: with a second (forked) process that verifies the hash chain and
+re-decides the log's tail (`AuditOptions(chain_process=True)`), and in one process. Its CPU
+time (this process plus the reaped child) is set against the baselines' CPU time, so the
+parallel win cannot hide extra work.
 """
 
 from __future__ import annotations
@@ -95,8 +96,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"log: {n} decisions, {size / 1e6:.2f} MB ({what})")
     print(f"  mcap iter_messages (raw):          {rate['raw']:10.0f} decisions/s")
     print(f"  mcap iter_decoded_messages:        {rate['decoded']:10.0f} decisions/s")
-    print(f"  fleetsafe audit (full, chain in a 2nd process): {rate['audit']:10.0f} decisions/s")
-    print(f"  fleetsafe audit (full, one process):            {rate['audit1']:10.0f} decisions/s")
+    two, one = "chain + tail in a 2nd process", "one process"
+    print(f"  fleetsafe audit (full, {two}): {rate['audit']:10.0f} decisions/s")
+    print(f"  fleetsafe audit (full, {one}):{' ' * 19} {rate['audit1']:10.0f} decisions/s")
     for k, what in (("audit", "2 processes"), ("audit1", "1 process")):
         print(
             f"  audit ({what}) / raw iteration:     wall {rate[k] / rate['raw']:.2f}"

@@ -35,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--chain-process",
         action="store_true",
-        help="verify the hash chain in a second process (faster with a core to spare)",
+        help="a second (forked) process verifies the hash chain and re-decides the log's tail "
+        "(faster with a core to spare)",
     )
     parser.add_argument("--quiet", action="store_true", help="no terminal summary")
 

@@ -14,6 +14,7 @@ runs in one process; if the child dies, `result()` runs the same function inline
 from __future__ import annotations
 
 import multiprocessing
+import sys
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -48,6 +49,7 @@ class _Tail(Visitor):
     def __init__(self, result: TailResult) -> None:
         self.result = result
         self.chain = result.chain
+        self.on_message = result.chain.feed  # type: ignore[method-assign]  # one call less
 
     def on_file(self, path: Path, reader: LogReader) -> None:
         self.chain.start_file(path.name)
@@ -86,6 +88,8 @@ class TailJob:
         self._proc: Any = None
         if threading.active_count() != 1 or "fork" not in multiprocessing.get_all_start_methods():
             return
+        for stream in (sys.stdout, sys.stderr):  # or the child would write their buffers again
+            stream.flush()
         try:
             ctx = multiprocessing.get_context("fork")
             recv, send = ctx.Pipe(duplex=False)
