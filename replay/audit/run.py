@@ -180,8 +180,13 @@ class _Auditor(Visitor):
         )
 
 
+@dataclass
 class _ChainedAuditor(_Auditor):
     """The one-process audit: the same pass also feeds every record to the chain."""
+
+    def __post_init__(self) -> None:
+        assert self.chain is not None
+        self.on_message = self.chain.feed  # type: ignore[method-assign]  # one call less
 
     def on_message(self, msg: LogMessage, decoded: Any) -> None:
         self.chain.feed(msg, decoded)  # type: ignore[union-attr]
