@@ -245,8 +245,11 @@ def _split_at_bytes(paths: list[Path]) -> int:
         reader = LogReader(f)
         first = next(reader.messages(), None)
         if first is not None and first.schema.endswith(".Session"):
-            session = SchemaDecoder().decode(first.schema, first.data, reader.schema_data)
-            n_drones = len(session.drones)
+            try:
+                session = SchemaDecoder().decode(first.schema, first.data, reader.schema_data)
+                n_drones = len(session.drones)
+            except Exception:  # the audit itself reports a broken session; split evenly
+                n_drones = 0
     total = sum(Path(p).stat().st_size for p in paths)
     return round(head_fraction(n_drones) * total)
 
@@ -260,7 +263,12 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
             job = None
     a = _Auditor(options, None) if job else _ChainedAuditor(options, ChainVerifier(options.key))
     split = Split(job.split_at_bytes, "head") if job else None
-    LogReplay(paths, split=split).run(a)
+    try:
+        LogReplay(paths, split=split).run(a)
+    except BaseException:
+        if job is not None:
+            job.cancel()
+        raise
     if job is not None:
         tail = job.result()
         a.add_tail(tail)

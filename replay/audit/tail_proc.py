@@ -108,6 +108,15 @@ class TailJob:
     def started(self) -> bool:
         return self._proc is not None
 
+    def cancel(self) -> None:
+        """Stop the child (the parent's own pass failed)."""
+        if self._proc is not None:
+            self._proc.terminate()
+            self._proc.join()
+        if self._conn is not None:
+            self._conn.close()
+        self._conn = self._proc = None
+
     def result(self) -> TailResult:
         try:
             if self._conn is not None:

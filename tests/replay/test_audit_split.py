@@ -130,3 +130,15 @@ def test_row_check_finds_a_one_field_difference() -> None:
         _, diff = row_check(changed, LOGGED_FIELDS(changed), rec)
         assert diff is not None and list(diff) == ["limited_velocity_mps.y"]
     assert row_check(v.rows[0][0], LOGGED_FIELDS(v.rows[0][0]), None) == (None, None)
+
+
+def test_a_failing_pass_stops_the_second_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    import multiprocessing
+
+    def broken(self: LogReplay, visitor: Visitor) -> None:
+        raise RuntimeError("the pass failed")
+
+    monkeypatch.setattr(LogReplay, "run", broken)
+    with pytest.raises(RuntimeError, match="the pass failed"):
+        audit_logs([SCENARIO], AuditOptions(chain_process=True))
+    assert multiprocessing.active_children() == []
