@@ -19,8 +19,8 @@ from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, decision_diff
 from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
-from replay.redecide import redecide
 from replay.split import Split
+from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
 
 __all__ = [
@@ -183,7 +183,7 @@ class LogReplay:
                             batch_seq = m.batch_seq
                             det = core.detections.snapshot(m.stamp_ns)
                             subset = list(m.subset_rows) or None  # a batch for part of the fleet
-                            batch = redecide(
+                            batch = decide(
                                 core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
                             )
                             rec = Recomputed(batch)

@@ -30,7 +30,7 @@ class Split:
 # logged data), what the tail pays whatever the split (reading, hashing every record,
 # replaying every input), and what moves with the split: applying the inputs, comparing, and
 # re-deciding, whose cost per batch is ~0.43 ms on the vectorized core and ~18 us per drone
-# on the fast path (replay.redecide picks the cheaper).
+# on the fast path (engine.decide picks the cheaper).
 HEAD_FIXED_US = 18.0
 TAIL_FIXED_US = 15.0
 MOVING_US = 6.7

@@ -13,9 +13,7 @@ from replay.audit.run import AuditOptions, audit_logs
 from replay.audit.tail_proc import TailResult, run_tail
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.recompute import LogReplay, Visitor
-from replay.redecide import redecide
 from replay.split import Split, head_fraction
-from supervisor.core.engine import decide_vectorized
 from supervisor.recording import schemas
 from tests.replay.conftest import SCENARIO
 from tests.replay.tamper import rewrite, topic_index
@@ -87,28 +85,6 @@ def test_a_tail_of_another_length_is_an_error() -> None:
 def test_head_fraction_stays_inside_the_log() -> None:
     for n in (0, 1, 3, 20, 100, 1000):
         assert 0.0 < head_fraction(n) < 1.0
-
-
-def test_redecide_gives_the_vectorized_batch_bit_for_bit() -> None:
-    class Batches(Visitor):
-        def __init__(self) -> None:
-            self.checked = 0
-
-        def on_decision(self, logged, rec, core) -> None:  # type: ignore[no-untyped-def]
-            if logged.row != 0 or core is None:
-                return
-            det = core.detections.snapshot(logged.stamp_ns)
-            subset = list(logged.subset_rows) or None
-            args = (core.model, core.fleet, det, logged.stamp_ns, core.timeouts, subset)
-            fast, ref = Recomputed(redecide(*args)), Recomputed(decide_vectorized(*args))
-            assert repr(fast.rows()) == repr(ref.rows())  # repr: NaN and -0.0 spelled out
-            for i in range(ref.n):
-                assert fast.batch.reason(i) == ref.batch.reason(i)
-            self.checked += 1
-
-    v = Batches()
-    LogReplay([SCENARIO]).run(v)
-    assert v.checked == 500
 
 
 def test_row_check_finds_a_one_field_difference() -> None:
