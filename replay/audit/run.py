@@ -24,7 +24,7 @@ from replay.audit.series import Series
 from replay.audit.tail_proc import TailJob, TailResult
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
-from replay.logsession import Core
+from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import LogReplay, Visitor
 from replay.split import Split, head_fraction
@@ -239,7 +239,8 @@ def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
 
 
 def _split_at_bytes(paths: list[Path]) -> int:
-    """The head's share of the run's bytes, for the fleet size of the first file's session."""
+    """The head's share of the run's bytes, for the fleet size of the first file's session.
+    Its cap model is built here too, before the fork, so that both processes share it."""
     n_drones = 0
     with open(paths[0], "rb") as f:
         reader = LogReader(f)
@@ -248,8 +249,9 @@ def _split_at_bytes(paths: list[Path]) -> int:
             try:
                 session = SchemaDecoder().decode(first.schema, first.data, reader.schema_data)
                 n_drones = len(session.drones)
-            except Exception:  # the audit itself reports a broken session; split evenly
-                n_drones = 0
+                build_core(session, reader.attachments)  # cached by logsession
+            except Exception:  # the audit itself reports a broken session
+                pass
     total = sum(Path(p).stat().st_size for p in paths)
     return round(head_fraction(n_drones) * total)
 
