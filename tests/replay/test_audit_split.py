@@ -118,3 +118,13 @@ def test_a_failing_pass_stops_the_second_process(monkeypatch: pytest.MonkeyPatch
     with pytest.raises(RuntimeError, match="the pass failed"):
         audit_logs([SCENARIO], AuditOptions(chain_process=True))
     assert multiprocessing.active_children() == []
+
+
+def test_without_a_safe_fork_the_audit_runs_in_one_process(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import replay.audit.tail_proc as tail_proc
+
+    monkeypatch.setattr(tail_proc.threading, "active_count", lambda: 2)  # a thread running
+    assert not tail_proc.TailJob([SCENARIO], None, 1000).started
+    assert _report([SCENARIO], True) == _report([SCENARIO], False)
