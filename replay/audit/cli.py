@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -33,10 +34,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--tolerance-mps", type=float, default=0.05, help="state compliance speed tolerance"
     )
     parser.add_argument(
-        "--chain-process",
-        action="store_true",
-        help="a second (forked) process verifies the hash chain and re-decides the log's tail "
-        "(faster with a core to spare)",
+        "--processes",
+        type=int,
+        choices=(1, 2),
+        default=2 if (os.cpu_count() or 1) > 1 else 1,
+        help="2: a second (forked) process verifies the hash chain and re-decides the log's "
+        "tail, the default with a core to spare; 1: all in this process. Same verdict either way",
+    )
+    parser.add_argument(
+        "--chain-process", action="store_true", help="the same as --processes 2 (kept for scripts)"
     )
     parser.add_argument("--quiet", action="store_true", help="no terminal summary")
 
@@ -58,11 +64,13 @@ def run(args: argparse.Namespace) -> int:
         from supervisor.recording.config import read_key_file
 
         key = read_key_file(args.key_file)
-    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, args.chain_process)
+    two = args.processes == 2 or args.chain_process
+    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, two)
     result = audit_logs(sorted(args.logs), opts)
     rep = _clean(result.report)
     if not args.quiet:
         print(summary(result.report))
+        print(f"  audited in {result.processes} process{'es' if result.processes > 1 else ''}")
     if args.json is not None:
         text = json.dumps(rep, indent=2)
         if str(args.json) == "-":

@@ -47,6 +47,7 @@ class AuditResult:
     report: dict[str, Any]
     series: Series
     core: Core | None
+    processes: int = 1  # 2 when a second process verified the chain and re-decided the tail
 
 
 @dataclass
@@ -301,4 +302,4 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     verdict, reasons = _verdict(a, rep)
     rep["verdict"] = verdict
     rep["reasons"] = reasons
-    return AuditResult(verdict, reasons, rep, a.series, a.core)
+    return AuditResult(verdict, reasons, rep, a.series, a.core, 2 if job else 1)

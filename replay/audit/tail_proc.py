@@ -7,8 +7,9 @@ meanwhile re-decides the head and runs every check of the logged data, then pair
 row checks with its own logged rows, in order. A fork, not a spawn: the child inherits the
 imported core and the cap model already built, so it starts in milliseconds, where a fresh
 interpreter spends ~0.7 s importing numpy, scipy and pydantic before reading a byte. Without
-fork (not POSIX, or other threads running, whose locks a fork would copy mid-state) the audit
-runs in one process; if the child dies, `result()` runs the same function inline.
+fork (not POSIX, other threads running, whose locks a fork would copy mid-state, or zenoh
+imported, whose session threads `threading` cannot see) the audit runs in one process; if the
+child dies, `result()` runs the same function inline.
 """
 
 from __future__ import annotations
@@ -86,7 +87,11 @@ class TailJob:
         self._args = ([str(p) for p in paths], key, split_at_bytes)
         self._conn: Connection | None = None
         self._proc: Any = None
-        if threading.active_count() != 1 or "fork" not in multiprocessing.get_all_start_methods():
+        if (
+            threading.active_count() != 1
+            or "fork" not in multiprocessing.get_all_start_methods()
+            or "zenoh" in sys.modules  # a session's threads are not Python's: never fork then
+        ):
             return
         for stream in (sys.stdout, sys.stderr):  # or the child would write their buffers again
             stream.flush()

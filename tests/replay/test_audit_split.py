@@ -4,6 +4,8 @@ they give the one-process audit's report exactly, wherever the split falls."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -128,3 +130,25 @@ def test_without_a_safe_fork_the_audit_runs_in_one_process(
     monkeypatch.setattr(tail_proc.threading, "active_count", lambda: 2)  # a thread running
     assert not tail_proc.TailJob([SCENARIO], None, 1000).started
     assert _report([SCENARIO], True) == _report([SCENARIO], False)
+
+
+@pytest.mark.parametrize("log", ["scenario", "edited"])
+def test_the_cli_forks_a_second_process_with_the_same_verdict(log: str, tmp_path: Path) -> None:
+    """The real fork, in a fresh `fleetsafe audit` process (pytest's own threads rule it out
+    in-process): two processes and one give the same JSON verdict and exit code."""
+    path = SCENARIO
+    if log == "edited":  # one row edited where the tail re-decides it: FAIL, exit code 1
+        path = tmp_path / "edited.mcap"
+        rewrite(SCENARIO, path, _edit_decision(topic_index(SCENARIO, "/drone/d01/decision", 450)))
+    runs = {}
+    for n in ("1", "2"):
+        out = subprocess.run(
+            [sys.executable, "-m", "supervisor.cli", "audit", str(path), "--processes", n,
+             "--json", "-"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert f"audited in {n} process" in out.stdout, out.stderr
+        report = json.loads(out.stdout[out.stdout.index("{") :].rsplit("}", 1)[0] + "}")
+        runs[n] = (out.returncode, report)
+    assert runs["1"] == runs["2"]
+    assert runs["1"][0] == (0 if log == "scenario" else 1)
