@@ -15,6 +15,8 @@ child dies, `result()` runs the same function inline.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import re
 import sys
 import threading
 from collections.abc import Iterator
@@ -80,6 +82,24 @@ def _child(conn: Connection, paths: list[str], key: bytes | None, split_at: int)
         conn.close()
 
 
+_ZENOH_THREAD = re.compile(r"(acc|app|net|rx|tx)-\d+")
+
+
+def zenoh_runtime_running() -> bool:
+    """Whether this process has (or may have) zenoh's runtime threads, which `threading` does
+    not see and a fork must not copy ("never fork after opening a session"). They are named
+    acc-N, app-N, net-N, rx-N, tx-N and outlive the session; where /proc is missing, having
+    imported zenoh counts."""
+    if "zenoh" not in sys.modules:
+        return False
+    try:
+        tasks = os.listdir("/proc/self/task")
+        names = [Path(f"/proc/self/task/{t}/comm").read_text().strip() for t in tasks]
+    except OSError:
+        return True
+    return any(_ZENOH_THREAD.fullmatch(n) for n in names)
+
+
 class TailJob:
     """Started at construction when a fork is safe (`started`); `result()` at the end."""
 
@@ -90,7 +110,7 @@ class TailJob:
         if (
             threading.active_count() != 1
             or "fork" not in multiprocessing.get_all_start_methods()
-            or "zenoh" in sys.modules  # a session's threads are not Python's: never fork then
+            or zenoh_runtime_running()
         ):
             return
         for stream in (sys.stdout, sys.stderr):  # or the child would write their buffers again

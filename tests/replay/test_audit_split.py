@@ -152,3 +152,23 @@ def test_the_cli_forks_a_second_process_with_the_same_verdict(log: str, tmp_path
         runs[n] = (out.returncode, report)
     assert runs["1"] == runs["2"]
     assert runs["1"][0] == (0 if log == "scenario" else 1)
+
+
+def test_no_fork_once_a_zenoh_session_has_run() -> None:
+    """A zenoh session's runtime threads outlive it and are invisible to `threading`: the
+    fork guard sees them (in a fresh process, loopback only, no scouting)."""
+    code = (
+        "import json, zenoh\n"
+        "from replay.audit.tail_proc import zenoh_runtime_running as z\n"
+        "before = z()\n"
+        "c = zenoh.Config()\n"
+        "c.insert_json5('scouting/multicast/enabled', 'false')\n"
+        "c.insert_json5('listen/endpoints', '[\"tcp/127.0.0.1:0\"]')\n"
+        "with zenoh.open(c):\n"
+        "    during = z()\n"
+        "print(json.dumps([before, during, z()]))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, True, True]
