@@ -204,8 +204,11 @@ def test_nan_on_one_drone_leaves_others_served(fleet: Fleet) -> None:
     assert bad and all(m["velocity_mps"] == [0.0, 0.0, 0.0] for _, m in bad)
     replies = list(fleet.s.get(keys.status("e2e"), timeout=2.0))
     status = json.loads(replies[0].ok.payload.to_bytes())  # type: ignore[union-attr]
-    assert status["rejected"]["by_kind"]["cmd_vel"] >= 10
-    assert status["rejected"]["by_kind"]["pose"] >= 10
+    # Each bad payload was refused and counted, unless a newer input on its key replaced it in
+    # the inbox first (a host stall of > 20 ms here; counted as superseded, never decoded).
+    rejected, superseded = status["rejected"]["by_kind"], status["loop"]["inbox_superseded"]
+    assert rejected["cmd_vel"] >= 1 and rejected["pose"] >= 1
+    assert rejected["cmd_vel"] + superseded >= 10 and rejected["pose"] + superseded >= 10
     assert status["loop"]["errors"] == 0
 
 
