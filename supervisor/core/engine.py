@@ -19,6 +19,7 @@ import numpy.typing as npt
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
+from supervisor.core.groups import Groups
 from supervisor.core.proximity import person_distances_m
 from supervisor.core.reasons import (
     B_COMMAND_INVALID,
@@ -100,8 +101,13 @@ def decide_vectorized(
     now_ns: int,
     timeouts: Timeouts,
     rows: npt.ArrayLike | None = None,
+    groups: Groups | None = None,
 ) -> DecisionBatch:
-    """The reference core: every drone of `fleet` (or of `rows`) at once, as arrays."""
+    """The reference core: every drone of `fleet` (or of `rows`) at once, as arrays.
+
+    `groups` (from `instants.decide_instants`): the rows and persons of several instants
+    stacked, each row deciding at its own `now_ns` against its own instant's persons and
+    sources only, exactly as one call per instant would."""
     if rows is not None:
         fleet = fleet.take(rows)
     n = len(fleet)
@@ -120,34 +126,39 @@ def decide_vectorized(
     pose_ok &= np.isfinite(tilt)
     tilt_safe = np.where(pose_ok, tilt, 0.0)
     pos = np.where(pose_ok[:, None], fleet.position_m, 0.0)
-    pose_stale = (now_ns - fleet.pose_stamp_ns) > timeouts.pose_ns
+    now = now_ns if groups is None else groups.now_ns
+    pose_stale = (now - fleet.pose_stamp_ns) > timeouts.pose_ns
     cmd_ok = np.isfinite(fleet.cmd_velocity_mps).all(1) & np.isfinite(fleet.cmd_yaw_rate_rps)
-    cmd_stale = (now_ns - fleet.cmd_stamp_ns) > timeouts.command_ns
-    persons_ok = bool(
-        np.isfinite(persons.position_m).all()
-        and np.isfinite(persons.sigma_m).all()
-        and (persons.sigma_m >= 0).all()
-    )
+    cmd_stale = (now - fleet.cmd_stamp_ns) > timeouts.command_ns
+    if groups is None:
+        persons_ok = np.full(n, persons_finite(persons))
+        no_sources = np.full(n, not persons.source_required.any())
+    else:
+        persons_ok, no_sources = groups.persons_ok, groups.no_sources
 
     # ---- nearest person, and "person anywhere" where a covering source is stale
-    if persons_ok:
+    if persons_ok.any():
         safe_fleet = fleet
         if not pose_ok.all():
             safe_fleet = _with_positions(fleet, pos)
-        d_near, j_near = person_distances_m(model, safe_fleet, persons)
+        d_near, j_near = person_distances_m(model, safe_fleet, persons, groups)
+        if not persons_ok.all():  # an instant with a non-finite person: it hovers (below)
+            d_near, j_near = np.where(persons_ok, d_near, 0.0), np.where(persons_ok, j_near, -1)
     else:
         d_near, j_near = np.zeros(n), np.full(n, -1, dtype=np.int64)
     stale_source = np.full(n, -1, dtype=np.int64)
     for s in np.flatnonzero(persons.source_stale):
         cov = persons.source_coverage[s]
         covered = np.ones(n, dtype=bool) if cov is None else points_in_polygon(pos[:, :2], cov)
+        if groups is not None:
+            covered &= groups.row_group == groups.source_group[s]
         hit = covered & (stale_source < 0)
         stale_source[hit] = s
         d_near = np.where(covered, 0.0, d_near)
     flags[stale_source >= 0] |= F_SOURCE_STALE
-    if not persons.source_required.any():
-        d_near = np.zeros(n)  # nobody is watching: a person could be anywhere
-        flags |= F_NO_SOURCES
+    if no_sources.any():  # nobody is watching: a person could be anywhere
+        d_near = np.where(no_sources, 0.0, d_near)
+        flags[no_sources] |= F_NO_SOURCES
     near_h = np.full(n, np.nan)
     has_p = j_near >= 0
     if has_p.any():
@@ -232,8 +243,7 @@ def decide_vectorized(
     hover = np.where(pose_stale, B_POSE_STALE, hover)
     hover = np.where(fleet.pose_invalid, B_POSE_INVALID, hover)
     hover = np.where(~pose_ok, B_INPUT_NONFINITE, hover)
-    if not persons_ok:
-        hover[:] = B_INPUT_NONFINITE
+    hover = np.where(persons_ok, hover, B_INPUT_NONFINITE)
     stops = hover >= 0
     binding = np.where(stops, hover, binding)
     # A stale or invalid pose means we do not know where the drone is: its cap is 0.
@@ -277,6 +287,15 @@ def decide_vectorized(
         region_ids=model.region_ids,
         zone_ids=model.zone_ids,
         invalid_reason=tuple(fleet.invalid_reason),
+    )
+
+
+def persons_finite(persons: PersonSnapshot) -> bool:
+    """Every person's position and uncertainty finite, and no uncertainty negative."""
+    return bool(
+        np.isfinite(persons.position_m).all()
+        and np.isfinite(persons.sigma_m).all()
+        and (persons.sigma_m >= 0).all()
     )
 
 

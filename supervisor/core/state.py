@@ -24,7 +24,7 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
 
-_ARRAYS = (
+ROW_ARRAYS = (
     "airframe_index",
     "position_m",
     "orientation_wxyz",
@@ -68,7 +68,7 @@ class FleetState:
         sub = object.__new__(FleetState)
         sub.ids = tuple(self.ids[i] for i in idx)
         sub.index = {d: i for i, d in enumerate(sub.ids)}
-        for name in _ARRAYS:
+        for name in ROW_ARRAYS:
             setattr(sub, name, getattr(self, name)[idx])
         sub.invalid_reason = [self.invalid_reason[i] for i in idx]
         return sub
