@@ -54,10 +54,19 @@ class Recomputed:
     """A re-decided batch, with its rows spelled as tuples in `FIELDS` order (built once per
     batch from the arrays, so comparing a logged row is one tuple comparison)."""
 
-    def __init__(self, batch: DecisionBatch) -> None:
-        self.batch = batch
-        self.n = len(batch.drone_ids)
+    def __init__(self, batch: DecisionBatch | None) -> None:
+        """`None`: re-decided later, with other instants (`LogReplay(stack=...)`), and
+        `fill`ed before the pass's `on_flushed`."""
+        self.batch: DecisionBatch = batch  # type: ignore[assignment]  # None only while pending
+        self.n = 0 if batch is None else len(batch.drone_ids)
         self._rows: list[tuple[Any, ...]] | None = None
+
+    def fill(self, batch: DecisionBatch) -> None:
+        self.batch, self.n, self._rows = batch, len(batch.drone_ids), None
+
+    @property
+    def pending(self) -> bool:
+        return self.batch is None
 
     def __len__(self) -> int:
         return self.n

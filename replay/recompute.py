@@ -22,6 +22,7 @@ from replay.reader import LogMessage, LogReader, ReadReport
 from replay.split import Split
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
+from supervisor.core.instants import Instant, decide_instants
 
 __all__ = [
     "FIELDS",
@@ -58,6 +59,10 @@ class Visitor:
         return None
 
     def on_checkpoint(self, checkpoint: Any) -> None:
+        return None
+
+    def on_flushed(self) -> None:
+        """Every `Recomputed` given to `on_decision` so far is filled (`LogReplay(stack=)`)."""
         return None
 
     def on_file_end(self, path: Path, report: ReadReport) -> None:
@@ -118,6 +123,10 @@ class LogReplay:
     redecide: bool = True  # False: rebuild state only (viewers), no decide per batch
     reports: list[ReadReport] = field(default_factory=list)
     split: Split | None = None  # re-decide only the head or the tail (replay.split)
+    # > 1: re-decide this many logged batches at a time in one vectorized call
+    # (`decide_instants`); `on_decision` then gets a pending `Recomputed`, filled by the next
+    # `on_flushed`. The same decisions, bit for bit; for visitors that can wait (the audit).
+    stack: int = 1
 
     def run(self, visitor: Visitor) -> None:
         core: Core | None = None
@@ -134,6 +143,18 @@ class LogReplay:
         feed = type(visitor).on_message is not Visitor.on_message  # raw records wanted
         inputs_seen = type(visitor).on_input is not Visitor.on_input
         on_message, on_input = visitor.on_message, visitor.on_input
+        pending: list[tuple[Recomputed, Instant]] = []
+        pending_core: Core | None = None
+
+        def flush() -> None:
+            if pending and pending_core is not None:
+                instants = [inst for _, inst in pending]
+                batches = decide_instants(pending_core.model, instants, pending_core.timeouts)
+                for (rec, _), b in zip(pending, batches, strict=True):
+                    rec.fill(b)
+                pending.clear()
+                visitor.on_flushed()
+
         for path in self.paths:
             with open(path, "rb") as f:
                 reader = LogReader(f)
@@ -183,10 +204,22 @@ class LogReplay:
                             batch_seq = m.batch_seq
                             det = core.detections.snapshot(m.stamp_ns)
                             subset = list(m.subset_rows) or None  # a batch for part of the fleet
-                            batch = decide(
-                                core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
-                            )
-                            rec = Recomputed(batch)
+                            if self.stack > 1:
+                                if core is not pending_core:
+                                    flush()
+                                    pending_core = core
+                                rows = range(len(core.fleet)) if subset is None else subset
+                                rec = Recomputed(None)
+                                pending.append(
+                                    (rec, Instant(core.fleet.take(rows), det, m.stamp_ns))
+                                )
+                                if len(pending) >= self.stack:
+                                    flush()
+                            else:
+                                batch = decide(
+                                    core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
+                                )
+                                rec = Recomputed(batch)
                         visitor.on_decision(m, rec if core is not None else None, core)
                     elif code == _CHECKPOINT:
                         visitor.on_checkpoint(m)
@@ -201,6 +234,7 @@ class LogReplay:
                 self.reports.append(reader.report)
                 visitor.on_file_end(Path(path), reader.report)
                 base_bytes += reader.report.size_bytes
+        flush()
 
     def _kind(self, kinds: dict[str, _Kind], schema: str, reader: LogReader) -> _Kind:
         short = schema.rsplit(".", 1)[-1]

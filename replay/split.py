@@ -29,19 +29,19 @@ class Split:
 # 100 drones): what the head pays whatever the split (reading, decoding, every check of the
 # logged data), what the tail pays whatever the split (reading, hashing every record,
 # replaying every input), and what moves with the split: applying the inputs, comparing, and
-# re-deciding, whose cost per batch is ~0.43 ms on the vectorized core and ~18 us per drone
-# on the fast path (engine.decide picks the cheaper).
+# re-deciding, 50 batches per vectorized call (`decide_instants`): ~60 us per batch plus
+# ~1.5 us per drone.
 HEAD_FIXED_US = 18.0
 TAIL_FIXED_US = 15.0
 MOVING_US = 6.7
-FAST_PATH_ROW_US = 18.5
-VECTOR_BATCH_US = 430.0
+STACKED_BATCH_US = 60.0
+STACKED_ROW_US = 1.5
 
 
 def head_fraction(n_drones: int) -> float:
     """The head's share of the log's bytes that gives both processes the same work."""
     if n_drones <= 0:
         return 0.5
-    moving = MOVING_US + min(FAST_PATH_ROW_US, VECTOR_BATCH_US / n_drones)
+    moving = MOVING_US + STACKED_ROW_US + STACKED_BATCH_US / n_drones
     share = (TAIL_FIXED_US + moving - HEAD_FIXED_US) / (2.0 * moving)
     return min(0.8, max(0.2, share))

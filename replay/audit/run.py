@@ -21,7 +21,7 @@ from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
 from replay.audit.gaps import Gaps
 from replay.audit.series import Series
-from replay.audit.tail_proc import TailJob, TailResult
+from replay.audit.tail_proc import STACK_BATCHES, TailJob, TailResult
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
@@ -66,6 +66,8 @@ class _Auditor(Visitor):
     session: Any = None
     # the tail's rows (re-decided in the second process): (logged, cap, |output|)
     delegated: list[tuple[Any, float, float]] = field(default_factory=list)
+    # rows whose re-decision is stacked with later ones (LogReplay(stack=)): compared on flush
+    awaiting: list[tuple[Any, tuple[Any, ...], float, Recomputed]] = field(default_factory=list)
 
     def on_file(self, path: Path, reader: LogReader) -> None:
         if self.chain is not None:
@@ -123,9 +125,18 @@ class _Auditor(Visitor):
         vals = LOGGED_FIELDS(logged)  # every compared field read once (FIELDS order)
         lx, ly, lz = vals[8], vals[9], vals[10]  # limited_velocity_mps
         out = math.sqrt(lx * lx + ly * ly + lz * lz)
-        rec_cap, diff = row_check(logged, vals, rec)
-        self.command.feed_row(logged, vals[1], rec_cap, diff, out)
+        if rec is not None and rec.pending:  # re-decided with others: compared at on_flushed
+            self.awaiting.append((logged, vals, out, rec))
+        else:
+            rec_cap, diff = row_check(logged, vals, rec)
+            self.command.feed_row(logged, vals[1], rec_cap, diff, out)
         self._logged_checks(logged, vals[0], vals[1], out, vals[17])
+
+    def on_flushed(self) -> None:
+        for logged, vals, out, rec in self.awaiting:  # in file order, as on_decision met them
+            rec_cap, diff = row_check(logged, vals, rec)
+            self.command.feed_row(logged, vals[1], rec_cap, diff, out)
+        self.awaiting.clear()
 
     def on_delegated(self, logged: Any, core: Core | None) -> None:
         lim = logged.limited_velocity_mps
@@ -267,7 +278,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     a = _Auditor(options, None) if job else _ChainedAuditor(options, ChainVerifier(options.key))
     split = Split(job.split_at_bytes, "head") if job else None
     try:
-        LogReplay(paths, split=split).run(a)
+        LogReplay(paths, split=split, stack=STACK_BATCHES).run(a)
     except BaseException:
         if job is not None:
             job.cancel()

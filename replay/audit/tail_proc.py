@@ -32,6 +32,10 @@ from replay.reader import LogMessage, LogReader
 from replay.recompute import LogReplay, Visitor
 from replay.split import Split
 
+# Logged batches re-decided per vectorized call (`decide_instants`), in both processes: 50
+# 20-drone batches take ~90 µs each stacked, ~300 µs one at a time (`fleetsafe bench audit`).
+STACK_BATCHES = 50
+
 
 @dataclass
 class TailResult:
@@ -51,6 +55,7 @@ class TailResult:
 class _Tail(Visitor):
     def __init__(self, result: TailResult) -> None:
         self.result = result
+        self.awaiting: list[tuple[Any, Recomputed]] = []
         self.chain = result.chain
         self.on_message = result.chain.feed  # type: ignore[method-assign]  # one call less
 
@@ -61,6 +66,17 @@ class _Tail(Visitor):
         self.chain.feed(msg, decoded)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
+        if rec is not None and rec.pending:  # re-decided with others: checked at on_flushed
+            self.awaiting.append((logged, rec))
+        else:
+            self._check(logged, rec)
+
+    def on_flushed(self) -> None:
+        for logged, rec in self.awaiting:
+            self._check(logged, rec)
+        self.awaiting.clear()
+
+    def _check(self, logged: Any, rec: Recomputed | None) -> None:
         r = self.result
         cap, diff = row_check(logged, LOGGED_FIELDS(logged), rec)
         if diff != {}:
@@ -71,7 +87,9 @@ class _Tail(Visitor):
 def run_tail(paths: list[str], key: bytes | None, split_at_bytes: int) -> TailResult:
     """Every record through the chain; the tail's decisions re-decided and compared."""
     result = TailResult(ChainVerifier(key))
-    LogReplay([Path(p) for p in paths], split=Split(split_at_bytes, "tail")).run(_Tail(result))
+    LogReplay(
+        [Path(p) for p in paths], split=Split(split_at_bytes, "tail"), stack=STACK_BATCHES
+    ).run(_Tail(result))
     return result
 
 

@@ -172,3 +172,20 @@ def test_no_fork_once_a_zenoh_session_has_run() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
     )
     assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, True, True]
+
+
+@pytest.mark.parametrize("nth", [None, 30, 450])
+def test_stacked_re_decisions_give_the_one_at_a_time_report(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, nth: int | None
+) -> None:
+    """The audit re-decides logged batches 50 at a time (`decide_instants`): same report as one
+    batch per call, on the scenario and with one logged row edited early or late."""
+    path = SCENARIO
+    if nth is not None:
+        path = tmp_path / "edited.mcap"
+        rewrite(SCENARIO, path, _edit_decision(topic_index(SCENARIO, "/drone/d01/decision", nth)))
+    stacked = _report([path], False)
+    monkeypatch.setattr(run, "STACK_BATCHES", 1)
+    assert _report([path], False) == stacked
+    if nth is not None:
+        assert json.loads(stacked)["command_compliance"]["recomputed_different"] == 1
