@@ -25,13 +25,7 @@ def person_distances_m(
         return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
     if groups is not None:
         return _grouped(model, fleet, persons, groups)
-    ref_h = model.regions.reference_height_m
-    h = np.where(np.isfinite(persons.height_m), persons.height_m, ref_h)
-    walk = np.where(
-        np.isfinite(persons.speed_bound_mps),
-        persons.speed_bound_mps,
-        model.policy.human_speed_mps,
-    ) * (persons.age_ns * 1e-9)
+    h, walk = _height_and_walk_m(model, persons)
     p = fleet.position_m
     dxy = p[:, None, :2] - persons.position_m[None, :, :2]
     z = p[:, 2:3]
@@ -61,13 +55,7 @@ def _grouped(
         out[g_of, slot] = values
         return out[groups.row_group]
 
-    ref_h = model.regions.reference_height_m
-    h = np.where(np.isfinite(persons.height_m), persons.height_m, ref_h)
-    walk = np.where(
-        np.isfinite(persons.speed_bound_mps),
-        persons.speed_bound_mps,
-        model.policy.human_speed_mps,
-    ) * (persons.age_ns * 1e-9)
+    h, walk = _height_and_walk_m(model, persons)
     p = fleet.position_m
     where_p = laid_out(persons.position_m, 0.0)  # (N, width, 3)
     dxy = p[:, None, :2] - where_p[:, :, :2]
@@ -83,3 +71,16 @@ def _grouped(
     has = groups.has_persons
     near = np.where(has, np.maximum(d[np.arange(n), j], 0.0), np.inf)
     return near, np.where(has, first[groups.row_group] + j, -1).astype(np.int64)
+
+
+def _height_and_walk_m(model: CapModel, persons: PersonSnapshot) -> tuple[F64, F64]:
+    """Each person's height (the reference where unknown) and how far they may have walked
+    since their frame (reported speed, else the policy's human speed, times the age)."""
+    ref_h = model.regions.reference_height_m
+    h = np.where(np.isfinite(persons.height_m), persons.height_m, ref_h)
+    walk = np.where(
+        np.isfinite(persons.speed_bound_mps),
+        persons.speed_bound_mps,
+        model.policy.human_speed_mps,
+    ) * (persons.age_ns * 1e-9)
+    return h, walk
