@@ -100,6 +100,10 @@ class Supervisor:
         ):
             self.inbox.push("cmd_vel", key, payload)
             return
+        if not self._direct:  # stop() began between the check above and the lock: stay out
+            self._lock.release()
+            self.inbox.push("cmd_vel", key, payload)
+            return
         t0 = time.perf_counter_ns()
         try:
             self.inbox.push("cmd_vel", key, payload, wake=False)
@@ -129,12 +133,14 @@ class Supervisor:
 
     def stop(self) -> None:
         """Stop the loop and finish the sink. The transport is closed by its owner."""
+        self._direct = False  # commands still arriving are left in the inbox
         self._stop.set()
         self.inbox.wake()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
-        self.sink.close()
+        with self._lock:  # a direct iteration in progress finishes before the sink does
+            self.sink.close()
 
     # ------------------------------------------------------------------ the loop
     def _run(self) -> None:

@@ -106,3 +106,14 @@ def test_stepping_by_hand_never_uses_the_lane() -> None:
     sup.connect()  # no start(): tests and replay drive step() themselves
     sup.on_command(keys.cmd_vel("d1"), b'{"stamp_ns": 1, "velocity_mps": [0, 0, 0]}')
     assert len(sup.inbox) == 1 and sup.stats.direct == 0
+
+
+def test_after_stop_a_late_command_never_reaches_the_closed_sink() -> None:
+    rig = Rig(config(watchdog_hz=1.0))
+    _started(rig)
+    rig.sup.stop()
+    assert rig.sink.closed
+    n_inputs = len(rig.sink.inputs)
+    rig.cmd("d1", 1.0)  # the transport is still open: its callback still runs
+    assert len(rig.sink.inputs) == n_inputs and rig.limited("d1") == []
+    assert len(rig.sup.inbox) == 1 and rig.sup.stats.direct == 0
