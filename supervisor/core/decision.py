@@ -16,6 +16,9 @@ from supervisor.core.reasons import Binding, flag_labels
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+# Limited commands are scaled to cap × SAFETY_SHRINK, so that |limited| <= cap despite rounding
+# (both core paths use this one constant: they must agree to the bit).
+SAFETY_SHRINK = 1.0 - 1e-12
 # code -> member, without `Binding(code)` (an enum call costs ~1.5 µs per reason)
 _BINDING_OF = {int(b): b for b in Binding}
 

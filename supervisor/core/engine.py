@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from supervisor.core.capmodel import CapModel, Timeouts
-from supervisor.core.decision import DecisionBatch
+from supervisor.core.decision import SAFETY_SHRINK, DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
 from supervisor.core.groups import Groups
 from supervisor.core.proximity import person_distances_m
@@ -65,9 +65,6 @@ def fast_path_cheaper(n_rows: int, n_persons: int, n_zones: int) -> bool:
     scalar_us = n_rows * (SCALAR_ROW_US + SCALAR_PERSON_US * n_persons + SCALAR_ZONE_US * n_zones)
     vector_us = VECTOR_CALL_US + VECTOR_ZONE_US * n_zones + VECTOR_ROW_US * n_rows
     return n_rows > 0 and scalar_us <= vector_us
-
-
-_SAFETY_SHRINK = 1.0 - 1e-12  # keeps |limited| <= cap despite rounding
 
 
 def decide(
@@ -253,7 +250,7 @@ def decide_vectorized(
     cmd = np.where(np.isfinite(fleet.cmd_velocity_mps), fleet.cmd_velocity_mps, 0.0)
     speed = norms(cmd)
     with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(speed > cap, cap / speed * _SAFETY_SHRINK, 1.0)
+        scale = np.where(speed > cap, cap / speed * SAFETY_SHRINK, 1.0)
     limited = np.where(stops[:, None], 0.0, cmd * scale[:, None])
     yaw = np.where(stops | ~np.isfinite(fleet.cmd_yaw_rate_rps), 0.0, fleet.cmd_yaw_rate_rps)
 

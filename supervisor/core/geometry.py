@@ -9,6 +9,10 @@ F64 = npt.NDArray[np.float64]
 Bool = npt.NDArray[np.bool_]
 
 
+# A quaternion with a squared norm at or below this is degenerate: its tilt is NaN (unknown).
+MIN_QUAT_NORM2 = 1e-12
+
+
 def tilt_deg(quat_wxyz: F64) -> F64:
     """Angle between body z and world z for each (w, x, y, z) row, degrees in [0, 180].
 
@@ -19,7 +23,7 @@ def tilt_deg(quat_wxyz: F64) -> F64:
     n2 = w * w + x * x + y * y + z * z  # not einsum: its FMA/summation order varies by CPU
     with np.errstate(invalid="ignore", divide="ignore"):
         c = 1.0 - 2.0 * (x * x + y * y) / n2
-    c = np.where(n2 > 1e-12, c, np.nan)
+    c = np.where(n2 > MIN_QUAT_NORM2, c, np.nan)
     return np.degrees(np.arccos(np.minimum(np.maximum(c, -1.0), 1.0)))  # np.clip, cheaper
 
 

@@ -23,7 +23,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from supervisor.core.capmodel import TILT_TOLERANCE_DEG, CapModel, Timeouts
-from supervisor.core.decision import DecisionBatch
+from supervisor.core.decision import SAFETY_SHRINK, DecisionBatch
+from supervisor.core.geometry import MIN_QUAT_NORM2
 from supervisor.core.reasons import (
     B_COMMAND_INVALID,
     B_COMMAND_STALE,
@@ -52,7 +53,6 @@ from supervisor.core.scalar_tables import (
 )
 from supervisor.core.state import FleetState, PersonSnapshot
 
-_SAFETY_SHRINK = 1.0 - 1e-12  # as in engine.py
 _INF = math.inf
 _NAN = math.nan
 
@@ -133,7 +133,7 @@ def _row(
     if not all(map(math.isfinite, (px, py, pz, qw, qx, qy, qz, vx, vy, vz, cx, cy, cz, cmd_yaw))):
         return None
     n2 = qw * qw + qx * qx + qy * qy + qz * qz
-    if not n2 > 1e-12:
+    if not n2 > MIN_QUAT_NORM2:
         return None
     c = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
     if not math.isfinite(c):
@@ -256,7 +256,7 @@ def _row(
     if hover in (B_POSE_STALE, B_POSE_INVALID):
         cap = 0.0
     speed = math.sqrt(cx * cx + cy * cy + cz * cz)
-    scale = cap / speed * _SAFETY_SHRINK if speed > cap else 1.0
+    scale = cap / speed * SAFETY_SHRINK if speed > cap else 1.0
     limited = (0.0, 0.0, 0.0) if stops else (cx * scale, cy * scale, cz * scale)
     yaw = 0.0 if stops else cmd_yaw
     return (
