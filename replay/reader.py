@@ -18,7 +18,7 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from io import BytesIO
-from typing import IO, NamedTuple
+from typing import IO, Any, NamedTuple
 
 from mcap.data_stream import ReadDataStream
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
@@ -80,6 +80,7 @@ class LogReader:
         self._channels: dict[int, tuple[str, str]] = {}
         self.schema_data: dict[str, bytes] = {}
         self.chunk_offset_bytes = 0  # where the chunk of the message last yielded starts
+        self._zstd: Any = None
         if self.size_bytes is None:
             pos = self.stream.tell()
             self.size_bytes = self.stream.seek(0, 2)
@@ -96,11 +97,11 @@ class LogReader:
 
     def _unpack(self, chunk: Chunk) -> list[LogMessage]:
         if chunk.compression == "zstd":
-            import zstandard
+            if self._zstd is None:  # one per reader: a context costs ~25 us to make
+                import zstandard
 
-            raw = zstandard.ZstdDecompressor().decompress(
-                chunk.data, max_output_size=chunk.uncompressed_size
-            )
+                self._zstd = zstandard.ZstdDecompressor()
+            raw = self._zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
 

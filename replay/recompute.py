@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, decision_diff
+from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, batch_rows, decision_diff
 from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.split import Split
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
-from supervisor.core.instants import Instant, decide_instants
+from supervisor.core.instants import Instant, decide_stacked
 
 __all__ = [
     "FIELDS",
@@ -72,15 +72,40 @@ class Visitor:
 def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
     """Exactly what the service does with each input (see supervisor.service.sink)."""
     if kind == "pose" and isinstance(value, Pose):
-        if value.drone_id in core.fleet.index:
-            core.fleet.apply_pose(value, recv_ns)
+        _apply_pose(core, recv_ns, value)
     elif kind == "cmd_vel" and isinstance(value, VelocityCommand):
-        if value.drone_id in core.fleet.index:
-            core.fleet.apply_command(value, recv_ns)
+        _apply_command(core, recv_ns, value)
     elif isinstance(value, Detections):
-        core.detections.apply(value, recv_ns)
+        _apply_detections(core, recv_ns, value)
     elif isinstance(value, Rejected):
         _reject(core, value)
+
+
+def _apply_pose(core: Core, recv_ns: int, value: Any) -> None:
+    if value.drone_id in core.fleet.index:
+        core.fleet.apply_pose(value, recv_ns)
+
+
+def _apply_command(core: Core, recv_ns: int, value: Any) -> None:
+    if value.drone_id in core.fleet.index:
+        core.fleet.apply_command(value, recv_ns)
+
+
+def _apply_detections(core: Core, recv_ns: int, value: Any) -> None:
+    core.detections.apply(value, recv_ns)
+
+
+def _apply_rejected(core: Core, recv_ns: int, value: Any) -> None:
+    _reject(core, value)
+
+
+# apply_input for each input schema's values (their decoders give one kind and type each)
+_APPLY: dict[str, Callable[[Core, int, Any], None]] = {
+    "Pose": _apply_pose,
+    "VelocityCommand": _apply_command,
+    "Detections": _apply_detections,
+    "Rejected": _apply_rejected,
+}
 
 
 def _reject(core: Core, r: Rejected) -> None:
@@ -112,8 +137,13 @@ def _reject(core: Core, r: Rejected) -> None:
 # How a schema's records are handled. Codes below _DECISION can be the split record.
 _INPUT, _SESSION, _OTHER, _DECISION, _CHECKPOINT = 0, 1, 2, 3, 4
 _CODES = {"Session": _SESSION, "Decision": _DECISION, "Checkpoint": _CHECKPOINT}
-# (code, the schema class's FromString, the input decoder for input schemas)
-_Kind = tuple[int, Callable[[bytes], Any], Callable[[Any], Decoded] | None]
+# (code, the schema class's FromString, the input decoder and applier for input schemas)
+_Kind = tuple[
+    int,
+    Callable[[bytes], Any],
+    Callable[[Any], Decoded] | None,
+    Callable[[Core, int, Any], None] | None,
+]
 
 
 @dataclass
@@ -143,15 +173,18 @@ class LogReplay:
         feed = type(visitor).on_message is not Visitor.on_message  # raw records wanted
         inputs_seen = type(visitor).on_input is not Visitor.on_input
         on_message, on_input = visitor.on_message, visitor.on_input
+        on_decision, on_delegated = visitor.on_decision, visitor.on_delegated
+        redecide = self.redecide
         pending: list[tuple[Recomputed, Instant]] = []
         pending_core: Core | None = None
 
         def flush() -> None:
             if pending and pending_core is not None:
                 instants = [inst for _, inst in pending]
-                batches = decide_instants(pending_core.model, instants, pending_core.timeouts)
-                for (rec, _), b in zip(pending, batches, strict=True):
-                    rec.fill(b)
+                stacked = decide_stacked(pending_core.model, instants, pending_core.timeouts)
+                table = batch_rows(stacked.batch)  # every instant's rows, built at once
+                for k, (rec, _) in enumerate(pending):
+                    rec.fill_stacked(stacked, k, table)
                 pending.clear()
                 visitor.on_flushed()
 
@@ -187,32 +220,32 @@ class LogReplay:
                         if core is not None:
                             what, recv_ns, value = kind[2](m)  # type: ignore[misc]
                             if phase < 2 or not head:  # the head decides nothing more
-                                apply_input(core, what, recv_ns, value)
+                                kind[3](core, recv_ns, value)  # type: ignore[misc]
                             if inputs_seen:
                                 on_input(what, recv_ns, value, core)
                     elif code == _DECISION:
-                        if m.batch_seq != seen_seq:
-                            seen_seq = m.batch_seq
+                        bseq = m.batch_seq
+                        if bseq != seen_seq:
+                            seen_seq = bseq
                             if phase == 1:
                                 phase = 2
                         if phase == 2 and head:
-                            visitor.on_delegated(m, core)
+                            on_delegated(m, core)
                             continue
                         if phase < 2 and tail:
                             continue  # a row of the batch the head re-decides
-                        if self.redecide and core is not None and m.batch_seq != batch_seq:
-                            batch_seq = m.batch_seq
+                        if redecide and core is not None and bseq != batch_seq:
+                            batch_seq = bseq
                             det = core.detections.snapshot(m.stamp_ns)
                             subset = list(m.subset_rows) or None  # a batch for part of the fleet
                             if self.stack > 1:
                                 if core is not pending_core:
                                     flush()
                                     pending_core = core
-                                rows = range(len(core.fleet)) if subset is None else subset
+                                fleet = core.fleet
+                                copy = fleet.copy() if subset is None else fleet.take(subset)
                                 rec = Recomputed(None)
-                                pending.append(
-                                    (rec, Instant(core.fleet.take(rows), det, m.stamp_ns))
-                                )
+                                pending.append((rec, Instant(copy, det, m.stamp_ns)))
                                 if len(pending) >= self.stack:
                                     flush()
                             else:
@@ -220,7 +253,7 @@ class LogReplay:
                                     core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
                                 )
                                 rec = Recomputed(batch)
-                        visitor.on_decision(m, rec if core is not None else None, core)
+                        on_decision(m, rec if core is not None else None, core)
                     elif code == _CHECKPOINT:
                         visitor.on_checkpoint(m)
                     elif code == _SESSION:
@@ -240,8 +273,9 @@ class LogReplay:
         short = schema.rsplit(".", 1)[-1]
         parse = self.decoder.message_class(schema, reader.schema_data).FromString
         to_value = INPUT_DECODERS.get(short)
-        code = _CODES.get(short, _INPUT if to_value is not None else _OTHER)
-        kind = kinds[schema] = (code, parse, to_value)
+        apply = _APPLY.get(short) if to_value is not None else None
+        code = _CODES.get(short, _INPUT if apply is not None else _OTHER)
+        kind = kinds[schema] = (code, parse, to_value, apply)
         return kind
 
     def _decode(self, kinds: dict[str, _Kind], msg: LogMessage, reader: LogReader) -> Any:

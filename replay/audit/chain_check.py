@@ -48,11 +48,12 @@ class ChainVerifier:
     _last_final: bytes | None = None
     _started: bool = False
     _links: dict[str, tuple[struct.Struct, int, bytes]] = field(default_factory=dict)
+    _fast: dict[str, tuple[tuple[struct.Struct, int, bytes], str]] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickled (from the audit's second process) without the per-topic structs."""
         self._sync()
-        return {**self.__dict__, "_links": {}}
+        return {**self.__dict__, "_links": {}, "_fast": {}}
 
     def start_file(self, name: str) -> None:
         self._sync()
@@ -73,10 +74,11 @@ class ChainVerifier:
 
     def feed(self, msg: LogMessage, decoded: Any) -> None:
         topic, schema, log_time, seq, data = msg
-        if seq != self._count or not self._started or schema.endswith("Checkpoint"):
+        fast = self._fast.get(topic)  # None: a checkpoint's topic, or not met yet
+        if fast is None or fast[1] != schema or seq != self._count or not self._started:
             self._feed_slow(msg, decoded)
             return
-        link = self._links.get(topic) or self._link(topic)
+        link = fast[0]
         packed = link[0].pack(seq, link[1], log_time, link[2], len(data))
         self._head = _sha256(b"".join((self._head, packed, data))).digest()
         self._count += 1
@@ -86,6 +88,13 @@ class ChainVerifier:
         t = topic.encode()
         link = self._links[topic] = (struct.Struct(f"<IHQ{len(t)}sI"), len(t), t)
         return link
+
+    def _learn(self, msg: LogMessage) -> None:
+        """`feed` takes a topic's later records of the same schema the short way, once one of
+        them was in sequence and not a checkpoint."""
+        if not msg.schema.endswith("Checkpoint"):
+            link = self._links.get(msg.topic) or self._link(msg.topic)
+            self._fast[msg.topic] = (link, msg.schema)
 
     def _feed_slow(self, msg: LogMessage, decoded: Any) -> None:
         """A file's first record, a checkpoint, or a record out of sequence."""
@@ -122,6 +131,7 @@ class ChainVerifier:
         self._head = _sha256(b"".join((self._head, packed, msg.data))).digest()
         self._count += 1
         f.records = self._count
+        self._learn(msg)
 
     def _checkpoint(self, f: FileChain, c: Any) -> None:
         f.checkpoints += 1

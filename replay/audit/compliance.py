@@ -61,6 +61,11 @@ class CommandCompliance:
         else:
             self.reproduced += 1
 
+    def count_clean(self, n: int) -> None:
+        """`n` rows within their cap and reproduced exactly: what `feed_row` would count."""
+        self.decisions += n
+        self.reproduced += n
+
     def result(self) -> dict[str, Any]:
         ok = self.decisions - self.violations
         return {

@@ -75,6 +75,14 @@ class StaleEpisodes:
     _open: dict[str, dict[str, Episode]] = field(default_factory=dict)  # drone -> kind -> open
     _opened: int = 0
 
+    def feed_row(self, d: Any, drone: str, binding: str) -> None:
+        """`feed`, with the row's drone and binding read by the caller: most rows are quiet
+        (no stale input, no episode open) and end here."""
+        quiet = binding not in HOVER_BINDINGS and not d.flags & _SOURCE_BITS
+        if quiet and not self._open.get(drone):
+            return
+        self.feed(d)
+
     def feed(self, d: Any) -> None:
         now = _kinds(d)
         drone = d.drone_id

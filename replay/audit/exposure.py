@@ -81,7 +81,12 @@ class Exposure:
 
     def feed(self, d: Any, settled: bool, output_mps: float) -> None:
         """`settled`: the cap has held for the response time, so the measured speed counts."""
-        drone, t_ns, binding = d.drone_id, d.stamp_ns, d.binding
+        self.feed_row(d, d.drone_id, d.stamp_ns, d.binding, settled, output_mps)
+
+    def feed_row(
+        self, d: Any, drone: str, t_ns: int, binding: str, settled: bool, output_mps: float
+    ) -> None:
+        """`feed`, with the row's drone, stamp and binding read by the caller."""
         prev = self._last.get(drone)
         self._last[drone] = (
             t_ns,

@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from replay.audit.chain_check import ChainVerifier
-from replay.audit.compliance import CommandCompliance, StateCompliance
+from replay.audit.compliance import OUTPUT_TOLERANCE_MPS, CommandCompliance, StateCompliance
 from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
-from replay.audit.gaps import Gaps
+from replay.audit.gaps import Feed, Gaps
 from replay.audit.series import Series
 from replay.audit.tail_proc import STACK_BATCHES, TailJob, TailResult
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
@@ -50,6 +50,10 @@ class AuditResult:
     processes: int = 1  # 2 when a second process verified the chain and re-decided the tail
 
 
+def _no_feed(ident: str, t_ns: int) -> None:
+    return None
+
+
 @dataclass
 class _Auditor(Visitor):
     options: AuditOptions
@@ -68,6 +72,10 @@ class _Auditor(Visitor):
     delegated: list[tuple[Any, float, float]] = field(default_factory=list)
     # rows whose re-decision is stacked with later ones (LogReplay(stack=)): compared on flush
     awaiting: list[tuple[Any, tuple[Any, ...], float, Recomputed]] = field(default_factory=list)
+    # the gap checks of the per-tick streams (set with `gaps`)
+    _pose_gaps: Feed = field(default=_no_feed)
+    _command_gaps: Feed = field(default=_no_feed)
+    _decision_gaps: Feed = field(default=_no_feed)
 
     def on_file(self, path: Path, reader: LogReader) -> None:
         if self.chain is not None:
@@ -100,6 +108,9 @@ class _Auditor(Visitor):
                 "decision": _decision_gap_ns(session, t.pose_ns),
             }
         )
+        self._pose_gaps = self.gaps.stream("pose")
+        self._command_gaps = self.gaps.stream("cmd_vel")
+        self._decision_gaps = self.gaps.stream("decision")
         self.series.zones = [
             (z.id, [tuple(p) for p in z.polygon_xy_m], z.speed_limit_mps)  # type: ignore[misc]
             for z in m.policy.zones
@@ -107,19 +118,19 @@ class _Auditor(Visitor):
 
     def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None:
         assert self.gaps is not None and self.state is not None and self.exposure is not None
-        if isinstance(value, Pose):
+        if type(value) is Pose:
             vx, vy, vz = value.velocity_mps
             speed = math.sqrt(vx * vx + vy * vy + vz * vz)
             d = value.drone_id
-            self.gaps.feed(d, "pose", recv_ns)
+            self._pose_gaps(d, recv_ns)
             self.state.on_pose(d, recv_ns, speed)
             p = value.position_m
             self.series.latest_pose[d] = (p[0], p[1], speed)
-        elif isinstance(value, Detections):
+        elif type(value) is Detections:
             self.gaps.feed(value.source_id, "detections", recv_ns)
             self.series.on_persons(value.persons)
         elif kind == "cmd_vel":
-            self.gaps.feed(getattr(value, "drone_id", "?"), kind, recv_ns)
+            self._command_gaps(getattr(value, "drone_id", "?"), recv_ns)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
         vals = LOGGED_FIELDS(logged)  # every compared field read once (FIELDS order)
@@ -133,9 +144,18 @@ class _Auditor(Visitor):
         self._logged_checks(logged, vals[0], vals[1], out, vals[17])
 
     def on_flushed(self) -> None:
-        for logged, vals, out, rec in self.awaiting:  # in file order, as on_decision met them
+        """The rows of the stack just re-decided, in file order. A row reproduced exactly and
+        within its cap (nearly all) is only counted; any other takes the full row check."""
+        command, tol = self.command, OUTPUT_TOLERANCE_MPS
+        clean = 0
+        for logged, vals, out, rec in self.awaiting:
+            row = logged.row
+            if row < rec.n and vals == rec.row(row) and out <= vals[1] + tol:
+                clean += 1
+                continue
             rec_cap, diff = row_check(logged, vals, rec)
-            self.command.feed_row(logged, vals[1], rec_cap, diff, out)
+            command.feed_row(logged, vals[1], rec_cap, diff, out)
+        command.count_clean(clean)
         self.awaiting.clear()
 
     def on_delegated(self, logged: Any, core: Core | None) -> None:
@@ -148,14 +168,14 @@ class _Auditor(Visitor):
 
     def _logged_checks(self, logged: Any, drone: str, cap: float, out: float, dist: float) -> None:
         """Every check of a logged decision that does not need its recomputation."""
-        t_ns = logged.stamp_ns
-        self.episodes.feed(logged)
+        t_ns, binding = logged.stamp_ns, logged.binding
+        self.episodes.feed_row(logged, drone, binding)
         self.series.on_row(drone, t_ns, cap, out, dist)
         if self.state is not None and self.exposure is not None and self.gaps is not None:
             self.state.on_cap(drone, t_ns, cap)
-            settled = logged.binding == "force" and self.state.settled(drone, t_ns, cap)
-            self.exposure.feed(logged, settled, out)
-            self.gaps.feed(drone, "decision", t_ns)
+            settled = binding == "force" and self.state.settled(drone, t_ns, cap)
+            self.exposure.feed_row(logged, drone, t_ns, binding, settled, out)
+            self._decision_gaps(drone, t_ns)
 
     def add_tail(self, tail: TailResult) -> None:
         """The second process's row checks, paired in order with the rows it re-decided."""

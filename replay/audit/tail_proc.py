@@ -72,7 +72,14 @@ class _Tail(Visitor):
             self._check(logged, rec)
 
     def on_flushed(self) -> None:
+        caps = self.result.rec_caps
         for logged, rec in self.awaiting:
+            vals, row = LOGGED_FIELDS(logged), logged.row
+            if row < rec.n:
+                new = rec.row(row)
+                if vals == new:  # reproduced exactly (nearly all rows)
+                    caps.append(new[1])
+                    continue
             self._check(logged, rec)
         self.awaiting.clear()
 

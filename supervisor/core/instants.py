@@ -71,13 +71,49 @@ def _stack_persons(instants: Sequence[Instant]) -> PersonSnapshot:
     )
 
 
-def decide_instants(
-    model: CapModel, instants: Sequence[Instant], timeouts: Timeouts
-) -> list[DecisionBatch]:
-    """One batch per instant, as `decide_vectorized(model, i.fleet, i.persons, i.now_ns,
-    timeouts)` would return it, from one vectorized call."""
+@dataclass(frozen=True)
+class Stacked:
+    """Every instant's rows decided in one batch. Persons and sources are stacked too, so
+    `batch.nearest_person` and `batch.stale_source` index the stacked `person_ids` and
+    `source_ids` directly; `instant(k)` cuts out instant k's own `DecisionBatch`."""
+
+    batch: DecisionBatch
+    instants: Sequence[Instant]
+    starts: tuple[tuple[int, int, int], ...]  # per instant: its first row, person, source
+
+    def __len__(self) -> int:
+        return len(self.instants)
+
+    def span(self, k: int) -> tuple[int, int]:
+        """(first row, number of rows) of instant k in `batch`."""
+        return self.starts[k][0], len(self.instants[k].fleet)
+
+    def instant(self, k: int) -> DecisionBatch:
+        """Instant k's batch, as deciding it alone returns it."""
+        big, inst = self.batch, self.instants[k]
+        r0, p0, s0 = self.starts[k]
+        rows = slice(r0, r0 + len(inst.fleet))
+        near, stale = big.nearest_person[rows], big.stale_source[rows]
+        return DecisionBatch(
+            now_ns=int(inst.now_ns),
+            drone_ids=big.drone_ids[rows],
+            nearest_person=np.where(near >= 0, near - p0, -1),
+            stale_source=np.where(stale >= 0, stale - s0, -1),
+            person_ids=inst.persons.person_ids,
+            person_sources=inst.persons.person_source_ids,
+            source_ids=inst.persons.source_ids,
+            region_ids=big.region_ids,
+            zone_ids=big.zone_ids,
+            invalid_reason=big.invalid_reason[rows],
+            **{name: getattr(big, name)[rows] for name in _ROW_FIELDS},
+        )
+
+
+def decide_stacked(model: CapModel, instants: Sequence[Instant], timeouts: Timeouts) -> Stacked:
+    """Every instant decided in one vectorized call, its rows at its own `now_ns` against its
+    own persons and sources only."""
     if not instants:
-        return []
+        raise ValueError("nothing to decide")
     if any(len(i.fleet) == 0 for i in instants):
         raise ValueError("every instant needs at least one row to decide")
     n_rows = [len(i.fleet) for i in instants]
@@ -95,25 +131,20 @@ def decide_instants(
     )
     fleet = _stack_fleet(instants)
     big = decide_vectorized(model, fleet, _stack_persons(instants), 0, timeouts, groups=groups)
-    out = []
+    starts = []
     r0 = p0 = s0 = 0
-    for inst, n, m, k in zip(instants, n_rows, n_persons, n_sources, strict=True):
-        rows = slice(r0, r0 + n)
-        near, stale = big.nearest_person[rows], big.stale_source[rows]
-        out.append(
-            DecisionBatch(
-                now_ns=int(inst.now_ns),
-                drone_ids=big.drone_ids[rows],
-                nearest_person=np.where(near >= 0, near - p0, -1),
-                stale_source=np.where(stale >= 0, stale - s0, -1),
-                person_ids=inst.persons.person_ids,
-                person_sources=inst.persons.person_source_ids,
-                source_ids=inst.persons.source_ids,
-                region_ids=big.region_ids,
-                zone_ids=big.zone_ids,
-                invalid_reason=big.invalid_reason[rows],
-                **{name: getattr(big, name)[rows] for name in _ROW_FIELDS},
-            )
-        )
+    for n, m, k in zip(n_rows, n_persons, n_sources, strict=True):
+        starts.append((r0, p0, s0))
         r0, p0, s0 = r0 + n, p0 + m, s0 + k
-    return out
+    return Stacked(big, instants, tuple(starts))
+
+
+def decide_instants(
+    model: CapModel, instants: Sequence[Instant], timeouts: Timeouts
+) -> list[DecisionBatch]:
+    """One batch per instant, as `decide_vectorized(model, i.fleet, i.persons, i.now_ns,
+    timeouts)` would return it, from one vectorized call."""
+    if not instants:
+        return []
+    stacked = decide_stacked(model, instants, timeouts)
+    return [stacked.instant(k) for k in range(len(instants))]

@@ -73,6 +73,16 @@ class FleetState:
         sub.invalid_reason = [self.invalid_reason[i] for i in idx]
         return sub
 
+    def copy(self) -> FleetState:
+        """Every row copied: `take(range(len(self)))` without the indexing."""
+        sub = object.__new__(FleetState)
+        sub.ids = self.ids
+        sub.index = self.index.copy()
+        for name in ROW_ARRAYS:
+            setattr(sub, name, getattr(self, name).copy())
+        sub.invalid_reason = self.invalid_reason.copy()
+        return sub
+
     def apply_pose(self, pose: Pose, recv_ns: int) -> int:
         i = self.index[pose.drone_id]
         self.position_m[i] = pose.position_m
