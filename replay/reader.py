@@ -67,7 +67,8 @@ class ReadReport:
 
 @dataclass
 class LogReader:
-    """Iterate `messages()` once; attachments and metadata fill in as they are met."""
+    """Iterate `messages()` (or `chunks()`) once; attachments and metadata fill in as they
+    are met."""
 
     stream: IO[bytes]
     size_bytes: int | None = None
@@ -138,6 +139,12 @@ class LogReader:
         return out
 
     def messages(self) -> Iterator[LogMessage]:
+        for msgs in self.chunks():
+            yield from msgs
+
+    def chunks(self) -> Iterator[list[LogMessage]]:
+        """The messages a chunk at a time, in file order (`chunk_offset_bytes` is the chunk's
+        start while its list is in hand)."""
         rep = self.report
         footer = False
         data_ended = False
@@ -171,7 +178,7 @@ class LogReader:
                             rep.first_log_time_ns = msgs[0].log_time_ns
                         last = max(m[2] for m in msgs)  # log_time_ns
                         rep.last_log_time_ns = max(rep.last_log_time_ns or 0, last)
-                    yield from msgs
+                    yield msgs
                     continue
                 rep.parsed_bytes = pos
                 if op == _OP_FOOTER:

@@ -45,6 +45,12 @@ class Visitor:
     def on_message(self, msg: LogMessage, decoded: Any) -> None:
         return None
 
+    def on_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
+        """A chunk's records, before any of them is handled; `decode(msg)` parses one with the
+        log's schema. For visitors that want every raw record (the hash chain): cheaper per
+        record than `on_message`."""
+        return None
+
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         return None
 
@@ -171,6 +177,7 @@ class LogReplay:
         split_at = split.at_bytes if split is not None else 0
         base_bytes = 0  # the size of the files before this one
         feed = type(visitor).on_message is not Visitor.on_message  # raw records wanted
+        chunked = type(visitor).on_chunk is not Visitor.on_chunk
         inputs_seen = type(visitor).on_input is not Visitor.on_input
         on_message, on_input = visitor.on_message, visitor.on_input
         on_decision, on_delegated = visitor.on_decision, visitor.on_delegated
@@ -197,73 +204,84 @@ class LogReplay:
                 last_skipped: LogMessage | None = None  # the tail's last undecoded decision
                 rec: Recomputed | None = None
                 kinds: dict[str, _Kind] = {}  # schema name -> how to handle it, this file
-                for msg in reader.messages():
-                    kind = kinds.get(msg[1]) or self._kind(kinds, msg[1], reader)
-                    code = kind[0]
-                    if (
-                        watch
-                        and code < _DECISION
-                        and base_bytes + reader.chunk_offset_bytes >= split_at
-                    ):
-                        phase, watch = 1, False
-                        if last_skipped is not None:
-                            seen_seq = self._decode(kinds, last_skipped, reader).batch_seq
-                    if code == _DECISION and tail and phase == 0:
-                        last_skipped = msg  # the head's: decoded only if the split follows
-                        if feed:
-                            on_message(msg, None)
-                        continue
-                    m = kind[1](msg[4])
-                    if feed:
-                        on_message(msg, m)
-                    if code == _INPUT:
-                        if core is not None:
-                            what, recv_ns, value = kind[2](m)  # type: ignore[misc]
-                            if phase < 2 or not head:  # the head decides nothing more
-                                kind[3](core, recv_ns, value)  # type: ignore[misc]
-                            if inputs_seen:
-                                on_input(what, recv_ns, value, core)
-                    elif code == _DECISION:
-                        bseq = m.batch_seq
-                        if bseq != seen_seq:
-                            seen_seq = bseq
-                            if phase == 1:
-                                phase = 2
-                        if phase == 2 and head:
-                            on_delegated(m, core)
+                decode = self._decoding(kinds, reader)
+                for msgs in reader.chunks():
+                    if chunked:
+                        visitor.on_chunk(msgs, decode)
+                    for msg in msgs:
+                        kind = kinds.get(msg[1]) or self._kind(kinds, msg[1], reader)
+                        code = kind[0]
+                        if (
+                            watch
+                            and code < _DECISION
+                            and base_bytes + reader.chunk_offset_bytes >= split_at
+                        ):
+                            phase, watch = 1, False
+                            if last_skipped is not None:
+                                seen_seq = self._decode(kinds, last_skipped, reader).batch_seq
+                        if code == _DECISION and tail and phase == 0:
+                            last_skipped = msg  # the head's: decoded only if the split follows
+                            if feed:
+                                on_message(msg, None)
                             continue
-                        if phase < 2 and tail:
-                            continue  # a row of the batch the head re-decides
-                        if redecide and core is not None and bseq != batch_seq:
-                            batch_seq = bseq
-                            det = core.detections.snapshot(m.stamp_ns)
-                            subset = list(m.subset_rows) or None  # a batch for part of the fleet
-                            if self.stack > 1:
-                                if core is not pending_core:
-                                    flush()
-                                    pending_core = core
-                                fleet = core.fleet
-                                copy = fleet.copy() if subset is None else fleet.take(subset)
-                                rec = Recomputed(None)
-                                pending.append((rec, Instant(copy, det, m.stamp_ns)))
-                                if len(pending) >= self.stack:
-                                    flush()
-                            else:
-                                batch = decide(
-                                    core.model, core.fleet, det, m.stamp_ns, core.timeouts, subset
-                                )
-                                rec = Recomputed(batch)
-                        on_decision(m, rec if core is not None else None, core)
-                    elif code == _CHECKPOINT:
-                        visitor.on_checkpoint(m)
-                    elif code == _SESSION:
-                        if m.session_id != session_id or core is None:
-                            # a new session (not a rotation of the one in progress): new state
-                            session_id, core = m.session_id, None
-                        error = None
-                        if core is None:
-                            core, error = self._core(m, reader)
-                        visitor.on_session(m, core, error)
+                        m = kind[1](msg[4])
+                        if feed:
+                            on_message(msg, m)
+                        if code == _INPUT:
+                            if core is not None:
+                                what, recv_ns, value = kind[2](m)  # type: ignore[misc]
+                                if phase < 2 or not head:  # the head decides nothing more
+                                    kind[3](core, recv_ns, value)  # type: ignore[misc]
+                                if inputs_seen:
+                                    on_input(what, recv_ns, value, core)
+                        elif code == _DECISION:
+                            bseq = m.batch_seq
+                            if bseq != seen_seq:
+                                seen_seq = bseq
+                                if phase == 1:
+                                    phase = 2
+                            if phase == 2 and head:
+                                on_delegated(m, core)
+                                continue
+                            if phase < 2 and tail:
+                                continue  # a row of the batch the head re-decides
+                            if redecide and core is not None and bseq != batch_seq:
+                                batch_seq = bseq
+                                det = core.detections.snapshot(m.stamp_ns)
+                                subset = (
+                                    list(m.subset_rows) or None
+                                )  # a batch for part of the fleet
+                                if self.stack > 1:
+                                    if core is not pending_core:
+                                        flush()
+                                        pending_core = core
+                                    fleet = core.fleet
+                                    copy = fleet.copy() if subset is None else fleet.take(subset)
+                                    rec = Recomputed(None)
+                                    pending.append((rec, Instant(copy, det, m.stamp_ns)))
+                                    if len(pending) >= self.stack:
+                                        flush()
+                                else:
+                                    batch = decide(
+                                        core.model,
+                                        core.fleet,
+                                        det,
+                                        m.stamp_ns,
+                                        core.timeouts,
+                                        subset,
+                                    )
+                                    rec = Recomputed(batch)
+                            on_decision(m, rec if core is not None else None, core)
+                        elif code == _CHECKPOINT:
+                            visitor.on_checkpoint(m)
+                        elif code == _SESSION:
+                            if m.session_id != session_id or core is None:
+                                # a new session (not a rotation of the one in progress): new state
+                                session_id, core = m.session_id, None
+                            error = None
+                            if core is None:
+                                core, error = self._core(m, reader)
+                            visitor.on_session(m, core, error)
                 self.reports.append(reader.report)
                 visitor.on_file_end(Path(path), reader.report)
                 base_bytes += reader.report.size_bytes
@@ -277,6 +295,12 @@ class LogReplay:
         code = _CODES.get(short, _INPUT if apply is not None else _OTHER)
         kind = kinds[schema] = (code, parse, to_value, apply)
         return kind
+
+    def _decoding(self, kinds: dict[str, _Kind], reader: LogReader) -> Callable[[LogMessage], Any]:
+        def decode(msg: LogMessage) -> Any:
+            return self._decode(kinds, msg, reader)
+
+        return decode
 
     def _decode(self, kinds: dict[str, _Kind], msg: LogMessage, reader: LogReader) -> Any:
         return (kinds.get(msg.schema) or self._kind(kinds, msg.schema, reader))[1](msg.data)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,15 +74,27 @@ class ChainVerifier:
             f.problems.append(msg)
 
     def feed(self, msg: LogMessage, decoded: Any) -> None:
-        topic, schema, log_time, seq, data = msg
-        fast = self._fast.get(topic)  # None: a checkpoint's topic, or not met yet
-        if fast is None or fast[1] != schema or seq != self._count or not self._started:
-            self._feed_slow(msg, decoded)
-            return
-        link = fast[0]
-        packed = link[0].pack(seq, link[1], log_time, link[2], len(data))
-        self._head = _sha256(b"".join((self._head, packed, data))).digest()
-        self._count += 1
+        """One record, with its decoded message (used for sessions and checkpoints)."""
+        self.feed_chunk([msg], lambda _m: decoded)
+
+    def feed_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
+        """Records in file order; `decode` gives a record's message, asked for sessions and
+        checkpoints only. A record in sequence on a topic already met takes the short way."""
+        fast, count, head, started = self._fast, self._count, self._head, self._started
+        join = b"".join
+        for msg in msgs:
+            topic, schema, log_time, seq, data = msg
+            hit = fast.get(topic)  # None: a checkpoint's topic, or not met yet
+            if hit is None or hit[1] != schema or seq != count or not started:
+                self._count, self._head = count, head
+                self._feed_slow(msg, decode)
+                count, head, started = self._count, self._head, self._started
+                continue
+            link = hit[0]
+            packed = link[0].pack(seq, link[1], log_time, link[2], len(data))
+            head = _sha256(join((head, packed, data))).digest()
+            count += 1
+        self._count, self._head = count, head
 
     def _link(self, topic: str) -> tuple[struct.Struct, int, bytes]:
         """u32 seq | u16 len(topic) | u64 log_time | topic | u32 len, as one struct per topic."""
@@ -96,7 +109,7 @@ class ChainVerifier:
             link = self._links.get(msg.topic) or self._link(msg.topic)
             self._fast[msg.topic] = (link, msg.schema)
 
-    def _feed_slow(self, msg: LogMessage, decoded: Any) -> None:
+    def _feed_slow(self, msg: LogMessage, decode: Callable[[LogMessage], Any]) -> None:
         """A file's first record, a checkpoint, or a record out of sequence."""
         f = self.files[-1]
         short = msg.schema[_PREFIX_LEN:]
@@ -104,7 +117,7 @@ class ChainVerifier:
             if short != "Session":
                 self._fail("the file does not start with a Session record")
                 return
-            s = decoded
+            s = decode(msg)
             if s.file_seq > 0 and self._last_final is not None:
                 if s.prev_chain_sha256 != self._last_final:
                     self._fail("prev_chain_sha256 does not continue the previous file's chain")
@@ -125,7 +138,7 @@ class ChainVerifier:
                     "records are missing, added or moved"
                 )
         if short == "Checkpoint":
-            self._checkpoint(f, decoded)
+            self._checkpoint(f, decode(msg))
         link = self._links.get(msg.topic) or self._link(msg.topic)
         packed = link[0].pack(msg.sequence, link[1], msg.log_time_ns, link[2], len(msg.data))
         self._head = _sha256(b"".join((self._head, packed, msg.data))).digest()

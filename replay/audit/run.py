@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -216,12 +217,8 @@ class _Auditor(Visitor):
 class _ChainedAuditor(_Auditor):
     """The one-process audit: the same pass also feeds every record to the chain."""
 
-    def __post_init__(self) -> None:
-        assert self.chain is not None
-        self.on_message = self.chain.feed  # type: ignore[method-assign]  # one call less
-
-    def on_message(self, msg: LogMessage, decoded: Any) -> None:
-        self.chain.feed(msg, decoded)  # type: ignore[union-attr]
+    def on_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
+        self.chain.feed_chunk(msgs, decode)  # type: ignore[union-attr]
 
 
 def _decision_gap_ns(session: Any, pose_timeout_ns: int) -> int:

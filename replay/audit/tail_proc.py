@@ -19,7 +19,7 @@ import os
 import re
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -57,13 +57,12 @@ class _Tail(Visitor):
         self.result = result
         self.awaiting: list[tuple[Any, Recomputed]] = []
         self.chain = result.chain
-        self.on_message = result.chain.feed  # type: ignore[method-assign]  # one call less
 
     def on_file(self, path: Path, reader: LogReader) -> None:
         self.chain.start_file(path.name)
 
-    def on_message(self, msg: LogMessage, decoded: Any) -> None:
-        self.chain.feed(msg, decoded)
+    def on_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
+        self.chain.feed_chunk(msgs, decode)
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
         if rec is not None and rec.pending:  # re-decided with others: checked at on_flushed

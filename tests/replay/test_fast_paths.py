@@ -80,23 +80,52 @@ def _msg(topic: str, schema: str, seq: int, data: bytes) -> LogMessage:
     return LogMessage(topic, f"fleetsafe.log.{schema}", 1000 + seq, seq, data)
 
 
+def _records(head: bytes | None, topic: str, drop: int | None = None) -> list[LogMessage]:
+    """A session, five poses and a checkpoint (its hash `head`; None: the true one)."""
+    msgs = [_msg("/session", "Session", 0, b"session")]
+    msgs += [_msg("/drone/d0/pose", "Pose", s, bytes([s]) * 9) for s in range(1, 6) if s != drop]
+    if head is None:
+        v = ChainVerifier()
+        v.start_file("f.mcap")
+        v.feed_chunk(msgs, _decode)
+        head = v._head
+    return [*msgs, _msg(topic, "Checkpoint", 6, head)]
+
+
+def _decode(msg: LogMessage) -> object:
+    """A session, or a checkpoint stating the hash its data holds."""
+    if msg.schema.endswith("Session"):
+        return SimpleNamespace(session_id="s", file_seq=0, prev_chain_sha256=b"")
+    return SimpleNamespace(
+        record_count=6, chain_sha256=msg.data, hmac_sha256=b"", final=True, dropped_total=0
+    )
+
+
 @pytest.mark.parametrize("shared_topic", [False, True])
 @pytest.mark.parametrize("honest", [True, False])
+@pytest.mark.parametrize("per_record", [True, False])
 def test_a_checkpoint_is_checked_even_on_a_topic_that_carried_data(
-    shared_topic: bool, honest: bool
+    shared_topic: bool, honest: bool, per_record: bool
 ) -> None:
+    topic = "/drone/d0/pose" if shared_topic else "/checkpoint"
+    msgs = _records(None if honest else bytes(32), topic)
     v = ChainVerifier()
     v.start_file("f.mcap")
-    session = SimpleNamespace(session_id="s", file_seq=0, prev_chain_sha256=b"")
-    v.feed(_msg("/session", "Session", 0, b"session"), session)
-    for seq in range(1, 6):
-        v.feed(_msg("/drone/d0/pose", "Pose", seq, bytes([seq]) * 9), None)
-    head = v._head if honest else bytes(32)
-    ckpt = SimpleNamespace(
-        record_count=6, chain_sha256=head, hmac_sha256=b"", final=True, dropped_total=0
-    )
-    topic = "/drone/d0/pose" if shared_topic else "/checkpoint"
-    v.feed(_msg(topic, "Checkpoint", 6, b"ckpt"), ckpt)
+    if per_record:
+        for m in msgs:
+            v.feed(m, _decode(m))
+    else:
+        v.feed_chunk(msgs[:3], _decode)
+        v.feed_chunk(msgs[3:], _decode)
     (f,) = v.verdict()["files"]
     assert f["checkpoints"] == 1 and f["records"] == 7
     assert v.ok is honest and bool(f["problems"]) is not honest
+
+
+def test_a_missing_record_breaks_the_chain_in_chunks_too() -> None:
+    msgs = _records(_records(None, "/checkpoint")[-1].data, "/checkpoint", drop=3)
+    v = ChainVerifier()
+    v.start_file("f.mcap")
+    v.feed_chunk(msgs, _decode)
+    (f,) = v.verdict()["files"]
+    assert not v.ok and f["sequence_breaks"] > 0 and f["checkpoints"] == 1
