@@ -3,7 +3,9 @@
 Baselines: mcap's `make_reader(...).iter_messages()` (raw records) and
 `iter_decoded_messages()` with `mcap_protobuf`'s decoder (what any consumer of the log pays to
 look at the values). The audit reads, hash-checks, decodes, rebuilds the state, re-decides every
-batch and runs every check. Rates are decisions per second of wall time; best of `--repeat`.
+batch and runs every check. Rates are decisions per second of wall time; best of `--repeat`
+interleaved rounds (this VM's noise moves single rounds by tens of percent), and the range of
+the per-round ratios. The target, half the raw iteration's rate or more, is against the raw one.
 The audit runs twice: with a second (forked) process that verifies the hash chain and
 re-decides the log's tail (`AuditOptions(chain_process=True)`), and in one process. Its CPU
 time (this process plus the reaped child) is set against the baselines' CPU time, so the
@@ -62,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", type=Path, help="audit this log (default: record one)")
     parser.add_argument("--drones", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=20.0, help="log time to record")
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,15 +82,20 @@ def run(args: argparse.Namespace) -> int:
         }
         best = {k: 1e9 for k in runs}
         cpu = {k: 1e9 for k in runs}
+        rounds: dict[str, list[float]] = {"audit": [], "audit1": []}  # raw wall / audit wall
         n = 0
         for _ in range(args.repeat):
+            walls = {}
             for k, (fn, arg) in runs.items():
                 wall, used, got = _timed(fn, path, arg)
+                walls[k] = wall
                 best[k] = min(best[k], wall)
                 cpu[k] = min(cpu[k], used)
                 if k == "raw":
                     n = got
                 assert got == n
+            for k, r in rounds.items():
+                r.append(walls["raw"] / walls[k])
         size = path.stat().st_size
     rate = {k: n / v for k, v in best.items()}
     crate = {k: n / v for k, v in cpu.items()}
@@ -100,12 +107,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"  fleetsafe audit (full, {two}): {rate['audit']:10.0f} decisions/s")
     print(f"  fleetsafe audit (full, {one}):{' ' * 19} {rate['audit1']:10.0f} decisions/s")
     for k, what in (("audit", "2 processes"), ("audit1", "1 process")):
+        lo, hi = min(rounds[k]), max(rounds[k])
         print(
             f"  audit ({what}) / raw iteration:     wall {rate[k] / rate['raw']:.2f}"
-            f"  CPU {crate[k] / crate['raw']:.2f}"
+            f"  CPU {crate[k] / crate['raw']:.2f}  (target >= 0.5; rounds {lo:.2f}-{hi:.2f})"
         )
         print(
             f"  audit ({what}) / decoded iteration: wall {rate[k] / rate['decoded']:.2f}"
-            f"  CPU {crate[k] / crate['decoded']:.2f}  (target >= 0.5)"
+            f"  CPU {crate[k] / crate['decoded']:.2f}"
         )
     return 0

@@ -5,8 +5,9 @@ writer was killed (mcap's non-seeking `StreamReader` gets as far as the tear, bu
 there and does not say where). This reader reads the stream once and walks the top-level
 records forwards in memory (an audit's files are read whole anyway; record by record from the
 stream cost a read call per message index, one per channel per chunk): a
-record is used only once all its bytes are there, chunks are unpacked here, message indexes
-are skipped, and `ReadReport` says how many bytes and messages were recovered. Rare records
+record is used only once all its bytes are there, chunks are unpacked here, messages outside
+chunks (a file written without them) are read as well, message indexes are skipped, and
+`ReadReport` says how many bytes and messages were recovered. Rare records
 (schema, channel, attachment, metadata) are parsed with mcap's record classes. Readers take
 `IO[bytes]`.
 """
@@ -113,10 +114,14 @@ class LogReader:
             raise ValueError(f"unknown chunk compression {chunk.compression!r}")
         if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
             raise ValueError("chunk CRC mismatch")
+        return self._unpack_records(raw, 0, len(raw))
+
+    def _unpack_records(self, raw: bytes, pos: int, end: int) -> list[LogMessage]:
+        """The message records in raw[pos:end] (a chunk's records, or one top-level message);
+        channel and schema records there are registered on the way."""
         out: list[LogMessage] = []
         append, new = out.append, tuple.__new__  # tuple.__new__: skips NamedTuple's __new__
         head, rec = _MSG_REC.unpack_from, _REC.unpack_from
-        pos, end = 0, len(raw)
         channels = self._channels
         while pos + 9 <= end:
             if pos + _MSG_REC.size <= end:  # a message record's header and fields at once
@@ -126,7 +131,7 @@ class LogReader:
             body = pos + 9
             pos = body + length
             if pos > end:
-                raise ValueError("record overruns its chunk")
+                raise ValueError("record overruns its chunk")  # (or the file, unchunked)
             if op == _OP_MESSAGE:
                 if length < _MSG.size or ch is None:
                     raise ValueError("message record shorter than its fields")
@@ -167,11 +172,14 @@ class LogReader:
                 if op == _OP_MESSAGE_INDEX:  # one per channel per chunk: not needed forwards
                     rep.parsed_bytes = pos
                     continue
-                if op == _OP_CHUNK and not data_ended:
-                    msgs = self._unpack(_chunk(data, body, pos))
+                if op in (_OP_CHUNK, _OP_MESSAGE) and not data_ended:
+                    if op == _OP_CHUNK:
+                        msgs = self._unpack(_chunk(data, body, pos))
+                        rep.chunks += 1
+                    else:  # a file written without chunks: each message a list of its own
+                        msgs = self._unpack_records(data, start, pos)
                     self.chunk_offset_bytes = start
                     rep.parsed_bytes = pos
-                    rep.chunks += 1
                     if msgs:
                         rep.messages += len(msgs)
                         if rep.first_log_time_ns is None:

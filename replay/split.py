@@ -25,16 +25,16 @@ class Split:
         return self.side == "head"
 
 
-# Per logged decision, in us, measured on this 2-core box (`fleetsafe bench audit`, 20 and
-# 100 drones): what the head pays whatever the split (reading, decoding, every check of the
-# logged data), what the tail pays whatever the split (reading, hashing every record,
-# replaying every input), and what moves with the split: applying the inputs, comparing, and
-# re-deciding, 50 batches per vectorized call (`decide_instants`): ~60 us per batch plus
-# ~1.5 us per drone.
-HEAD_FIXED_US = 18.0
-TAIL_FIXED_US = 15.0
-MOVING_US = 6.7
-STACKED_BATCH_US = 60.0
+# Per logged decision, in us, measured on this 2-core box (head and tail timed alone at two
+# split points, 20 and 100 drones): what the head pays whatever the split (reading, decoding,
+# every check of the logged data), what the tail pays whatever the split (reading, hashing
+# every record, replaying every input), and what moves with the split: applying the inputs,
+# comparing, and re-deciding, 50 batches per vectorized call (`decide_stacked`): ~40 us per
+# batch plus ~1.5 us per drone.
+HEAD_FIXED_US = 15.5
+TAIL_FIXED_US = 11.5
+MOVING_US = 6.0
+STACKED_BATCH_US = 40.0
 STACKED_ROW_US = 1.5
 
 
