@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from google.protobuf.message import DecodeError
+
 from replay.decode import InputValue, SchemaDecoder, to_input
 from replay.reader import LogReader
 from supervisor.core.clock import Clock, SystemClock
@@ -34,12 +36,14 @@ Put = Callable[[str, bytes], None]
 class PlayStats:
     published: dict[str, int] = field(default_factory=dict)
     skipped: int = 0  # rejected inputs, which have no payload to replay
+    undecodable: int = 0  # input records that do not decode with the log's schema
     log_span_s: float = 0.0
     wall_s: float = 0.0
 
 
-def inputs(paths: list[Path]) -> Iterator[tuple[int, InputValue]]:
-    """(recv_ns, value) of every logged input, in log order, across files."""
+def inputs(paths: list[Path], stats: PlayStats | None = None) -> Iterator[tuple[int, InputValue]]:
+    """(recv_ns, value) of every logged input, in log order, across files; a record that does
+    not decode with the log's schema is skipped (counted in `stats.undecodable`)."""
     decoder = SchemaDecoder()
     for path in paths:
         with open(path, "rb") as f:
@@ -48,7 +52,13 @@ def inputs(paths: list[Path]) -> Iterator[tuple[int, InputValue]]:
                 short = msg.schema.rsplit(".", 1)[-1]
                 if short not in ("Pose", "VelocityCommand", "Detections", "Rejected"):
                     continue
-                inp = to_input(msg.schema, decoder.decode(msg.schema, msg.data, reader.schema_data))
+                try:
+                    m = decoder.decode(msg.schema, msg.data, reader.schema_data)
+                except DecodeError:
+                    if stats is not None:
+                        stats.undecodable += 1
+                    continue
+                inp = to_input(msg.schema, m)
                 if inp is not None:
                     yield inp[1], inp[2]
 
@@ -85,7 +95,7 @@ def play(
     t0_log: int | None = None
     t0_wall = monotonic_s()
     last = 0
-    for recv_ns, value in inputs(paths):
+    for recv_ns, value in inputs(paths, stats):
         if t0_log is None:
             t0_log = recv_ns
         last = recv_ns
@@ -159,7 +169,8 @@ def run(args: argparse.Namespace) -> int:
         session.close()
     total = sum(stats.published.values())
     print(
-        f"published {total} inputs ({stats.published}), skipped {stats.skipped} rejected; "
+        f"published {total} inputs ({stats.published}), skipped {stats.skipped} rejected"
+        f"{f' and {stats.undecodable} undecodable' if stats.undecodable else ''}; "
         f"{stats.log_span_s:.2f} s of log in {stats.wall_s:.2f} s (x{args.rate:g})"
     )
     return 0

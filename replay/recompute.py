@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from google.protobuf.message import DecodeError
+
 from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, batch_rows, decision_diff
 from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
@@ -69,6 +71,11 @@ class Visitor:
 
     def on_flushed(self) -> None:
         """Every `Recomputed` given to `on_decision` so far is filled (`LogReplay(stack=)`)."""
+        return None
+
+    def on_undecodable(self, path: Path, msg: LogMessage, error: str) -> None:
+        """A record that does not parse with the log's own schema: skipped by the pass (its
+        bytes still reach `on_chunk` and `on_message`, for the hash chain)."""
         return None
 
     def on_file_end(self, path: Path, report: ReadReport) -> None:
@@ -163,6 +170,7 @@ class LogReplay:
     # (`decide_instants`); `on_decision` then gets a pending `Recomputed`, filled by the next
     # `on_flushed`. The same decisions, bit for bit; for visitors that can wait (the audit).
     stack: int = 1
+    undecodable: int = 0  # records that did not parse with their schema (skipped)
 
     def run(self, visitor: Visitor) -> None:
         core: Core | None = None
@@ -218,13 +226,23 @@ class LogReplay:
                         ):
                             phase, watch = 1, False
                             if last_skipped is not None:
-                                seen_seq = self._decode(kinds, last_skipped, reader).batch_seq
+                                try:
+                                    seen_seq = self._decode(kinds, last_skipped, reader).batch_seq
+                                except DecodeError:  # the head skips it too; its batch unknown
+                                    seen_seq = -2
                         if code == _DECISION and tail and phase == 0:
                             last_skipped = msg  # the head's: decoded only if the split follows
                             if feed:
                                 on_message(msg, None)
                             continue
-                        m = kind[1](msg[4])
+                        try:
+                            m = kind[1](msg[4])
+                        except DecodeError as exc:
+                            self.undecodable += 1
+                            if feed:
+                                on_message(msg, None)
+                            visitor.on_undecodable(Path(path), msg, f"{exc}")
+                            continue
                         if feed:
                             on_message(msg, m)
                         if code == _INPUT:

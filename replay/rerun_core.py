@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from replay.logsession import Core
-from replay.reader import ReadReport
+from replay.reader import LogMessage, ReadReport
 from replay.recompute import LogReplay, Recomputed, Visitor, decision_diff
 
 
@@ -31,6 +31,7 @@ class ReplayResult:
     n_diff: int = 0
     errors: list[str] = field(default_factory=list)
     reports: list[ReadReport] = field(default_factory=list)
+    undecodable: int = 0  # records that do not parse with the log's own schemas (skipped)
 
     @property
     def ok(self) -> bool:
@@ -45,6 +46,12 @@ class _DiffVisitor(Visitor):
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
             self.result.errors.append(error)
+
+    def on_undecodable(self, path: Path, msg: LogMessage, error: str) -> None:
+        r = self.result
+        r.undecodable += 1
+        if r.undecodable <= 10:
+            r.errors.append(f"{path.name}: record {msg.sequence} on {msg.topic}: {error}")
 
     def on_decision(self, logged: Any, rec: Recomputed | None, core: Core | None) -> None:
         r = self.result
@@ -78,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{p}: {rep.summary()}")
     for e in result.errors:
         print(f"error: {e}")
+    if result.undecodable > 10:
+        print(f"error: {result.undecodable} records in all do not decode")
     for d in result.diffs:
         fields = ", ".join(f"{k}: log {a!r} != now {b!r}" for k, (a, b) in d.fields.items())
         print(f"  {d.stamp_ns} {d.drone_id}: {fields}")

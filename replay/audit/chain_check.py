@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from google.protobuf.message import DecodeError
+
 from replay.reader import LogMessage
 
 _TAG = b"fleetsafe-chain-v1"
@@ -117,7 +119,11 @@ class ChainVerifier:
             if short != "Session":
                 self._fail("the file does not start with a Session record")
                 return
-            s = decode(msg)
+            try:
+                s = decode(msg)
+            except DecodeError as exc:
+                self._fail(f"the file's Session record does not decode: {exc}")
+                return
             if s.file_seq > 0 and self._last_final is not None:
                 if s.prev_chain_sha256 != self._last_final:
                     self._fail("prev_chain_sha256 does not continue the previous file's chain")
@@ -138,7 +144,10 @@ class ChainVerifier:
                     "records are missing, added or moved"
                 )
         if short == "Checkpoint":
-            self._checkpoint(f, decode(msg))
+            try:
+                self._checkpoint(f, decode(msg))
+            except DecodeError as exc:
+                self._fail(f"checkpoint at record {self._count} does not decode: {exc}")
         link = self._links.get(msg.topic) or self._link(msg.topic)
         packed = link[0].pack(msg.sequence, link[1], msg.log_time_ns, link[2], len(msg.data))
         self._head = _sha256(b"".join((self._head, packed, msg.data))).digest()

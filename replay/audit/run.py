@@ -1,8 +1,9 @@
 """The audit: one pass over the logs through every check, and the verdict.
 
-FAIL: any output above its cap; a broken hash chain; a logged decision that the logged inputs
-and profiles do not reproduce; a stale-input episode not answered conservatively; a predicted
-contact force above its region's limit at the output speed; a log that cannot be rebuilt.
+FAIL: any output above its cap; a broken hash chain; a record that does not decode with the
+log's own schemas; a logged decision that the logged inputs and profiles do not reproduce; a
+stale-input episode not answered conservatively; a predicted contact force above its region's
+limit at the output speed; a log that cannot be rebuilt.
 WARN: a truncated file, gaps, records dropped by the recorder, state compliance below 100 %,
 a measured speed whose predicted force exceeds the limit.
 """
@@ -67,6 +68,8 @@ class _Auditor(Visitor):
     gaps: Gaps | None = None
     core: Core | None = None
     errors: list[str] = field(default_factory=list)
+    undecodable: int = 0  # records that do not parse with the log's own schemas
+    undecodable_examples: list[dict[str, Any]] = field(default_factory=list)
     files: list[dict[str, Any]] = field(default_factory=list)
     session: Any = None
     # the tail's rows (re-decided in the second process): (logged, cap, |output|)
@@ -196,6 +199,20 @@ class _Auditor(Visitor):
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None
 
+    def on_undecodable(self, path: Path, msg: LogMessage, error: str) -> None:
+        self.undecodable += 1
+        if len(self.undecodable_examples) < 10:
+            self.undecodable_examples.append(
+                {
+                    "file": path.name,
+                    "topic": msg.topic,
+                    "schema": msg.schema,
+                    "sequence": msg.sequence,
+                    "log_time_ns": msg.log_time_ns,
+                    "error": error,
+                }
+            )
+
     def on_file_end(self, path: Path, report: ReadReport) -> None:
         self.files.append(
             {
@@ -246,6 +263,8 @@ def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
     if not rep["hash_chain"]["ok"]:
         fail.append("hash chain broken: records removed, reordered or edited")
     fail.extend(f"session: {e}" for e in a.errors)
+    if a.undecodable:
+        fail.append(f"{a.undecodable} records do not decode with the log's own schemas")
     if not rep["stale_inputs"]["all_handled"]:
         fail.append("a stale-input episode was not answered conservatively")
     for rid, r in rep["exposure"].get("contact_force_by_region", {}).items():
@@ -325,6 +344,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         "stale_inputs": a.episodes.result(),
         "exposure": a.exposure.result() if a.exposure else {},
         "hash_chain": chain.verdict(),
+        "undecodable_records": {"count": a.undecodable, "examples": a.undecodable_examples},
         "errors": a.errors,
     }
     verdict, reasons = _verdict(a, rep)

@@ -86,6 +86,13 @@ def summary(rep: dict[str, Any]) -> str:
             f"{f['dropped_by_recorder']} dropped by the recorder"
         )
         out.extend(f"      ! {p}" for p in f["problems"][:5])
+    bad = rep.get("undecodable_records", {})
+    if bad.get("count"):
+        out.append(f"  records that do not decode with the log's schemas: {bad['count']}")
+        out.extend(
+            f"    {e['file']} record {e['sequence']} on {e['topic']} ({e['schema']}): {e['error']}"
+            for e in bad["examples"][:3]
+        )
     for r in rep["reasons"]:
         out.append(f"  - {r}")
     return "\n".join(out)
