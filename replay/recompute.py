@@ -259,6 +259,8 @@ class LogReplay:
                                 if phase == 1:
                                     phase = 2
                             if phase == 2 and head:
+                                if pending:  # the head's share ends: its rows come first
+                                    flush()
                                 on_delegated(m, core)
                                 continue
                             if phase < 2 and tail:

@@ -24,7 +24,7 @@ td,th{border:1px solid #ddd;padding:3px 8px;text-align:left}th{background:#f4f4f
 
 
 def _t0(result: AuditResult) -> int:
-    firsts = [s.t_ns[0] for s in result.series.drones.values() if s.t_ns]
+    firsts = [s.first_ns for s in result.series.drones.values() if s.first_ns is not None]
     return min(firsts) if firsts else 0
 
 

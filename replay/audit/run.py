@@ -22,8 +22,9 @@ from replay.audit.compliance import OUTPUT_TOLERANCE_MPS, CommandCompliance, Sta
 from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
 from replay.audit.gaps import Feed, Gaps
+from replay.audit.pairing import MAX_BACKLOG_ROWS, TailPairing
 from replay.audit.series import Series
-from replay.audit.tail_proc import STACK_BATCHES, TailJob, TailResult
+from replay.audit.tail_proc import STACK_BATCHES, TailJob
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
@@ -72,8 +73,10 @@ class _Auditor(Visitor):
     undecodable_examples: list[dict[str, Any]] = field(default_factory=list)
     files: list[dict[str, Any]] = field(default_factory=list)
     session: Any = None
-    # the tail's rows (re-decided in the second process): (logged, cap, |output|)
-    delegated: list[tuple[Any, float, float]] = field(default_factory=list)
+    # the second process (None: this one re-decides everything), and its checks of the
+    # tail's rows paired with the rows read here
+    tail: TailJob | None = None
+    pairing: TailPairing | None = None
     # rows whose re-decision is stacked with later ones (LogReplay(stack=)): compared on flush
     awaiting: list[tuple[Any, tuple[Any, ...], float, Recomputed]] = field(default_factory=list)
     # the gap checks of the per-tick streams (set with `gaps`)
@@ -166,9 +169,19 @@ class _Auditor(Visitor):
         lim = logged.limited_velocity_mps
         lx, ly, lz = lim.x, lim.y, lim.z
         out = math.sqrt(lx * lx + ly * ly + lz * lz)
-        cap = logged.cap_mps
-        self.delegated.append((logged, cap, out))
-        self._logged_checks(logged, logged.drone_id, cap, out, logged.nearest_distance_m)
+        cap, drone = logged.cap_mps, logged.drone_id
+        self._logged_checks(logged, drone, cap, out, logged.nearest_distance_m)
+        pairing, tail = self.pairing, self.tail
+        if pairing is None or tail is None:
+            return
+        pairing.push(logged.stamp_ns, drone, cap, out)
+        if not pairing.pushed & 1023:  # take what the second process has sent so far
+            pairing.pair(tail.poll())
+            while pairing.backlog > MAX_BACKLOG_ROWS:  # far ahead of it: wait for its checks
+                batch = tail.wait()
+                if batch is None:
+                    break
+                pairing.pair([batch])
 
     def _logged_checks(self, logged: Any, drone: str, cap: float, out: float, dist: float) -> None:
         """Every check of a logged decision that does not need its recomputation."""
@@ -180,21 +193,6 @@ class _Auditor(Visitor):
             settled = binding == "force" and self.state.settled(drone, t_ns, cap)
             self.exposure.feed_row(logged, drone, t_ns, binding, settled, out)
             self._decision_gaps(drone, t_ns)
-
-    def add_tail(self, tail: TailResult) -> None:
-        """The second process's row checks, paired in order with the rows it re-decided."""
-        if len(tail) != len(self.delegated):
-            self.errors.append(
-                f"the second process re-decided {len(tail)} rows of the log's tail, this one "
-                f"read {len(self.delegated)}: the files changed during the audit"
-            )
-        for (logged, cap, out), (rec_cap, diff) in zip(
-            self.delegated,
-            tail.checks(),
-            strict=False,  # a length mismatch is reported above
-        ):
-            self.command.feed_row(logged, cap, rec_cap, diff, out)
-        self.delegated.clear()
 
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None
@@ -309,9 +307,13 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     job = None
     if options.chain_process and paths:
         job = TailJob(list(paths), options.key, _split_at_bytes(list(paths)))
-        if not job.started:
+        if not job.runs:
             job = None
-    a = _Auditor(options, None) if job else _ChainedAuditor(options, ChainVerifier(options.key))
+    if job is not None:
+        a: _Auditor = _Auditor(options, None, tail=job)
+        a.pairing = TailPairing(a.command)
+    else:
+        a = _ChainedAuditor(options, ChainVerifier(options.key))
     split = Split(job.split_at_bytes, "head") if job else None
     try:
         LogReplay(paths, split=split, stack=STACK_BATCHES).run(a)
@@ -319,10 +321,11 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         if job is not None:
             job.cancel()
         raise
-    if job is not None:
-        tail = job.result()
-        a.add_tail(tail)
-        a.chain = tail.chain
+    if job is not None and a.pairing is not None:
+        batches, a.chain = job.finish()
+        a.pairing.pair(batches)
+        if (problem := a.pairing.mismatch()) is not None:
+            a.errors.append(problem)
     chain = a.chain
     assert chain is not None
     s = a.session
@@ -350,4 +353,4 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     verdict, reasons = _verdict(a, rep)
     rep["verdict"] = verdict
     rep["reasons"] = reasons
-    return AuditResult(verdict, reasons, rep, a.series, a.core, 2 if job else 1)
+    return AuditResult(verdict, reasons, rep, a.series, a.core, 2 if job and job.forked else 1)

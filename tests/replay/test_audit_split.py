@@ -3,16 +3,18 @@ they give the one-process audit's report exactly, wherever the split falls."""
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
 from pathlib import Path
+from unittest import mock
 
 import pytest
 
 import replay.audit.run as run
 from replay.audit.run import AuditOptions, audit_logs
-from replay.audit.tail_proc import TailResult, run_tail
+from replay.audit.tail_proc import RowBatch, TailJob, run_tail
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.recompute import LogReplay, Visitor
 from replay.split import Split, head_fraction
@@ -22,7 +24,14 @@ from tests.replay.tamper import rewrite, topic_index
 
 
 def _report(paths: list[Path], two: bool) -> str:
-    return json.dumps(audit_logs(paths, AuditOptions(chain_process=two)).report, default=repr)
+    """The report of one process, or of the split audit with the tail run in this process
+    after the head (`TailJob(fork=False)`: the same rows, checks and pairing as a forked
+    child's, and independent of whether this test process may fork; the real fork is tested
+    in fresh processes below)."""
+    with mock.patch.object(run, "TailJob", functools.partial(TailJob, fork=False)):
+        res = audit_logs(paths, AuditOptions(chain_process=two))
+    assert res.processes == 1
+    return json.dumps(res.report, default=repr)
 
 
 def _edit_decision(target: int):  # type: ignore[no-untyped-def]
@@ -60,9 +69,11 @@ def test_a_changed_decision_is_found_on_either_side(tmp_path: Path, nth: int) ->
 
 def test_the_tail_re_decides_only_its_batches() -> None:
     size = SCENARIO.stat().st_size
-    tail = run_tail([str(SCENARIO)], None, size // 2)
-    assert tail.chain.ok and 0 < len(tail) < 1500
-    assert sum(1 for _, diff in tail.checks() if diff == {}) == len(tail)
+    batches: list[RowBatch] = []
+    chain = run_tail([str(SCENARIO)], None, size // 2, batches.append)
+    n = sum(len(caps) for caps, _ in batches)
+    assert chain.ok and 0 < n < 1500
+    assert all(not diffs and None not in caps for caps, diffs in batches)  # all reproduced
 
     class Head(Visitor):
         decided = delegated = 0
@@ -75,13 +86,7 @@ def test_the_tail_re_decides_only_its_batches() -> None:
 
     head = Head()
     LogReplay([SCENARIO], split=Split(size // 2, "head")).run(head)
-    assert head.delegated == len(tail) and head.decided + head.delegated == 1500
-
-
-def test_a_tail_of_another_length_is_an_error() -> None:
-    a = run._Auditor(AuditOptions(), None)
-    a.add_tail(TailResult(chain=run.ChainVerifier(), rec_caps=[1.0]))
-    assert a.errors and "changed during the audit" in a.errors[0]
+    assert head.delegated == n and head.decided + head.delegated == 1500
 
 
 def test_head_fraction_stays_inside_the_log() -> None:
@@ -128,8 +133,11 @@ def test_without_a_safe_fork_the_audit_runs_in_one_process(
     import replay.audit.tail_proc as tail_proc
 
     monkeypatch.setattr(tail_proc.threading, "active_count", lambda: 2)  # a thread running
-    assert not tail_proc.TailJob([SCENARIO], None, 1000).started
-    assert _report([SCENARIO], True) == _report([SCENARIO], False)
+    job = tail_proc.TailJob([SCENARIO], None, 1000)
+    assert not job.started and not job.runs
+    res = audit_logs([SCENARIO], AuditOptions(chain_process=True))
+    assert res.processes == 1
+    assert json.dumps(res.report, default=repr) == _report([SCENARIO], False)
 
 
 @pytest.mark.parametrize("log", ["scenario", "edited"])
