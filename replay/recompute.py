@@ -17,13 +17,13 @@ from typing import Any
 
 from google.protobuf.message import DecodeError
 
+from replay.apply import BY_SCHEMA, apply_input
 from replay.compare import FIELDS, LOGGED_FIELDS, Recomputed, batch_rows, decision_diff
 from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.split import Split
 from supervisor.core.engine import decide
-from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
 from supervisor.core.instants import Instant, decide_stacked
 
 __all__ = [
@@ -80,71 +80,6 @@ class Visitor:
 
     def on_file_end(self, path: Path, report: ReadReport) -> None:
         return None
-
-
-def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
-    """Exactly what the service does with each input (see supervisor.service.sink)."""
-    if kind == "pose" and isinstance(value, Pose):
-        _apply_pose(core, recv_ns, value)
-    elif kind == "cmd_vel" and isinstance(value, VelocityCommand):
-        _apply_command(core, recv_ns, value)
-    elif isinstance(value, Detections):
-        _apply_detections(core, recv_ns, value)
-    elif isinstance(value, Rejected):
-        _reject(core, value)
-
-
-def _apply_pose(core: Core, recv_ns: int, value: Any) -> None:
-    if value.drone_id in core.fleet.index:
-        core.fleet.apply_pose(value, recv_ns)
-
-
-def _apply_command(core: Core, recv_ns: int, value: Any) -> None:
-    if value.drone_id in core.fleet.index:
-        core.fleet.apply_command(value, recv_ns)
-
-
-def _apply_detections(core: Core, recv_ns: int, value: Any) -> None:
-    core.detections.apply(value, recv_ns)
-
-
-def _apply_rejected(core: Core, recv_ns: int, value: Any) -> None:
-    _reject(core, value)
-
-
-# apply_input for each input schema's values (their decoders give one kind and type each)
-_APPLY: dict[str, Callable[[Core, int, Any], None]] = {
-    "Pose": _apply_pose,
-    "VelocityCommand": _apply_command,
-    "Detections": _apply_detections,
-    "Rejected": _apply_rejected,
-}
-
-
-def _reject(core: Core, r: Rejected) -> None:
-    """The service's rule (supervisor/service/ingest.py): a payload refused for its content
-    marks the input invalid until the next valid one; a refused key (unknown drone, wrong
-    codec, bad source id) changes no state. Reasons read "<kind>: <field>: <problem>"."""
-    kind, _, detail = r.reason.partition(": ")
-    if kind not in ("pose", "cmd_vel", "detections"):  # no kind prefix: infer it from the key
-        kind = (
-            "pose"
-            if r.key.endswith("/pose")
-            else "detections"
-            if "/detections/" in r.key
-            else "cmd_vel"
-        )
-        detail = r.reason
-    if detail.startswith("key: "):
-        return
-    if kind == "detections":
-        if r.source_id is not None:
-            core.detections.reject(r.source_id)
-    elif r.drone_id is not None and r.drone_id in core.fleet.index:
-        if kind == "pose":
-            core.fleet.reject_pose(r.drone_id, detail)
-        else:
-            core.fleet.reject_command(r.drone_id, detail)
 
 
 # How a schema's records are handled. Codes below _DECISION can be the split record.
@@ -311,7 +246,7 @@ class LogReplay:
         short = schema.rsplit(".", 1)[-1]
         parse = self.decoder.message_class(schema, reader.schema_data).FromString
         to_value = INPUT_DECODERS.get(short)
-        apply = _APPLY.get(short) if to_value is not None else None
+        apply = BY_SCHEMA.get(short) if to_value is not None else None
         code = _CODES.get(short, _INPUT if apply is not None else _OTHER)
         kind = kinds[schema] = (code, parse, to_value, apply)
         return kind

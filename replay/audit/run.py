@@ -1,12 +1,5 @@
-"""The audit: one pass over the logs through every check, and the verdict.
-
-FAIL: any output above its cap; a broken hash chain; a record that does not decode with the
-log's own schemas; a logged decision that the logged inputs and profiles do not reproduce; a
-stale-input episode not answered conservatively; a predicted contact force above its region's
-limit at the output speed; a log that cannot be rebuilt.
-WARN: a truncated file, gaps, records dropped by the recorder, state compliance below 100 %,
-a measured speed whose predicted force exceeds the limit.
-"""
+"""The audit: one pass over the logs through every check (the verdict's rules:
+replay/audit/verdict.py)."""
 
 from __future__ import annotations
 
@@ -25,6 +18,7 @@ from replay.audit.gaps import Feed, Gaps
 from replay.audit.pairing import MAX_BACKLOG_ROWS, TailPairing
 from replay.audit.series import Series
 from replay.audit.tail_proc import STACK_BATCHES, TailJob
+from replay.audit.verdict import verdict as decide_verdict
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
@@ -246,44 +240,6 @@ def _decision_gap_ns(session: Any, pose_timeout_ns: int) -> int:
     return max(pose_timeout_ns, round(2.0 * keepalive_s * 1e9))
 
 
-def _verdict(a: _Auditor, rep: dict[str, Any]) -> tuple[str, list[str]]:
-    fail: list[str] = []
-    warn: list[str] = []
-    cmd = rep["command_compliance"]
-    dropped = sum(f["dropped_by_recorder"] for f in rep["hash_chain"]["files"])
-    if cmd["decisions"] == 0:
-        fail.append("no decisions in the log")
-    if cmd["violations"]:
-        fail.append(f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap")
-    if cmd["recomputed_different"]:
-        msg = f"{cmd['recomputed_different']} decisions not reproduced from the logged inputs"
-        (warn if dropped else fail).append(msg)
-    if not rep["hash_chain"]["ok"]:
-        fail.append("hash chain broken: records removed, reordered or edited")
-    fail.extend(f"session: {e}" for e in a.errors)
-    if a.undecodable:
-        fail.append(f"{a.undecodable} records do not decode with the log's own schemas")
-    if not rep["stale_inputs"]["all_handled"]:
-        fail.append("a stale-input episode was not answered conservatively")
-    for rid, r in rep["exposure"].get("contact_force_by_region", {}).items():
-        if not r["within_limit"]:
-            f, lim = r["output_force_n"], r["limit_n"]
-            fail.append(f"{rid}: predicted force {f:.1f} N > limit {lim:.1f} N at output speed")
-        elif not r["measured_within_limit"]:
-            f, lim = r["measured_force_n"], r["measured_limit_n"]
-            warn.append(f"{rid}: force at measured speed {f:.1f} N > limit {lim:.1f} N")
-    for f in rep["files"]:
-        if not f["complete"]:
-            warn.append(f"{Path(f['file']).name} truncated: {f['summary']}")
-    if dropped:
-        warn.append(f"{dropped} records dropped by the recorder (queue full)")
-    if rep["gaps"].get("count"):
-        warn.append(f"{rep['gaps']['count']} gaps in the record")
-    if rep["state_compliance"].get("percent", 100.0) < 100.0:
-        warn.append(f"state compliance {rep['state_compliance']['percent']:.2f} %")
-    return ("FAIL" if fail else "WARN" if warn else "PASS"), fail + warn
-
-
 def _split_at_bytes(paths: list[Path]) -> int:
     """The head's share of the run's bytes, for the fleet size of the first file's session.
     Its cap model is built here too, before the fork, so that both processes share it."""
@@ -350,7 +306,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         "undecodable_records": {"count": a.undecodable, "examples": a.undecodable_examples},
         "errors": a.errors,
     }
-    verdict, reasons = _verdict(a, rep)
+    verdict, reasons = decide_verdict(rep)
     rep["verdict"] = verdict
     rep["reasons"] = reasons
     return AuditResult(verdict, reasons, rep, a.series, a.core, 2 if job and job.forked else 1)
