@@ -21,6 +21,8 @@ class CommandCompliance:
     mismatched: int = 0
     examples: list[dict[str, Any]] = field(default_factory=list)
     mismatch_examples: list[dict[str, Any]] = field(default_factory=list)
+    # drone -> [violations, decisions not reproduced], for the drones with any
+    by_drone: dict[str, list[int]] = field(default_factory=dict)
 
     def feed(self, d: Any, rec: Recomputed | None, diff: dict[str, Any] | None, out: float) -> None:
         """`out`: |limited velocity| of the logged output."""
@@ -36,6 +38,7 @@ class CommandCompliance:
             cap = min(cap, rec_cap)  # the recomputed cap too
         if not out <= cap + OUTPUT_TOLERANCE_MPS:
             self.violations += 1
+            self.by_drone.setdefault(d.drone_id, [0, 0])[0] += 1
             if len(self.examples) < 10:
                 self.examples.append(
                     {
@@ -50,6 +53,7 @@ class CommandCompliance:
             return
         if diff:
             self.mismatched += 1
+            self.by_drone.setdefault(d.drone_id, [0, 0])[1] += 1
             if len(self.mismatch_examples) < 10:
                 self.mismatch_examples.append(
                     {
@@ -77,6 +81,10 @@ class CommandCompliance:
             "recomputed_identical": self.reproduced,
             "recomputed_different": self.mismatched,
             "mismatch_examples": self.mismatch_examples,
+            "by_drone": {
+                d: {"violations": v, "recomputed_different": m}
+                for d, (v, m) in sorted(self.by_drone.items())
+            },
         }
 
 

@@ -4,11 +4,13 @@ no scripts, no network."""
 from __future__ import annotations
 
 import json
+from collections import Counter
 from html import escape
 from typing import Any
 
 from replay.audit.plots import distance_plot, speed_plot, trajectory_plot
 from replay.audit.run import AuditResult
+from replay.audit.series import DroneSeries
 from supervisor.core.separation import separation_distance_m
 
 MAX_DRONE_PLOTS = 8
@@ -26,6 +28,26 @@ td,th{border:1px solid #ddd;padding:3px 8px;text-align:left}th{background:#f4f4f
 def _t0(result: AuditResult) -> int:
     firsts = [s.first_ns for s in result.series.drones.values() if s.first_ns is not None]
     return min(firsts) if firsts else 0
+
+
+def _ranked(result: AuditResult) -> list[tuple[str, DroneSeries]]:
+    """The drones, those an auditor should look at first, first."""
+    rep = result.report
+    cmd = rep["command_compliance"].get("by_drone", {})
+    eps = rep["stale_inputs"]["episodes"]
+    unhandled = Counter(e["drone_id"] for e in eps if not e["handled_conservatively"])
+    episodes = Counter(e["drone_id"] for e in eps)
+
+    def key(item: tuple[str, DroneSeries]) -> tuple[float, ...]:
+        d, s = item
+        c = cmd.get(d, {})
+        found = c.get("violations", 0) + c.get("recomputed_different", 0)
+        return (-found, -unhandled[d], -episodes[d], s.closest_m())
+
+    drones = list(result.series.drones.items())
+    if len(drones) <= MAX_DRONE_PLOTS:
+        return drones  # all of them, in log order
+    return sorted(drones, key=key)  # stable: log order among equals
 
 
 def _table(head: list[str], rows: list[list[Any]]) -> str:
@@ -113,13 +135,15 @@ def render(result: AuditResult) -> str:
             f"({st['percent']:.2f} %); worst excess {st['worst_excess_mps']:.3f} m/s.</p>"
         )
     out.append("<h2>Speed against cap</h2>")
-    drones = list(result.series.drones.items())[:MAX_DRONE_PLOTS]
+    drones = _ranked(result)[:MAX_DRONE_PLOTS]
     out += [speed_plot(d, sr, t0, v_max) for d, sr in drones]
     out.append("<h2>Distance to the nearest person, coloured by speed</h2>")
     out += [distance_plot(d, sr, t0, v_max, radius_m) for d, sr in drones]
     if len(result.series.drones) > MAX_DRONE_PLOTS:
         out.append(
-            f"<p>plots show the first {MAX_DRONE_PLOTS} of {len(result.series.drones)} drones</p>"
+            f"<p>plots show {MAX_DRONE_PLOTS} of {len(result.series.drones)} drones, those with "
+            "the most findings first: outputs over their cap and decisions not reproduced, "
+            "then stale-input episodes not handled, then any, then the closest approach</p>"
         )
     out.append("<h2>Trajectories, coloured by speed</h2>")
     out.append(f"<p>dashed circles: collaborative-space radius S(v_max) = {radius_m:.1f} m</p>")

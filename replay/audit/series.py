@@ -150,6 +150,13 @@ class DroneSeries:
         for column in (self.distance_m, self.x_m, self.y_m):
             column.clear()
 
+    def closest_m(self) -> float:
+        """The closest approach to a person over every row fed (inf: nobody seen)."""
+        near = min(self.distance_m, default=math.inf)
+        if self._env is not None and len(self._env["dist_min"]):
+            near = min(near, float(np.min(self._env["dist_min"])))
+        return near
+
     def plotted(self) -> Plotted:
         if self._env is None:  # never folded: every decision
             return Plotted(

@@ -35,6 +35,10 @@ def summary(rep: dict[str, Any]) -> str:
         f"  recomputed decisions: {c['recomputed_identical']} identical, "
         f"{c['recomputed_different']} different"
     )
+    for d, n in c.get("by_drone", {}).items():
+        out.append(
+            f"    {d}: {n['violations']} over cap, {n['recomputed_different']} not reproduced"
+        )
     st = rep["state_compliance"]
     if st:
         out.append(
