@@ -102,7 +102,7 @@ class LogReplay:
     reports: list[ReadReport] = field(default_factory=list)
     split: Split | None = None  # re-decide only the head or the tail (replay.split)
     # > 1: re-decide this many logged batches at a time in one vectorized call
-    # (`decide_instants`); `on_decision` then gets a pending `Recomputed`, filled by the next
+    # (`decide_stacked`); `on_decision` then gets a pending `Recomputed`, filled by the next
     # `on_flushed`. The same decisions, bit for bit; for visitors that can wait (the audit).
     stack: int = 1
     undecodable: int = 0  # records that did not parse with their schema (skipped)

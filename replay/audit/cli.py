@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--chain-process", action="store_true", help="the same as --processes 2 (kept for scripts)"
     )
     parser.add_argument("--quiet", action="store_true", help="no terminal summary")
+    parser.add_argument(
+        "--progress",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="how much of the logs is audited, on stderr about once a second (auto: when "
+        "stderr is a terminal)",
+    )
+
+
+class _Progress:
+    """A line on stderr, rewritten at most once a second, and ended when the audit is."""
+
+    def __init__(self, stream: Any = sys.stderr, interval_s: float = 1.0) -> None:
+        self.stream, self.interval_s = stream, interval_s
+        self.last_s = -math.inf
+        self.shown = False
+
+    def __call__(self, done_bytes: int, total_bytes: int) -> None:
+        now = time.monotonic()
+        if now - self.last_s < self.interval_s and done_bytes < total_bytes:
+            return
+        self.last_s = now
+        pct = 100.0 * done_bytes / total_bytes if total_bytes else 100.0
+        self.stream.write(
+            f"\r  audited {done_bytes / 1e6:.0f} of {total_bytes / 1e6:.0f} MB ({pct:.0f} %)"
+        )
+        self.stream.flush()
+        self.shown = True
+
+    def end(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def _clean(x: Any) -> Any:
@@ -65,8 +99,14 @@ def run(args: argparse.Namespace) -> int:
 
         key = read_key_file(args.key_file)
     two = args.processes == 2 or args.chain_process
-    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, two)
-    result = audit_logs(sorted(args.logs), opts)
+    show = args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
+    progress = _Progress() if show else None
+    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, two, progress)
+    try:
+        result = audit_logs(sorted(args.logs), opts)
+    finally:
+        if progress is not None:
+            progress.end()
     rep = _clean(result.report)
     if not args.quiet:
         print(summary(result.report))

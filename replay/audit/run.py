@@ -35,6 +35,8 @@ class AuditOptions:
     state_tolerance_mps: float = 0.05
     # a second (forked) process verifies the hash chain and re-decides the log's tail
     chain_process: bool = False
+    # called after each chunk with (bytes read, bytes in all the files): for long audits
+    progress: Callable[[int, int], None] | None = None
 
 
 @dataclass
@@ -73,6 +75,9 @@ class _Auditor(Visitor):
     pairing: TailPairing | None = None
     # rows whose re-decision is stacked with later ones (LogReplay(stack=)): compared on flush
     awaiting: list[tuple[Any, tuple[Any, ...], float, Recomputed]] = field(default_factory=list)
+    total_bytes: int = 0  # the files' sizes, for `options.progress`
+    _read_bytes: int = 0  # the sizes of the files read so far
+    _reader: LogReader | None = None
     # the gap checks of the per-tick streams (set with `gaps`)
     _pose_gaps: Feed = field(default=_no_feed)
     _command_gaps: Feed = field(default=_no_feed)
@@ -81,6 +86,12 @@ class _Auditor(Visitor):
     def on_file(self, path: Path, reader: LogReader) -> None:
         if self.chain is not None:
             self.chain.start_file(path.name)
+        self._reader = reader
+
+    def on_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
+        progress = self.options.progress
+        if progress is not None and self._reader is not None:
+            progress(self._read_bytes + self._reader.chunk_offset_bytes, self.total_bytes)
 
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
@@ -206,6 +217,9 @@ class _Auditor(Visitor):
             )
 
     def on_file_end(self, path: Path, report: ReadReport) -> None:
+        self._read_bytes += report.size_bytes
+        if self.options.progress is not None:
+            self.options.progress(self._read_bytes, self.total_bytes)
         self.files.append(
             {
                 "file": str(path),
@@ -228,6 +242,7 @@ class _ChainedAuditor(_Auditor):
 
     def on_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
         self.chain.feed_chunk(msgs, decode)  # type: ignore[union-attr]
+        super().on_chunk(msgs, decode)
 
 
 def _decision_gap_ns(session: Any, pose_timeout_ns: int) -> int:
@@ -270,6 +285,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         a.pairing = TailPairing(a.command)
     else:
         a = _ChainedAuditor(options, ChainVerifier(options.key))
+    a.total_bytes = sum(Path(p).stat().st_size for p in paths)
     split = Split(job.split_at_bytes, "head") if job else None
     try:
         LogReplay(paths, split=split, stack=STACK_BATCHES).run(a)
