@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -51,6 +53,26 @@ def _audit(path: Path, chain_process: bool) -> tuple[float, int]:
     t0 = time.perf_counter()
     rep = audit_logs([path], AuditOptions(chain_process=chain_process)).report
     return time.perf_counter() - t0, int(rep["command_compliance"]["decisions"])
+
+
+# Runs `fleetsafe audit` in a fresh interpreter and prints the peak RSS of it and its forked
+# child (a wait()ed-for descendant's ru_maxrss is the largest of theirs; KiB on Linux).
+_PEAK = (
+    "import resource, subprocess, sys\n"
+    "subprocess.run([sys.executable, '-m', 'supervisor.cli', 'audit', *sys.argv[1:]],"
+    " stdout=subprocess.DEVNULL, check=False)\n"
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+)
+
+
+def _peak_rss_mb(path: Path, processes: int) -> float:
+    out = subprocess.run(
+        [sys.executable, "-c", _PEAK, str(path), "--processes", str(processes), "--quiet"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return int(out.split()[-1]) / 1024
 
 
 def _timed(fn: object, *args: object) -> tuple[float, float, int]:
@@ -97,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
             for k, r in rounds.items():
                 r.append(walls["raw"] / walls[k])
         size = path.stat().st_size
+        peak = {k: _peak_rss_mb(path, k) for k in (2, 1)}
     rate = {k: n / v for k, v in best.items()}
     crate = {k: n / v for k, v in cpu.items()}
     what = str(args.log) if args.log else f"{args.drones} drones, {args.seconds:g} s at 50 Hz"
@@ -116,4 +139,8 @@ def run(args: argparse.Namespace) -> int:
             f"  audit ({what}) / decoded iteration: wall {rate[k] / rate['decoded']:.2f}"
             f"  CPU {crate[k] / crate['decoded']:.2f}"
         )
+    print(
+        f"  peak RSS of a fresh `fleetsafe audit` (largest of its processes): "
+        f"{peak[2]:.0f} MB with 2 processes, {peak[1]:.0f} MB with 1, for a {size / 1e6:.1f} MB log"
+    )
     return 0

@@ -4,10 +4,11 @@ A drone's rows (time, measured speed, cap, output, distance to the nearest perso
 are kept as they come until `BUFFER_ROWS` of them wait; they are then folded into an envelope
 of at most `MAX_POINTS` time buckets. Each bucket keeps what a reader of the plots must not
 lose: the lowest and the highest cap, output and measured speed in it, the closest approach
-to a person and the measured speed then, and where the drone was when it flew fastest. A log
-short enough never folds, and its plots show every decision; a folded drone's plots draw each
-bucket's range (`Plotted`). Memory is then ~`BUFFER_ROWS` rows plus `MAX_POINTS` buckets per
-drone, for an hour of log as for a minute.
+to a person and the measured speed then, and where the drone was when it flew fastest. A drone
+with up to `MAX_POINTS` rows is plotted row by row; one with more is plotted folded, each
+bucket's range drawn (`Plotted`), so the chart never has to thin a line by dropping points (a
+spike between two kept points would vanish). Memory is then ~`BUFFER_ROWS` rows plus
+`MAX_POINTS` buckets per drone, for an hour of log as for a minute.
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ import numpy as np
 import numpy.typing as npt
 
 BUFFER_ROWS = 4096  # a drone's rows kept as they came before they are folded
-MAX_POINTS = 2048  # a drone's envelope never holds more buckets (a plot is ~900 px wide)
+# A drone's envelope never holds more buckets: a folded line draws 2 points per bucket, within
+# what a chart draws without thinning (profiles.chart.svg.MAX_POINTS), and ~900 px of width.
+MAX_POINTS = 1000
 FIRST_WIDTH_NS = 1_000_000  # the first bucket width: finer than any decision rate, doubled to fit
 
 _NO_POSE = (math.nan, math.nan, math.nan)
@@ -158,7 +161,7 @@ class DroneSeries:
         return near
 
     def plotted(self) -> Plotted:
-        if self._env is None:  # never folded: every decision
+        if self._env is None and len(self.t_ns) <= MAX_POINTS:  # every decision, as it is
             return Plotted(
                 0,
                 list(self.t_ns),

@@ -22,3 +22,5 @@ def test_bench_audit_prints_both_ratios_with_their_rounds() -> None:
     assert len(ratios) == 2  # two processes, one process
     for best, lo, hi in ratios:
         assert 0 < float(lo) <= float(hi) and float(best) > 0
+    (two, one) = re.findall(r"(\d+) MB with 2 processes, (\d+) MB with 1", out)[0]
+    assert 30 < int(two) < 2000 and 30 < int(one) < 2000

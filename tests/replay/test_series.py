@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import replay.audit.series as series_mod
+from profiles.chart.svg import MAX_POINTS as CHART_MAX_POINTS
 from replay.audit.series import Series
 
 
@@ -74,6 +75,18 @@ def test_a_folded_series_keeps_every_buckets_extremes(
         if fast:  # where it flew fastest
             top = max(fast, key=lambda r: r[1])
             assert (p.x_m[k], p.y_m[k], p.xy_speed_mps[k]) == (top[5], top[6], top[1])
+
+
+def test_a_spike_survives_in_a_series_too_long_to_draw_row_by_row() -> None:
+    """A chart thins a line longer than it draws by striding; a folded series never is."""
+    s = Series()
+    s.latest_pose["d0"] = (1.0, 2.0, 0.5)
+    for k in range(3000):  # fewer than a buffer: folded when plotted
+        s.on_row("d0", k * 20_000_000, 1.0, 9.0 if k == 1001 else 0.5, 3.0)
+    p = s.drones["d0"].plotted()
+    assert p.width_ns > 0 and max(p.output_mps) == 9.0
+    for line in (p.line_t_ns, p.cap_mps, p.output_mps, p.speed_mps, p.point_t_ns, p.x_m):
+        assert len(line) <= CHART_MAX_POINTS
 
 
 def test_an_hour_at_50_hz_stays_within_its_bounds() -> None:
