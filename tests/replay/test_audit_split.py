@@ -19,7 +19,7 @@ from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.recompute import LogReplay, Visitor
 from replay.split import Split, head_fraction
 from supervisor.recording import schemas
-from tests.replay.conftest import SCENARIO
+from tests.replay.conftest import SCENARIO, audit_cli
 from tests.replay.tamper import rewrite, topic_index
 
 
@@ -148,16 +148,7 @@ def test_the_cli_forks_a_second_process_with_the_same_verdict(log: str, tmp_path
     if log == "edited":  # one row edited where the tail re-decides it: FAIL, exit code 1
         path = tmp_path / "edited.mcap"
         rewrite(SCENARIO, path, _edit_decision(topic_index(SCENARIO, "/drone/d01/decision", 450)))
-    runs = {}
-    for n in ("1", "2"):
-        out = subprocess.run(
-            [sys.executable, "-m", "supervisor.cli", "audit", str(path), "--processes", n,
-             "--json", "-"],
-            capture_output=True, text=True, timeout=120,
-        )  # fmt: skip
-        assert f"audited in {n} process" in out.stdout, out.stderr
-        report = json.loads(out.stdout[out.stdout.index("{") :].rsplit("}", 1)[0] + "}")
-        runs[n] = (out.returncode, report)
+    runs = {n: audit_cli(path, n) for n in ("1", "2")}
     assert runs["1"] == runs["2"]
     assert runs["1"][0] == (0 if log == "scenario" else 1)
 

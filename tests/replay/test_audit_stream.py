@@ -17,7 +17,7 @@ from replay.audit.compliance import CommandCompliance
 from replay.audit.pairing import TailPairing
 from replay.audit.tail_proc import SEND_ROWS, RowBatch, TailJob, _without_first, run_tail
 from replay.scenario import ScenarioSpec, record_scenario
-from tests.replay.conftest import SCENARIO
+from tests.replay.conftest import SCENARIO, audit_cli
 
 Row = tuple[int, str, float, float]
 
@@ -119,18 +119,8 @@ def streamed_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def _cli(path: Path, n: str) -> tuple[int, dict[str, object]]:
-    out = subprocess.run(
-        [sys.executable, "-m", "supervisor.cli", "audit", str(path), "--processes", n,
-         "--json", "-"],
-        capture_output=True, text=True, timeout=180,
-    )  # fmt: skip
-    assert f"audited in {n} process" in out.stdout, out.stderr
-    return out.returncode, json.loads(out.stdout[out.stdout.index("{") :].rsplit("}", 1)[0] + "}")
-
-
 def test_a_real_fork_streams_the_tail_and_gives_the_one_process_verdict(streamed_log: Path) -> None:
-    assert _cli(streamed_log, "2") == _cli(streamed_log, "1")
+    assert audit_cli(streamed_log, "2") == audit_cli(streamed_log, "1")
 
 
 def test_a_child_killed_at_once_is_redone_here(streamed_log: Path) -> None:
