@@ -29,6 +29,7 @@ from supervisor.core.instants import Instant, decide_stacked
 __all__ = [
     "FIELDS",
     "LOGGED_FIELDS",
+    "STACK_BATCHES",
     "LogReplay",
     "Recomputed",
     "Visitor",
@@ -81,6 +82,10 @@ class Visitor:
     def on_file_end(self, path: Path, report: ReadReport) -> None:
         return None
 
+
+# Logged batches re-decided per vectorized call (`decide_stacked`) by the audit and `replay`:
+# 50 20-drone batches take ~90 us each stacked, ~300 us one at a time.
+STACK_BATCHES = 50
 
 # How a schema's records are handled. Codes below _DECISION can be the split record.
 _INPUT, _SESSION, _OTHER, _DECISION, _CHECKPOINT = 0, 1, 2, 3, 4

@@ -14,7 +14,7 @@ from typing import Any
 
 from replay.logsession import Core
 from replay.reader import LogMessage, ReadReport
-from replay.recompute import LogReplay, Recomputed, Visitor, decision_diff
+from replay.recompute import STACK_BATCHES, LogReplay, Recomputed, Visitor, decision_diff
 
 
 @dataclass
@@ -42,6 +42,7 @@ class _DiffVisitor(Visitor):
     def __init__(self, result: ReplayResult, keep: int) -> None:
         self.result = result
         self.keep = keep
+        self.awaiting: list[tuple[Any, Recomputed]] = []  # rows whose stack is not decided yet
 
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
@@ -58,7 +59,18 @@ class _DiffVisitor(Visitor):
         r.decisions += 1
         if rec is None:
             r.n_diff += 1
-            return
+        elif rec.pending:  # re-decided with later batches: compared at on_flushed
+            self.awaiting.append((logged, rec))
+        else:
+            self._compare(logged, rec)
+
+    def on_flushed(self) -> None:
+        for logged, rec in self.awaiting:  # in file order
+            self._compare(logged, rec)
+        self.awaiting.clear()
+
+    def _compare(self, logged: Any, rec: Recomputed) -> None:
+        r = self.result
         d = decision_diff(logged, rec, int(logged.row), with_reason=True)
         if d:
             r.n_diff += 1
@@ -68,7 +80,7 @@ class _DiffVisitor(Visitor):
 
 def replay_logs(paths: list[Path], keep: int = 20) -> ReplayResult:
     result = ReplayResult()
-    rep = LogReplay(paths)
+    rep = LogReplay(paths, stack=STACK_BATCHES)  # the same decisions as one batch at a time
     rep.run(_DiffVisitor(result, keep))
     result.reports = rep.reports
     return result

@@ -17,13 +17,13 @@ from replay.audit.exposure import Exposure
 from replay.audit.gaps import Feed, Gaps
 from replay.audit.pairing import MAX_BACKLOG_ROWS, TailPairing
 from replay.audit.series import Series
-from replay.audit.tail_proc import STACK_BATCHES, TailJob
+from replay.audit.tail_proc import TailJob
 from replay.audit.verdict import verdict as decide_verdict
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
-from replay.recompute import LogReplay, Visitor
+from replay.recompute import STACK_BATCHES, LogReplay, Visitor
 from replay.split import Split, head_fraction
 from supervisor.core.inputs import Detections, Pose
 

@@ -33,11 +33,9 @@ from replay.audit.chain_check import ChainVerifier
 from replay.compare import LOGGED_FIELDS, Diff, Recomputed, row_check
 from replay.logsession import Core
 from replay.reader import LogMessage, LogReader
-from replay.recompute import LogReplay, Visitor
+from replay.recompute import STACK_BATCHES, LogReplay, Visitor
 from replay.split import Split
 
-# Logged batches re-decided per vectorized call (`decide_stacked`), in both processes.
-STACK_BATCHES = 50
 SEND_ROWS = 2048  # tail row checks per message to the first process
 
 # A run of the tail's row checks, in file order: the recomputed cap of each row (None: not

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
+import replay.rerun_core as rerun_core
 from replay.rerun_core import replay_logs
 from supervisor.recording import schemas
 from tests.replay.conftest import SCENARIO
@@ -34,3 +37,26 @@ def test_replay_reports_a_changed_decision(tmp_path: Path) -> None:
     assert result.n_diff == 1
     (diff,) = result.diffs
     assert diff.drone_id == "d01" and set(diff.fields) == {"cap_mps"}
+
+
+@pytest.mark.parametrize("nth", [3, 200, 1490 // 3])
+def test_stacked_replay_reports_what_one_batch_at_a_time_does(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, nth: int
+) -> None:
+    """`fleetsafe replay` re-decides 50 batches per call; the same diffs, reasons included."""
+    target = topic_index(SCENARIO, "/drone/d02/decision", nth)
+
+    def edit(i: int, topic: str, data: bytes) -> bytes | None:
+        if i != target:
+            return data
+        m = schemas.DecisionMsg.FromString(data)
+        m.reason += " (edited)"  # only the reason: compared by replay, not by the tuple check
+        return m.SerializeToString()
+
+    bad = tmp_path / "reason.mcap"
+    rewrite(SCENARIO, bad, edit)
+    stacked = replay_logs([bad])
+    monkeypatch.setattr(rerun_core, "STACK_BATCHES", 1)
+    alone = replay_logs([bad])
+    assert stacked.n_diff == alone.n_diff == 1 and stacked.diffs == alone.diffs
+    assert set(stacked.diffs[0].fields) == {"reason"}
