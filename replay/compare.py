@@ -125,9 +125,6 @@ class Recomputed:
     def __len__(self) -> int:
         return self.n
 
-    def cap_mps(self, i: int) -> float:
-        return float(self.row(i)[1])
-
     def row(self, i: int) -> tuple[Any, ...]:
         """Row i (0 <= i < n) as a tuple in `FIELDS` order."""
         if self.table is None:

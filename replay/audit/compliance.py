@@ -7,8 +7,6 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from replay.recompute import Recomputed
-
 # |limited| is computed from the logged vector; allow for the norm's rounding only.
 OUTPUT_TOLERANCE_MPS = 1e-9
 
@@ -23,11 +21,6 @@ class CommandCompliance:
     mismatch_examples: list[dict[str, Any]] = field(default_factory=list)
     # drone -> [violations, decisions not reproduced], for the drones with any
     by_drone: dict[str, list[int]] = field(default_factory=dict)
-
-    def feed(self, d: Any, rec: Recomputed | None, diff: dict[str, Any] | None, out: float) -> None:
-        """`out`: |limited velocity| of the logged output."""
-        rec_cap = rec.cap_mps(d.row) if rec is not None and d.row < rec.n else None
-        self.feed_row(d, d.cap_mps, rec_cap, diff, out)
 
     def feed_row(
         self, d: Any, cap: float, rec_cap: float | None, diff: dict[str, Any] | None, out: float
@@ -118,9 +111,6 @@ class StateCompliance:
     worst_excess_mps: float = 0.0
     worst: dict[str, Any] | None = None
     _windows: dict[str, _Window] = field(default_factory=dict)
-
-    def on_decision(self, d: Any) -> None:
-        self.on_cap(d.drone_id, d.stamp_ns, d.cap_mps)
 
     def on_cap(self, drone_id: str, t_ns: int, cap_mps: float) -> None:
         w = self._windows.get(drone_id)

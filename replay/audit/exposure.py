@@ -79,14 +79,11 @@ class Exposure:
             self._forces[key] = f
         return f
 
-    def feed(self, d: Any, settled: bool, output_mps: float) -> None:
-        """`settled`: the cap has held for the response time, so the measured speed counts."""
-        self.feed_row(d, d.drone_id, d.stamp_ns, d.binding, settled, output_mps)
-
     def feed_row(
         self, d: Any, drone: str, t_ns: int, binding: str, settled: bool, output_mps: float
     ) -> None:
-        """`feed`, with the row's drone, stamp and binding read by the caller."""
+        """One logged decision, its drone, stamp and binding read by the caller. `settled`: the
+        cap has held for the response time, so the measured speed counts."""
         prev = self._last.get(drone)
         self._last[drone] = (
             t_ns,

@@ -223,9 +223,6 @@ class Series:
     def person_means(self) -> dict[str, tuple[float, float]]:
         return {pid: (sx / n, sy / n) for pid, (sx, sy, n) in self.persons.items() if n}
 
-    def on_decision(self, d: Any, output_mps: float) -> None:
-        self.on_row(d.drone_id, d.stamp_ns, d.cap_mps, output_mps, d.nearest_distance_m)
-
     def on_row(self, drone: str, t_ns: int, cap: float, output_mps: float, dist: float) -> None:
         s = self.drones.get(drone)
         if s is None:

@@ -102,7 +102,7 @@ def decide_vectorized(
 ) -> DecisionBatch:
     """The reference core: every drone of `fleet` (or of `rows`) at once, as arrays.
 
-    `groups` (from `instants.decide_instants`): the rows and persons of several instants
+    `groups` (from `instants.decide_stacked`): the rows and persons of several instants
     stacked, each row deciding at its own `now_ns` against its own instant's persons and
     sources only, exactly as one call per instant would."""
     if rows is not None:
