@@ -51,6 +51,7 @@ from supervisor.core.scalar_tables import (
     persons_of,
     tables_of,
 )
+from supervisor.core.separation import MAX_DISTANCE_M
 from supervisor.core.state import FleetState, PersonSnapshot
 
 _INF = math.inf
@@ -215,8 +216,6 @@ def _row(
                         f_v, idx = row_k[r], k * n_regions + r
         k_v, r_v = idx // n_regions, idx % n_regions
         s_v = _separation(d_near, var, t.decel[af])
-        if s_v is None:
-            return None
         fused = max(f_v, s_v)
         if fused < best:
             best, force, sep, region, kbest, vbest = fused, f_v, s_v, r_v, k_v, vi
@@ -287,10 +286,11 @@ def _regions(
     return [gaps.index(min(gaps))], True, scaled
 
 
-def _separation(d: float, var: VariantTables, decel: float) -> float | None:
-    """separation.separation_cap_mps for one distance; None where it would divide by zero."""
+def _separation(d: float, var: VariantTables, decel: float) -> float:
+    """separation.separation_cap_mps for one distance, the same operations in the same order."""
     if d == _INF:
         return _INF
+    d = min(d, MAX_DISTANCE_M)
     qa = 1.5 / decel
     qb = var.latency_s + var.human_speed_mps / decel
     qc = var.margin_m + var.human_speed_mps * var.latency_s - d
@@ -298,6 +298,7 @@ def _separation(d: float, var: VariantTables, decel: float) -> float | None:
         return 0.0
     disc = qb * qb - 4.0 * qa * qc
     den = qb + math.sqrt(max(disc, 0.0))
-    if not den > 0.0:
-        return None
-    return max(-2.0 * qc / den, 0.0)
+    bound = math.sqrt(-qc / qa)
+    # den == 0 (qb = 0 and disc underflowed): numpy's root is inf there, and the bound wins
+    root = -2.0 * qc / den if den > 0.0 else _INF
+    return max(min(root, bound), 0.0)

@@ -9,7 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from supervisor.core.separation import separation_cap_mps, separation_distance_m
+from supervisor.core.scalar import _separation
+from supervisor.core.scalar_tables import VariantTables
+from supervisor.core.separation import MAX_DISTANCE_M, separation_cap_mps, separation_distance_m
 
 
 def test_paper_collaborative_radius_is_8_4_m() -> None:
@@ -55,3 +57,58 @@ def test_cap_never_falls_as_distance_grows(d1: float, d2: float, a: float) -> No
     lo, hi = sorted((d1, d2))
     v = separation_cap_mps(np.array([lo, hi]), 0.1, a, 1.2, 1.6)
     assert v[0] <= v[1]
+
+
+# Regression (issue 19): with T_q = 0, C = 0 and v_h = 0, which policies admit, a subnormal
+# distance made b² - 4ac underflow to 0 and the root -2c / (b + sqrt(disc)) divide by zero:
+# the cap next to a person was +inf.
+EDGE_DISTANCES_M = [5e-324, 1e-320, 2.2250738585072014e-308, 1e-300, 1e-160, 1e-9, 0.0, -0.0]
+
+
+@pytest.mark.parametrize("d", EDGE_DISTANCES_M)
+@pytest.mark.parametrize("tq, c, vh", [(0.0, 0.0, 0.0), (1e-300, 0.0, 0.0), (0.1, 0.0, 0.0)])
+def test_cap_next_to_a_person_is_finite_and_tiny(d: float, tq: float, c: float, vh: float) -> None:
+    v = float(separation_cap_mps(np.array([d]), tq, 12.0, c, vh)[0])
+    assert math.isfinite(v)
+    assert 0.0 <= v < 1e-4
+    if v > 0.0:
+        assert float(separation_distance_m(v, tq, 12.0, c, vh)) <= d * (1 + 1e-9) + 1e-300
+
+
+def _variant(tq: float, c: float, vh: float) -> VariantTables:
+    return VariantTables(  # _separation reads the first three policy fields only
+        zone_index=-1, latency_s=tq, margin_m=c, human_speed_mps=vh, fixed_region=0,
+        band_margin_m=0.0, scale_by_height=False, band_bounds=[], speed_mps=[],
+        extrapolated=[], non_monotonic=[],
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("d", [*EDGE_DISTANCES_M, 1.0, 8.4, 1e5, MAX_DISTANCE_M, 1e308, math.inf])
+@pytest.mark.parametrize("tq, c, vh", [(0.0, 0.0, 0.0), (0.1, 1.2, 1.6), (1e-300, 0.0, 0.0)])
+def test_scalar_path_gives_the_same_bits_at_the_edges(
+    d: float, tq: float, c: float, vh: float
+) -> None:
+    vec = float(separation_cap_mps(np.array([d]), tq, 12.0, c, vh)[0])
+    assert _separation(d, _variant(tq, c, vh), 12.0) == vec
+
+
+def test_huge_distances_do_not_overflow_to_zero_or_nan() -> None:
+    v = separation_cap_mps(np.array([1e308, MAX_DISTANCE_M, 1e5]), 0.0, 0.5, 0.0, 3.0)
+    assert np.all(np.isfinite(v)) and np.all(v > 100.0)
+    assert v[0] == v[1] >= v[2]
+
+
+@given(
+    d=st.floats(0.0, 1e12, allow_subnormal=True),
+    tq=st.floats(0.0, 1.0, allow_subnormal=True),
+    a=st.floats(0.5, 50.0),
+    c=st.floats(0.0, 5.0, allow_subnormal=True),
+    vh=st.floats(0.0, 3.0, allow_subnormal=True),
+)
+def test_cap_is_finite_for_every_finite_distance(
+    d: float, tq: float, a: float, c: float, vh: float
+) -> None:
+    v = float(separation_cap_mps(np.array([d]), tq, a, c, vh)[0])
+    assert math.isfinite(v) and v >= 0.0
+    if v > 0.0 and d <= MAX_DISTANCE_M:
+        assert float(separation_distance_m(v, tq, a, c, vh)) <= d * (1 + 1e-9) + 1e-300

@@ -1,0 +1,23 @@
+"""Suite-wide settings.
+
+Hypothesis profiles: `ci` (the default) is derandomized, so every run of README's test command
+draws the same examples and a failure reproduces, with more examples than Hypothesis's default;
+`dev` draws fresh seeds for exploring (`HYPOTHESIS_PROFILE=dev python -m pytest ...`).
+"""
+
+from __future__ import annotations
+
+import os
+
+from hypothesis import HealthCheck, settings
+
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    max_examples=300,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    print_blob=True,
+)
+settings.register_profile("dev", max_examples=1000, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
