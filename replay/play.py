@@ -152,20 +152,14 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     session = open_session(args.mode, args.connect, args.listen)
-    pubs: dict[str, zenoh.Publisher] = {}
+    json_encoding = zenoh.Encoding.APPLICATION_JSON
 
-    def put(key: str, payload: bytes) -> None:
-        pub = pubs.get(key)
-        if pub is None:
-            pub = session.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
-            pubs[key] = pub
-        pub.put(payload)
+    def put(key: str, payload: bytes) -> None:  # a string key: the path that scales
+        session.put(key, payload, encoding=json_encoding)
 
     try:
         stats = play(sorted(args.logs), put, args.rate, keep_stamps=args.keep_stamps)
     finally:
-        for p in pubs.values():
-            p.undeclare()
         session.close()
     total = sum(stats.published.values())
     print(

@@ -45,7 +45,6 @@ class SessionTransport(ZenohTransport):
     def __init__(self, session: zenoh.Session) -> None:  # no super(): that opens a session
         self.session = session
         self._entities: list[Any] = []
-        self._publishers: dict[str, zenoh.Publisher] = {}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

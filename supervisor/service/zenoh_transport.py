@@ -1,4 +1,11 @@
-"""The real transport: one zenoh session, configured from the fleet config's `[zenoh]`."""
+"""The real transport: one zenoh session, configured from the fleet config's `[zenoh]`.
+
+Outputs go through `Session.put` with the key as a plain string, never through declared
+publishers: with inbound traffic flowing, a process putting on many declared publishers passes
+on a fraction of what string-key puts do (8 % against all of 50,000 msg/s on 1,000 keys here;
+docs/zenoh-fanout.md, `fleetsafe bench fanout`). A supervisor publishes on two keys per drone
+while every drone's inputs stream in, which is exactly that pattern.
+"""
 
 from __future__ import annotations
 
@@ -24,11 +31,25 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     return conf
 
 
+def string_key_put(
+    session: zenoh.Session, key: str, encoding: zenoh.Encoding = JSON, drop: bool = True
+) -> Put:
+    """A function putting payloads on `key` through `Session.put` with the key as a string
+    (the path that scales; see the module docstring). `drop`: congestion control DROP, so a
+    slow subscriber never blocks the caller; False for BLOCK (zenoh's default for put)."""
+    cc = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
+    put = session.put
+
+    def send(payload: bytes) -> None:
+        put(key, payload, encoding=encoding, congestion_control=cc)
+
+    return send
+
+
 class ZenohTransport:
     def __init__(self, cfg: ZenohConfig) -> None:
         self.session = zenoh.open(zenoh_config(cfg))
         self._entities: list[Any] = []
-        self._publishers: dict[str, zenoh.Publisher] = {}
 
     def subscribe(self, key_expr: str, callback: Callback) -> None:
         def on_sample(sample: zenoh.Sample) -> None:
@@ -41,15 +62,7 @@ class ZenohTransport:
         self._entities.append(self.session.declare_subscriber(key_expr, handler))
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
-        pub = self._publishers.get(key)
-        if pub is None:
-            pub = self.session.declare_publisher(
-                key,
-                encoding=CDR if cdr else JSON,
-                congestion_control=zenoh.CongestionControl.DROP,
-            )
-            self._publishers[key] = pub
-        return pub.put
+        return string_key_put(self.session, key, CDR if cdr else JSON)
 
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         def on_query(query: zenoh.Query) -> None:
@@ -63,8 +76,5 @@ class ZenohTransport:
     def close(self) -> None:
         for e in self._entities:
             e.undeclare()
-        for p in self._publishers.values():
-            p.undeclare()
         self._entities.clear()
-        self._publishers.clear()
         self.session.close()
