@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from profiles.models import (
     AirframeProfile,
@@ -149,6 +148,8 @@ def bench_force_cap(
     if g(a_plus) >= 0.0:  # F jumps past F* right after a: the safe side of the jump is a
         v, at_edge = a, a in ends
     else:
+        from scipy.optimize import brentq  # here: the writer process and readers never need it
+
         v, at_edge = float(brentq(g, a_plus, b, xtol=ROOT_XTOL)), False
         if g(v) > 0.0:  # brentq may land just past the crossing: step back to the safe side
             v = max(a_plus, v - 2.0 * ROOT_XTOL)

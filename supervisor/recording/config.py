@@ -28,8 +28,11 @@ class RecorderConfig(BaseModel):
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     rotate_max_bytes: Annotated[int, Field(ge=64 * 1024)] = 256 * 2**20
     rotate_max_duration_s: Annotated[float, Field(gt=0.0)] = 3600.0
-    # Records waiting for the writer thread; beyond this, records are dropped and counted.
+    # Records waiting for the writer; beyond this, records are dropped and counted.
     queue_max_records: Annotated[int, Field(ge=16)] = 65536
+    # Where the service's writer runs: "process" (its own process, so the log's encoding never
+    # holds the decision process's interpreter; restarted if it dies) or "thread".
+    writer: Literal["process", "thread"] = "process"
     # HMAC-SHA256 signing of checkpoints: a key file (hex or raw, mode 600), named here.
     signing_key_file: Path | None = None
     signing_key_id: str = ""

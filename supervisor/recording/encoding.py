@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
@@ -16,6 +17,7 @@ from supervisor.recording import schemas
 CHECKPOINT_TOPIC = "/fleetsafe/checkpoint"
 SESSION_TOPIC = "/fleetsafe/session"
 REJECTED_TOPIC = "/fleetsafe/rejected"
+GAP_TOPIC = "/fleetsafe/recorder_gap"  # a restarted writer's first record: what was lost
 
 Record = tuple[str, int, str, bytes]  # (topic, log_time_ns, schema message name, data)
 
@@ -95,14 +97,26 @@ def encode_rejected(kind: str, r: Rejected, recv_ns: int) -> Record:
 _BINDING_LABELS = {int(b): b.label for b in Binding}
 
 
-def encode_decisions(
+# One logged decision as plain values, in DecisionMsg's field order below: what crosses to the
+# recorder's writer process (marshal-able), and what `encode_decision_rows` serializes.
+DecisionRow = tuple[Any, ...]
+DecisionRows = tuple[int, int, int, int, list[int] | None, list[DecisionRow]]
+_ROW_FIELDS = (
+    "drone_id", "row", "cap_mps", "binding", "binding_code", "reason", "platform_cap_mps",
+    "zone_cap_mps", "force_cap_mps", "separation_cap_mps", "limited_yaw_rate_rps",
+    "limited_speed_mps", "command_stamp_ns", "pose_stamp_ns", "nearest_person_id",
+    "nearest_source_id", "nearest_distance_m", "body_region", "impact_tilt_deg", "tilt_deg",
+    "zone_id", "stale_source_id", "flags", "flag_labels", "model_index", "fleet_row",
+)  # fmt: skip
+
+
+def decision_rows(
     batch: DecisionBatch, rows: Sequence[int], batch_seq: int, fleet_index: dict[str, int]
-) -> list[Record]:
-    """One `Decision` per logged row; the rows of a batch are written consecutively. A batch
-    decided for part of the fleet names its fleet rows on its first record."""
-    out: list[Record] = []
+) -> DecisionRows:
+    """The logged rows of a batch as plain values: (stamp_ns, batch_seq, rows logged, batch
+    size, the batch's fleet rows when it is a subset or reordered, else None, one tuple per row
+    in _ROW_FIELDS order followed by the limited and commanded velocities)."""
     t = batch.now_ns
-    n_rows = len(rows)
     size = len(batch.drone_ids)
     fleet_rows = [fleet_index[d] for d in batch.drone_ids]
     # a subset, or the whole fleet in another order (decide(..., rows=served) in arrival order)
@@ -139,44 +153,47 @@ def encode_decisions(
     )
     lim_all = b.limited_velocity_mps.tolist()
     cmd_all = b.command_velocity_mps.tolist()
+    out: list[DecisionRow] = []
     for i in rows:
         p, z, s, code, bits = person[i], zone_i[i], stale[i], binding[i], flags[i]
         lim = lim_all[i]
+        out.append(
+            (
+                b.drone_ids[i], int(i), cap[i], _BINDING_LABELS[code], code, b.reason(i),
+                plat[i], zone[i], force[i], sep[i], yaw[i], _norm(lim), cmd_t[i], pose_t[i],
+                b.person_ids[p] if p >= 0 else "", b.person_sources[p] if p >= 0 else "",
+                dist[i], b.region_ids[region[i]], itilt[i], tilt[i],
+                b.zone_ids[z] if z >= 0 else "", b.source_ids[s] if s >= 0 else "",
+                bits, flag_labels(bits), model[i], fleet_rows[i], lim, cmd_all[i],
+            )
+        )  # fmt: skip
+    return t, batch_seq, len(rows), size, subset, out
+
+
+def encode_decision_rows(rows: DecisionRows) -> list[Record]:
+    """One `Decision` record per row of `decision_rows`; a batch decided for part of the fleet
+    names its fleet rows on its first record."""
+    t, batch_seq, n_rows, size, subset, data = rows
+    out: list[Record] = []
+    n_fields = len(_ROW_FIELDS)
+    for values in data:
         m = schemas.DecisionMsg(
             stamp_ns=t,
-            drone_id=b.drone_ids[i],
             batch_seq=batch_seq,
-            row=int(i),
             batch_rows=n_rows,
-            cap_mps=cap[i],
-            binding=_BINDING_LABELS[code],
-            binding_code=code,
-            reason=b.reason(i),
-            platform_cap_mps=plat[i],
-            zone_cap_mps=zone[i],
-            force_cap_mps=force[i],
-            separation_cap_mps=sep[i],
-            limited_yaw_rate_rps=yaw[i],
-            limited_speed_mps=_norm(lim),
-            command_stamp_ns=cmd_t[i],
-            pose_stamp_ns=pose_t[i],
-            nearest_person_id=b.person_ids[p] if p >= 0 else "",
-            nearest_source_id=b.person_sources[p] if p >= 0 else "",
-            nearest_distance_m=dist[i],
-            body_region=b.region_ids[region[i]],
-            impact_tilt_deg=itilt[i],
-            tilt_deg=tilt[i],
-            zone_id=b.zone_ids[z] if z >= 0 else "",
-            stale_source_id=b.source_ids[s] if s >= 0 else "",
-            flags=bits,
-            flag_labels=flag_labels(bits),
-            model_index=model[i],
-            fleet_row=fleet_rows[i],
             batch_size=size,
+            **dict(zip(_ROW_FIELDS, values[:n_fields], strict=True)),
         )
         if subset is not None and not out:
             m.subset_rows.extend(subset)
-        _set3(m.limited_velocity_mps, lim)
-        _set3(m.command_velocity_mps, cmd_all[i])
-        out.append((decision_topic(b.drone_ids[i]), t, "Decision", m.SerializeToString()))
+        _set3(m.limited_velocity_mps, values[n_fields])
+        _set3(m.command_velocity_mps, values[n_fields + 1])
+        out.append((decision_topic(values[0]), t, "Decision", m.SerializeToString()))
     return out
+
+
+def encode_decisions(
+    batch: DecisionBatch, rows: Sequence[int], batch_seq: int, fleet_index: dict[str, int]
+) -> list[Record]:
+    """One `Decision` per logged row; the rows of a batch are written consecutively."""
+    return encode_decision_rows(decision_rows(batch, rows, batch_seq, fleet_index))

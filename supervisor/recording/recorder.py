@@ -1,45 +1,75 @@
-"""`Recorder`: the service's `DecisionSink` that writes the compliance log on its own thread.
+"""`Recorder`: the service's `DecisionSink` that writes the compliance log elsewhere.
 
-The service's loop only enqueues (one deque append per call, no lock, no wake-up): serialization,
-hashing, compression and disk I/O all happen on the writer thread, which drains the queue in
-bursts every `POLL_S` and yields the interpreter between slices of work so the decision loop
-is never held up for long. A full queue drops the record, counts it and never blocks; the
-count goes into every checkpoint, so the audit reports it.
+The decision loop only enqueues (one deque append per call, no lock, no wake-up). A sender
+thread packs what was queued into plain values (`transfer`) every `POLL_S` and hands them, as one
+message, to the writer (`writer_loop.serve`), which encodes, hash-chains, compresses and writes.
+Where the writer runs is the `placement`:
+
+- "process" (what `fleetsafe run` uses): a writer process of its own (`python -m
+  supervisor.recording.writer_loop`, exec'd, never forked; a socket pair between the two).
+  The log's encoding then never holds the decision process's interpreter; the decision
+  process pays for packing and one socket write per message. If the writer dies, the sender
+  counts what it took (everything since its last flushed checkpoint, plus what could not be
+  sent), starts a new writer that continues the session in the next file with a
+  `RecorderGap` record naming the loss, and the service keeps serving throughout.
+- "thread": the same writer on a thread of this process (tools, scenario logs, tests).
+
+A full queue drops the record, counts it and never blocks; the count goes into every
+checkpoint, so the audit reports it. `stats()`/`health()` show drops, losses and restarts.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
+import multiprocessing
+import os
+import pickle
+import socket
+import subprocess
+import sys
 import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.decision import DecisionBatch
-from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
-from supervisor.recording import encoding
+from supervisor.recording import transfer, writer_loop
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.session import SessionInfo
-from supervisor.recording.writer import LogWriter
 
+Placement = Literal["process", "thread"]
+POLL_S = 0.01  # the sender packs and sends what was queued this often
+START_TIMEOUT_S = 60.0  # a writer that has not opened its first file by then has failed
+REPLY_TIMEOUT_S = 30.0  # a flush or a close answered within this, or the writer is lost
+MAX_RESTARTS = 10  # writer restarts before the recorder gives up (error, everything dropped)
 _STOP = object()
-_FLUSH = object()
-POLL_S = 0.05  # the writer looks at the queue this often (it is never woken per record)
-_YIELD_EVERY = 64  # items written between two yields of the interpreter
+
+
+class RecorderError(ValueError):
+    """The recorder could not start: its writer failed to open the log."""
 
 
 @dataclass(frozen=True)
 class RecorderStats:
     enqueued: int
-    dropped: int
+    dropped: int  # refused by a full queue, or lost with a writer that died
     records_written: int
     queue_depth: int
     files: tuple[Path, ...]
     error: str | None
+    writer_restarts: int = 0
+    lost_with_writer: int = 0
+
+
+class _Flush:
+    def __init__(self) -> None:
+        self.done = threading.Event()
 
 
 class Recorder:
@@ -50,28 +80,50 @@ class Recorder:
         clock: Clock | None = None,
         monotonic_s: Callable[[], float] = time.monotonic,
         session_id: str | None = None,
+        placement: Placement = "thread",
     ) -> None:
+        if config.directory is None:
+            raise RecorderError("recording.directory is not set")
+        config.load_signing_key()  # a bad key file fails here, before anything starts
         self.config = config
+        self.placement = placement
+        self._session = session
         self._clock = clock or SystemClock()
         self._mono = monotonic_s
+        self.session_id = session_id or uuid.uuid4().hex
         self._queue: collections.deque[Any] = collections.deque()
         self._max = config.queue_max_records
-        self._wake = threading.Event()
         self._enqueued = 0
         self._dropped = 0  # written by the service's thread only
-        self._lost_after_error = 0  # written by the writer thread only
+        self._lost = 0  # written by the sender thread only
+        self._restarts = 0
         self._batch_seq = 0
-        self._error: str | None = None
         self._closed = False
         self._fleet_index = {d: i for i, d in enumerate(session.drone_ids)}
-        start_ns = self._clock.now_ns()
-        self._writer = LogWriter(
-            config, session, session_id or uuid.uuid4().hex, start_ns, config.load_signing_key()
-        )
-        self._writer.open_next(start_ns)
-        self._flushed = threading.Event()
+        self._wake = threading.Event()
+        self._started = threading.Event()
+        self._start_error: str | None = None
+        # the writer's last report: (items flushed, records, files, head, file seq, error)
+        self._progress: tuple[Any, ...] = (0, 0, [], b"", 0, None)
+        self._sent = 0  # items handed to the current writer
+        self._session_start_ns = self._clock.now_ns()
+        self._flush_ns = self._session_start_ns  # the current writer's last flushed checkpoint
+        self._conn: Connection | None = None
+        self._proc: Any = None
+        self._files: list[str] = []
+        self._pending_flush: dict[int, _Flush] = {}
+        # the last accepted input per key: a restarted writer logs them first, so that its
+        # file re-derives like the rest (the state the core had is in them)
+        self._last_inputs: dict[str, transfer.Packed] = {}
+        self._writer_closed = False
         self._thread = threading.Thread(target=self._run, name="fleetsafe-recorder", daemon=True)
         self._thread.start()
+        # the writer is started from the sender thread: a writer process's parent-death signal
+        # follows the thread that started it, and this one lives as long as the recorder
+        if not self._started.wait(START_TIMEOUT_S) or self._start_error is not None:
+            self._closed = True
+            self._wake.set()
+            raise RecorderError(self._start_error or "the recorder's writer did not start")
 
     # ------------------------------------------------------------------ the sink (hot path)
 
@@ -101,101 +153,225 @@ class Recorder:
     # ------------------------------------------------------------------ for the service
 
     def stats(self) -> RecorderStats:
+        p = self._progress
         return RecorderStats(
             enqueued=self._enqueued,
-            dropped=self._dropped + self._lost_after_error,
-            records_written=self._writer.records_written,
+            dropped=self._dropped + self._lost,
+            records_written=int(p[1]),
             queue_depth=len(self._queue),
-            files=tuple(self._writer.files),
-            error=self._error,
+            files=tuple(Path(f) for f in self._files),
+            error=p[5],
+            writer_restarts=self._restarts,
+            lost_with_writer=self._lost,
         )
 
     def health(self) -> dict[str, object]:
         st = self.stats()
         return {
             "kind": "mcap",
+            "writer": self.placement,
+            "writer_pid": getattr(self._proc, "pid", None),
             "enqueued": st.enqueued,
             "dropped": st.dropped,
             "records_written": st.records_written,
             "queue_depth": st.queue_depth,
             "files": [str(f) for f in st.files],
             "error": st.error,
+            "writer_restarts": st.writer_restarts,
+            "lost_with_writer": st.lost_with_writer,
         }
 
     def flush(self, timeout_s: float = 5.0) -> bool:
         """Write out everything queued so far and flush it to the OS (tests, scenarios)."""
-        self._flushed.clear()
-        self._queue.append(_FLUSH)
+        marker = _Flush()
+        self._queue.append(marker)
         self._wake.set()
-        return self._flushed.wait(timeout_s)
+        return marker.done.wait(timeout_s)
 
-    # ------------------------------------------------------------------ writer thread
+    # ------------------------------------------------------------------ the sender thread
 
-    def _encode(self, item: Any) -> list[encoding.Record]:
-        if isinstance(item[0], DecisionBatch):
-            batch, rows, seq = item
-            return encoding.encode_decisions(batch, rows, seq, self._fleet_index)
-        kind, key, recv_ns, value = item
-        if isinstance(value, Pose):
-            return [encoding.encode_pose(value, recv_ns, key)]
-        if isinstance(value, VelocityCommand):
-            return [encoding.encode_command(value, recv_ns, key)]
-        if isinstance(value, Detections):
-            return [encoding.encode_detections(value, recv_ns, key)]
-        if isinstance(value, Rejected):
-            return [encoding.encode_rejected(kind, value, recv_ns)]
-        raise TypeError(f"cannot record {type(value).__name__}")
+    def _dropped_total(self) -> int:
+        return self._dropped + self._lost
 
-    def _write(self, item: Any) -> None:
-        if self._error is not None:
-            self._lost_after_error += 1
-            return
+    def _start_writer(self, resume: writer_loop.Resume | None) -> str | None:
+        """Start a writer and wait for its first file; None, or why it failed."""
+        start_ns = self._session_start_ns if resume is None else self._clock.now_ns()
+        proc: Any
+        if self.placement == "process":
+            ours, theirs = socket.socketpair()
+            try:  # exec'd, never forked: zenoh may be running; the child imports no __main__
+                proc = subprocess.Popen(
+                    [sys.executable, "-m", "supervisor.recording.writer_loop",
+                     str(theirs.fileno()), str(os.getpid())],
+                    pass_fds=(theirs.fileno(),),
+                    stdin=subprocess.DEVNULL,
+                )  # fmt: skip
+            finally:
+                theirs.close()
+            mine = Connection(ours.detach())
+            args = (self.config.model_dump_json(), self._session, self.session_id, start_ns, resume)
+            mine.send_bytes(pickle.dumps(args))
+        else:
+            mine, theirs_conn = multiprocessing.Pipe(duplex=True)
+            targs = (theirs_conn, self.config, self._session, self.session_id, start_ns, resume)
+            proc = threading.Thread(target=writer_loop.serve, args=targs, daemon=True)
+            proc.start()
         try:
-            for rec in self._encode(item):
-                self._writer.write(rec)
-        except Exception as exc:  # a disk or encoding error must not kill the thread silently
-            self._error = f"{type(exc).__name__}: {exc}"
+            ok = mine.poll(START_TIMEOUT_S)
+            reply = transfer.loads(mine.recv_bytes()) if ok else ("failed", "no answer")
+        except (EOFError, OSError) as exc:
+            reply = ("failed", f"the writer exited while starting ({exc or type(exc).__name__})")
+        if reply[0] != "ready":
+            mine.close()
+            return str(reply[1])
+        self._conn, self._proc, self._sent = mine, proc, 0
+        self._flush_ns = start_ns
+        self._files.append(reply[1])
+        return None
 
-    def _flush(self) -> None:
-        if self._error is not None:
-            return
+    def _on_reply(self, msg: Any) -> None:
+        tag = msg[0]
+        if tag in ("flushed", "closed"):
+            self._writer_closed = tag == "closed"
+            self._progress = msg[-1]
+            self._files = list(dict.fromkeys([*self._files, *msg[-1][2]]))
+            self._flush_ns = self._clock.now_ns()
+            if tag == "flushed" and isinstance(msg[1], int):
+                self._pending_flush.pop(msg[1]).done.set()
+
+    def _read_replies(self, until: Callable[[], bool] | None = None) -> bool:
+        """Handle the writer's replies; with `until`, wait for it (False: the writer is lost)."""
+        assert self._conn is not None
+        deadline = self._mono() + REPLY_TIMEOUT_S
         try:
-            now = self._clock.now_ns()
-            self._writer.flush(now, self._dropped)
-            self._writer.maybe_rotate(now, self._dropped)
-        except Exception as exc:
-            self._error = f"{type(exc).__name__}: {exc}"
+            while True:
+                if until is not None and until():
+                    return True
+                wait = max(0.0, deadline - self._mono()) if until is not None else 0.0
+                if not self._conn.poll(wait):
+                    return until is None
+                self._on_reply(transfer.loads(self._conn.recv_bytes()))
+        except (EOFError, OSError):
+            return False
 
-    def _drain(self) -> bool:
-        """Write everything queued; True once the stop marker is reached."""
-        n = 0
-        while self._queue:
-            item = self._queue.popleft()
-            if item is _STOP:
-                return True
-            if item is _FLUSH:
-                self._flush()
-                self._flushed.set()
+    def _pack(self, items: list[Any]) -> list[transfer.Packed]:
+        out = []
+        index, pack_in, pack_dec = self._fleet_index, transfer.pack_input, transfer.pack_decisions
+        last = self._last_inputs
+        for item in items:
+            if isinstance(item[0], DecisionBatch):
+                out.append(pack_dec(item[0], item[1], item[2], index))
             else:
-                self._write(item)
-            n += 1
-            if n % _YIELD_EVERY == 0:
-                time.sleep(0)  # let the decision loop take the interpreter
-        return False
+                packed = pack_in(*item)
+                out.append(packed)
+                if packed[0] != "R":
+                    last[packed[1]] = packed
+        return out
+
+    def _send(self, message: Any, n_items: int = 0) -> bool:
+        if self._conn is None:
+            self._lost += n_items
+            return False
+        try:
+            self._conn.send_bytes(transfer.dumps(message))
+        except (OSError, ValueError):
+            self._lost += n_items
+            return False
+        self._sent += n_items
+        return True
+
+    def _writer_alive(self) -> bool:
+        if self._conn is None:
+            return False
+        if isinstance(self._proc, subprocess.Popen):
+            return self._proc.poll() is None
+        return self._proc is None or bool(self._proc.is_alive())
+
+    def _replace_writer(self, reason: str) -> None:
+        """The writer died: count what it took and start the next one."""
+        p = self._progress
+        lost = max(0, self._sent - int(p[0]))
+        self._lost += lost
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        code = self._proc.poll() if isinstance(self._proc, subprocess.Popen) else None
+        why = f"{reason} (exit code {code})" if code is not None else reason
+        if self._restarts >= MAX_RESTARTS:
+            self._progress = (*p[:5], f"writer lost {self._restarts + 1} times: {why}")
+            return
+        self._restarts += 1
+        prev_file = Path(self._files[-1]).name if self._files else ""
+        resume = writer_loop.Resume(
+            self._session_start_ns, int(p[4]), bytes(p[3]), prev_file, lost, self._flush_ns, why
+        )
+        error = self._start_writer(resume)
+        if error is not None:
+            self._progress = (*p[:5], f"writer could not restart: {error}")
+            return
+        snapshot = list(self._last_inputs.values())
+        self._send(("I", self._clock.now_ns(), self._dropped_total(), snapshot))
 
     def _run(self) -> None:
-        interval = self.config.flush_interval_s
-        deadline = self._mono() + interval
-        while True:
-            self._wake.wait(min(POLL_S, max(0.0, deadline - self._mono())))
-            self._wake.clear()
-            if self._drain():
-                break
-            if self._mono() >= deadline:
-                self._flush()
-                deadline = self._mono() + interval
         try:
-            self._writer.close(self._clock.now_ns(), self._dropped)
-        except Exception as exc:
-            self._error = f"{type(exc).__name__}: {exc}"
-        self._flushed.set()
+            self._start_error = self._start_writer(None)
+        except Exception as exc:  # e.g. no interpreter to exec, no file descriptors left
+            self._start_error = f"{type(exc).__name__}: {exc}"
+        self._started.set()
+        if self._start_error is not None:
+            return
+        token = 0
+        stopping = False
+        while not stopping:
+            self._wake.wait(POLL_S)
+            self._wake.clear()
+            items: list[Any] = []
+            while self._queue:
+                item = self._queue.popleft()
+                if item is _STOP:
+                    stopping = True
+                    break
+                if isinstance(item, _Flush):
+                    self._send_items(items)
+                    items = []
+                    token += 1
+                    self._pending_flush[token] = item
+                    now = self._clock.now_ns()
+                    answered = self._answered(token)
+                    if not self._send(("F", now, self._dropped_total(), token)) or not (
+                        self._read_replies(answered)
+                    ):
+                        self._pending_flush.pop(token, None)
+                        item.done.set()  # the writer is lost; the flush cannot happen
+                        self._replace_writer("the writer did not answer a flush")
+                    continue
+                items.append(item)
+            self._send_items(items)
+            if self._conn is not None and not self._read_replies():
+                self._replace_writer("the writer's pipe closed")
+            elif not self._writer_alive() and self._conn is not None:
+                self._replace_writer("the writer process exited")
+        stop = ("S", self._clock.now_ns(), self._dropped_total())
+        if self._send(stop) and not self._read_replies(lambda: self._writer_closed):
+            self._lost += max(0, self._sent - int(self._progress[0]))
+        with contextlib.suppress(Exception):
+            if self._conn is not None:
+                self._conn.close()
+        if isinstance(self._proc, subprocess.Popen):
+            try:
+                self._proc.wait(REPLY_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+        elif self._proc is not None:
+            self._proc.join(REPLY_TIMEOUT_S)
+
+    def _answered(self, token: int) -> Callable[[], bool]:
+        return lambda: token not in self._pending_flush
+
+    def _send_items(self, items: list[Any]) -> None:
+        if not items:
+            return
+        packed = self._pack(items)
+        if not self._send(("I", self._clock.now_ns(), self._dropped_total(), packed), len(packed)):
+            self._replace_writer("the writer's pipe closed")

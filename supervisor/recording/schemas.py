@@ -160,6 +160,17 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("start_ns", "int64", False),
         ("recorder_config_json", "string", False),
     ],
+    # The first record after a Session, when the writer process died and was restarted: the
+    # items (inputs and decision batches) its loss took, counted since its last checkpoint.
+    # The last accepted input of every key follows it again (with its own recv_ns), so the
+    # file re-derives on its own.
+    "RecorderGap": [
+        ("stamp_ns", "int64", False),
+        ("lost_records", "uint64", False),  # items: an input, or one decision batch
+        ("since_ns", "int64", False),  # the dead writer's last flushed checkpoint
+        ("previous_file", "string", False),
+        ("reason", "string", False),
+    ],
 }
 
 
@@ -209,6 +220,7 @@ RejectedMsg = CLASSES["Rejected"]
 DecisionMsg = CLASSES["Decision"]
 CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
+RecorderGapMsg = CLASSES["RecorderGap"]
 
 
 def full_name(message: str) -> str:

@@ -49,4 +49,5 @@ def open_sink(fleet_config: Any, loaded: Any = None, clock: Clock | None = None)
         artifacts(fleet_config),
         fleet_config.model_dump(mode="json"),
     )
-    return Recorder(recorder_config(fleet_config), session, clock=clock)
+    config = recorder_config(fleet_config)
+    return Recorder(config, session, clock=clock, placement=config.writer)

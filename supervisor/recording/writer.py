@@ -64,7 +64,25 @@ class LogWriter:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._file_start_ns = start_ns
+        self._resumed_from = ""
         self.directory.mkdir(parents=True, exist_ok=True)
+
+    @property
+    def chain_head(self) -> bytes:
+        """The hash chain's head: at a checkpoint, what that checkpoint signs."""
+        return self._chain.head
+
+    @property
+    def file_seq(self) -> int:
+        return self._seq
+
+    def resume_after(self, file_seq: int, prev_hash: bytes, prev_file: str) -> None:
+        """Before the first `open_next`: continue a session whose writer died. The next file is
+        `file_seq + 1`, its chain starts from `prev_hash` (the dead writer's last flushed
+        checkpoint) and its Session record names `prev_file`."""
+        self._seq = file_seq
+        self._prev_hash = prev_hash
+        self._resumed_from = prev_file
 
     # ------------------------------------------------------------------ files
 
@@ -82,7 +100,7 @@ class LogWriter:
         self._schemas.clear()
         self._chain = chain.HashChain(chain.genesis(self.session_id, self._seq, self._prev_hash))
         self._file_start_ns = now_ns
-        prev = self.files[-1].name if self.files else ""
+        prev = self.files[-1].name if self.files else self._resumed_from
         self.files.append(path)
         msg = self.session.message(
             self.session_id,

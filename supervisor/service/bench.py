@@ -1,9 +1,17 @@
-"""`fleetsafe bench e2e`: command → limited-command latency and throughput, beside a bare relay.
+"""`fleetsafe bench e2e`: the supervisor as deployed, beside a bare relay, in CPU time and latency.
 
-For each fleet size, in the same run: the load generator (its own process) drives first a bare
-zenoh relay (subscribe + republish, no logic; `bench_relay`) and then the supervisor
-(`fleetsafe run`, its own process), with the same drones, rates and endpoint setup, `--repeat`
-times interleaved; the medians and the ratios supervisor / relay are printed. Speed goals are
+For each fleet size, `--repeat` times interleaved, two runs with the same load:
+- a bare zenoh relay (`bench_relay`: subscribe, republish each command on its drone's
+  `cmd_vel_limited` key through `Session.put`, the way the supervisor publishes, no logic);
+- `fleetsafe run --config FILE --record DIR` (recording on unless `--no-record`), from a
+  fleet config file written for the run, with N JSON drones and default timeouts.
+
+The load generator is two processes of its own: a sender (`bench_send`: commands at `--rate`,
+poses at `--pose-rate`, a 10 Hz detector heartbeat) and a receiver (`bench_recv`: every limited
+command, stamped on arrival). This process only starts them and reads, over the measured window,
+the CPU time (utime + stime, all threads, from /proc) of the server process and of its child
+processes (the recorder's writer). CPU time per served command is the figure to plan capacity
+with: it does not move with the machine's other load the way latency does. Speed goals are
 reported here, never asserted in tests.
 """
 
@@ -14,77 +22,131 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from supervisor.service.config import parse_config
+from supervisor.service.config import FleetConfig, parse_config
+from supervisor.service.proc_cpu import ProcessCpu
 from supervisor.service.process import SupervisorProcess, free_port
 
-TARGET_P99_MS = 5.0
-TARGET_P50_RATIO = 1.5
+WARMUP_S = 1.5
+TARGET_CPU_RATIO = 2.0  # CPU per served command (decision process + writer) / relay's per message
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", default="10,100,1000", help="fleet sizes (default 10,100,1000)")
+    parser.add_argument(
+        "--drones", default="10,100,1000", help="fleet sizes, comma-separated (default 10,100,1000)"
+    )
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
-    parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per run")
     parser.add_argument(
-        "--repeat", type=int, default=3, help="interleaved relay/supervisor runs per size (median)"
+        "--duration", type=float, default=5.0, help="measured seconds per run (default 5)"
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="interleaved relay/supervisor runs per size (median)"
+    )
+    parser.add_argument(
+        "--no-record", action="store_true", help="run the supervisor without its recorder"
     )
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
 
 
-def _load(endpoint: str, n: int, args: argparse.Namespace) -> dict[str, Any]:
-    out = subprocess.run(
-        [
-            sys.executable, "-m", "supervisor.service.bench_load", "--connect", endpoint,
-            "--drones", str(n), "--rate", str(args.rate), "--pose-rate", str(args.pose_rate),
-            "--duration", str(args.duration),
-        ],
-        capture_output=True, text=True, timeout=120 + 2 * args.duration,
-    )  # fmt: skip
-    if out.returncode != 0:
-        raise RuntimeError(f"load generator failed:\n{out.stderr[-2000:]}")
-    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+def fleet_config(n: int, port: int) -> FleetConfig:
+    """What a user writes for N JSON drones and one camera: every other field its default."""
+    return parse_config(
+        {
+            "supervisor_id": "bench",
+            "drones": [{"id": f"b{i}"} for i in range(n)],
+            "sources": [{"id": "bench-cam", "timeout_s": 0.5}],
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+        },
+        "<bench>",
+    )
+
+
+def _start(module: str, *argv: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", f"supervisor.service.{module}", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _json_line(proc: subprocess.Popen[str], timeout_s: float) -> dict[str, Any]:
+    out, err = proc.communicate(timeout=timeout_s)
+    if proc.returncode != 0 or not out.strip():
+        raise RuntimeError(f"{proc.args!r} failed ({proc.returncode}):\n{err[-2000:]}")
+    result: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
     return result
 
 
-def _relay(n: int, args: argparse.Namespace) -> dict[str, Any]:
+def drive(endpoint: str, server_pid: int, n: int, args: argparse.Namespace) -> dict[str, Any]:
+    """One measured run against a server already listening on `endpoint`."""
+    t0 = time.time_ns() + int(2.0e9)  # the sender's first tick: time for both to start
+    w0 = t0 + int(WARMUP_S * 1e9)
+    w1 = w0 + int(args.duration * 1e9)
+    recv = _start(
+        "bench_recv", "--connect", endpoint, "--window-start-ns", str(w0),
+        "--window-end-ns", str(w1), "--until-ns", str(w1 + int(0.5e9)),
+    )  # fmt: skip
+    assert recv.stdout is not None
+    if recv.stdout.readline().strip() != "ready":
+        raise RuntimeError(f"receiver failed:\n{recv.communicate()[1][-2000:]}")
+    send = _start(
+        "bench_send", "--connect", endpoint, "--drones", str(n), "--rate", str(args.rate),
+        "--pose-rate", str(args.pose_rate), "--start-ns", str(t0),
+        "--seconds", str((w1 - t0) / 1e9), "--window-start-ns", str(w0),
+    )  # fmt: skip
+    cpu = ProcessCpu(server_pid)
+    time.sleep(max(0.0, (w0 - time.time_ns()) / 1e9))
+    before = cpu.sample()
+    time.sleep(max(0.0, (w1 - time.time_ns()) / 1e9))
+    after = cpu.sample()
+    timeout = 60.0 + args.duration
+    sent = _json_line(send, timeout)
+    got = _json_line(recv, timeout)
+    seconds = args.duration
+    got["offered_per_s"] = sent["sent_in_window"] / seconds
+    got["host_p99_ms"] = sent["host_p99_ms"]
+    got["cpu_main_s"] = after.main_s - before.main_s
+    got["cpu_children_s"] = after.children_s - before.children_s
+    served = max(got["served"], 1)
+    got["cpu_main_us"] = got["cpu_main_s"] / served * 1e6
+    got["cpu_children_us"] = got["cpu_children_s"] / served * 1e6
+    got["cpu_us"] = got["cpu_main_us"] + got["cpu_children_us"]
+    got["answered"] = got["served"] / max(sent["sent_in_window"], 1)
+    return got
+
+
+def relay_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "supervisor.service.bench_relay", "--listen", endpoint],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    proc = _start("bench_relay", "--listen", endpoint)
     try:
         assert proc.stdout is not None
-        proc.stdout.readline()  # "relay ready"
-        return _load(endpoint, n, args)
+        if proc.stdout.readline().strip() != "relay ready":
+            raise RuntimeError(f"relay failed:\n{proc.communicate()[1][-2000:]}")
+        return drive(endpoint, proc.pid, n, args)
     finally:
         proc.terminate()
         proc.wait(10)
 
 
-def _supervisor(n: int, args: argparse.Namespace) -> dict[str, Any]:
-    port = free_port()
-    config = parse_config(
-        {
-            "supervisor_id": "bench",
-            "drones": [{"id": f"b{i}"} for i in range(n)],
-            "sources": [{"id": "bench-cam", "timeout_s": 0.5}],
-            "timeouts": {"pose_s": max(0.2, 2.0 / args.pose_rate)},
-            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
-            "reject_log_interval_s": 60.0,
-        },
-        "<bench>",
-    )
-    with SupervisorProcess(config) as sp:
-        sp.open_client().close()  # wait until it serves
-        result = _load(sp.endpoint, n, args)
-        result["status"] = _status_hint(sp)
+def supervisor_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory(prefix="fleetsafe-bench-") as tmp:
+        record = None if args.no_record else Path(tmp) / "logs"
+        argv = [] if record is None else ["--record", str(record)]
+        with SupervisorProcess(fleet_config(n, free_port()), extra_args=argv) as sp:
+            sp.open_client().close()  # wait until it serves
+            assert sp.proc is not None
+            result = drive(sp.endpoint, sp.proc.pid, n, args)
+            result["status"] = sp.status()
+        if record is not None:
+            result["log_bytes"] = sum(f.stat().st_size for f in record.glob("*.mcap"))
     return result
 
 
@@ -97,22 +159,37 @@ def _median(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _status_hint(sp: SupervisorProcess) -> str:
-    return "exited" if sp.proc is None or sp.proc.poll() is not None else "running"
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else float("nan")
 
 
-def _row(n: int, r: dict[str, Any], s: dict[str, Any], rate: float) -> str:
-    offered = n * rate
-    ratio50 = s["p50_ms"] / r["p50_ms"] if r["p50_ms"] > 0 else float("nan")
-    ratio99 = s["p99_ms"] / r["p99_ms"] if r["p99_ms"] > 0 else float("nan")
-    thr = s["received_per_s"] / r["received_per_s"] if r["received_per_s"] > 0 else float("nan")
+HEADER = (
+    f"{'drones':>6} {'offered/s':>9} | {'relay ans':>9} {'p50':>6} {'p99':>7} {'µs/msg':>6} | "
+    f"{'sup ans':>7} {'hovers':>6} {'p50':>6} {'p99':>7} {'µs/cmd':>6} {'+writer':>7} | "
+    f"{'p50×':>5} {'p99×':>5} {'cpu×':>5}"
+)
+
+
+def _row(n: int, r: dict[str, Any], s: dict[str, Any]) -> str:
+    cpu_ratio = _ratio(s["cpu_us"], r["cpu_main_us"])
     return (
-        f"{n:>6} {offered:>8.0f} {s['sent_per_s']:>8.0f} | "
-        f"{r['p50_ms']:>6.2f} {r['p99_ms']:>7.2f} {r['received_per_s']:>8.0f} | "
-        f"{s['p50_ms']:>6.2f} {s['p99_ms']:>7.2f} {s['received_per_s']:>8.0f} "
-        f"{s['stale_per_s']:>7.0f} | "
-        f"{ratio50:>5.2f} {ratio99:>5.2f} {thr:>5.2f} | "
-        f"{r['host_p99_ms']:>5.1f} {s['host_p99_ms']:>5.1f}"
+        f"{n:>6} {s['offered_per_s']:>9.0f} | {r['answered']:>9.1%} {r['p50_ms']:>6.2f} "
+        f"{r['p99_ms']:>7.2f} {r['cpu_main_us']:>6.1f} | {s['answered']:>7.1%} {s['hovers']:>6.0f} "
+        f"{s['p50_ms']:>6.2f} {s['p99_ms']:>7.2f} {s['cpu_main_us']:>6.1f} "
+        f"{s['cpu_children_us']:>7.1f} | {_ratio(s['p50_ms'], r['p50_ms']):>5.2f} "
+        f"{_ratio(s['p99_ms'], r['p99_ms']):>5.2f} {cpu_ratio:>5.2f}"
+    )
+
+
+def _who_hovers(s: dict[str, Any]) -> str:
+    if not s["hovers"] and not s["drones_only_hovering_count"]:
+        return ""
+    names = ", ".join(s["drones_only_hovering"])
+    more = s["drones_only_hovering_count"] - len(s["drones_only_hovering"])
+    return (
+        f"         hovers by reason {s['hovers_by_reason']}; {s['drones_with_hovers']:.0f} drones "
+        f"hovered at least once; {s['drones_served']:.0f} of {s['drones_heard']:.0f} heard were "
+        f"served; only hovering: {names or 'none'}{f' (+{more:.0f})' if more > 0 else ''}"
     )
 
 
@@ -120,45 +197,40 @@ def run(args: argparse.Namespace) -> int:
     sizes = [int(x) for x in str(args.drones).split(",") if x.strip()]
     print(
         f"fleetsafe bench e2e: {args.rate:g} Hz commands, {args.pose_rate:g} Hz poses, "
-        f"{args.duration:g} s measured per run, {os.cpu_count()} CPUs (shared: expect noise)"
+        f"{args.duration:g} s measured per run, recording {'off' if args.no_record else 'on'}, "
+        f"{os.cpu_count()} CPUs shared by server, sender and receiver; "
+        f"load average {os.getloadavg()[0]:.1f}"
     )
-    print(
-        f"{'drones':>6} {'offered':>8} {'sent/s':>8} | {'relay p50':>6} {'p99':>7} {'recv/s':>8} | "
-        f"{'sup p50':>6} {'p99':>7} {'recv/s':>8} {'hover/s':>7} | "
-        f"{'p50×':>5} {'p99×':>5} {'thr×':>5} | {'host p99':>5} | p50× range"
-    )
+    print(HEADER, flush=True)
     results: list[dict[str, Any]] = []
     for n in sizes:
         relays, sups = [], []
         for _ in range(max(1, args.repeat)):  # interleaved, so both see the same drift in load
-            relays.append(_relay(n, args))
-            time.sleep(0.5)
-            sups.append(_supervisor(n, args))
-            time.sleep(0.5)
+            relays.append(relay_run(n, args))
+            sups.append(supervisor_run(n, args))
         relay, sup = _median(relays), _median(sups)
-        ratios = [s["p50_ms"] / r["p50_ms"] for r, s in zip(relays, sups, strict=True)]
         results.append({"drones": n, "relay": relay, "supervisor": sup, "runs": len(sups)})
-        print(
-            _row(n, relay, sup, args.rate) + f" | {min(ratios):.2f}–{max(ratios):.2f}", flush=True
-        )
+        print(_row(n, relay, sup), flush=True)
+        line = _who_hovers(sup)
+        if line:
+            print(line, flush=True)
     print(
-        "latency in ms, arrival − command stamp (same host clock). recv/s: commands answered;\n"
-        "hover/s: fail-safe zeros, the drone's pose or command already older than its timeout\n"
-        "when decided (overload). ×: supervisor / relay. host p99: how late the load\n"
-        "generator itself woke (p99, ms; relay run, supervisor run): the machine's scheduling\n"
-        "noise, a floor under any p99 measured here. Each row: medians of --repeat interleaved\n"
-        "relay and supervisor runs; p50× range: the per-run ratios.\n"
-        f"Targets: p99 < {TARGET_P99_MS:g} ms, p50 within {TARGET_P50_RATIO:g}× the relay."
+        "ans: served commands received / commands sent in the window (hovers are not served).\n"
+        "hovers: fail-safe zeros (stale or invalid pose or command when decided). p50/p99: ms,\n"
+        "arrival − command stamp, same host clock. µs/msg, µs/cmd: CPU time (utime + stime, all\n"
+        "threads) of the relay per relayed message, of the supervisor's decision process per\n"
+        "served command; +writer: its recorder's writer process. ×: supervisor / relay; cpu× is\n"
+        "(decision process + writer) / relay.\n"
+        f"Target: cpu× ≤ {TARGET_CPU_RATIO:g} (safety costs no more than one more transport hop)."
     )
     for r in results:
         s = r["supervisor"]
-        ok99 = s["p99_ms"] < TARGET_P99_MS
-        ok50 = s["p50_ms"] <= TARGET_P50_RATIO * r["relay"]["p50_ms"]
-        kept = s["received_per_s"] >= 0.95 * r["drones"] * args.rate
+        cpu_ratio = _ratio(s["cpu_us"], r["relay"]["cpu_main_us"])
         print(
-            f"  {r['drones']:>5} drones: p99 target {'met' if ok99 else 'missed'}, "
-            f"p50 ratio target {'met' if ok50 else 'missed'}, "
-            f"{'sustained' if kept else 'NOT sustained'} the offered rate"
+            f"  {r['drones']:>5} drones: cpu× {cpu_ratio:.2f} "
+            f"({'met' if cpu_ratio <= TARGET_CPU_RATIO else 'missed'}), "
+            f"{s['answered']:.1%} answered, {s['hovers']:.0f} hovers, p99 {s['p99_ms']:.1f} ms "
+            f"(relay {r['relay']['p99_ms']:.1f})"
         )
     if args.json:
         print(json.dumps(results))

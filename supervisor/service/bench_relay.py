@@ -2,8 +2,9 @@
 
     python -m supervisor.service.bench_relay --listen tcp/127.0.0.1:PORT
 
-Same session setup (peer, loopback, no scouting), same callback-to-thread pattern and the same
-per-drone declared publishers as the supervisor, so the difference is the supervisor's work.
+Same session setup (peer, loopback, no scouting), the same callback-to-thread pattern and the
+same output path as the supervisor (`Session.put` with each drone's `cmd_vel_limited` key as a
+string, congestion control DROP), so the difference is the supervisor's work.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import zenoh
 
 from supervisor.service.config import ZenohConfig
 from supervisor.service.signals import stop_event_on_signals
-from supervisor.service.zenoh_transport import zenoh_config
+from supervisor.service.transport import Put
+from supervisor.service.zenoh_transport import string_key_put, zenoh_config
 from supervisor.wire import keys
 
 
@@ -29,7 +31,7 @@ def main() -> int:
     ready = threading.Event()
     conf = zenoh_config(ZenohConfig(listen=(args.listen,)))
     with zenoh.open(conf) as session:
-        pubs: dict[str, zenoh.Publisher] = {}
+        puts: dict[str, Put] = {}
 
         def on_cmd(sample: zenoh.Sample) -> None:
             inbox.append((str(sample.key_expr), sample.payload.to_bytes()))
@@ -43,13 +45,10 @@ def main() -> int:
                 while inbox:
                     key, payload = inbox.popleft()
                     drone = keys.drone_id_of(key) or ""
-                    pub = pubs.get(drone)
-                    if pub is None:
-                        pub = pubs[drone] = session.declare_publisher(
-                            keys.cmd_vel_limited(drone),
-                            congestion_control=zenoh.CongestionControl.DROP,
-                        )
-                    pub.put(payload)
+                    put = puts.get(drone)
+                    if put is None:
+                        put = puts[drone] = string_key_put(session, keys.cmd_vel_limited(drone))
+                    put(payload)
 
         sub = session.declare_subscriber(
             keys.ALL_COMMANDS, zenoh.handlers.Callback(on_cmd, indirect=False)
@@ -60,8 +59,6 @@ def main() -> int:
         stop.wait()
         worker.join(2.0)
         sub.undeclare()
-        for pub in pubs.values():
-            pub.undeclare()
     return 0
 
 

@@ -6,13 +6,16 @@ from a process that has a zenoh session open, and stopped with SIGTERM like a re
 
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import tomli_w
 import zenoh
@@ -46,8 +49,14 @@ def client_config(endpoint: str) -> zenoh.Config:
 class SupervisorProcess:
     """`with SupervisorProcess(config) as sp:` runs `fleetsafe run` until the block ends."""
 
-    def __init__(self, config: FleetConfig, log_path: Path | None = None) -> None:
+    def __init__(
+        self,
+        config: FleetConfig,
+        log_path: Path | None = None,
+        extra_args: Sequence[str] = (),
+    ) -> None:
         self.config = config
+        self.extra_args = list(extra_args)
         self._tmp = tempfile.TemporaryDirectory(prefix="fleetsafe-")
         self.config_path = write_config(config, Path(self._tmp.name) / "fleet.toml")
         self.log_path = log_path or Path(self._tmp.name) / "supervisor.log"
@@ -57,7 +66,15 @@ class SupervisorProcess:
     def start(self) -> None:
         self._log = self.log_path.open("wb")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "supervisor.cli", "run", "--config", str(self.config_path)],
+            [
+                sys.executable,
+                "-m",
+                "supervisor.cli",
+                "run",
+                "--config",
+                str(self.config_path),
+                *self.extra_args,
+            ],
             stdout=self._log,
             stderr=subprocess.STDOUT,
         )
@@ -94,6 +111,15 @@ class SupervisorProcess:
                     return
             time.sleep(0.1)
         raise TimeoutError(f"supervisor not ready after {timeout_s} s:\n{self.log()}")
+
+    def status(self, timeout_s: float = 5.0) -> dict[str, Any]:
+        """The supervisor's status queryable's reply (an empty dict if it does not answer)."""
+        with zenoh.open(client_config(self.endpoint)) as session:
+            for reply in session.get(keys.status(self.config.supervisor_id), timeout=timeout_s):
+                if reply.ok is not None:
+                    result: dict[str, Any] = json.loads(reply.ok.payload.to_bytes())
+                    return result
+        return {}
 
     def log(self) -> str:
         try:

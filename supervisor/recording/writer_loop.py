@@ -1,0 +1,200 @@
+"""The recorder's writing side: messages from the recorder in, MCAP files out.
+
+`serve(conn, ...)` runs in the recorder's writer process (`process_main`; the service's
+placement: its work never takes the decision process's interpreter) or on a thread (in-process
+tools and tests).
+It owns the `LogWriter`: every record is encoded, hash-chained, compressed and written here,
+from the plain values `transfer` packs.
+
+Messages in (marshal, from `Recorder`): ("I", now_ns, dropped, [packed items]), ("F", now_ns,
+dropped, token) flush now and answer, ("S", now_ns, dropped) finish and answer. Messages out:
+("ready", first_file) or ("failed", error) once at start; ("flushed", token, progress) after
+every flush (periodic ones have token None); ("closed", progress) at the end. `progress` is
+(items written and flushed, records written, files, chain head at that checkpoint, file seq,
+error or None). A closed pipe (the recorder's process died) ends the loop as a stop would; in
+the writer process a parent death also kills it (PR_SET_PDEATHSIG), so a SIGKILL of the
+supervisor loses what the last flush had not written, as an in-process recorder would.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import pickle
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from typing import Any
+
+from supervisor.recording import transfer
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.encoding import GAP_TOPIC
+from supervisor.recording.schemas import RecorderGapMsg
+from supervisor.recording.session import SessionInfo
+from supervisor.recording.writer import LogWriter
+
+PR_SET_PDEATHSIG = 1
+
+
+@dataclass(frozen=True)
+class Resume:
+    """Where a restarted writer picks up: the next file of the same session, linked to the
+    last checkpoint the dead writer flushed, and the loss it must record."""
+
+    session_start_ns: int  # names the session's files
+    file_seq: int
+    prev_hash: bytes
+    prev_file: str
+    lost_items: int
+    lost_since_ns: int
+    reason: str
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Linux: this process gets SIGKILL when its parent dies (best effort elsewhere)."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent_pid:  # the parent died before the prctl took effect
+        os._exit(1)
+
+
+def process_main(fd: int, parent_pid: int) -> None:
+    """The writer process's entry point: `python -m supervisor.recording.writer_loop FD PID`.
+    The first message on the socket FD is the pickled (recorder config JSON, SessionInfo,
+    session id, start_ns, Resume or None)."""
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the supervisor, which stops us
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    conn = Connection(fd)
+    config_json, session, session_id, start_ns, resume = pickle.loads(conn.recv_bytes())
+    config = RecorderConfig.model_validate_json(config_json)
+    serve(conn, config, session, session_id, start_ns, resume)
+
+
+def serve(
+    conn: Connection,
+    config: RecorderConfig,
+    session: SessionInfo,
+    session_id: str,
+    start_ns: int,
+    resume: Resume | None = None,
+    monotonic_s: Callable[[], float] = time.monotonic,
+) -> None:
+    try:
+        first_ns = start_ns if resume is None else resume.session_start_ns
+        writer = LogWriter(config, session, session_id, first_ns, config.load_signing_key())
+        if resume is not None:
+            writer.resume_after(resume.file_seq, resume.prev_hash, resume.prev_file)
+        first = writer.open_next(start_ns)
+        if resume is not None:
+            writer.write(_gap_record(resume, start_ns))
+    except Exception as exc:
+        conn.send_bytes(transfer.dumps(("failed", f"{type(exc).__name__}: {exc}")))
+        return
+    conn.send_bytes(transfer.dumps(("ready", str(first))))
+    _Loop(conn, writer, config, start_ns, monotonic_s).run()
+
+
+def _gap_record(r: Resume, now_ns: int) -> tuple[str, int, str, bytes]:
+    m = RecorderGapMsg(
+        stamp_ns=now_ns,
+        lost_records=r.lost_items,
+        since_ns=r.lost_since_ns,
+        previous_file=r.prev_file,
+        reason=r.reason,
+    )
+    return GAP_TOPIC, now_ns, "RecorderGap", m.SerializeToString()
+
+
+class _Loop:
+    def __init__(
+        self,
+        conn: Connection,
+        writer: LogWriter,
+        config: RecorderConfig,
+        start_ns: int,
+        monotonic_s: Callable[[], float],
+    ) -> None:
+        self.conn = conn
+        self.writer = writer
+        self.interval_s = config.flush_interval_s
+        self.mono = monotonic_s
+        self.now_ns = start_ns  # the recorder's clock, as last told
+        self.now_at = monotonic_s()
+        self.dropped = 0
+        self.items = 0  # items written so far
+        self.flushed_items = 0
+        self.error: str | None = None
+
+    def _now(self) -> int:
+        """The recorder's clock advanced by the time since it was last told."""
+        return self.now_ns + round((self.mono() - self.now_at) * 1e9)
+
+    def _progress(self) -> tuple[Any, ...]:
+        w = self.writer
+        return (self.flushed_items, w.records_written, [str(f) for f in w.files],
+                w.chain_head, w.file_seq, self.error)  # fmt: skip
+
+    def _flush(self, token: Any) -> None:
+        if self.error is None:
+            try:
+                now = self._now()
+                self.writer.flush(now, self.dropped)
+                self.writer.maybe_rotate(now, self.dropped)
+                self.flushed_items = self.items
+            except Exception as exc:  # a disk error: reported, the loop goes on reading
+                self.error = f"{type(exc).__name__}: {exc}"
+        self._reply(("flushed", token, self._progress()))
+
+    def _write(self, items: list[Any]) -> None:
+        if self.error is not None:
+            return
+        try:
+            write = self.writer.write
+            for item in items:
+                for rec in transfer.unpack(item):
+                    write(rec)
+                self.items += 1
+        except Exception as exc:
+            self.error = f"{type(exc).__name__}: {exc}"
+
+    def run(self) -> None:
+        deadline = self.mono() + self.interval_s
+        while True:
+            try:
+                ready = self.conn.poll(max(0.0, deadline - self.mono()))
+                msg = transfer.loads(self.conn.recv_bytes()) if ready else None
+            except (EOFError, OSError):  # the recorder's side is gone: finish as a stop would
+                msg = ("S", self._now(), self.dropped)
+            if msg is not None:
+                tag = msg[0]
+                self.now_ns, self.now_at, self.dropped = msg[1], self.mono(), msg[2]
+                if tag == "I":
+                    self._write(msg[3])
+                elif tag == "F":
+                    self._flush(msg[3])
+                    deadline = self.mono() + self.interval_s
+                elif tag == "S":
+                    break
+            if self.mono() >= deadline:
+                self._flush(None)
+                deadline = self.mono() + self.interval_s
+        try:
+            self.writer.close(self._now(), self.dropped)
+            self.flushed_items = self.items
+        except Exception as exc:
+            self.error = self.error or f"{type(exc).__name__}: {exc}"
+        self._reply(("closed", self._progress()))
+
+    def _reply(self, message: Any) -> None:
+        with contextlib.suppress(OSError):  # gone: the next read ends the loop
+            self.conn.send_bytes(transfer.dumps(message))
+
+
+if __name__ == "__main__":
+    process_main(int(sys.argv[1]), int(sys.argv[2]))

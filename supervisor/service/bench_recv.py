@@ -1,0 +1,103 @@
+"""The bench's receiver, in its own process: every limited command, stamped on arrival.
+
+    python -m supervisor.service.bench_recv --connect EP --window-start-ns A --window-end-ns B
+
+Subscribes `fleetsafe/drone/*/cmd_vel_limited` and keeps (arrival, payload) per reply; the
+callback only appends, parsing happens after the window, so this process measures rather than
+competes. Latency is arrival minus the command's own stamp (`cmd_stamp_ns` in a supervisor
+reply, `stamp_ns` in a relayed command), on the host clock the sender stamped with. Counted
+in the window [A, B): served commands, fail-safe hovers (`pose_stale`, `command_stale`,
+`pose_invalid`, `command_invalid`, `input_nonfinite` bindings) by reason, and per drone,
+which drones were served and which hovered. Prints "ready" once subscribed, then one JSON
+line after `--until-ns`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import Counter
+
+import numpy as np
+import zenoh
+
+from supervisor.service.process import client_config
+from supervisor.wire import keys
+
+HOVERS = ("pose_stale", "command_stale", "pose_invalid", "command_invalid", "input_nonfinite")
+
+
+def summarize(
+    got: list[tuple[int, str, bytes]], window: tuple[int, int], seconds: float
+) -> dict[str, object]:
+    lat: list[int] = []
+    hovers: Counter[str] = Counter()
+    served_by: Counter[str] = Counter()
+    hovered_by: Counter[str] = Counter()
+    bindings: Counter[str] = Counter()
+    for t, key, payload in got:
+        if not window[0] <= t < window[1]:
+            continue
+        msg = json.loads(payload)
+        drone = keys.drone_id_of(key) or "?"
+        binding = msg.get("binding", "relayed")
+        bindings[binding] += 1
+        if binding in HOVERS:
+            hovers[binding] += 1
+            hovered_by[drone] += 1
+            continue
+        served_by[drone] += 1
+        lat.append(t - msg.get("cmd_stamp_ns", msg.get("stamp_ns", t)))
+    arr = np.array(lat, dtype=np.float64) * 1e-6
+    drones = set(served_by) | set(hovered_by)
+    only_hover = sorted(d for d in drones if served_by[d] == 0)
+    return {
+        "served": len(lat),
+        "served_per_s": len(lat) / seconds,
+        "hovers": sum(hovers.values()),
+        "hovers_by_reason": dict(hovers),
+        "bindings": dict(bindings),
+        "p50_ms": float(np.percentile(arr, 50)) if len(arr) else float("nan"),
+        "p99_ms": float(np.percentile(arr, 99)) if len(arr) else float("nan"),
+        "max_ms": float(arr.max()) if len(arr) else float("nan"),
+        "drones_heard": len(drones),
+        "drones_served": sum(1 for d in drones if served_by[d] > 0),
+        "drones_only_hovering": only_hover[:20],
+        "drones_only_hovering_count": len(only_hover),
+        "drones_with_hovers": len(hovered_by),
+    }
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--connect", required=True)
+    p.add_argument("--window-start-ns", type=int, required=True)
+    p.add_argument("--window-end-ns", type=int, required=True)
+    p.add_argument("--until-ns", type=int, required=True, help="stop listening at this time")
+    args = p.parse_args()
+    got: list[tuple[int, str, bytes]] = []
+    append = got.append
+    now = time.time_ns
+
+    def on_reply(sample: zenoh.Sample) -> None:
+        append((now(), str(sample.key_expr), sample.payload.to_bytes()))
+
+    with zenoh.open(client_config(args.connect)) as s:
+        sub = s.declare_subscriber(
+            keys.ALL_LIMITED, zenoh.handlers.Callback(on_reply, indirect=False)
+        )
+        print("ready", flush=True)
+        delay = (args.until_ns - time.time_ns()) / 1e9
+        if delay > 0:
+            time.sleep(delay)
+        sub.undeclare()
+    seconds = (args.window_end_ns - args.window_start_ns) / 1e9
+    out = summarize(list(got), (args.window_start_ns, args.window_end_ns), seconds)
+    out["raw_replies"] = len(got)
+    print(json.dumps(out), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
