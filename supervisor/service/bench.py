@@ -69,12 +69,18 @@ def fleet_config(n: int, port: int) -> FleetConfig:
 
 
 def _start(module: str, *argv: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
+    proc = subprocess.Popen(
         [sys.executable, "-m", f"supervisor.service.{module}", *argv],
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    assert proc.stdout is not None
+    if proc.stdout.readline().strip() not in ("ready", "relay ready"):
+        proc.kill()
+        raise RuntimeError(f"{module} failed:\n{proc.communicate()[1][-2000:]}")
+    return proc
 
 
 def _json_line(proc: subprocess.Popen[str], timeout_s: float) -> dict[str, Any]:
@@ -85,23 +91,25 @@ def _json_line(proc: subprocess.Popen[str], timeout_s: float) -> dict[str, Any]:
     return result
 
 
+def _tell(proc: subprocess.Popen[str], *values: int | float) -> None:
+    assert proc.stdin is not None
+    proc.stdin.write(" ".join(str(v) for v in values) + "\n")
+    proc.stdin.flush()
+
+
 def drive(endpoint: str, server_pid: int, n: int, args: argparse.Namespace) -> dict[str, Any]:
-    """One measured run against a server already listening on `endpoint`."""
-    t0 = time.time_ns() + int(2.0e9)  # the sender's first tick: time for both to start
-    w0 = t0 + int(WARMUP_S * 1e9)
-    w1 = w0 + int(args.duration * 1e9)
-    recv = _start(
-        "bench_recv", "--connect", endpoint, "--window-start-ns", str(w0),
-        "--window-end-ns", str(w1), "--until-ns", str(w1 + int(0.5e9)),
-    )  # fmt: skip
-    assert recv.stdout is not None
-    if recv.stdout.readline().strip() != "ready":
-        raise RuntimeError(f"receiver failed:\n{recv.communicate()[1][-2000:]}")
+    """One measured run against a server already listening on `endpoint`. The sender and the
+    receiver start, say they are ready, and only then are told when the run begins."""
+    recv = _start("bench_recv", "--connect", endpoint)
     send = _start(
         "bench_send", "--connect", endpoint, "--drones", str(n), "--rate", str(args.rate),
-        "--pose-rate", str(args.pose_rate), "--start-ns", str(t0),
-        "--seconds", str((w1 - t0) / 1e9), "--window-start-ns", str(w0),
+        "--pose-rate", str(args.pose_rate),
     )  # fmt: skip
+    t0 = time.time_ns() + int(0.3e9)  # the sender's first tick
+    w0 = t0 + int(WARMUP_S * 1e9)
+    w1 = w0 + int(args.duration * 1e9)
+    _tell(recv, w0, w1, w1 + int(0.5e9))
+    _tell(send, t0, (w1 - t0) / 1e9, w0)
     cpu = ProcessCpu(server_pid)
     time.sleep(max(0.0, (w0 - time.time_ns()) / 1e9))
     before = cpu.sample()
@@ -110,8 +118,7 @@ def drive(endpoint: str, server_pid: int, n: int, args: argparse.Namespace) -> d
     timeout = 60.0 + args.duration
     sent = _json_line(send, timeout)
     got = _json_line(recv, timeout)
-    seconds = args.duration
-    got["offered_per_s"] = sent["sent_in_window"] / seconds
+    got["offered_per_s"] = sent["sent_in_window"] / args.duration
     got["host_p99_ms"] = sent["host_p99_ms"]
     got["cpu_main_s"] = after.main_s - before.main_s
     got["cpu_children_s"] = after.children_s - before.children_s
@@ -127,9 +134,6 @@ def relay_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     proc = _start("bench_relay", "--listen", endpoint)
     try:
-        assert proc.stdout is not None
-        if proc.stdout.readline().strip() != "relay ready":
-            raise RuntimeError(f"relay failed:\n{proc.communicate()[1][-2000:]}")
         return drive(endpoint, proc.pid, n, args)
     finally:
         proc.terminate()

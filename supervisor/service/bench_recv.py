@@ -1,6 +1,9 @@
 """The bench's receiver, in its own process: every limited command, stamped on arrival.
 
-    python -m supervisor.service.bench_recv --connect EP --window-start-ns A --window-end-ns B
+    python -m supervisor.service.bench_recv --connect EP
+
+Prints "ready" once subscribed, then reads one line on stdin, "A B U": the window [A, B) and
+the wall time U to stop listening (ns).
 
 Subscribes `fleetsafe/drone/*/cmd_vel_limited` and keeps (arrival, payload) per reply; the
 callback only appends, parsing happens after the window, so this process measures rather than
@@ -9,13 +12,14 @@ reply, `stamp_ns` in a relayed command), on the host clock the sender stamped wi
 in the window [A, B): served commands, fail-safe hovers (`pose_stale`, `command_stale`,
 `pose_invalid`, `command_invalid`, `input_nonfinite` bindings) by reason, and per drone,
 which drones were served and which hovered. Prints "ready" once subscribed, then one JSON
-line after `--until-ns`.
+line after U.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections import Counter
 
@@ -72,9 +76,6 @@ def summarize(
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--connect", required=True)
-    p.add_argument("--window-start-ns", type=int, required=True)
-    p.add_argument("--window-end-ns", type=int, required=True)
-    p.add_argument("--until-ns", type=int, required=True, help="stop listening at this time")
     args = p.parse_args()
     got: list[tuple[int, str, bytes]] = []
     append = got.append
@@ -88,12 +89,12 @@ def main() -> int:
             keys.ALL_LIMITED, zenoh.handlers.Callback(on_reply, indirect=False)
         )
         print("ready", flush=True)
-        delay = (args.until_ns - time.time_ns()) / 1e9
+        w0, w1, until = (int(x) for x in sys.stdin.readline().split())
+        delay = (until - time.time_ns()) / 1e9
         if delay > 0:
             time.sleep(delay)
         sub.undeclare()
-    seconds = (args.window_end_ns - args.window_start_ns) / 1e9
-    out = summarize(list(got), (args.window_start_ns, args.window_end_ns), seconds)
+    out = summarize(list(got), (w0, w1), (w1 - w0) / 1e9)
     out["raw_replies"] = len(got)
     print(json.dumps(out), flush=True)
     return 0

@@ -1,12 +1,13 @@
 """The bench's sender, in its own process: N drones' commands, poses and a detector heartbeat.
 
-    python -m supervisor.service.bench_send --connect EP --drones N --start-ns T --seconds S
+    python -m supervisor.service.bench_send --connect EP --drones N
 
-Starting at wall time T, for S seconds: commands at `--rate` per drone (spread evenly over each
-period, drones not synchronized), poses at `--pose-rate`, a 10 Hz detector heartbeat with one
-person. Every payload carries its own wall-clock stamp; the receiver (bench_recv, another
-process) measures arrival minus that stamp. Puts use string keys (`Session.put`), the way a
-fleet of separate drones would publish. Prints one JSON line: what was sent, and
+Prints "ready" once its session is open, then reads one line on stdin, "T S W": starting at
+wall time T (ns), for S seconds, counting sends from wall time W (ns) on: commands at
+`--rate` per drone (spread evenly over each period, drones not synchronized), poses at
+`--pose-rate`, a 10 Hz detector heartbeat with one person. Every payload carries its own
+wall-clock stamp; the receiver (bench_recv, another process) measures arrival minus that
+stamp. Puts use string keys (`Session.put`), the way a fleet of separate drones would publish. Prints one JSON line: what was sent, and
 `host_p99_ms`, how late this process itself woke for its 2 ms ticks (the host's scheduling
 noise, a floor under any latency measured here).
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -33,9 +35,6 @@ def main() -> int:
     p.add_argument("--id-prefix", default="b")
     p.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     p.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
-    p.add_argument("--start-ns", type=int, required=True, help="wall time of the first tick")
-    p.add_argument("--seconds", type=float, required=True)
-    p.add_argument("--window-start-ns", type=int, default=0, help="count sends from here")
     args = p.parse_args()
     n = args.drones
     ids = [f"{args.id_prefix}{i}" for i in range(n)]
@@ -48,6 +47,10 @@ def main() -> int:
     lateness_s: list[float] = []
     with zenoh.open(client_config(args.connect)) as s:
         put = s.put
+        print("ready", flush=True)
+        start_ns, seconds, window_start_ns = sys.stdin.readline().split()
+        args.start_ns, args.seconds = int(start_ns), float(seconds)
+        args.window_start_ns = int(window_start_ns)
         delay = (args.start_ns - time.time_ns()) / 1e9
         if delay > 0:
             time.sleep(delay)
