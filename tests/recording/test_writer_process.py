@@ -1,0 +1,154 @@
+"""The service's recorder placement: the writer in a process of its own.
+
+It writes the same records as the in-process writer; a writer killed mid-run is restarted, the
+loss is counted and recorded, and the new file audits on its own; a SIGKILL of the supervisor
+takes the writer with it and loses at most what the last flush had not written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+from replay.audit.run import audit_logs
+from replay.reader import LogReader
+from replay.scenario import ScenarioSpec, SyntheticFleet
+from supervisor.core.clock import ManualClock, SystemClock
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.encoding import CHECKPOINT_TOPIC, GAP_TOPIC, SESSION_TOPIC
+from supervisor.recording.recorder import Recorder
+from supervisor.service.config import parse_config
+from supervisor.service.process import SupervisorProcess, free_port
+from supervisor.wire import keys
+from tests.replay.conftest import START_NS
+
+PERIOD_NS = 20_000_000
+
+
+def _records(path: Path) -> list[tuple[str, int, bytes]]:
+    """(topic, log_time_ns, data) of every record but the checkpoints (their stamps follow
+    the writer's own timing) and the Session record (it names the directory)."""
+    with open(path, "rb") as f:
+        return [
+            (m[0], m[2], m[4])
+            for m in LogReader(f).messages()
+            if m[0] not in (CHECKPOINT_TOPIC, SESSION_TOPIC)
+        ]
+
+
+def test_the_writer_process_writes_what_the_writer_thread_writes(tmp_path: Path) -> None:
+    files = {}
+    for placement in ("thread", "process"):
+        clock = ManualClock(START_NS)
+        fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=True), START_NS)
+        cfg = RecorderConfig(directory=tmp_path / placement)
+        rec = Recorder(cfg, fleet.session_info(), clock, session_id="same", placement=placement)
+        for k in range(150):
+            clock.set(START_NS + k * PERIOD_NS)
+            fleet.step(rec, clock.now_ns())
+        rec.close()
+        assert rec.stats().dropped == 0 and rec.stats().error is None
+        (files[placement],) = rec.stats().files
+    thread, process = _records(files["thread"]), _records(files["process"])
+    assert len(thread) > 400
+    assert process == thread
+
+
+def test_a_killed_writer_is_restarted_and_its_loss_recorded(tmp_path: Path) -> None:
+    clock = SystemClock()
+    start = clock.now_ns()
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=False), start)
+    cfg = RecorderConfig(directory=tmp_path, flush_interval_s=0.2)
+    rec = Recorder(cfg, fleet.session_info(), clock, placement="process")
+    first_pid = rec.health()["writer_pid"]
+    assert isinstance(first_pid, int)
+    for k in range(120):  # 2.4 s at 50 Hz, the writer killed after 1 s
+        fleet.step(rec, clock.now_ns())
+        time.sleep(0.02)
+        if k == 50:
+            os.kill(first_pid, signal.SIGKILL)
+    health = rec.health()
+    rec.close()
+    stats = rec.stats()
+    print(f"\nwriter killed: {stats.lost_with_writer} items lost, restarts {stats.writer_restarts}")
+    assert stats.writer_restarts == 1 and health["writer_pid"] != first_pid
+    assert stats.error is None
+    first, second = stats.files
+    assert first.name.endswith("-00000.mcap") and second.name.endswith("-00001.mcap")
+    # the restarted writer says what was lost, then audits on its own: every decision in it
+    # re-derives from the inputs it holds (the last input of every key is logged again)
+    with open(second, "rb") as f:
+        gaps = [m for m in LogReader(f).messages() if m[0] == GAP_TOPIC]
+    assert len(gaps) == 1
+    alone = audit_logs([second])
+    cc = alone.report["command_compliance"]
+    assert cc["decisions"] > 100
+    assert cc["recomputed_different"] == 0 and cc["violations"] == 0, alone.reasons
+    assert alone.report["hash_chain"]["ok"], alone.report["hash_chain"]
+    # the dead writer's file is cut, never mistaken for a complete one
+    both = audit_logs([first, second])
+    assert both.verdict != "PASS"
+    assert both.report["hash_chain"]["files"][1]["dropped_by_recorder"] == stats.dropped
+
+
+def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path: Path) -> None:
+    port = free_port()
+    config = parse_config(
+        {
+            "supervisor_id": "kill",
+            "drones": [{"id": "d1"}, {"id": "d2"}],
+            "sources": [{"id": "cam"}],
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+            "recording": {"directory": str(tmp_path / "logs"), "flush_interval_s": 0.5},
+        },
+        "<test>",
+    )
+    with SupervisorProcess(config) as sp:
+        session = sp.open_client()
+        try:
+            writer_pid = sp.status()["recording"]["writer_pid"]
+            deadline = time.monotonic() + 2.0
+            while time.monotonic() < deadline:  # 50 Hz commands, 10 Hz poses, a heartbeat
+                now = time.time_ns()
+                for d in ("d1", "d2"):
+                    pose = {
+                        "stamp_ns": now,
+                        "position_m": [5.0, 5.0, 1.2],
+                        "orientation_wxyz": [1, 0, 0, 0],
+                        "velocity_mps": [0, 0, 0],
+                    }
+                    session.put(keys.pose(d), json.dumps(pose))
+                    cmd = {"stamp_ns": now, "velocity_mps": [1.0, 0.0, 0.0]}
+                    session.put(keys.cmd_vel(d), json.dumps(cmd))
+                session.put(keys.detections("cam"), json.dumps({"stamp_ns": now, "persons": []}))
+                time.sleep(0.02)
+            assert sp.proc is not None
+            kill_ns = time.time_ns()
+            os.kill(sp.proc.pid, signal.SIGKILL)
+            sp.proc.wait(10)
+        finally:
+            session.close()
+    for _ in range(100):  # the writer dies with its parent (PR_SET_PDEATHSIG)
+        try:
+            os.kill(writer_pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        raise AssertionError(f"writer {writer_pid} outlived its supervisor")
+    (log,) = sorted((tmp_path / "logs").glob("*.mcap"))
+    with open(log, "rb") as f:
+        reader = LogReader(f)
+        n = sum(1 for _ in reader.messages())
+    rep = reader.report
+    assert n > 100 and rep.last_log_time_ns is not None
+    loss_s = (kill_ns - rep.last_log_time_ns) / 1e9
+    print(f"\nSIGKILL of the supervisor: last recorded stamp {loss_s:.3f} s before the kill")
+    assert 0.0 <= loss_s <= 1.0
+    result = audit_logs([log])
+    assert result.report["hash_chain"]["ok"], result.report["hash_chain"]
+    assert result.report["command_compliance"]["recomputed_different"] == 0
+    assert result.verdict == "WARN"
