@@ -2,11 +2,13 @@
 
 For each shard count, a router (`fleetsafe router`) and that many shards
 (`python -m supervisor.deploy.shard`) start on loopback; once every shard sees all the others,
-the service's load generator (`supervisor.service.bench_load`, its own process) drives N drones
-at `--rate` through the router. A size is *served* when the limited commands that come back
-reach `--min-served` of the offered rate and their p99 latency (arrival minus the command's
-stamp) stays under `--p99-ms`. Every size is tried for every shard count (a loaded machine
-can fail a small size and pass a larger one); the largest size served is reported.
+the service's load generator (`bench e2e`'s sender and receiver, each its own process) drives N
+drones at `--rate` through the router, and the CPU time of the shards (with their writers) and
+of the router is read over the measured window. A size is *served* when the limited commands
+that come back reach `--min-served` of the commands sent and their p99 latency (arrival minus
+the command's stamp) stays under `--p99-ms`. Every size is tried for every shard count (a
+loaded machine can fail a small size and pass a larger one); the largest size served is
+reported.
 
 Every process shares this machine's cores, the load generator and the router included, so the
 figures are the machine's, not a shard's. Speed goals are printed, never asserted in tests.
@@ -26,6 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from supervisor.service.bench import drive
 from supervisor.service.config import parse_config
 from supervisor.service.process import free_port, write_config
 
@@ -113,21 +116,14 @@ def trial(shards: int, drones: int, args: argparse.Namespace, tmp: Path) -> dict
         for child in children[1:]:  # every shard sees all: its last event lists them all
             want = json.dumps(ids)[1:-1]
             child.wait_for(want, deadline)
-        load = subprocess.run(
-            [sys.executable, "-m", "supervisor.service.bench_load", "--connect", endpoint,
-             "--drones", str(drones), "--rate", str(args.rate), "--pose-rate",
-             str(args.pose_rate), "--duration", str(args.duration)],
-            capture_output=True, text=True, timeout=120 + 2 * args.duration, check=False,
-        )  # fmt: skip
-        if load.returncode != 0:
-            raise RuntimeError(f"load generator failed:\n{load.stderr[-1500:]}")
-        result: dict[str, Any] = json.loads(load.stdout.strip().splitlines()[-1])
+        shard_pids = [c.proc.pid for c in children[1:]]
+        result = drive(endpoint, shard_pids, drones, args, other_pids=[router.proc.pid])
     finally:
         for child in reversed(children):
             child.stop()
-    offered = drones * args.rate
     result["shards"] = shards
-    result["served_fraction"] = result["received_per_s"] / offered if offered else 0.0
+    result["drones"] = drones
+    result["served_fraction"] = result["answered"]
     result["served"] = bool(
         result["served_fraction"] >= args.min_served and result["p99_ms"] <= args.p99_ms
     )
@@ -144,8 +140,8 @@ def run(args: argparse.Namespace) -> int:
         f"{args.subscribe} subscriptions"
     )
     print(
-        f"{'shards':>6} {'drones':>6} {'offered/s':>9} {'recv/s':>8} {'p50 ms':>7} "
-        f"{'p99 ms':>7}  served"
+        f"{'shards':>6} {'drones':>6} {'offered/s':>9} {'answered':>8} {'hovers':>6} "
+        f"{'p50 ms':>7} {'p99 ms':>7} {'µs/cmd':>7} {'router':>7} {'cmd/s/core':>10}  served"
     )
     results: list[dict[str, Any]] = []
     best: dict[int, dict[str, Any] | None] = {}
@@ -155,9 +151,12 @@ def run(args: argparse.Namespace) -> int:
             with tempfile.TemporaryDirectory(prefix="fleetsafe-scale-") as tmp:
                 r = trial(k, n, args, Path(tmp))
             results.append(r)
+            per_core = 1e6 / r["cpu_us"] if r["cpu_us"] > 0 else float("nan")
             print(
-                f"{k:>6} {n:>6} {n * args.rate:>9.0f} {r['received_per_s']:>8.0f} "
-                f"{r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f}  {'yes' if r['served'] else 'no'}",
+                f"{k:>6} {n:>6} {r['offered_per_s']:>9.0f} {r['answered']:>8.1%} "
+                f"{r['hovers']:>6.0f} {r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f} "
+                f"{r['cpu_us']:>7.1f} {r['cpu_other_us']:>7.1f} {per_core:>10.0f}  "
+                f"{'yes' if r['served'] else 'no'}",
                 flush=True,
             )
             if r["served"]:
@@ -170,6 +169,11 @@ def run(args: argparse.Namespace) -> int:
                 f"  {k} shard(s): {top['drones']} drones served at {args.rate:g} Hz, "
                 f"p99 {top['p99_ms']:.2f} ms"
             )
+    print(
+        "µs/cmd: CPU time of the shards and their writers per served command; router: the\n"
+        "router's per served command; cmd/s/core: served commands one core carries at that\n"
+        "cost (shards + writers), the figure to plan with (docs/deploy.md, section 7)."
+    )
     if args.json:
         print(json.dumps(results))
     return 0

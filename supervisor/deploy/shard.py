@@ -42,9 +42,8 @@ from supervisor.service.zenoh_transport import ZenohTransport
 class SessionTransport(ZenohTransport):
     """The service's zenoh transport over a session opened with a deployment document."""
 
-    def __init__(self, session: zenoh.Session) -> None:  # no super(): that opens a session
-        self.session = session
-        self._entities: list[Any] = []
+    def __init__(self, session: zenoh.Session) -> None:
+        super().__init__(session=session)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

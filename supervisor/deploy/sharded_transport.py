@@ -58,7 +58,9 @@ class ShardedTransport:
         self.dropped_inputs = 0
         self.dropped_outputs = 0
 
-    def subscribe(self, key_expr: str, callback: Callback) -> None:
+    def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
+        """Per-drone subscriptions (when `subscriptions` is set) are direct; the others keep
+        the `ring` asked for."""
         serves, now, drone_of = self.membership.serves, self._clock.now_ns, self._drone_of
 
         def filtered(key: str, payload: bytes) -> None:
@@ -76,7 +78,7 @@ class ShardedTransport:
         elif subs is not None and drone_of(key_expr) is not None:  # one drone's key (ROS 2)
             subs.add(drone_of(key_expr) or "", key_expr, filtered)
         else:
-            self.inner.subscribe(key_expr, filtered)
+            self.inner.subscribe(key_expr, filtered, ring)
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
         put = self.inner.publisher(key, cdr=cdr)

@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -97,9 +98,17 @@ def _tell(proc: subprocess.Popen[str], *values: int | float) -> None:
     proc.stdin.flush()
 
 
-def drive(endpoint: str, server_pid: int, n: int, args: argparse.Namespace) -> dict[str, Any]:
-    """One measured run against a server already listening on `endpoint`. The sender and the
-    receiver start, say they are ready, and only then are told when the run begins."""
+def drive(
+    endpoint: str,
+    server_pids: Sequence[int],
+    n: int,
+    args: argparse.Namespace,
+    other_pids: Sequence[int] = (),
+) -> dict[str, Any]:
+    """One measured run against servers already listening behind `endpoint`. The sender and the
+    receiver start, say they are ready, and only then are told when the run begins. CPU:
+    `server_pids` (and their child processes, the writers) per served command; `other_pids`
+    (a router) apart."""
     recv = _start("bench_recv", "--connect", endpoint)
     send = _start(
         "bench_send", "--connect", endpoint, "--drones", str(n), "--rate", str(args.rate),
@@ -110,19 +119,26 @@ def drive(endpoint: str, server_pid: int, n: int, args: argparse.Namespace) -> d
     w1 = w0 + int(args.duration * 1e9)
     _tell(recv, w0, w1, w1 + int(0.5e9))
     _tell(send, t0, (w1 - t0) / 1e9, w0)
-    cpu = ProcessCpu(server_pid)
+    cpus = [ProcessCpu(pid) for pid in server_pids]
+    others = [ProcessCpu(pid) for pid in other_pids]
     time.sleep(max(0.0, (w0 - time.time_ns()) / 1e9))
-    before = cpu.sample()
+    before = [c.sample() for c in cpus]
+    before_other = sum(c.sample().main_s for c in others)
     time.sleep(max(0.0, (w1 - time.time_ns()) / 1e9))
-    after = cpu.sample()
+    after = [c.sample() for c in cpus]
+    after_other = sum(c.sample().main_s for c in others)
     timeout = 60.0 + args.duration
     sent = _json_line(send, timeout)
     got = _json_line(recv, timeout)
     got["offered_per_s"] = sent["sent_in_window"] / args.duration
     got["host_p99_ms"] = sent["host_p99_ms"]
-    got["cpu_main_s"] = after.main_s - before.main_s
-    got["cpu_children_s"] = after.children_s - before.children_s
+    got["cpu_main_s"] = sum(a.main_s - b.main_s for a, b in zip(after, before, strict=True))
+    got["cpu_children_s"] = sum(
+        a.children_s - b.children_s for a, b in zip(after, before, strict=True)
+    )
+    got["cpu_other_s"] = after_other - before_other
     served = max(got["served"], 1)
+    got["cpu_other_us"] = got["cpu_other_s"] / served * 1e6
     got["cpu_main_us"] = got["cpu_main_s"] / served * 1e6
     got["cpu_children_us"] = got["cpu_children_s"] / served * 1e6
     got["cpu_us"] = got["cpu_main_us"] + got["cpu_children_us"]
@@ -134,7 +150,7 @@ def relay_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     proc = _start("bench_relay", "--listen", endpoint)
     try:
-        return drive(endpoint, proc.pid, n, args)
+        return drive(endpoint, [proc.pid], n, args)
     finally:
         proc.terminate()
         proc.wait(10)
@@ -147,7 +163,7 @@ def supervisor_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
         with SupervisorProcess(fleet_config(n, free_port()), extra_args=argv) as sp:
             sp.open_client().close()  # wait until it serves
             assert sp.proc is not None
-            result = drive(sp.endpoint, sp.proc.pid, n, args)
+            result = drive(sp.endpoint, [sp.proc.pid], n, args)
             result["status"] = sp.status()
         if record is not None:
             result["log_bytes"] = sum(f.stat().st_size for f in record.glob("*.mcap"))

@@ -7,9 +7,9 @@ wall time T (ns), for S seconds, counting sends from wall time W (ns) on: comman
 `--rate` per drone (spread evenly over each period, drones not synchronized), poses at
 `--pose-rate`, a 10 Hz detector heartbeat with one person. Every payload carries its own
 wall-clock stamp; the receiver (bench_recv, another process) measures arrival minus that
-stamp. Puts use string keys (`Session.put`), the way a fleet of separate drones would publish. Prints one JSON line: what was sent, and
-`host_p99_ms`, how late this process itself woke for its 2 ms ticks (the host's scheduling
-noise, a floor under any latency measured here).
+stamp. Puts use string keys (`Session.put`), the way a fleet of separate drones would publish.
+Prints one JSON line: what was sent, and `host_p99_ms`, how late this process itself woke for
+its 2 ms ticks (the host's scheduling noise, a floor under any latency measured here).
 """
 
 from __future__ import annotations

@@ -40,6 +40,9 @@ log = logging.getLogger("fleetsafe.service")
 # The direct lane's share of the receive thread: after a direct iteration of d ns, the next
 # command goes direct only (1 / DIRECT_DUTY - 1) * d ns later.
 DIRECT_DUTY = 0.25
+# Input rings hold two samples per drone (source) and this many more: the newest of every key
+# fits even when inputs arrive unevenly; beyond it, under overload, the oldest are dropped.
+RING_SLACK = 256
 
 
 class Supervisor:
@@ -78,9 +81,12 @@ class Supervisor:
         """Subscribe, declare the status queryable and the liveliness token."""
         push = self.inbox.push
         t = self.transport
-        t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p))
-        t.subscribe(keys.ALL_COMMANDS, self.on_command)
-        t.subscribe(keys.ALL_DETECTIONS, lambda k, p: push("detections", k, p))
+        # high-rate streams: rings that keep the newest samples (poses first: see _Pump)
+        ring = 2 * len(self.config.drones) + RING_SLACK
+        t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p), ring)
+        t.subscribe(keys.ALL_COMMANDS, self.on_command, ring)
+        sources_ring = 4 * len(self.config.sources) + RING_SLACK
+        t.subscribe(keys.ALL_DETECTIONS, lambda k, p: push("detections", k, p), sources_ring)
         for d in self.config.drones:
             if d.codec == "ros2" and d.ros_namespace:
                 t.subscribe(keys.ros_odom(d.ros_namespace), lambda k, p: push("pose", k, p))

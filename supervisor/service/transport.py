@@ -15,7 +15,12 @@ Put = Callable[[bytes], None]
 
 
 class Transport(Protocol):
-    def subscribe(self, key_expr: str, callback: Callback) -> None: ...
+    def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
+        """Deliver every sample on `key_expr` to `callback`. `ring` > 0 marks a high-rate stream
+        where only the newest samples matter: the transport may hold at most `ring` samples
+        waiting and drop the oldest of them under overload, delivering from a thread of its
+        own in bursts (see ZenohTransport)."""
+        ...
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
         """A function publishing on `key` (declared once, reused per message); `cdr` marks
@@ -74,7 +79,7 @@ class InMemoryTransport:
         self._tokens: list[str] = []
         self._queryables: list[str] = []
 
-    def subscribe(self, key_expr: str, callback: Callback) -> None:
+    def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
         with self.bus.lock:
             self.bus.subs.append((key_expr, callback))
         self._mine.append((key_expr, callback))

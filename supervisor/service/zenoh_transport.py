@@ -5,11 +5,22 @@ publishers: with inbound traffic flowing, a process putting on many declared pub
 on a fraction of what string-key puts do (8 % against all of 50,000 msg/s on 1,000 keys here;
 docs/zenoh-fanout.md, `fleetsafe bench fanout`). A supervisor publishes on two keys per drone
 while every drone's inputs stream in, which is exactly that pattern.
+
+Inputs: a subscription with `ring` > 0 (the fleet's poses, commands and detections) goes into
+a zenoh `RingChannel` of that many samples, drained by one pump thread (`_Pump`), never into a
+callback on zenoh's receive thread. The receive thread then never waits for Python's
+interpreter: under overload it keeps reading the network and the ring drops the oldest
+samples, with no Python work, so what the service sees stays fresh instead of queueing in
+socket buffers for seconds (with direct callbacks, a busy decision loop made the receive thread
+wait for the interpreter per sample, and every drone's pose went stale behind the backlog).
+Other subscriptions (control, per-drone keys) keep direct callbacks.
 """
 
 from __future__ import annotations
 
 import json
+import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -46,12 +57,81 @@ def string_key_put(
     return send
 
 
-class ZenohTransport:
-    def __init__(self, cfg: ZenohConfig) -> None:
-        self.session = zenoh.open(zenoh_config(cfg))
-        self._entities: list[Any] = []
+# The pump sleeps this long after a pass that found nothing: the added latency of an input
+# that arrives while it sleeps, at ~2,000 idle passes a second (each a few µs per ring).
+PUMP_IDLE_S = 0.0005
 
-    def subscribe(self, key_expr: str, callback: Callback) -> None:
+
+class _Pump:
+    """One thread draining every ring: each pass takes what every ring holds, later rings first,
+    and delivers it earlier rings first. Subscriptions are declared in priority order (poses
+    before commands), and zenoh fills the rings in arrival order, so a pose that arrived before
+    a command is delivered before it: the commands taken in a pass were all in their ring
+    before the poses were taken from theirs."""
+
+    def __init__(self) -> None:
+        self.rings: list[tuple[Any, Callback]] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.delivered = 0
+        self.errors = 0
+
+    def add(self, subscriber: Any, callback: Callback) -> None:
+        self.rings.append((subscriber, callback))
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="fleetsafe-pump", daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            taken: list[tuple[Callback, list[zenoh.Sample]]] = []
+            for sub, callback in reversed(self.rings):
+                samples = []
+                try:
+                    while (sample := sub.try_recv()) is not None:
+                        samples.append(sample)
+                except zenoh.ZError:  # undeclared while closing
+                    return
+                if samples:
+                    taken.append((callback, samples))
+            if not taken:
+                time.sleep(PUMP_IDLE_S)
+                continue
+            for callback, samples in reversed(taken):
+                for sample in samples:
+                    try:
+                        callback(str(sample.key_expr), sample.payload.to_bytes())
+                    except Exception:  # a callback must never stop the pump
+                        self.errors += 1
+                self.delivered += len(samples)
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+            self._thread = None
+
+
+class ZenohTransport:
+    def __init__(
+        self, cfg: ZenohConfig | None = None, session: zenoh.Session | None = None
+    ) -> None:
+        """A session opened from `cfg`, or `session`, opened by the caller; `close` closes it."""
+        if session is None:
+            if cfg is None:
+                raise ValueError("ZenohTransport needs a config or a session")
+            session = zenoh.open(zenoh_config(cfg))
+        self.session = session
+        self._entities: list[Any] = []
+        self._pump = _Pump()
+
+    def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
+        if ring > 0:
+            sub = self.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(ring))
+            self._entities.append(sub)
+            self._pump.add(sub, callback)
+            return
+
         def on_sample(sample: zenoh.Sample) -> None:
             callback(str(sample.key_expr), sample.payload.to_bytes())
 
@@ -74,6 +154,7 @@ class ZenohTransport:
         self._entities.append(self.session.liveliness().declare_token(key))
 
     def close(self) -> None:
+        self._pump.stop()
         for e in self._entities:
             e.undeclare()
         self._entities.clear()

@@ -17,4 +17,7 @@ def test_bench_e2e_smoke() -> None:
     assert out.returncode == 0, out.stderr
     (result,) = json.loads(out.stdout.strip().splitlines()[-1])
     assert result["drones"] == 5 and result["runs"] == 2
-    assert result["relay"]["received_per_s"] > 0 and result["supervisor"]["received_per_s"] > 0
+    relay, sup = result["relay"], result["supervisor"]
+    assert relay["served_per_s"] > 0 and sup["served_per_s"] > 0
+    assert sup["cpu_main_us"] > 0 and sup["cpu_children_us"] > 0  # recording on: a writer
+    assert relay["cpu_main_us"] > 0
