@@ -74,6 +74,7 @@ class Outputs:
         self.last_caps_binding = np.full(n, -1, dtype=np.int64)
         self.last_caps_mps = np.full(n, np.nan)
         self.last_hover_ns = np.full(n, NEVER, dtype=np.int64)
+        self.last_binding = np.full(n, -1, dtype=np.int64)  # of the last limited command sent
         self.seq_limited = 0
         self.seq_caps = 0
         self.published_limited = 0
@@ -84,13 +85,16 @@ class Outputs:
         yaw = float(batch.limited_yaw_rate_rps[k])
         self.published_limited += 1
         if self.ros[i]:
+            self.last_binding[i] = int(batch.binding[k])
             self.limited[i](ros2.encode_limited_twist((vel[0], vel[1], vel[2]), yaw))
             return
         self.seq_limited += 1
         cmd_stamp = int(batch.command_stamp_ns[k])
         cmd_stamp = cmd_stamp if cmd_stamp != NEVER else 0
         cap = float(batch.cap_mps[k])
-        binding = _LABELS[int(batch.binding[k])]
+        code = int(batch.binding[k])
+        self.last_binding[i] = code
+        binding = _LABELS[code]
         key = self.keys[i]
         if key is None:
             payload = _unsigned_limited(
@@ -155,6 +159,20 @@ class Outputs:
             stops = IS_STOP[batch.binding[np.asarray(batch_rows, dtype=np.int64)]]
             self.last_hover_ns[idx[stops]] = now
             self.last_hover_ns[idx[~stops]] = NEVER
+
+    def hovering(self, limit: int = 50) -> dict[str, object]:
+        """Drones whose last limited command was a hover or zero, by reason (status)."""
+        codes = self.last_binding
+        stopped = np.flatnonzero((codes >= 0) & IS_STOP[np.maximum(codes, 0)]).tolist()
+        by_reason: dict[str, int] = {}
+        for i in stopped:
+            label = _LABELS[int(codes[i])]
+            by_reason[label] = by_reason.get(label, 0) + 1
+        return {
+            "count": len(stopped),
+            "by_reason": by_reason,
+            "drones": [self.ids[i] for i in stopped[:limit]],
+        }
 
     def watchdog(self, batch: DecisionBatch, served: Sequence[int]) -> list[int]:
         """Hover/zero for stale or invalid drones and caps keepalives, from a whole-fleet

@@ -56,6 +56,8 @@ def status_json(sup: Supervisor) -> bytes:
             "caps": sup.outputs.published_caps,
         },
         "recording": sup.sink.health(),
+        # drones whose last limited command was a fail-safe hover or zero, and why
+        "hovering": sup.outputs.hovering(),
         "pose_age_ms": {
             "median": ages[len(ages) // 2] if ages else None,
             "max": ages[-1] if ages else None,

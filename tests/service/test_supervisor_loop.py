@@ -237,3 +237,24 @@ def test_flood_of_bad_payloads_costs_others_nothing(rig: Rig) -> None:
     assert sorted(rig.sup.step(tick=False)) == [0, 1]  # one iteration: d1 served, d2 refused
     assert rig.limited("d1")[-1]["velocity_mps"] == [1.0, 0.0, 0.0]
     assert rig.sup.inbox.superseded == 4999 and rig.sup.rejections.total == 1
+
+
+def test_status_names_the_hovering_drones_and_why(rig: Rig) -> None:
+    rig.persons(50.0)
+    for d in ("d1", "d2", "d3"):
+        rig.pose(d)
+        rig.cmd(d, 1.0)
+    rig.sup.step(tick=True)
+    assert json.loads(rig.sup.status())["hovering"]["count"] == 0
+    rig.clock.advance(300 * MS)  # poses stale (0.2 s); d3 keeps flying
+    rig.pose("d3")
+    rig.cmd("d3", 1.0)
+    rig.cmd("d1", 1.0)  # a command from a drone whose pose is stale: answered with a hover
+    rig.sup.step(tick=True)
+    hovering = json.loads(rig.sup.status())["hovering"]
+    assert hovering["count"] == 2 and sorted(hovering["drones"]) == ["d1", "d2"]
+    assert hovering["by_reason"] == {"pose_stale": 2}
+    rig.pose("d1")
+    rig.cmd("d1", 1.0)
+    rig.sup.step(tick=False)
+    assert json.loads(rig.sup.status())["hovering"]["drones"] == ["d2"]
