@@ -2,8 +2,9 @@
 
 The supervisor loop is replayed as fast as it goes: each tick applies its inputs to the state,
 calls `decide` and tells the sink, exactly as the service does. The same precomputed input
-stream runs with the `NullSink` and with the `Recorder` (writing zstd MCAP to a temp dir),
-alternately, in the same process; the ratio of their rates is the overhead. The writer's drain
+stream runs with the `NullSink` and with the `Recorder` (writing zstd MCAP to a temp dir, its
+writer in a process of its own as in `fleetsafe run`, or with `--writer thread` on a thread),
+alternately; the ratio of their rates is the overhead. The writer's drain
 time at close is reported separately, with its sustained record rate, and log size per
 drone-hour follows from the file size over the log time recorded (50 Hz poses, commands and
 decisions, 10 Hz detections).
@@ -78,6 +79,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drones", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=30.0, help="log time per run (50 Hz)")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--writer",
+        choices=["process", "thread"],
+        default="process",
+        help="where the recorder's writer runs (default process, as `fleetsafe run` does)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,7 +98,9 @@ def run(args: argparse.Namespace) -> int:
             cfg = RecorderConfig(
                 directory=Path(tmp) / f"run{r}", queue_max_records=n_inputs + n_ticks + 16
             )
-            rec = Recorder(cfg, fleet.session_info(), clock=ManualClock(START_NS))
+            rec = Recorder(
+                cfg, fleet.session_info(), clock=ManualClock(START_NS), placement=args.writer
+            )
             t_loop = _loop(fleet, ticks, rec)
             t0 = time.perf_counter()
             rec.close()
@@ -105,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
     drone_hours = args.drones * args.seconds / 3600.0
     print(
         f"{args.drones} drones, {args.seconds:g} s of 50 Hz log time "
-        f"({n_ticks} ticks, {decisions} decisions, {n_inputs} inputs), best of {args.repeat}"
+        f"({n_ticks} ticks, {decisions} decisions, {n_inputs} inputs), best of {args.repeat}, "
+        f"writer in a {args.writer}"
     )
     print(f"  loop without recording: {decisions / best_null:10.0f} decisions/s")
     print(
