@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "audit": ("replay.bench_audit", "audit rate against plain MCAP iteration"),
     "trials": ("profiles.bench.benchmark", "bench trials processed per second"),
     "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
+    "fanout": ("supervisor.service.bench_fanout", "bare zenoh relay fan-out by how it puts"),
 }
 
 

@@ -1,0 +1,179 @@
+"""`fleetsafe bench fanout`: a bare zenoh relay's fan-out by how it publishes, in one run.
+
+A minimal reproduction of the collapse explained in docs/zenoh-fanout.md. Three plain-zenoh
+processes on loopback (`fanout_probe.py`, run by its path so they import nothing of fleetsafe):
+a sender offers DRONES x RATE Hz small messages on `bench/d0/cmd`; a relay receives them and
+republishes each on one of KEYS keys `bench/d<i>/out`, round robin; a receiver subscribes
+`bench/*/out`. For each KEYS and each MODE, interleaved, it prints what the relay passed on
+(count, fraction of what was sent, rate), its CPU per relayed message, its busiest thread, and
+what the receiver got. Modes:
+
+- `pub`: declared publishers, `Publisher.put` (what collapses);
+- `str`: `Session.put` with the key as a string;
+- `pub+in`: declared publishers, and the relay also declares the inbound key expression
+  (`Session.declare_keyexpr`), which gives the inbound key a cached route in its tables;
+- `ke`: `Session.put` with declared key expressions.
+
+Figures only; nothing here is asserted in a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from supervisor.service.process import free_port
+
+PROBE = Path(__file__).with_name("fanout_probe.py")
+MODES = ("pub", "str", "pub+in", "ke")
+DRAIN_S = 1.0  # after the sender stops, what the relay still passes on counts too
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--keys", default="1,100,1000", help="relay's outbound keys (1,100,1000)")
+    parser.add_argument(
+        "--modes", default="pub,str,pub+in", help=f"any of {','.join(MODES)} (pub,str,pub+in)"
+    )
+    parser.add_argument("--drones", type=int, default=1000, help="messages per period (1000)")
+    parser.add_argument("--rate", type=float, default=50.0, help="Hz per drone (50)")
+    parser.add_argument("--duration", type=float, default=7.0, help="seconds sent per run (7)")
+    parser.add_argument("--repeat", type=int, default=1, help="interleaved rounds (1)")
+    parser.add_argument(
+        "--inbound-keys", type=int, default=1, help="sender's keys bench/d<i>/cmd (1)"
+    )
+    parser.add_argument(
+        "--per-key-receiver",
+        action="store_true",
+        help="receiver declares one subscriber per outbound key instead of bench/*/out",
+    )
+    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+
+
+def _spawn(role: str, *argv: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, str(PROBE), role, *argv],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _ready(proc: subprocess.Popen[str], what: str) -> None:
+    assert proc.stdout is not None
+    line = proc.stdout.readline().strip()
+    if line != "ready":
+        proc.kill()
+        _, err = proc.communicate(timeout=10)
+        raise RuntimeError(f"{what} did not start ({line!r}):\n{err[-2000:]}")
+
+
+def _result(proc: subprocess.Popen[str], what: str, timeout_s: float) -> dict[str, Any]:
+    out, err = proc.communicate(timeout=timeout_s)
+    lines = out.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"{what} failed (exit {proc.returncode}):\n{err[-2000:]}")
+    result: dict[str, Any] = json.loads(lines[-1])
+    return result
+
+
+def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    relay_mode = "pub" if mode == "pub+in" else mode
+    relay_argv = ["--listen", endpoint, "--keys", str(keys), "--mode", relay_mode]
+    relay_argv += ["--inbound-keys", str(args.inbound_keys)]
+    if mode == "pub+in":
+        relay_argv.append("--declare-inbound")
+    recv_argv = ["--connect", endpoint]
+    if args.per_key_receiver:
+        recv_argv += ["--per-key", str(keys)]
+    procs: list[subprocess.Popen[str]] = []
+    try:
+        relay = _spawn("relay", *relay_argv)
+        procs.append(relay)
+        _ready(relay, "relay")
+        recv = _spawn("recv", *recv_argv)
+        procs.append(recv)
+        _ready(recv, "receiver")
+        load = os.getloadavg()[0]
+        send = _spawn(
+            "send", "--connect", endpoint, "--drones", str(args.drones), "--rate",
+            str(args.rate), "--seconds", str(args.duration), "--inbound-keys",
+            str(args.inbound_keys),
+        )  # fmt: skip
+        procs.append(send)
+        sent = _result(send, "sender", 60 + 2 * args.duration)
+        time.sleep(DRAIN_S)
+        for p in (relay, recv):
+            p.terminate()
+        relayed = _result(relay, "relay", 30)
+        received = _result(recv, "receiver", 30)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+    return {"keys": keys, "mode": mode, "load_1m": load, **sent, **relayed, **received}
+
+
+def _row(r: dict[str, Any]) -> str:
+    frac = r["relayed"] / r["sent"] if r["sent"] else float("nan")
+    us = 1e6 * r["cpu_s"] / r["relayed"] if r["relayed"] else float("nan")
+    p50 = "-" if r["p50_ms"] is None else f"{r['p50_ms']:.1f}"
+    p99 = "-" if r["p99_ms"] is None else f"{r['p99_ms']:.1f}"
+    return (
+        f"{r['keys']:>5} {r['mode']:>6} | {r['sent']:>8} {r['relayed']:>8} {100 * frac:>5.1f}% "
+        f"{r['relayed_per_s']:>8.0f} | {us:>6.1f} {r['busiest_thread']:>8} "
+        f"{r['busiest_thread_cpu_s']:>5.2f} | {r['received']:>8} {p50:>8} {p99:>8} | "
+        f"{r['load_1m']:>5.2f}"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    keys = [int(x) for x in str(args.keys).split(",") if x.strip()]
+    modes = [m.strip() for m in str(args.modes).split(",") if m.strip()]
+    bad = [m for m in modes if m not in MODES]
+    if bad or not keys or min(keys) < 1:
+        print(f"--modes takes {', '.join(MODES)}; --keys positive integers (got {args.modes!r})")
+        return 2
+    try:
+        version = importlib.metadata.version("eclipse-zenoh")
+    except importlib.metadata.PackageNotFoundError:
+        version = "?"
+    receiver = "one subscriber per key" if args.per_key_receiver else "bench/*/out"
+    print(
+        f"fleetsafe bench fanout: eclipse-zenoh {version}, peer mode, TCP loopback; "
+        f"{args.drones} x {args.rate:g} Hz on {args.inbound_keys} inbound key(s) for "
+        f"{args.duration:g} s; receiver: {receiver}; {os.cpu_count()} CPUs (shared: expect noise)"
+    )
+    print(
+        f"{'keys':>5} {'mode':>6} | {'sent':>8} {'relayed':>8} {'frac':>6} {'relay/s':>8} | "
+        f"{'µs cpu':>6} {'busiest':>8} {'cpu s':>5} | {'received':>8} {'p50 ms':>8} "
+        f"{'p99 ms':>8} | {'load':>5}"
+    )
+    results: list[dict[str, Any]] = []
+    for _ in range(max(1, args.repeat)):
+        for n in keys:
+            for mode in modes:  # interleaved, so each mode sees the same drift in load
+                r = _one(n, mode, args)
+                results.append(r)
+                print(_row(r), flush=True)
+                time.sleep(0.5)
+    print(
+        "relayed: what the relay passed on (until 1 s after the sender stopped); frac: of what\n"
+        "was sent; relay/s: over the relay's busy span. µs cpu: the relay process's CPU time\n"
+        "(all threads) per relayed message; busiest: its busiest thread and that thread's CPU\n"
+        "seconds (rx-N: the transport's receive task, where inbound routing runs). received and\n"
+        "p50/p99 (arrival - send stamp, last 3/4 of arrivals): at the receiver. load: 1-minute\n"
+        "load average when the run started. See docs/zenoh-fanout.md."
+    )
+    if args.json:
+        print(json.dumps(results))
+    return 0
