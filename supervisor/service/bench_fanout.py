@@ -20,7 +20,6 @@ Figures only; nothing here is asserted in a test.
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import json
 import os
 import subprocess
@@ -53,12 +52,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="receiver declares one subscriber per outbound key instead of bench/*/out",
     )
+    parser.add_argument(
+        "--python",
+        default=sys.executable,
+        help="interpreter for the three processes, e.g. a venv with another eclipse-zenoh",
+    )
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
 
 
-def _spawn(role: str, *argv: str) -> subprocess.Popen[str]:
+def _spawn(python: str, role: str, *argv: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, str(PROBE), role, *argv],
+        [python, str(PROBE), role, *argv],
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -96,15 +100,15 @@ def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
         recv_argv += ["--per-key", str(keys)]
     procs: list[subprocess.Popen[str]] = []
     try:
-        relay = _spawn("relay", *relay_argv)
+        relay = _spawn(args.python, "relay", *relay_argv)
         procs.append(relay)
         _ready(relay, "relay")
-        recv = _spawn("recv", *recv_argv)
+        recv = _spawn(args.python, "recv", *recv_argv)
         procs.append(recv)
         _ready(recv, "receiver")
         load = os.getloadavg()[0]
         send = _spawn(
-            "send", "--connect", endpoint, "--drones", str(args.drones), "--rate",
+            args.python, "send", "--connect", endpoint, "--drones", str(args.drones), "--rate",
             str(args.rate), "--seconds", str(args.duration), "--inbound-keys",
             str(args.inbound_keys),
         )  # fmt: skip
@@ -121,6 +125,14 @@ def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
                 p.kill()
                 p.wait(10)
     return {"keys": keys, "mode": mode, "load_1m": load, **sent, **relayed, **received}
+
+
+def _zenoh_version(python: str) -> str:
+    out = subprocess.run(
+        [python, "-c", "import importlib.metadata as m; print(m.version('eclipse-zenoh'))"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    return out.stdout.strip() or "?"
 
 
 def _row(r: dict[str, Any]) -> str:
@@ -143,10 +155,7 @@ def run(args: argparse.Namespace) -> int:
     if bad or not keys or min(keys) < 1:
         print(f"--modes takes {', '.join(MODES)}; --keys positive integers (got {args.modes!r})")
         return 2
-    try:
-        version = importlib.metadata.version("eclipse-zenoh")
-    except importlib.metadata.PackageNotFoundError:
-        version = "?"
+    version = _zenoh_version(args.python)
     receiver = "one subscriber per key" if args.per_key_receiver else "bench/*/out"
     print(
         f"fleetsafe bench fanout: eclipse-zenoh {version}, peer mode, TCP loopback; "
