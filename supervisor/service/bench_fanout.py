@@ -10,9 +10,10 @@ what the receiver got. Modes:
 
 - `pub`: declared publishers, `Publisher.put` (what collapses);
 - `str`: `Session.put` with the key as a string;
-- `pub+in`: declared publishers, and the relay also declares the inbound key expression
-  (`Session.declare_keyexpr`), which gives the inbound key a cached route in its tables;
-- `ke`: `Session.put` with declared key expressions.
+- `ke`: `Session.put` with declared key expressions;
+- `pub+in`, `str+in`, `ke+in`: the same, and the relay also declares the inbound key
+  expression(s) (`Session.declare_keyexpr`), which gives inbound keys a cached route in its
+  routing tables.
 
 Figures only; nothing here is asserted in a test.
 """
@@ -31,7 +32,7 @@ from typing import Any
 from supervisor.service.process import free_port
 
 PROBE = Path(__file__).with_name("fanout_probe.py")
-MODES = ("pub", "str", "pub+in", "ke")
+MODES = ("pub", "str", "ke", "pub+in", "str+in", "ke+in")
 DRAIN_S = 1.0  # after the sender stops, what the relay still passes on counts too
 
 
@@ -90,10 +91,10 @@ def _result(proc: subprocess.Popen[str], what: str, timeout_s: float) -> dict[st
 
 def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    relay_mode = "pub" if mode == "pub+in" else mode
+    relay_mode = mode.removesuffix("+in")
     relay_argv = ["--listen", endpoint, "--keys", str(keys), "--mode", relay_mode]
     relay_argv += ["--inbound-keys", str(args.inbound_keys)]
-    if mode == "pub+in":
+    if mode.endswith("+in"):
         relay_argv.append("--declare-inbound")
     recv_argv = ["--connect", endpoint]
     if args.per_key_receiver:
