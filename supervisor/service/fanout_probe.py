@@ -17,8 +17,9 @@ elsewhere (docs/zenoh-fanout.md):
   with declared key expressions. --declare-inbound additionally declares the key expressions the
   sender uses (`Session.declare_keyexpr`), which gives them a resource with a route cache in the
   relay's routing tables.
-- recv: subscribes `bench/*/out` (or, with --per-key N, one subscriber per key `bench/d<i>/out`)
-  and counts arrivals and their latency (arrival - the sender's stamp).
+- recv: subscribes `bench/*/out` (or, with --per-key N, one subscriber per key `bench/d<i>/out`,
+  as per-drone clients would) and counts arrivals and their latency (arrival - the sender's
+  stamp).
 
 relay and recv print `ready` once declared and a JSON line of figures when they get SIGTERM
 (or SIGINT); send prints its JSON line when done.
@@ -146,9 +147,12 @@ def recv(args: argparse.Namespace) -> dict[str, Any]:
 
     with _session(args) as s:
         if args.per_key:
-            subs = [
-                s.declare_subscriber(OUTBOUND.format(i=i), on_sample) for i in range(args.per_key)
-            ]
+            # A plain Python callable gets a Python thread of its own per subscriber in
+            # zenoh-python (src/handlers.rs, python_callback); 1,000 of them fight for the GIL
+            # and the receiver, not the relay, becomes the limit. indirect=False runs the
+            # callback on zenoh's receive thread instead.
+            direct = zenoh.handlers.Callback(on_sample, None, indirect=False)
+            subs = [s.declare_subscriber(OUTBOUND.format(i=i), direct) for i in range(args.per_key)]
         else:
             subs = [s.declare_subscriber("bench/*/out", on_sample)]
         print("ready", flush=True)
