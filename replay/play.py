@@ -152,14 +152,20 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     session = open_session(args.mode, args.connect, args.listen)
-    json_encoding = zenoh.Encoding.APPLICATION_JSON
+    pubs: dict[str, zenoh.Publisher] = {}
 
-    def put(key: str, payload: bytes) -> None:  # a string key: the path that scales
-        session.put(key, payload, encoding=json_encoding)
+    def put(key: str, payload: bytes) -> None:
+        pub = pubs.get(key)
+        if pub is None:
+            pub = session.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
+            pubs[key] = pub
+        pub.put(payload)
 
     try:
         stats = play(sorted(args.logs), put, args.rate, keep_stamps=args.keep_stamps)
     finally:
+        for p in pubs.values():
+            p.undeclare()
         session.close()
     total = sum(stats.published.values())
     print(

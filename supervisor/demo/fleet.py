@@ -38,12 +38,9 @@ class ZenohFleet:
         self.s = s
         self.ids = drone_ids
         self.ttl_ns = 250_000_000
-        # Session.put with string keys: declared publishers on many keys collapse while
-        # inbound traffic flows (docs/zenoh-fanout.md)
-        self.put = session.put
-        self.pose_keys = [keys.pose(d) for d in drone_ids]
-        self.cmd_keys = [keys.cmd_vel(d) for d in drone_ids]
-        self.det_key = keys.detections(source_id)
+        self.pose_pubs = [session.declare_publisher(keys.pose(d)) for d in drone_ids]
+        self.cmd_pubs = [session.declare_publisher(keys.cmd_vel(d)) for d in drone_ids]
+        self.det_pub = session.declare_publisher(keys.detections(source_id))
         self.index = {d: i for i, d in enumerate(drone_ids)}
         self.limited = np.zeros((len(drone_ids), 3))
         self.limited_ns = np.zeros(len(drone_ids), dtype=np.int64)
@@ -82,7 +79,7 @@ class ZenohFleet:
                     "position_sigma_m": self.s.detector_sigma_m,
                 }
             )
-        self.put(self.det_key, json.dumps({"stamp_ns": time.time_ns(), "persons": persons}))
+        self.det_pub.put(json.dumps({"stamp_ns": time.time_ns(), "persons": persons}))
 
     def actuate(self, t_s: float, pos: F64, vel: F64, cmd: F64, persons: F64) -> F64:
         if self._step % self._det_every == 0:
@@ -94,8 +91,7 @@ class ZenohFleet:
             out = np.where(fresh[:, None], self.limited, 0.0)
         for i in range(len(self.ids)):
             p, v, c = pos[i], vel[i], cmd[i]
-            self.put(
-                self.pose_keys[i],
+            self.pose_pubs[i].put(
                 json.dumps(
                     {
                         "stamp_ns": now,
@@ -103,18 +99,19 @@ class ZenohFleet:
                         "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
                         "velocity_mps": [float(v[0]), float(v[1]), float(v[2])],
                     }
-                ),
+                )
             )
-            self.put(
-                self.cmd_keys[i],
+            self.cmd_pubs[i].put(
                 json.dumps(
                     {"stamp_ns": now, "velocity_mps": [float(c[0]), float(c[1]), float(c[2])]}
-                ),
+                )
             )
         return np.asarray(out)
 
     def close(self) -> None:
         self.sub.undeclare()
+        for p in [*self.pose_pubs, *self.cmd_pubs, self.det_pub]:
+            p.undeclare()
 
 
 def direct(t_s: float, pos: F64, vel: F64, cmd: F64, persons: F64) -> F64:

@@ -95,6 +95,9 @@ class ShardedTransport:
 
         return filtered
 
+    def expect(self, keys: Iterable[str]) -> None:
+        self.inner.expect(keys)
+
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.inner.queryable(key, reply)
 

@@ -1,8 +1,9 @@
 """`fleetsafe bench e2e`: the supervisor as deployed, beside a bare relay, in CPU time and latency.
 
 For each fleet size, `--repeat` times interleaved, two runs with the same load:
-- a bare zenoh relay (`bench_relay`: subscribe, republish each command on its drone's
-  `cmd_vel_limited` key through `Session.put`, the way the supervisor publishes, no logic);
+- a bare zenoh relay (`bench_relay`: through the service's own transport, set up as the
+  supervisor sets it up, each command republished on its drone's `cmd_vel_limited` key, no
+  logic);
 - `fleetsafe run --config FILE --record DIR` (recording on unless `--no-record`), from a
   fleet config file written for the run, with N JSON drones and default timeouts.
 
@@ -148,7 +149,7 @@ def drive(
 
 def relay_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = _start("bench_relay", "--listen", endpoint)
+    proc = _start("bench_relay", "--listen", endpoint, "--drones", str(n))
     try:
         return drive(endpoint, [proc.pid], n, args)
     finally:

@@ -1,10 +1,12 @@
 """The bench's baseline: a bare zenoh relay, cmd_vel → cmd_vel_limited, no logic at all.
 
-    python -m supervisor.service.bench_relay --listen tcp/127.0.0.1:PORT
+    python -m supervisor.service.bench_relay --listen tcp/127.0.0.1:PORT --drones N
 
-Same session setup (peer, loopback, no scouting), the same callback-to-thread pattern and the
-same output path as the supervisor (`Session.put` with each drone's `cmd_vel_limited` key as a
-string, congestion control DROP), so the difference is the supervisor's work.
+It talks through the service's own `ZenohTransport`, set up as the supervisor sets it up: the
+same session configuration, the drones' command keys declared (`expect`), the commands through
+the same ring and pump, a thread that republishes what the pump hands it (the supervisor's
+loop thread), and one declared publisher per drone's `cmd_vel_limited` key. So the difference
+between the two is the supervisor's work, not the transport's.
 """
 
 from __future__ import annotations
@@ -13,28 +15,30 @@ import argparse
 import threading
 from collections import deque
 
-import zenoh
-
 from supervisor.service.config import ZenohConfig
 from supervisor.service.signals import stop_event_on_signals
+from supervisor.service.supervisor import RING_SLACK
 from supervisor.service.transport import Put
-from supervisor.service.zenoh_transport import string_key_put, zenoh_config
+from supervisor.service.zenoh_transport import ZenohTransport
 from supervisor.wire import keys
 
 
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--listen", required=True)
+    p.add_argument("--drones", type=int, required=True, help="drones b0 … b<N-1>")
     args = p.parse_args()
     stop = stop_event_on_signals()
     inbox: deque[tuple[str, bytes]] = deque()
     ready = threading.Event()
-    conf = zenoh_config(ZenohConfig(listen=(args.listen,)))
-    with zenoh.open(conf) as session:
-        puts: dict[str, Put] = {}
+    transport = ZenohTransport(ZenohConfig(listen=(args.listen,)))
+    try:
+        ids = [f"b{i}" for i in range(args.drones)]
+        transport.expect(keys.cmd_vel(d) for d in ids)
+        puts: dict[str, Put] = {d: transport.publisher(keys.cmd_vel_limited(d)) for d in ids}
 
-        def on_cmd(sample: zenoh.Sample) -> None:
-            inbox.append((str(sample.key_expr), sample.payload.to_bytes()))
+        def on_cmd(key: str, payload: bytes) -> None:
+            inbox.append((key, payload))
             if not ready.is_set():
                 ready.set()
 
@@ -44,21 +48,18 @@ def main() -> int:
                 ready.clear()
                 while inbox:
                     key, payload = inbox.popleft()
-                    drone = keys.drone_id_of(key) or ""
-                    put = puts.get(drone)
-                    if put is None:
-                        put = puts[drone] = string_key_put(session, keys.cmd_vel_limited(drone))
-                    put(payload)
+                    put = puts.get(keys.drone_id_of(key) or "")
+                    if put is not None:
+                        put(payload)
 
-        sub = session.declare_subscriber(
-            keys.ALL_COMMANDS, zenoh.handlers.Callback(on_cmd, indirect=False)
-        )
+        transport.subscribe(keys.ALL_COMMANDS, on_cmd, 2 * args.drones + RING_SLACK)
         worker = threading.Thread(target=loop, daemon=True)
         worker.start()
         print("relay ready", flush=True)
         stop.wait()
         worker.join(2.0)
-        sub.undeclare()
+    finally:
+        transport.close()
     return 0
 
 

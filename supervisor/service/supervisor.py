@@ -81,6 +81,7 @@ class Supervisor:
         """Subscribe, declare the status queryable and the liveliness token."""
         push = self.inbox.push
         t = self.transport
+        t.expect(self._input_keys())  # cached routes for every input key (zenoh_transport)
         # high-rate streams: rings that keep the newest samples (poses first: see _Pump)
         ring = 2 * len(self.config.drones) + RING_SLACK
         t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p), ring)
@@ -94,6 +95,15 @@ class Supervisor:
         sid = self.config.supervisor_id
         t.queryable(keys.status(sid), self.status)
         t.liveliness_token(keys.alive(sid))
+
+    def _input_keys(self) -> list[str]:
+        out = []
+        for d in self.config.drones:
+            if d.codec == "ros2" and d.ros_namespace:
+                out += [keys.ros_odom(d.ros_namespace), keys.ros_cmd_vel(d.ros_namespace)]
+            else:
+                out += [keys.pose(d.id), keys.cmd_vel(d.id)]
+        return out + [keys.detections(s.id) for s in self.config.sources]
 
     def on_command(self, key: str, payload: bytes) -> None:
         """A command from the transport: served at once when the loop is idle (the direct

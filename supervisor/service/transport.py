@@ -7,7 +7,7 @@ on the transport's own threads: they must only enqueue.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Protocol
 
 Callback = Callable[[str, bytes], None]
@@ -25,6 +25,11 @@ class Transport(Protocol):
     def publisher(self, key: str, cdr: bool = False) -> Put:
         """A function publishing on `key` (declared once, reused per message); `cdr` marks
         ROS 2 payloads (application/cdr) rather than JSON."""
+        ...
+
+    def expect(self, keys: Iterable[str]) -> None:
+        """The exact keys inputs will arrive on (wildcard subscriptions cover them): a
+        transport may prepare for them (zenoh: declared key expressions, cached routes)."""
         ...
 
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None: ...
@@ -87,6 +92,9 @@ class InMemoryTransport:
     def publisher(self, key: str, cdr: bool = False) -> Put:
         bus = self.bus
         return lambda payload: bus.put(key, payload)
+
+    def expect(self, keys: Iterable[str]) -> None:
+        return None
 
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.bus.queryables[key] = reply

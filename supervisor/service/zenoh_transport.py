@@ -1,10 +1,14 @@
 """The real transport: one zenoh session, configured from the fleet config's `[zenoh]`.
 
-Outputs go through `Session.put` with the key as a plain string, never through declared
-publishers: with inbound traffic flowing, a process putting on many declared publishers passes
-on a fraction of what string-key puts do (8 % against all of 50,000 msg/s on 1,000 keys here;
-docs/zenoh-fanout.md, `fleetsafe bench fanout`). A supervisor publishes on two keys per drone
-while every drone's inputs stream in, which is exactly that pattern.
+Routes (docs/zenoh-fanout.md, `fleetsafe bench fanout`): zenoh caches the route of a key that
+has a resource in the session's routing tables, and recomputes the route of any other key for
+every message, walking every sibling resource. A supervisor receives two input keys per drone
+and publishes two output keys per drone, and per-drone clients (the shim) subscribe to theirs,
+so with N drones every uncached message walks ~2N siblings: at 1,000 drones that passed on 4-9 %
+of the offered 50,000 msg/s, whichever way the outputs were put. What passes all of it is both
+halves cached: declared publishers for the outputs (`publisher`), and a declared key expression
+held for the session's lifetime for every input key the service expects (`expect`, called with
+every configured drone's pose and command keys).
 
 Inputs: a subscription with `ring` > 0 (the fleet's poses, commands and detections) goes into
 a zenoh `RingChannel` of that many samples, drained by one pump thread (`_Pump`), never into a
@@ -21,7 +25,7 @@ from __future__ import annotations
 import json
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import zenoh
@@ -40,21 +44,6 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
     return conf
-
-
-def string_key_put(
-    session: zenoh.Session, key: str, encoding: zenoh.Encoding = JSON, drop: bool = True
-) -> Put:
-    """A function putting payloads on `key` through `Session.put` with the key as a string
-    (the path that scales; see the module docstring). `drop`: congestion control DROP, so a
-    slow subscriber never blocks the caller; False for BLOCK (zenoh's default for put)."""
-    cc = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
-    put = session.put
-
-    def send(payload: bytes) -> None:
-        put(key, payload, encoding=encoding, congestion_control=cc)
-
-    return send
 
 
 # The pump sleeps this long after a pass that found nothing: the added latency of an input
@@ -123,7 +112,16 @@ class ZenohTransport:
             session = zenoh.open(zenoh_config(cfg))
         self.session = session
         self._entities: list[Any] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._expected: dict[str, zenoh.KeyExpr] = {}
         self._pump = _Pump()
+
+    def expect(self, keys: Iterable[str]) -> None:
+        """Declare the key expression of every key in `keys` and hold it: inputs on these keys
+        then take zenoh's cached route (see the module docstring)."""
+        for key in keys:
+            if key not in self._expected:
+                self._expected[key] = self.session.declare_keyexpr(key)
 
     def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
         if ring > 0:
@@ -142,7 +140,15 @@ class ZenohTransport:
         self._entities.append(self.session.declare_subscriber(key_expr, handler))
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
-        return string_key_put(self.session, key, CDR if cdr else JSON)
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                key,
+                encoding=CDR if cdr else JSON,
+                congestion_control=zenoh.CongestionControl.DROP,
+            )
+            self._publishers[key] = pub
+        return pub.put
 
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         def on_query(query: zenoh.Query) -> None:
@@ -157,5 +163,11 @@ class ZenohTransport:
         self._pump.stop()
         for e in self._entities:
             e.undeclare()
+        for p in self._publishers.values():
+            p.undeclare()
+        for k in self._expected.values():
+            self.session.undeclare(k)
         self._entities.clear()
+        self._publishers.clear()
+        self._expected.clear()
         self.session.close()

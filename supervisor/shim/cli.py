@@ -41,8 +41,8 @@ def _autopilot(settings: ShimSettings, session: zenoh.Session) -> Autopilot:
             target_system=settings.target_system,
             world_yaw_rad=settings.world_yaw_rad,
         )
-    key = sim_setpoint_key(settings.drone_id)  # put with a string key: the path that scales
-    return SimAdapter(settings.drone_id, lambda payload: session.put(key, payload), time.time_ns)
+    publisher = session.declare_publisher(sim_setpoint_key(settings.drone_id))
+    return SimAdapter(settings.drone_id, publisher.put, time.time_ns)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -84,8 +84,7 @@ class ShimNode:
         # last command received -> first hover tick, on the shim's own clock (bound: TTL + tick)
         self.ttl_hover_after_ns: int | None = None
         drone_id = watchdog.drone_id
-        self._session = session
-        self._status_key = status_key(drone_id)  # put with a string key: the path that scales
+        self._status_pub = session.declare_publisher(status_key(drone_id))
         self._subs = [
             session.declare_subscriber(
                 env.key_expression(drone_id, env.KIND_LIMITED), self._on_command
@@ -145,7 +144,7 @@ class ShimNode:
 
     def publish_status(self) -> dict[str, object]:
         status = self.status()
-        self._session.put(self._status_key, json.dumps(status, separators=(",", ":")))
+        self._status_pub.put(json.dumps(status, separators=(",", ":")))
         return status
 
     def run(self, duration_s: float | None = None) -> dict[str, object]:
@@ -174,4 +173,5 @@ class ShimNode:
     def close(self) -> None:
         for sub in self._subs:
             sub.undeclare()
+        self._status_pub.undeclare()
         self.autopilot.close()
