@@ -103,6 +103,11 @@ class ImpactModel(Frozen):
     tested_speed_mps: PositiveFloat
     n_trials: Annotated[int, Field(ge=1)]
     impulse_ns: PositiveFloat | None = Field(default=None, description="measured mean impulse J")
+    range_margin_mps: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
+        default=0.0,
+        description="how far the fits' valid_speed_mps may reach beyond the trials' own speeds "
+        "(stated, with its reason, in the file; profiles.trial_range derives the trials' range)",
+    )
     provenance: Provenance
     spread: BenchSpread | None = Field(
         default=None, description="the bench table's other means and standard deviations"

@@ -58,15 +58,20 @@ def configurations(campaign: Campaign, fit: FitParams) -> tuple[Configuration, .
         dur = np.array([r.duration_s for r in rs])
         ratio = np.array([r.peak_to_average for r in rs])
         max_dur = fit.max_degree if fit.duration_model == "poly" else 0
+        label = f"{aid}-{tilt:g}°"
+        try:
+            speed_range = valid_range(v, fit.range_margin_mps)
+        except FitError as err:
+            raise FitError(f"{label}: {err}") from None
         out.append(
             Configuration(
-                label=f"{aid}-{tilt:g}°",
+                label=label,
                 tilt_deg=tilt,
                 results=rs,
                 restitution=select_fit(v, er, fit.max_degree, fit.min_residual_dof),
                 duration=select_fit(v, dur, max_dur, fit.min_residual_dof),
                 ratio=select_fit(v, ratio, 0, fit.min_residual_dof),
-                speed_range_mps=valid_range(v, fit.min_valid_span_mps),
+                speed_range_mps=speed_range,
             )
         )
     if not out:
@@ -127,6 +132,7 @@ def impact_model(c: Configuration, campaign: Campaign, fit: FitParams) -> Impact
         tested_speed_mps=float(c.column("speed_mps").mean()),
         n_trials=len(c.results),
         impulse_ns=float(imp.mean()),
+        range_margin_mps=fit.range_margin_mps,
         provenance=Provenance(
             source=str(campaign.path),
             date=campaign.manifest.date,
@@ -180,7 +186,10 @@ def profile_toml(profile: AirframeProfile, source: Path | str) -> str:
     body = tomli_w.dumps(_rounded(profile.model_dump(mode="json", exclude_none=True)))  # type: ignore[arg-type]
     text = (
         f"# Airframe profile built by `fleetsafe profile build` from {source}\n"
-        "# SI units; polynomials p(v) = sum(coeffs[i] * v**i), v in m/s.\n\n" + body
+        "# SI units; polynomials p(v) = sum(coeffs[i] * v**i), v in m/s.\n"
+        "# Each fit's valid_speed_mps is the range of the trials that made it,\n"
+        "# [min v_i, max v_i], widened by range_margin_mps on each side; outside it the\n"
+        "# policy's extrapolation rule applies.\n\n" + body
     )
     AirframeProfile.model_validate(tomllib.loads(text))  # what we write must load
     return text

@@ -31,6 +31,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b.add_argument("--duration-model", choices=("constant", "poly"), default="constant")
     b.add_argument("--max-degree", type=int, default=2, help="highest E_r(v) order tried")
     b.add_argument(
+        "--range-margin-mps",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="widen each fit's valid range beyond the trials' [min v_i, max v_i] by M m/s "
+        "(default 0: trusted only where trials were run)",
+    )
+    b.add_argument(
         "--skip-bad",
         action="store_true",
         help="report and skip trials that fail, instead of stopping",
@@ -60,6 +68,7 @@ def _build(args: argparse.Namespace) -> int:
         confidence=args.confidence,
         duration_model=args.duration_model,
         max_degree=args.max_degree,
+        range_margin_mps=args.range_margin_mps,
     )
     campaign = process_campaign(args.manifest, skip_bad=args.skip_bad)
     for err in campaign.skipped:

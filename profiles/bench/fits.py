@@ -120,11 +120,16 @@ def select_fit(x: np.ndarray, y: np.ndarray, max_degree: int, min_residual_dof: 
     )
 
 
-def valid_range(x: np.ndarray, min_span: float) -> tuple[float, float]:
-    lo, hi = float(x.min()), float(x.max())
-    if hi - lo < min_span:
-        mid = 0.5 * (lo + hi)
-        lo, hi = mid - 0.5 * min_span, mid + 0.5 * min_span
+def valid_range(x: np.ndarray, margin: float) -> tuple[float, float]:
+    """The trials' speed range [min, max], widened by `margin` on each side, never below 0.
+    A fit is trusted only where trials were run; with all trials at one speed the range is a
+    point, and only a stated margin can make it an interval."""
+    lo, hi = float(x.min()) - margin, float(x.max()) + margin
+    if not hi > lo:
+        raise FitError(
+            f"every trial is at {float(x.min()):.4f} m/s: a fit's valid range needs trials at "
+            "two speeds, or a stated margin (--range-margin-mps)"
+        )
     return max(lo, 0.0), hi
 
 

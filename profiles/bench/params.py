@@ -96,6 +96,8 @@ class FitParams(_Frozen):
         default=False,
         description="store the upper E_r bound and the lower Δt bound instead of the means",
     )
-    min_valid_span_mps: Pos = Field(
-        default=0.1, description="a fit's valid speed range is widened to at least this span"
+    range_margin_mps: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
+        default=0.0,
+        description="a fit's valid speed range is the trials' [min v_i, max v_i] widened by "
+        "this much on each side (stored in the profile as range_margin_mps)",
     )

@@ -54,9 +54,12 @@ def test_conservative_polynomial_is_on_the_safe_side_of_the_bound() -> None:
     assert np.all(up(grid) > f.predict(grid)) and np.all(lo(grid) < f.predict(grid))
 
 
-def test_valid_range_widens_to_min_span() -> None:
-    assert valid_range(np.array([3.30, 3.32]), 0.1) == pytest.approx((3.26, 3.36))
-    assert valid_range(np.array([3.0, 3.5]), 0.1) == (3.0, 3.5)
+def test_valid_range_is_the_trials_range_widened_only_by_the_margin() -> None:
+    assert valid_range(np.array([3.32, 3.30, 3.31]), 0.0) == (3.30, 3.32)
+    assert valid_range(np.array([3.30, 3.32]), 0.05) == pytest.approx((3.25, 3.37))
+    assert valid_range(np.array([0.02, 0.5]), 0.05) == pytest.approx((0.0, 0.55))  # never < 0
+    with pytest.raises(FitError, match=r"every trial is at 3\.3000 m/s.*--range-margin-mps"):
+        valid_range(np.array([3.3, 3.3]), 0.0)
 
 
 def test_single_trial_builds_but_cannot_be_conservative(tmp_path) -> None:
@@ -65,9 +68,14 @@ def test_single_trial_builds_but_cannot_be_conservative(tmp_path) -> None:
     from tests.bench.campaigns import make_synthetic
 
     syn = make_synthetic(tmp_path / "one", ["flywoo-0"], trials=1, seed=1)
-    prof, _ = build_profile(syn.campaign)
-    lo, hi = prof.impact_models[0].restitution.valid_speed_mps
-    assert hi - lo == pytest.approx(0.1)  # widened to min_valid_span_mps around the one speed
+    # One trial is one speed: no range without a stated margin.
+    with pytest.raises(FitError, match=r"flywoo-flylens-0°: every trial is at .*margin"):
+        build_profile(syn.campaign)
+    prof, _ = build_profile(syn.campaign, FitParams(range_margin_mps=0.05))
+    model = prof.impact_models[0]
+    lo, hi = model.restitution.valid_speed_mps
+    v = syn.campaign.results[0].speed_mps
+    assert (lo, hi) == pytest.approx((v - 0.05, v + 0.05)) and model.range_margin_mps == 0.05
     assert prof.impact_models[0].n_trials == 1 and prof.impact_models[0].f_max_sd_n == 0.0
     with pytest.raises(FitError, match=r"flywoo-flylens-0°: conservative bounds: .*n = 1"):
-        build_profile(syn.campaign, FitParams(conservative=True))
+        build_profile(syn.campaign, FitParams(conservative=True, range_margin_mps=0.05))

@@ -49,7 +49,7 @@ def test_caps_paper_example_subprocess() -> None:
     cols = _region_line(card, "chest")
     assert cols[:3] == [">", "chest", "140.0"]
     assert cols[3] == "8.00" and "N" in cols[4]  # average: never reached below v_max
-    assert cols[6] == "3.70" and "|" in cols[7]  # peak: the E_r fit's end
+    assert cols[6] == "2.81" and "E" in cols[7]  # peak: elastic, below the trials' speeds
     assert cols[9] == "1.71"  # ISO transient model, by hand 1.70977
     assert cols[-1] == "bench"  # the paper's policy uses the bench model
 

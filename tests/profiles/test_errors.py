@@ -43,14 +43,12 @@ def test_negative_mass(tmp_path: Path) -> None:
 
 
 def test_restitution_at_or_above_one_inside_the_valid_range(tmp_path: Path) -> None:
-    # E_r(v) = 1.05 - (v - 3.2)²: 0.69 and 0.80 at the range ends, 1.05 at 3.2 m/s inside it
-    path = _write(
-        tmp_path, "e.toml", CARBON,
-        "coeffs = [-4.51789, 2.952468, -0.4666896]", "coeffs = [-9.19, 6.4, -1.0]",
-    )  # fmt: skip
+    # E_r(v) = 1.05 - (v - 3.24)²: below 1 at the range ends 3.209 and 3.277 m/s, 1.05 at
+    # 3.24 m/s inside it
+    path = _write(tmp_path, "e.toml", CARBON, "coeffs = [0.146]", "coeffs = [-9.4476, 6.48, -1.0]")
     err = _error(load_airframe, path)
     assert err.field == "impact_models[0].restitution.coeffs"
-    assert "[0, 1)" in err.reason and "3.200 m/s" in err.reason
+    assert "[0, 1)" in err.reason and "3.240 m/s" in err.reason
 
 
 def test_constant_restitution_of_one(tmp_path: Path) -> None:
@@ -68,11 +66,11 @@ def test_zero_contact_duration(tmp_path: Path) -> None:
 
 
 def test_contact_duration_negative_inside_range(tmp_path: Path) -> None:
-    # Δt(v) = 0.1 - 0.03 v: positive at 2.6 m/s, negative at 3.7 m/s
-    path = _write(tmp_path, "dt2.toml", CARBON, "coeffs = [0.036]", "coeffs = [0.1, -0.03]")
+    # Δt(v) = 0.97 - 0.3 v: positive at 3.209 m/s, negative at 3.277 m/s
+    path = _write(tmp_path, "dt2.toml", CARBON, "coeffs = [0.036]", "coeffs = [0.97, -0.3]")
     err = _error(load_airframe, path)
     assert err.field == "impact_models[0].contact_duration_s.coeffs"
-    assert "3.700 m/s" in err.reason
+    assert "3.277 m/s" in err.reason
 
 
 def test_unknown_field(tmp_path: Path) -> None:
@@ -98,8 +96,8 @@ def test_bad_toml_names_the_line(tmp_path: Path) -> None:
 
 
 def test_reversed_valid_range(tmp_path: Path) -> None:
-    path = _write(tmp_path, "rev.toml", CARBON, "valid_speed_mps = [2.9, 4.0]",
-                  "valid_speed_mps = [4.0, 2.9]")  # fmt: skip
+    path = _write(tmp_path, "rev.toml", CARBON, "valid_speed_mps = [2.874, 2.987]",
+                  "valid_speed_mps = [2.987, 2.874]")  # fmt: skip
     err = _error(load_airframe, path)
     assert err.field == "impact_models[1].restitution.valid_speed_mps"
     assert "low < high" in err.reason

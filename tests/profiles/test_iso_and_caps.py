@@ -44,16 +44,18 @@ def test_paper_example_caps() -> None:
     model0 = airframe.impact_models[0]
     f_star = force_limit_n(chest, policy)
     assert f_star == 140.0
-    # Average metric: inside the fit F_avg stays below ~32 N; beyond it the elastic bound
-    # F = 2 m v / Δt = 15 v N reaches 140 N only at 9.33 m/s > v_max: never reached.
+    # Average metric: inside the trials' range F_avg = 0.27·v·(1 + sqrt(0.146))/0.036 stays
+    # near 33 N; beyond it the elastic bound F = 2 m v / Δt = 15 v N reaches 140 N only at
+    # 9.33 m/s > v_max: never reached.
     avg = bench_force_cap(model0, airframe, policy, f_star)
     assert avg.bound == "never_reached" and avg.speed_mps == airframe.max_speed_mps
     assert avg.extrapolated
-    # Peak metric: F_peak(3.7) = 3.323 · 0.27 · 3.7 · (1 + 0.1314) / 0.036 = 104.4 N < 140 N,
-    # just past the fit F_peak = 3.323 · 15 · 3.7 = 184 N: the cap is the fit's end, 3.70.
+    # Peak metric: below the trials' range (3.209-3.277 m/s) the elastic rule gives
+    # F_peak = 3.323 · 2 · 0.27 · v / 0.036 = 49.85 v N, which is 140 N at 2.8087 m/s.
     peak_policy = policy.model_copy(update={"force_metric": ForceMetric.PEAK})
     peak = bench_force_cap(model0, airframe, peak_policy, f_star)
-    assert peak.speed_mps == pytest.approx(3.7) and peak.at_fit_edge and not peak.extrapolated
+    assert peak.speed_mps == pytest.approx(140 * 0.036 / (2 * 0.27 * 3.323), abs=1e-6)
+    assert peak.extrapolated and not peak.at_fit_edge
     iso = iso_force_cap(airframe, chest, f_star)
     assert iso.model_kind == ImpactModelKind.ISO and iso.speed_mps == pytest.approx(1.70977, 1e-5)
     minimum = force_cap(model0, airframe, chest, peak_policy.model_copy(

@@ -109,16 +109,23 @@ def test_row_derivations(key: tuple[str, float]) -> None:
     assert model.restitution(model.tested_speed_mps) == pytest.approx(ec_r, abs=0.005)
 
 
-def test_carbon_fit_is_the_papers_km_h_percent_quadratic() -> None:
+def test_carbon_0_ships_the_rows_constant_not_the_papers_quadratic() -> None:
+    """One tested speed cannot justify a quadratic (issue 14): the row's EC_r is shipped. The
+    paper's printed fit, read as E_r in percent of Vi in km/h, agrees with it within 0.5
+    points inside the trials' range, and falls far below it outside (e = 0.06 at 2.6 m/s)."""
     _, model = _model("cognifly-carbon", 0.0)
-    for v in (2.6, 3.0, 3.243, 3.5, 3.7):
+    assert model.restitution.coeffs == (0.146,)
+    assert model.contact_duration_s.coeffs == (0.036,)
+
+    def paper_er(v: float) -> float:
         kmh = 3.6 * v
-        paper_percent = -3.601 * kmh**2 + 82.013 * kmh - 451.789
-        assert model.restitution(v) * 100.0 == pytest.approx(paper_percent, abs=1e-6)
-    # 11.67 km/h, the tested speed, gives ≈ 14.9 % (table: 14.6 %)
-    assert model.restitution(3.243) == pytest.approx(0.149, abs=0.001)
+        return (-3.601 * kmh**2 + 82.013 * kmh - 451.789) / 100.0
+
     lo, hi = model.restitution.valid_speed_mps
-    assert lo > 2.593 and hi < 3.734  # inside the fit's roots, where E_r >= 0
+    for v in (lo, model.tested_speed_mps, hi):
+        assert paper_er(v) == pytest.approx(model.restitution(v), abs=0.005)
+    assert paper_er(3.243) == pytest.approx(0.149, abs=0.001)  # 11.67 km/h: 14.9 % vs 14.6 %
+    assert math.sqrt(paper_er(2.6)) < 0.07 < 0.38 < math.sqrt(0.146)
 
 
 def test_average_force_reproduces_j_over_dt_at_the_tested_speed() -> None:
