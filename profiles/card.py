@@ -86,7 +86,7 @@ def region_rows(
     for region in regions.regions:
         f_star = force_limit_n(region, policy)
         bench = bench_force_cap(model, airframe, policy, f_star)
-        iso = iso_force_cap(airframe, region, f_star)
+        iso = iso_force_cap(airframe, region, f_star, policy.contact)
         if policy.impact_model == ImpactModelKind.BENCH:
             binding = bench
         elif policy.impact_model == ImpactModelKind.ISO:
@@ -125,9 +125,13 @@ def _header(af: Loaded[AirframeProfile], pol: Loaded[Policy], reg: Loaded[BodyRe
             f"            m = {a.mass_kg:.3f} kg, v_max = {a.max_speed_mps:.2f} m/s, "
             f"a = {a.max_decel_mps2:.1f} m/s², radius = {a.radius_m:.2f} m",
             f"            {af.source}  sha256 {af.sha256[:16]}",
-            f"  policy    {p.id}: force metric {p.force_metric.value}, transient contact "
+            f"  policy    {p.id}: force metric {p.force_metric.value}, contact {p.contact}, "
+            "transient multiplier "
             f"{'on' if p.transient_contact else 'off'}, safety factor {p.safety_factor:.2f}, "
             f"impact model {p.impact_model.value}, extrapolation {p.extrapolation}",
+            f"            contact {p.contact}: ISO model effective mass "
+            + ("m_R (pinned: no recoil)" if p.contact == "clamped" else "μ = (1/m_H + 1/m_R)^-1")
+            + "; bench model as measured (a rigid wall: clamped)",
             f"            region: {sel_text}",
             f"            T_q = {p.response_latency_s:.3f} s, C = {p.margin_m:.2f} m, "
             f"v_h = {p.human_speed_mps:.2f} m/s",
@@ -146,7 +150,7 @@ def _force_section(model: ImpactModel, rows: list[RegionRow], policy: Policy) ->
     fixed = _fixed_region(policy)
     lines = [
         f"Force-limited speed (m/s), impact model tilt {model.tilt_deg:g}° "
-        f"(E_r fit {r_lo:.2f}-{r_hi:.2f} m/s, Δt fit {d_lo:.2f}-{d_hi:.2f} m/s, "
+        f"(E_r fit {r_lo:.3f}-{r_hi:.3f} m/s, Δt fit {d_lo:.3f}-{d_hi:.3f} m/s, "
         f"tested at {model.tested_speed_mps:.2f} m/s, peak/avg {model.peak_to_average_ratio:.3f})",
         f"   {'region':<15} {'F* (N)':>6}  {'bench ' + metric:<18}{'(bench ' + other + ')':<18}"
         f"{'iso':<13}{'min':>6}  binding",

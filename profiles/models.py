@@ -239,11 +239,22 @@ class AltitudeBands(Frozen):
 
 RegionSelection = Annotated[FixedRegion | AltitudeBands, Field(discriminator="mode")]
 
+# How the struck body part is held (ISO/TS 15066 Annex A). "free": it can recoil, and the
+# energy goes into the reduced mass μ = (1/m_H + 1/m_R)^-1 (transient contact). "clamped": it
+# is pinned (against a wall, racking) and cannot recoil, so the drone's whole kinetic energy
+# goes into it: the effective mass is m_R alone (quasi-static contact).
+Contact = Literal["free", "clamped"]
+CLAMPED_TRANSIENT = (
+    "transient_contact: the transient multiplier is for free contact; a clamped body part "
+    'gets the quasi-static limits (set transient_contact = false, or contact = "free")'
+)
+
 
 class PolicyOverrides(Frozen):
     """The subset of a policy a zone may change."""
 
     force_metric: ForceMetric | None = None
+    contact: Contact | None = None
     transient_contact: bool | None = None
     safety_factor: Annotated[float, Field(ge=1.0, le=10.0)] | None = None
     impact_model: ImpactModelKind | None = None
@@ -271,6 +282,11 @@ class Zone(Frozen):
 class Policy(Frozen):
     id: str = Field(pattern=r"^[a-z0-9][a-z0-9_\-]*$")
     force_metric: ForceMetric = ForceMetric.PEAK
+    contact: Contact = Field(
+        default="clamped",
+        description="'free' (the body part recoils: μ in the ISO model) or 'clamped' (pinned: "
+        "m_R alone); the bench model, measured against a rigid wall, applies to both",
+    )
     transient_contact: bool = False
     safety_factor: Annotated[float, Field(ge=1.0, le=10.0)] = 1.0
     impact_model: ImpactModelKind = ImpactModelKind.MIN
@@ -286,10 +302,22 @@ class Policy(Frozen):
     zones: tuple[Zone, ...] = ()
 
     @model_validator(mode="after")
-    def _unique_zones(self) -> Policy:
+    def _consistent(self) -> Policy:
         ids = [z.id for z in self.zones]
         if len(set(ids)) != len(ids):
             raise ValueError(f"zones: ids must be unique, got {ids}")
+        if self.contact == "clamped" and self.transient_contact:
+            raise ValueError(CLAMPED_TRANSIENT)
+        for i, z in enumerate(self.zones):
+            if z.overrides is None:
+                continue
+            o = z.overrides
+            contact = o.contact if o.contact is not None else self.contact
+            transient = (
+                o.transient_contact if o.transient_contact is not None else (self.transient_contact)
+            )
+            if contact == "clamped" and transient:
+                raise ValueError(f"zones[{i}].overrides.{CLAMPED_TRANSIENT}")
         return self
 
     def with_overrides(self, o: PolicyOverrides) -> Policy:

@@ -2,7 +2,14 @@
 
 Bench model (paper, eq. Favg):   F_avg(v) = m v (1 + e(v)) / Δt(v),   e(v) = sqrt(E_r(v))
 Peak force:                      F_peak(v) = ratio * F_avg(v)   (ratio measured on the bench)
-ISO/TS 15066 Annex A (transient): v_max = F / sqrt(μ k),  μ = (1/m_H + 1/m_R)^-1, k in N/m
+ISO/TS 15066 Annex A:            v_max = F / sqrt(m_eff k), k in N/m, where m_eff is
+    free contact (the body part recoils):     μ = (1/m_H + 1/m_R)^-1 (Annex A's reduced mass)
+    clamped contact (pinned, cannot recoil):  m_R, the drone's own mass: all of ½ m_R v² goes
+                                              into the body part's deformation F²/(2k)
+
+The bench model is measured against a rigid, immovable wall: a clamped contact. It applies
+unchanged to both contact types (for free contact it is an upper bound: a recoiling body part
+takes less of the momentum).
 
 A force cap is the largest speed at which the predicted contact force stays within the
 region's limit: the smallest root of F(v) - F* on [0, v_max] (paper, eq. force-root). It is
@@ -27,6 +34,7 @@ from profiles.models import (
     AirframeProfile,
     BodyRegion,
     BodyRegionTable,
+    Contact,
     ForceMetric,
     ImpactModel,
     ImpactModelKind,
@@ -82,11 +90,28 @@ def reduced_mass_kg(body_mass_kg: float, robot_mass_kg: float) -> float:
     return 1.0 / (1.0 / body_mass_kg + 1.0 / robot_mass_kg)
 
 
-def iso_transient_speed_mps(force_n: float, robot_mass_kg: float, region: BodyRegion) -> float:
-    """ISO/TS 15066 Annex A: the speed whose energy F²/(2k) equals ½ μ v²."""
-    mu = reduced_mass_kg(region.effective_mass_kg, robot_mass_kg)
+def iso_effective_mass_kg(region: BodyRegion, robot_mass_kg: float, contact: Contact) -> float:
+    """The mass whose kinetic energy the body part absorbs: μ when free, m_R when clamped."""
+    if contact == "clamped":
+        return robot_mass_kg
+    return reduced_mass_kg(region.effective_mass_kg, robot_mass_kg)
+
+
+def iso_transient_speed_mps(
+    force_n: float, robot_mass_kg: float, region: BodyRegion, contact: Contact
+) -> float:
+    """ISO/TS 15066 Annex A: the speed whose energy ½ m_eff v² equals F²/(2k)."""
+    m_eff = iso_effective_mass_kg(region, robot_mass_kg, contact)
     k_n_per_m = region.spring_constant_n_per_mm * 1000.0
-    return force_n / math.sqrt(mu * k_n_per_m)
+    return force_n / math.sqrt(m_eff * k_n_per_m)
+
+
+def iso_contact_force_n(
+    speed_mps: float, robot_mass_kg: float, region: BodyRegion, contact: Contact
+) -> float:
+    """The inverse: the peak force F = v sqrt(m_eff k) of a contact at `speed_mps`."""
+    m_eff = iso_effective_mass_kg(region, robot_mass_kg, contact)
+    return speed_mps * math.sqrt(m_eff * region.spring_constant_n_per_mm * 1000.0)
 
 
 def force_limit_n(region: BodyRegion, policy: Policy) -> float:
@@ -156,9 +181,11 @@ def bench_force_cap(
     return ForceCap(v, force_limit, kind, "root", non_monotonic, _outside_fits(model, v), at_edge)
 
 
-def iso_force_cap(airframe: AirframeProfile, region: BodyRegion, force_limit: float) -> ForceCap:
-    """The ISO/TS 15066 transient-contact cap, clipped to the airframe's max speed."""
-    v_iso = iso_transient_speed_mps(force_limit, airframe.mass_kg, region)
+def iso_force_cap(
+    airframe: AirframeProfile, region: BodyRegion, force_limit: float, contact: Contact
+) -> ForceCap:
+    """The ISO/TS 15066 Annex A cap for the contact type, clipped to the airframe's max speed."""
+    v_iso = iso_transient_speed_mps(force_limit, airframe.mass_kg, region, contact)
     reached = v_iso < airframe.max_speed_mps
     return ForceCap(
         min(v_iso, airframe.max_speed_mps),
@@ -175,11 +202,11 @@ def force_cap(
 ) -> ForceCap:
     f_star = force_limit_n(region, policy)
     if policy.impact_model == ImpactModelKind.ISO:
-        return iso_force_cap(airframe, region, f_star)
+        return iso_force_cap(airframe, region, f_star, policy.contact)
     bench = bench_force_cap(model, airframe, policy, f_star)
     if policy.impact_model == ImpactModelKind.BENCH:
         return bench
-    iso = iso_force_cap(airframe, region, f_star)
+    iso = iso_force_cap(airframe, region, f_star, policy.contact)
     return bench if bench.speed_mps <= iso.speed_mps else iso
 
 

@@ -61,7 +61,7 @@ def test_caps_defaults_and_speed_table() -> None:
     assert "Predicted force against speed, tilt 45°" in out.stdout
     # default policy: min of bench peak and iso; the face is the tightest region
     cols = _region_line(out.stdout, "face")
-    assert cols[-1] == "iso" and cols[-2] == "0.47"
+    assert cols[-1] == "iso" and cols[-2] == "0.46"  # clamped: 65 / sqrt(0.27 · 75 000)
 
 
 def test_caps_bad_profile_path_names_the_file(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from profiles.loading import list_airframes, load_airframe, load_body_regions, l
 from profiles.models import (
     AirframeProfile,
     BodyRegion,
+    Contact,
     ForceMetric,
     ImpactModelKind,
     Policy,
@@ -43,6 +44,7 @@ cases = st.fixed_dictionaries(
         "kind": st.sampled_from(list(ImpactModelKind)),
         "extrapolation": st.sampled_from(["elastic", "hold"]),
         "transient": st.booleans(),
+        "contact": st.sampled_from(["free", "clamped"]),
     }
 )
 
@@ -56,6 +58,8 @@ def _resolve(case: dict):
             "impact_model": case["kind"],
             "extrapolation": case["extrapolation"],
             "transient_contact": case["transient"],
+            # the transient multiplier is for free contact only (Policy refuses clamped + x2)
+            "contact": "free" if case["transient"] else case["contact"],
         }
     )
     return airframe, model, policy
@@ -103,23 +107,28 @@ masses = st.floats(0.01, 25.0)
     region=st.sampled_from(REGIONS),
     m=st.tuples(masses, masses),
     f=st.tuples(st.floats(1.0, 1000.0), st.floats(1.0, 1000.0)),
+    contact=st.sampled_from(["free", "clamped"]),
 )
 def test_iso_cap_monotone_in_mass_and_force(
-    region: BodyRegion, m: tuple[float, float], f: tuple[float, float]
+    region: BodyRegion, m: tuple[float, float], f: tuple[float, float], contact: Contact
 ) -> None:
     light, heavy = sorted(m)
     weak, strong = sorted(f)
-    assert iso_transient_speed_mps(weak, heavy, region) <= iso_transient_speed_mps(
-        weak, light, region
+    assert iso_transient_speed_mps(weak, heavy, region, contact) <= iso_transient_speed_mps(
+        weak, light, region, contact
     ) * (1 + 1e-12)
-    assert iso_transient_speed_mps(weak, light, region) <= iso_transient_speed_mps(
-        strong, light, region
+    assert iso_transient_speed_mps(weak, light, region, contact) <= iso_transient_speed_mps(
+        strong, light, region, contact
     ) * (1 + 1e-12)
-    # and the energy balance it encodes: ½ μ v² = F² / (2k)
-    v = iso_transient_speed_mps(weak, light, region)
+    # and the energy balance it encodes: ½ m_eff v² = F² / (2k), m_eff = μ free, m_R clamped
+    v = iso_transient_speed_mps(weak, light, region, contact)
     mu = 1.0 / (1.0 / region.effective_mass_kg + 1.0 / light)
+    m_eff = light if contact == "clamped" else mu
     k = region.spring_constant_n_per_mm * 1000.0
-    assert math.isclose(mu * v * v, weak * weak / k, rel_tol=1e-9)
+    assert math.isclose(m_eff * v * v, weak * weak / k, rel_tol=1e-9)
+    # a pinned body part never allows more speed than a free one
+    free = iso_transient_speed_mps(weak, light, region, "free")
+    assert iso_transient_speed_mps(weak, light, region, "clamped") <= free
 
 
 @given(
@@ -129,9 +138,9 @@ def test_iso_cap_monotone_in_mass_and_force(
 def test_iso_cap_falls_as_the_body_stiffens(region: BodyRegion, k: tuple[float, float]) -> None:
     soft, stiff = sorted(k)
     v_soft = iso_transient_speed_mps(100.0, 0.3, region.model_copy(
-        update={"spring_constant_n_per_mm": soft}))  # fmt: skip
+        update={"spring_constant_n_per_mm": soft}), "free")  # fmt: skip
     v_stiff = iso_transient_speed_mps(100.0, 0.3, region.model_copy(
-        update={"spring_constant_n_per_mm": stiff}))  # fmt: skip
+        update={"spring_constant_n_per_mm": stiff}), "free")  # fmt: skip
     assert v_stiff <= v_soft * (1 + 1e-12)
 
 
