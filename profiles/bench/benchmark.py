@@ -6,7 +6,9 @@ temporary directory, then times, best of `--repeat` rounds:
 - process: Stages 2–4 on loaded trials (`process_trial`);
 - build:   `process_campaign` + `build_profile`, manifest to profile.
 It also prints, per configuration, the worst error of the recovered values against the
-synthesizer's truth. Figures only: nothing here asserts a speed.
+synthesizer's truth, and the mean signed error (the bias) of EC_r and e. `--spread 0` puts
+every trial at the row's means (only the sensor noise varies). Figures only: nothing here
+asserts a speed.
 """
 
 from __future__ import annotations
@@ -36,7 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper row, repeatable (default: all five)",
     )
     parser.add_argument("--repeat", type=int, default=3, help="timed rounds; best is reported")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="synthesis seed")
+    parser.add_argument(
+        "--spread",
+        type=float,
+        default=1.0,
+        help="scale of the table's SDs in the trials' draws (0: every trial at the row's means)",
+    )
 
 
 def _best(fn: Callable[[], object], repeat: int) -> float:
@@ -49,19 +57,25 @@ def _best(fn: Callable[[], object], repeat: int) -> float:
 
 
 def recovery_errors(results: tuple[TrialResult, ...], truth: dict[str, dict]) -> dict[str, float]:
-    """Worst error per quantity: relative for v_i, F_max, J; ms for Δt; points for EC_r."""
-    worst = {"v_i %": 0.0, "F_max %": 0.0, "J %": 0.0, "Δt ms": 0.0, "EC_r pp": 0.0}
+    """Worst |error| per quantity (relative for v_i, F_max, J and e; ms for Δt; points for
+    EC_r), and the mean signed error of EC_r and e over the trials."""
+    worst = {"v_i %": 0.0, "F_max %": 0.0, "J %": 0.0, "Δt ms": 0.0, "EC_r pp": 0.0, "e %": 0.0}
+    bias_ecr, bias_e = [], []
     for r in results:
         t = truth[r.trial_id]
         errs = {
-            "v_i %": 100 * abs(r.speed_mps / t["speed_mps"] - 1),
-            "F_max %": 100 * abs(r.f_max_n / t["f_max_n"] - 1),
-            "J %": 100 * abs(r.impulse_ns / t["impulse_ns"] - 1),
-            "Δt ms": 1e3 * abs(r.duration_s - t["duration_s"]),
-            "EC_r pp": 100 * abs(r.ec_r - t["ec_r"]),
+            "v_i %": 100 * (r.speed_mps / t["speed_mps"] - 1),
+            "F_max %": 100 * (r.f_max_n / t["f_max_n"] - 1),
+            "J %": 100 * (r.impulse_ns / t["impulse_ns"] - 1),
+            "Δt ms": 1e3 * (r.duration_s - t["duration_s"]),
+            "EC_r pp": 100 * (r.ec_r - t["ec_r"]),
+            "e %": 100 * (r.restitution / t["restitution"] - 1),
         }
-        worst = {k: max(worst[k], v) for k, v in errs.items()}
-    return worst
+        bias_ecr.append(errs["EC_r pp"])
+        bias_e.append(errs["e %"])
+        worst = {k: max(worst[k], abs(v)) for k, v in errs.items()}
+    n = max(len(results), 1)
+    return {**worst, "EC_r bias": sum(bias_ecr) / n, "e bias %": sum(bias_e) / n}
 
 
 def time_campaign(path: Path, params: PipelineParams, repeat: int) -> tuple[float, float, float]:
@@ -82,7 +96,9 @@ def run(args: argparse.Namespace) -> int:
     rates, errors = [], {}
     with tempfile.TemporaryDirectory() as tmp:
         for key in configs:
-            path = write_campaign(Path(tmp) / key, [key], args.trials, args.seed)
+            path = write_campaign(
+                Path(tmp) / key, [key], args.trials, args.seed, spread=args.spread
+            )
             rates.append(time_campaign(path, params, args.repeat))
             base = path.parent
             with (base / "truth.toml").open("rb") as fh:
@@ -91,15 +107,20 @@ def run(args: argparse.Namespace) -> int:
     n = args.trials * len(configs)
     print(
         f"bench trials: {n} synthetic trials ({args.trials} x {', '.join(configs)}), "
-        f"6250 Hz x 3 load cells + 1000 Hz rangefinder, best of {args.repeat}"
+        f"6250 Hz x 3 load cells + 1000 Hz rangefinder, spread {args.spread:g} SD, "
+        f"best of {args.repeat}"
     )
     names = ("load (CSV + Stage 1)", "process (Stages 2-4)", "manifest -> profile")
     for i, name in enumerate(names):
         total = sum(r[i] for r in rates)
         print(f"  {name:<22} {n / total:8.1f} trials/s   {1e3 * total / n:7.2f} ms/trial")
-    print("recovery, worst |error| per configuration:")
+    print("recovery per configuration: worst |error| per trial, then the mean signed error")
     cols = list(next(iter(errors.values())))
     print("  " + f"{'config':<10}" + "".join(f"{c:>10}" for c in cols))
     for key, e in errors.items():
-        print("  " + f"{key:<10}" + "".join(f"{e[c]:10.2f}" for c in cols))
+        print(
+            "  "
+            + f"{key:<10}"
+            + "".join(f"{e[c]:+10.2f}" if "bias" in c else f"{e[c]:10.2f}" for c in cols)
+        )
     return 0

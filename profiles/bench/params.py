@@ -68,7 +68,11 @@ class PipelineParams(_Frozen):
         default=0.1, description="rangefinder span before contact for v_i"
     )
     rebound_guard_s: NonNeg = Field(default=0.005, description="skip this long after contact end")
-    rebound_window_s: Pos = Field(default=0.1, description="rangefinder span after contact for v_r")
+    rebound_window_s: Pos = Field(
+        default=0.15,
+        description="rangefinder span after contact for v_r (0.15 s at the paper's ~1.4 m/s "
+        "rebounds is ~0.2 m, inside its 300 mm rebound zone)",
+    )
     min_segment_samples: Annotated[int, Field(ge=3)] = 10
 
     @field_validator("median_window")

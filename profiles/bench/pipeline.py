@@ -13,7 +13,14 @@ from profiles.bench.impact import ContactWindow, contact_window, rectified_impul
 from profiles.bench.manifest import Manifest, load_manifest
 from profiles.bench.params import PipelineParams
 from profiles.bench.trial_data import TrialData, load_trial
-from profiles.bench.velocity import KalmanTrack, final_velocity, kalman_track, reject_outliers
+from profiles.bench.velocity import (
+    KalmanTrack,
+    accelerometer_acceleration_mps2,
+    boundary_velocity,
+    kalman_track,
+    rangefinder_acceleration_mps2,
+    reject_outliers,
+)
 
 
 @dataclass(frozen=True)
@@ -29,6 +36,8 @@ class TrialTrace:
     approach: KalmanTrack
     rebound: KalmanTrack  # in reverse time order
     window: ContactWindow
+    approach_accel_mps2: float  # the distance's d'' in each window (friction), the filters' input
+    rebound_accel_mps2: float
 
 
 @dataclass(frozen=True)
@@ -93,17 +102,20 @@ def process_trial(data: TrialData, mass_kg: float, params: PipelineParams) -> Tr
     rej = reject_outliers(dist, p.median_window, p.outlier_sigma, p.min_range_sigma_m)
     valid = ~rej.outlier
     sigma = p.range_sigma_m if p.range_sigma_m is not None else rej.sigma_m
-    a = _segment(
-        tid,
-        "approach",
-        rt,
-        valid,
-        w.start_s - p.approach_window_s,
-        w.start_s,
-        p.min_segment_samples,
-    )
-    approach = kalman_track(rt[a], dist[a], valid[a], p.process_variance, sigma)
-    v_in, v_in_sd = final_velocity(approach)
+    a_span = (w.start_s - p.approach_window_s, w.start_s)
+    a = _segment(tid, "approach", rt, valid, *a_span, p.min_segment_samples)
+    lo = w.end_s + p.rebound_guard_s
+    b_span = (lo, lo + p.rebound_window_s)
+    b = _segment(tid, "rebound", rt, valid, *b_span, p.min_segment_samples)
+    if data.accel_mps2 is not None:
+        contact = (w.start_s, w.end_s)
+        acc_a = accelerometer_acceleration_mps2(ft, data.accel_mps2, contact, a_span)
+        acc_b = accelerometer_acceleration_mps2(ft, data.accel_mps2, contact, b_span)
+    else:
+        acc_a = rangefinder_acceleration_mps2(rt[a], dist[a], valid[a])
+        acc_b = rangefinder_acceleration_mps2(rt[b], dist[b], valid[b])
+    approach = kalman_track(rt[a], dist[a], valid[a], p.process_variance, sigma, acc_a)
+    v_in, v_in_sd = boundary_velocity(approach, w.start_s, acc_a)
     if abs(v_in) <= p.min_impact_speed_mps:
         raise TrialError(
             tid,
@@ -111,11 +123,9 @@ def process_trial(data: TrialData, mass_kg: float, params: PipelineParams) -> Tr
             f"but the pre-impact speed is {abs(v_in):.3f} m/s, not above "
             f"{p.min_impact_speed_mps:g} m/s",
         )
-    lo = w.end_s + p.rebound_guard_s
-    b = _segment(tid, "rebound", rt, valid, lo, lo + p.rebound_window_s, p.min_segment_samples)
     b = b[::-1]  # filter backwards in time: the estimate lands at the contact end
-    rebound = kalman_track(rt[b], dist[b], valid[b], p.process_variance, sigma)
-    v_out, _ = final_velocity(rebound)
+    rebound = kalman_track(rt[b], dist[b], valid[b], p.process_variance, sigma, acc_b)
+    v_out, _ = boundary_velocity(rebound, w.end_s, acc_b)
     # Rebound moves opposite to the approach; a same-sign value is noise around a dead stop.
     rebound_speed = max(0.0, -v_out * float(np.sign(v_in)))
 
@@ -138,7 +148,7 @@ def process_trial(data: TrialData, mass_kg: float, params: PipelineParams) -> Tr
         n_outliers=int(rej.outlier.sum()),
         range_sigma_m=sigma,
         accel_delta_v_mps=dv,
-        trace=TrialTrace(ft, raw, force, rt, dist, rej.outlier, approach, rebound, w),
+        trace=TrialTrace(ft, raw, force, rt, dist, rej.outlier, approach, rebound, w, acc_a, acc_b),
     )
 
 

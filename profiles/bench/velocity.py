@@ -5,17 +5,26 @@
    and is dropped (non-finite samples too). σ = 1.4826 · MAD of the second differences / √6,
    floored at `min_range_sigma_m` and at q/√12 for a sensor of resolution q (the smallest
    step seen); a residual of 1.5 q or less is never an outlier.
-2. A Kalman filter on x = [p, v] with the constant-acceleration (white-acceleration)
-   discrete model F = [[1, dt], [0, 1]], Q = σ_s · g gᵀ with g = [dt²/2, dt] and σ_s = 0.01
-   m²/s⁴ (the paper's "system variance"), R = σ² of the rangefinder. Outliers are skipped
+2. A Kalman filter on x = [p, v] with the constant-acceleration discrete model
+   F = [[1, dt], [0, 1]] and the window's acceleration a as a known input
+   (p += v·dt + a·dt²/2, v += a·dt), Q = σ_s · g gᵀ with g = [dt²/2, dt] and σ_s = 0.01 m²/s⁴
+   (the paper's "system variance"), R = σ² of the rangefinder. Outliers are skipped
    (prediction only).
 
-The pre-impact speed is the filter run forwards over the approach window, ending at the
-contact start; the rebound speed is the same filter run *backwards in time* over the rebound
-window (dt < 0 is valid for this model), ending at the contact end. Neither filter sees the
-impact, so neither lags across it. With the paper's small σ_s the filter is nearly
-constant-velocity and returns about the window's mean velocity (rail friction biases v_i up
-and v_r down by a·T/2); with a larger σ_s each direction tracks the speed at its own end.
+Speeds at the contact boundaries. The pre-impact speed is the filter run forwards over the
+approach window and extrapolated, with a, from its last sample to the contact start; the
+rebound speed is the same filter run *backwards in time* over the rebound window (dt < 0 is
+valid for this model) and extrapolated to the contact end. Neither filter sees the impact.
+Without the acceleration input the paper's small σ_s makes the filter return about the
+window's mean velocity, which rail friction (a few 0.1 m/s²) biases by a·T/2: v_i high, v_r
+low, so e and EC_r read low (the non-conservative side). The window's acceleration is:
+
+- the trolley accelerometer's mean over the window, when one is logged (the paper logs one),
+  oriented by the contact: the distance's second derivative is positive through the impact
+  (d' goes from −v_i to +v_r), so the accelerometer's sign is that of its integral there;
+- otherwise the curvature 2·c₂ of a least-squares quadratic through the window's valid
+  rangefinder samples. That is unbiased too, but noisier (about ±0.5 m/s² over 0.1 s at 2 mm
+  noise, so v at the boundary moves by ±0.03 m/s): log the accelerometer.
 """
 
 from __future__ import annotations
@@ -72,14 +81,42 @@ class KalmanTrack:
     velocity_sd_mps: np.ndarray
 
 
+def accelerometer_acceleration_mps2(
+    time_s: np.ndarray,
+    accel_mps2: np.ndarray,
+    contact: tuple[float, float],
+    window: tuple[float, float],
+) -> float:
+    """Mean accelerometer reading over `window`, as the distance's second derivative."""
+    inside = (time_s >= contact[0]) & (time_s <= contact[1])
+    orientation = float(np.sign(np.trapezoid(accel_mps2[inside], time_s[inside])))
+    sel = (time_s >= window[0]) & (time_s < window[1])
+    if not sel.any() or orientation == 0.0:
+        return 0.0
+    return orientation * float(accel_mps2[sel].mean())
+
+
+def rangefinder_acceleration_mps2(
+    time_s: np.ndarray, distance_m: np.ndarray, valid: np.ndarray
+) -> float:
+    """Curvature of a least-squares quadratic through the valid samples: d'' = 2·c₂."""
+    t, d = time_s[valid], distance_m[valid]
+    if t.size < 4:
+        return 0.0
+    c2 = np.polynomial.polynomial.polyfit(t - t.mean(), d, 2)[2]
+    return 2.0 * float(c2)
+
+
 def kalman_track(
     time_s: np.ndarray,
     distance_m: np.ndarray,
     valid: np.ndarray,
     process_variance: float,
     meas_sigma_m: float,
+    accel_mps2: float = 0.0,
 ) -> KalmanTrack:
-    """Filter the samples in the order given (reverse the arrays to filter backwards)."""
+    """Filter the samples in the order given (reverse the arrays to filter backwards), with a
+    constant acceleration `accel_mps2` (of the distance, m/s²) as the model's known input."""
     idx = np.flatnonzero(valid)
     if idx.size < 3:
         raise ValueError("fewer than 3 valid rangefinder samples")
@@ -89,6 +126,7 @@ def kalman_track(
     k0 = idx[: min(10, idx.size)]
     slope, icpt = np.polyfit(time_s[k0] - time_s[k0[0]], distance_m[k0], 1)
     p, v = float(icpt), float(slope)
+    a = accel_mps2
     p00, p01, p11 = r, 0.0, 100.0
     t_prev = float(time_s[k0[0]])
     n = time_s.size
@@ -98,8 +136,8 @@ def kalman_track(
         dt = ts[k] - t_prev
         t_prev = ts[k]
         # predict
-        p = p + v * dt
         g0, g1 = 0.5 * dt * dt, dt
+        p, v = p + v * dt + a * g0, v + a * dt
         p00, p01, p11 = (
             p00 + 2.0 * dt * p01 + dt * dt * p11 + q * g0 * g0,
             p01 + dt * p11 + q * g0 * g1,
@@ -115,7 +153,12 @@ def kalman_track(
     return KalmanTrack(time_s.copy(), out_p, out_v, out_sd)
 
 
-def final_velocity(track: KalmanTrack) -> tuple[float, float]:
-    """(velocity, its sd) of the track's last state. Predicting it to the contact instant
-    leaves v unchanged under this model (the sd grows only by the tiny process noise)."""
-    return float(track.velocity_mps[-1]), float(track.velocity_sd_mps[-1])
+def boundary_velocity(
+    track: KalmanTrack, boundary_s: float, accel_mps2: float
+) -> tuple[float, float]:
+    """(velocity, its sd) of the track's last state, extrapolated with the window's constant
+    acceleration to `boundary_s` (the contact start or end)."""
+    v_last = float(track.velocity_mps[-1])
+    return v_last + accel_mps2 * (boundary_s - float(track.time_s[-1])), float(
+        track.velocity_sd_mps[-1]
+    )

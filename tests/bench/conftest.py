@@ -12,3 +12,10 @@ from tests.bench.campaigns import Synthetic, make_synthetic
 def paper_campaigns(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Synthetic]:
     root = tmp_path_factory.mktemp("paper_rows")
     return {key: make_synthetic(root / key, [key]) for key in ROWS}
+
+
+@pytest.fixture(scope="session")
+def means_campaigns(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Synthetic]:
+    """Eight trials per row, every one at the row's means (spread 0): only sensor noise."""
+    root = tmp_path_factory.mktemp("paper_means")
+    return {key: make_synthetic(root / key, [key], trials=8, spread=0.0) for key in ROWS}

@@ -97,13 +97,16 @@ def _shift_range_trigger(m: Path, shift_s: float) -> None:
 
 def test_misaligned_trigger_is_caught_or_visible(campaign: Path) -> None:
     """Alignment matters: 60 ms off, the approach window lands in the contact and the trial
-    is refused (speed under 2.5 m/s), or the rebound window does and EC_r collapses."""
+    is refused (speed under 2.5 m/s), or the rebound window (0.15 s) does and EC_r falls
+    well below the aligned trials'."""
     m = campaign / "manifest.toml"
+    aligned = [r.ec_r for r in process_campaign(m).results]
     _shift_range_trigger(m, +0.06)
     with pytest.raises(TrialError, match=r"trial 'bamboo-0-01': impact rejected"):
         process_campaign(m)
     _shift_range_trigger(m, -0.12)
-    assert all(r.ec_r < 0.05 for r in process_campaign(m).results)
+    shifted = [r.ec_r for r in process_campaign(m).results]
+    assert all(s < 0.75 * a for s, a in zip(shifted, aligned, strict=True)), (shifted, aligned)
 
 
 def test_manifest_pipeline_table_overrides_thresholds(campaign: Path) -> None:

@@ -8,7 +8,12 @@ import pytest
 from profiles.bench.errors import TrialError
 from profiles.bench.force import lowpass
 from profiles.bench.impact import contact_window, rectified_impulse_ns
-from profiles.bench.velocity import final_velocity, kalman_track
+from profiles.bench.velocity import (
+    accelerometer_acceleration_mps2,
+    boundary_velocity,
+    kalman_track,
+    rangefinder_acceleration_mps2,
+)
 
 FS = 6250.0
 
@@ -55,21 +60,38 @@ def test_window_errors_name_the_trial() -> None:
         contact_window("on", t, f, 6.0, 0.008)
 
 
-def test_kalman_with_the_paper_noise_is_the_window_mean_and_tracks_when_loosened() -> None:
-    """σ_s = 0.01 makes the filter near constant-velocity: forwards or backwards it returns the
-    window's mean velocity (a decelerating track biases it by a·T/2). With a loose σ_s the
-    backward filter lands on the speed at the segment's start, the forward one at its end."""
+def test_kalman_lands_on_the_boundary_speeds_with_the_windows_acceleration() -> None:
+    """σ_s = 0.01 makes the filter near constant-velocity: without the acceleration input it
+    returns the window's mean velocity (a decelerating track biases it by a·T/2). With the
+    constant acceleration as input, forwards it lands on the speed at the segment's end,
+    backwards on the speed at its start, and extrapolates to a boundary outside it."""
     rng = np.random.default_rng(1)
     t = np.arange(0.0, 0.1, 1e-3)
     d = 1.0 + 3.0 * t - 0.5 * 2.0 * t**2 + 0.002 * rng.standard_normal(t.size)
     ok = np.ones(t.size, dtype=bool)
-    fwd, sd = final_velocity(kalman_track(t, d, ok, 0.01, 0.002))
-    bwd, _ = final_velocity(kalman_track(t[::-1], d[::-1], ok, 0.01, 0.002))
+    fwd, sd = boundary_velocity(kalman_track(t, d, ok, 0.01, 0.002), t[-1], 0.0)
+    bwd, _ = boundary_velocity(kalman_track(t[::-1], d[::-1], ok, 0.01, 0.002), t[0], 0.0)
     assert fwd == pytest.approx(2.9, abs=0.03) and bwd == pytest.approx(2.9, abs=0.03)
     assert 0.0 < sd < 0.05
-    fwd, _ = final_velocity(kalman_track(t, d, ok, 200.0, 0.002))
-    bwd, _ = final_velocity(kalman_track(t[::-1], d[::-1], ok, 200.0, 0.002))
-    assert bwd == pytest.approx(3.0, abs=0.12) and fwd == pytest.approx(2.8, abs=0.12)
+    a = rangefinder_acceleration_mps2(t, d, ok)
+    assert a == pytest.approx(-2.0, abs=1.0)  # the curvature, noisy over 0.1 s at 2 mm
+    exact = -2.0
+    fwd, _ = boundary_velocity(kalman_track(t, d, ok, 0.01, 0.002, exact), 0.1, exact)
+    bwd, _ = boundary_velocity(kalman_track(t[::-1], d[::-1], ok, 0.01, 0.002, exact), 0.0, exact)
+    assert fwd == pytest.approx(3.0 - 2.0 * 0.1, abs=0.02)
+    assert bwd == pytest.approx(3.0, abs=0.02)
+
+
+def test_accelerometer_is_oriented_by_the_contact() -> None:
+    """The distance's d'' is positive through the impact, whichever way the axis points."""
+    t = np.arange(0.0, 0.3, 1 / FS)
+    contact = (0.1, 0.13)
+    d2 = np.where((t >= 0.1) & (t <= 0.13), 150.0, np.where(t < 0.1, 0.2, -0.2))
+    for axis in (+1.0, -1.0):
+        acc = axis * d2
+        before = accelerometer_acceleration_mps2(t, acc, contact, (0.0, 0.1))
+        after = accelerometer_acceleration_mps2(t, acc, contact, (0.135, 0.285))
+        assert before == pytest.approx(0.2) and after == pytest.approx(-0.2)
 
 
 def test_butterworth_is_zero_phase() -> None:
