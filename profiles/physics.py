@@ -25,10 +25,10 @@ The separation distance S(v) and its inverse live in supervisor/core/separation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from profiles.models import (
     AirframeProfile,
@@ -79,6 +79,36 @@ def bench_force_n(
 ) -> float:
     f = average_force_n(model, mass_kg, speed_mps, extrapolation)
     return f * model.peak_to_average_ratio if metric == ForceMetric.PEAK else f
+
+
+def bench_force_grid_n(
+    model: ImpactModel,
+    mass_kg: float,
+    speeds_mps: np.ndarray,
+    metric: ForceMetric,
+    extrapolation: str = "elastic",
+) -> np.ndarray:
+    """`bench_force_n` at many speeds at once, with the same floating-point operations in the
+    same order, so every element equals the scalar value bit for bit (tested)."""
+    v = np.asarray(speeds_mps, dtype=np.float64)
+    lo, hi = model.restitution.valid_speed_mps
+    inside = (lo <= v) & (v <= hi)
+    er_at = v if extrapolation == "elastic" else np.minimum(np.maximum(v, lo), hi)
+    er = _horner(model.restitution.coeffs, er_at)
+    e = np.sqrt(np.minimum(np.maximum(er, 0.0), 1.0))
+    if extrapolation == "elastic":
+        e = np.where(inside, e, 1.0)
+    d_lo, d_hi = model.contact_duration_s.valid_speed_mps
+    dt = _horner(model.contact_duration_s.coeffs, np.minimum(np.maximum(v, d_lo), d_hi))
+    f = mass_kg * v * (1.0 + e) / dt
+    return f * model.peak_to_average_ratio if metric == ForceMetric.PEAK else f
+
+
+def _horner(coeffs: tuple[float, ...], v: np.ndarray) -> np.ndarray:
+    acc = np.zeros_like(v)
+    for c in reversed(coeffs):
+        acc = acc * v + c
+    return acc
 
 
 def predicted_impulse_ns(model: ImpactModel, mass_kg: float, speed_mps: float) -> float:
@@ -145,7 +175,8 @@ def _outside_fits(model: ImpactModel, speed_mps: float) -> bool:
 def bench_force_cap(
     model: ImpactModel, airframe: AirframeProfile, policy: Policy, force_limit: float
 ) -> ForceCap:
-    """Smallest v in [0, v_max] with F(v) >= F*: found on a grid, refined with brentq."""
+    """Smallest v in [0, v_max] with F(v) >= F*: bracketed on a grid, then bisected keeping
+    F < F* on the low side, which is the one returned (never past the crossing)."""
     v_max = airframe.max_speed_mps
     kind = ImpactModelKind.BENCH
 
@@ -154,7 +185,10 @@ def bench_force_cap(
         return f - force_limit
 
     grid = np.linspace(0.0, v_max, GRID_POINTS)
-    excess = np.array([g(float(v)) for v in grid])
+    forces = bench_force_grid_n(
+        model, airframe.mass_kg, grid, policy.force_metric, policy.extrapolation
+    )
+    excess = forces - force_limit
     non_monotonic = bool(np.any(np.diff(excess) < -1e-9))
     above = np.nonzero(excess >= 0.0)[0]
     if above.size == 0:
@@ -174,11 +208,21 @@ def bench_force_cap(
     if g(a_plus) >= 0.0:  # F jumps past F* right after a: the safe side of the jump is a
         v, at_edge = a, a in ends
     else:
-        v, at_edge = float(brentq(g, a_plus, b, xtol=ROOT_XTOL)), False
-        if g(v) > 0.0:  # brentq may land just past the crossing: step back to the safe side
-            v = max(a_plus, v - 2.0 * ROOT_XTOL)
-            v = v if g(v) <= 0.0 else a
+        v, at_edge = _bisect_safe_side(g, a_plus, b), False
     return ForceCap(v, force_limit, kind, "root", non_monotonic, _outside_fits(model, v), at_edge)
+
+
+def _bisect_safe_side(g: Callable[[float], float], lo: float, hi: float) -> float:
+    """With g(lo) < 0 <= g(hi): the last lo with g(lo) < 0 once hi - lo <= ROOT_XTOL."""
+    while hi - lo > ROOT_XTOL:
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # the floats are adjacent
+            break
+        if g(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def iso_force_cap(

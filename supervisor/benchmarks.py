@@ -16,6 +16,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "record": ("replay.bench_record", "recording overhead, log size per drone-hour"),
     "audit": ("replay.bench_audit", "audit rate against plain MCAP iteration"),
     "trials": ("profiles.bench.benchmark", "bench trials processed per second"),
+    "caps": ("profiles.card_bench", "wall time of one `fleetsafe caps` safety card"),
     "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
 }
 

@@ -178,3 +178,21 @@ def test_transient_multiplier_only_where_permitted() -> None:
         airframe, by_id["chest"], force_limit_n(by_id["chest"], transient), "free"
     )
     assert chest_280.speed_mps == pytest.approx(3.41953, 1e-5)
+
+
+@pytest.mark.parametrize("airframe_id", ["cognifly-carbon", "dji-avata", "flywoo-flylens"])
+def test_vectorized_force_grid_is_the_scalar_model_bit_for_bit(airframe_id: str) -> None:
+    """The caps' bracketing grid is evaluated at once (issue 17: a fast card); every element
+    must be the scalar `bench_force_n` exactly, or the caps (and the core's tables) move."""
+    import numpy as np
+
+    from profiles.physics import bench_force_grid_n
+
+    airframe = load_airframe(airframe_id)
+    grid = np.linspace(0.0, airframe.max_speed_mps, 4001)
+    for model in airframe.impact_models:
+        for metric in ForceMetric:
+            for rule in ("elastic", "hold"):
+                vec = bench_force_grid_n(model, airframe.mass_kg, grid, metric, rule)
+                one = [bench_force_n(model, airframe.mass_kg, float(v), metric, rule) for v in grid]
+                assert np.array_equal(vec, np.array(one)), (model.tilt_deg, metric, rule)
