@@ -58,6 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--speed-table", action="store_true", help="also print predicted force against speed"
     )
     parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the card as JSON (schema fleetsafe-caps/1, docs/caps.schema.json): every "
+        "number at full precision, with flags, fit ranges and the files' sha256",
+    )
+    parser.add_argument(
         "--distance", type=float, action="append", default=None, metavar="M",
         help="distance(s) for the separation table (repeatable)",
     )  # fmt: skip
@@ -191,53 +197,95 @@ def _separation_cap(
     return np.minimum(np.asarray(v), airframe.max_speed_mps), float(s_max) + airframe.radius_m
 
 
-def _separation_section(
+@dataclass(frozen=True)
+class Separation:
+    """The card's separation table: the force cap it fuses with, and one row per distance."""
+
+    s_max_m: float  # S(v_max), plus the airframe's radius
+    force_cap_mps: float
+    force_region_id: str
+    fixed: bool  # the policy's fixed region (else the worst region: altitude unknown)
+    rows: tuple[tuple[float, float, float], ...]  # (distance_m, separation_mps, fused_mps)
+
+
+def separation_table(
     airframe: AirframeProfile, policy: Policy, tables: list[list[RegionRow]], distances: list[float]
-) -> str:
+) -> Separation:
     fixed = _fixed_region(policy)
     ids = [r.region_id for r in tables[0]]
     per_region = np.array([[row.binding.speed_mps for row in t] for t in tables]).min(axis=0)
-    if fixed is not None:
-        r, label = ids.index(fixed), f"region {fixed}"
-    else:
-        r = int(np.argmin(per_region))
-        label = f"worst region {ids[r]} (altitude unknown here)"
+    r = ids.index(fixed) if fixed is not None else int(np.argmin(per_region))
     force_mps = float(per_region[r])
     _, s_max = _separation_cap([0.0], airframe, policy)
     ds = sorted({*distances, round(s_max, 3)})
     v_sep, _ = _separation_cap(ds, airframe, policy)
+    rows = tuple(
+        (float(d), float(v), min(airframe.max_speed_mps, max(force_mps, float(v))))
+        for d, v in zip(ds, v_sep, strict=True)
+    )
+    return Separation(s_max, force_mps, ids[r], fixed is not None, rows)
+
+
+def _separation_section(policy: Policy, sep: Separation) -> str:
+    label = (
+        f"region {sep.force_region_id}"
+        if sep.fixed
+        else f"worst region {sep.force_region_id} (altitude unknown here)"
+    )
     lines = [
         "Separation-limited speed: S(v) = v·T_q + 1.5·v²/a + C"
         + (" + v_h·(T_q + v/a)" if policy.human_speed_mps > 0 else "")
-        + f";  S(v_max) = {s_max:.2f} m",
-        f"fused cap = min(v_max, max(force cap, separation cap)), force cap {force_mps:.2f} m/s"
-        f" = {label}, most severe orientation",
+        + f";  S(v_max) = {sep.s_max_m:.2f} m",
+        f"fused cap = min(v_max, max(force cap, separation cap)), force cap "
+        f"{sep.force_cap_mps:.2f} m/s = {label}, most severe orientation",
         "   distance (m)   separation (m/s)   fused (m/s)",
     ]
-    for d, v in zip(ds, v_sep, strict=True):
-        fused = min(airframe.max_speed_mps, max(force_mps, float(v)))
-        note = "  <- S(v_max)" if abs(d - s_max) < 5e-4 else ""
-        lines.append(f"   {d:12.2f}   {float(v):16.2f}   {fused:11.2f}{note}")
+    for d, v, fused in sep.rows:
+        note = "  <- S(v_max)" if abs(d - sep.s_max_m) < 5e-4 else ""
+        lines.append(f"   {d:12.2f}   {v:16.2f}   {fused:11.2f}{note}")
     return "\n".join(lines)
 
 
-def _speed_table(model: ImpactModel, airframe: AirframeProfile, policy: Policy) -> str:
+def speed_rows(
+    model: ImpactModel, airframe: AirframeProfile, policy: Policy
+) -> list[tuple[float, bool, float, float, float]]:
+    """(v, inside the E_r fit, e, F_avg, F_peak) at 0.5 m/s steps and the fit's key speeds."""
     lo, hi = model.restitution.valid_speed_mps
     v_max = airframe.max_speed_mps
     speeds = sorted({*np.arange(0.5, v_max + 1e-9, 0.5).round(3), lo, hi, model.tested_speed_mps})
+    m, rule = airframe.mass_kg, policy.extrapolation
+    return [
+        (
+            float(v),
+            bool(lo <= v <= hi),
+            restitution_coefficient(model, v, rule),
+            bench_force_n(model, m, v, ForceMetric.AVERAGE, rule),
+            bench_force_n(model, m, v, ForceMetric.PEAK, rule),
+        )
+        for v in speeds
+    ]
+
+
+def _speed_table(model: ImpactModel, airframe: AirframeProfile, policy: Policy) -> str:
     lines = [
         f"Predicted force against speed, tilt {model.tilt_deg:g}° "
         f"(extrapolation {policy.extrapolation})",
         "   v (m/s)   in fit      e    F_avg (N)   F_peak (N)",
     ]
-    for v in speeds:
-        m = airframe.mass_kg
-        e = restitution_coefficient(model, v, policy.extrapolation)
-        f_avg = bench_force_n(model, m, v, ForceMetric.AVERAGE, policy.extrapolation)
-        f_peak = bench_force_n(model, m, v, ForceMetric.PEAK, policy.extrapolation)
-        inside = "yes" if lo <= v <= hi else "no"
-        lines.append(f"   {v:7.3f}   {inside:>6}  {e:6.3f}   {f_avg:9.1f}   {f_peak:10.1f}")
+    for v, inside, e, f_avg, f_peak in speed_rows(model, airframe, policy):
+        yes = "yes" if inside else "no"
+        lines.append(f"   {v:7.3f}   {yes:>6}  {e:6.3f}   {f_avg:9.1f}   {f_peak:10.1f}")
     return "\n".join(lines)
+
+
+def zone_lines(policy: Policy) -> list[str]:
+    out = []
+    for z in policy.zones:
+        lim = "no-fly" if z.speed_limit_mps == 0 else f"limit {z.speed_limit_mps} m/s"
+        lim = "no hard limit" if z.speed_limit_mps is None else lim
+        ov = z.overrides.model_dump(exclude_none=True) if z.overrides else {}
+        out.append(f"   {z.id}: {lim}, z {list(z.z_range_m)} m, overrides {ov or 'none'}")
+    return out
 
 
 def render_card(
@@ -254,15 +302,10 @@ def render_card(
         _force_section(m, t, policy) for m, t in zip(airframe.impact_models, tables, strict=True)
     ]
     parts.append(LEGEND)
-    parts.append(_separation_section(airframe, policy, tables, list(distances)))
+    sep = separation_table(airframe, policy, tables, list(distances))
+    parts.append(_separation_section(policy, sep))
     if policy.zones:
-        zl = ["Zones"]
-        for z in policy.zones:
-            lim = "no-fly" if z.speed_limit_mps == 0 else f"limit {z.speed_limit_mps} m/s"
-            lim = "no hard limit" if z.speed_limit_mps is None else lim
-            ov = z.overrides.model_dump(exclude_none=True) if z.overrides else {}
-            zl.append(f"   {z.id}: {lim}, z {list(z.z_range_m)} m, overrides {ov or 'none'}")
-        parts.append("\n".join(zl))
+        parts.append("\n".join(["Zones", *zone_lines(policy)]))
     if speed_table:
         parts += [_speed_table(m, airframe, policy) for m in airframe.impact_models]
     return "\n\n".join(parts) + "\n"
@@ -277,5 +320,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"fleetsafe caps: {exc}", file=sys.stderr)
         return 2
     distances = args.distance if args.distance else DISTANCES_M
-    sys.stdout.write(render_card(af, pol, reg, args.speed_table, distances))
+    if args.json:
+        from profiles.card_json import card_json
+
+        sys.stdout.write(card_json(af, pol, reg, distances))
+    else:
+        sys.stdout.write(render_card(af, pol, reg, args.speed_table, distances))
     return 0
