@@ -17,7 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("supervisor.demo.main", "the paper's validation scenario, simulated over zenoh"),
     "caps": ("profiles.card", "print a safety card: force- and separation-limited speeds"),
     "profiles": ("profiles.listing", "list the shipped airframe profiles and policies"),
-    "profile": ("profiles.bench.cli", "build a profile from bench trials, or synthesize trials"),
+    "profile": ("profiles.trials.cli", "build a profile from impact trials, or synthesize trials"),
     "audit": ("replay.audit.cli", "certification audit of MCAP compliance logs"),
     "fleet-audit": ("supervisor.deploy.fleet_audit", "audit several shards' logs as one fleet"),
     "replay": ("replay.rerun_core", "re-run a log's inputs through the core and diff decisions"),

@@ -10,8 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from profiles.bench.build import build_profile
-from profiles.bench.paper_rows import ROWS
 from profiles.loading import list_airframes, load_airframe
 from profiles.trial_range import (
     bracketed_speed_range_mps,
@@ -19,7 +17,9 @@ from profiles.trial_range import (
     possible_speed_range_mps,
     range_excess_mps,
 )
-from tests.bench.campaigns import make_synthetic
+from profiles.trials.build import build_profile
+from profiles.trials.paper_rows import ROWS
+from tests.trials.campaigns import make_synthetic
 
 SHIPPED = [(a, m.tilt_deg) for a in list_airframes() for m in load_airframe(a).impact_models]
 

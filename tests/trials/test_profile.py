@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from profiles.bench.build import build_profile, profile_toml
-from profiles.bench.params import FitParams
 from profiles.loading import load_airframe, load_body_regions, load_policy
 from profiles.models import AirframeProfile, ImpactModelKind, Policy
 from profiles.physics import force_cap_table
-from tests.bench.campaigns import Synthetic, make_synthetic
+from profiles.trials.build import build_profile, profile_toml
+from profiles.trials.params import FitParams
+from tests.trials.campaigns import Synthetic, make_synthetic
 
 AIRFRAMES = {
     "cognifly-bamboo": ["bamboo-0"],

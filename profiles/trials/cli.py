@@ -1,4 +1,4 @@
-"""`fleetsafe profile build|synth`: bench campaign -> airframe profile, or a synthetic campaign.
+"""`fleetsafe profile build|synth`: impact-trial campaign -> airframe profile, or a synthetic one.
 
 fleetsafe profile build MANIFEST [-o OUT.toml] [--report DIR] [--conservative]
 fleetsafe profile synth OUTDIR [--config carbon-0 ...] [--trials N] [--seed S]
@@ -10,13 +10,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from profiles.bench.errors import BenchError
-from profiles.bench.paper_rows import ROWS
+from profiles.trials.errors import TrialsError
+from profiles.trials.paper_rows import ROWS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="profile_command", metavar="{build,synth}", required=True)
-    b = sub.add_parser("build", help="process a bench campaign and write an airframe profile")
+    b = sub.add_parser(
+        "build", help="process an impact-trial campaign and write an airframe profile"
+    )
     b.add_argument("manifest", type=Path, help="campaign manifest (TOML)")
     b.add_argument(
         "-o", "--output", type=Path, help="profile TOML (default: <id>.toml beside the manifest)"
@@ -58,10 +60,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from profiles.bench.build import build_profile, profile_toml
-    from profiles.bench.params import FitParams
-    from profiles.bench.pipeline import process_campaign
-    from profiles.bench.tables import fits_table, results_table, trials_table
+    from profiles.trials.build import build_profile, profile_toml
+    from profiles.trials.params import FitParams
+    from profiles.trials.pipeline import process_campaign
+    from profiles.trials.tables import fits_table, results_table, trials_table
 
     fit = FitParams(
         conservative=args.conservative,
@@ -85,7 +87,7 @@ def _build(args: argparse.Namespace) -> int:
     kind = "conservative bounds" if args.conservative else "mean fits"
     print(f"\nwrote {out} ({profile.id}, {len(profile.impact_models)} impact model(s), {kind})")
     if args.report is not None:
-        from profiles.bench.report import write_report
+        from profiles.trials.report import write_report
 
         path = write_report(args.report, campaign, confs, fit)
         print(f"wrote {path}")
@@ -93,7 +95,7 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _synth(args: argparse.Namespace) -> int:
-    from profiles.bench.synth import write_campaign
+    from profiles.trials.synth import write_campaign
 
     configs = args.config or ["carbon-0"]
     path = write_campaign(args.outdir, configs, args.trials, args.seed, spread=args.spread)
@@ -107,6 +109,6 @@ def _synth(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     try:
         return _build(args) if args.profile_command == "build" else _synth(args)
-    except (BenchError, ValueError) as err:
+    except (TrialsError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.stats import t as student_t
 
-from profiles.bench.errors import FitError
-from profiles.bench.fits import conservative_coeffs, fit_degree, select_fit, valid_range
+from profiles.trials.errors import FitError
+from profiles.trials.fits import conservative_coeffs, fit_degree, select_fit, valid_range
 
 
 def test_recovers_a_known_line_and_reports_quality() -> None:
@@ -63,9 +63,9 @@ def test_valid_range_is_the_trials_range_widened_only_by_the_margin() -> None:
 
 
 def test_single_trial_builds_but_cannot_be_conservative(tmp_path) -> None:
-    from profiles.bench.build import build_profile
-    from profiles.bench.params import FitParams
-    from tests.bench.campaigns import make_synthetic
+    from profiles.trials.build import build_profile
+    from profiles.trials.params import FitParams
+    from tests.trials.campaigns import make_synthetic
 
     syn = make_synthetic(tmp_path / "one", ["flywoo-0"], trials=1, seed=1)
     # One trial is one speed: no range without a stated margin.

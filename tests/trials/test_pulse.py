@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from profiles.bench.paper_rows import ROWS
-from profiles.bench.pulse import contact_force, design_stages, rectified_integral
+from profiles.trials.paper_rows import ROWS
+from profiles.trials.pulse import contact_force, design_stages, rectified_integral
 
 
 @pytest.mark.parametrize("key", sorted(ROWS))

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from profiles.bench.paper_rows import ROWS
-from tests.bench.campaigns import Synthetic, make_synthetic
+from profiles.trials.paper_rows import ROWS
+from tests.trials.campaigns import Synthetic, make_synthetic
 
 
 @pytest.fixture(scope="session")

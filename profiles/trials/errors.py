@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 
-class BenchError(Exception):
+class TrialsError(Exception):
     """Base class: a campaign cannot be processed as asked."""
 
 
-class ManifestError(BenchError):
+class ManifestError(TrialsError):
     """The campaign manifest is malformed: the message names the file, the field and the range."""
 
 
-class TrialError(BenchError):
+class TrialError(TrialsError):
     """One trial cannot be processed; `trial_id` names it and the message starts with it."""
 
     def __init__(self, trial_id: str, message: str) -> None:
@@ -20,5 +20,5 @@ class TrialError(BenchError):
         super().__init__(f"trial {trial_id!r}: {message}")
 
 
-class FitError(BenchError):
+class FitError(TrialsError):
     """A fit or its prediction bound cannot be made from the data (too few trials, say)."""

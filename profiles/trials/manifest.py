@@ -13,10 +13,10 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from profiles.bench.errors import ManifestError
-from profiles.bench.params import PipelineParams
+from profiles.trials.errors import ManifestError
+from profiles.trials.params import PipelineParams
 
-FORMAT = "fleetsafe-bench/1"
+FORMAT = "fleetsafe-trials/1"
 
 Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 
@@ -78,7 +78,7 @@ class TrialEntry(_Frozen):
 
 
 class Manifest(_Frozen):
-    format: Literal["fleetsafe-bench/1"] = "fleetsafe-bench/1"
+    format: Literal["fleetsafe-trials/1", "fleetsafe-bench/1"] = "fleetsafe-trials/1"
     date: str = Field(min_length=4, description="ISO date of the campaign")
     tilt_deg: Annotated[float, Field(ge=0.0, le=90.0)] = Field(
         default=0.0, description="orientation of every trial that does not set its own"

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import t as student_t
 
-from profiles.bench.errors import FitError
+from profiles.trials.errors import FitError
 
 GRID = 33
 PARSIMONY = 0.05  # a higher order must cut the leave-one-out error by more than 5 %

@@ -6,8 +6,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from profiles.bench.pipeline import Campaign, process_campaign
-from profiles.bench.synth import write_campaign
+from profiles.trials.pipeline import Campaign, process_campaign
+from profiles.trials.synth import write_campaign
 
 SEED = 11
 

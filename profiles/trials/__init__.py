@@ -1,7 +1,8 @@
-"""From bench trials to airframe profiles: the paper's impact-campaign toolchain.
+"""From impact trials to airframe profiles: the paper's impact-campaign toolchain.
 
-Trial format (``fleetsafe-bench/1``)
-====================================
+Trial format (``fleetsafe-trials/1``; manifests written as ``fleetsafe-bench/1``, its first
+name, still load)
+==========================================================================================
 A campaign is a directory with a manifest (TOML) and two CSV files per trial. All CSVs have a
 header line and comma-separated numbers; paths in the manifest are relative to it.
 
@@ -32,7 +33,7 @@ trial's manifest entry (on that stream's own clock), or else the first rising ed
 
 Manifest::
 
-    format = "fleetsafe-bench/1"
+    format = "fleetsafe-trials/1"
     date = "2025-06-03"            # campaign date (ISO)
     tilt_deg = 0.0                 # default orientation of the trials
 

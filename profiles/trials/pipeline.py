@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from profiles.bench.errors import TrialError
-from profiles.bench.force import lowpass, summed_force_n
-from profiles.bench.impact import ContactWindow, contact_window, rectified_impulse_ns
-from profiles.bench.manifest import Manifest, load_manifest
-from profiles.bench.params import PipelineParams
-from profiles.bench.trial_data import TrialData, load_trial
-from profiles.bench.velocity import (
+from profiles.trials.errors import TrialError
+from profiles.trials.force import lowpass, summed_force_n
+from profiles.trials.impact import ContactWindow, contact_window, rectified_impulse_ns
+from profiles.trials.manifest import Manifest, load_manifest
+from profiles.trials.params import PipelineParams
+from profiles.trials.trial_data import TrialData, load_trial
+from profiles.trials.velocity import (
     KalmanTrack,
     accelerometer_acceleration_mps2,
     boundary_velocity,

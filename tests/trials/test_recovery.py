@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from profiles.bench.paper_rows import ROWS
-from profiles.bench.pipeline import process_campaign
-from tests.bench.campaigns import Synthetic
+from profiles.trials.paper_rows import ROWS
+from profiles.trials.pipeline import process_campaign
+from tests.trials.campaigns import Synthetic
 
 
 @pytest.mark.parametrize("key", sorted(ROWS))

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from profiles.bench.build import Configuration
-from profiles.bench.fits import PolyFit
-from profiles.bench.impact import ContactWindow
-from profiles.bench.params import FitParams, PipelineParams
-from profiles.bench.pipeline import Campaign, TrialResult
-from profiles.bench.tables import fits_table, results_table, trials_table
 from profiles.chart.svg import Chart
+from profiles.trials.build import Configuration
+from profiles.trials.fits import PolyFit
+from profiles.trials.impact import ContactWindow
+from profiles.trials.params import FitParams, PipelineParams
+from profiles.trials.pipeline import Campaign, TrialResult
+from profiles.trials.tables import fits_table, results_table, trials_table
 
 CSS = (
     "body{font-family:sans-serif;max-width:1000px;margin:24px auto;color:#222}"
@@ -107,7 +107,7 @@ def write_report(
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     parts = [
-        f"<!doctype html><html><head><meta charset='utf-8'><title>bench report: "
+        f"<!doctype html><html><head><meta charset='utf-8'><title>impact trials report: "
         f"{escape(campaign.manifest.airframe.id)}</title><style>{CSS}</style></head><body>",
         f"<h1>Bench report: {escape(campaign.manifest.airframe.name)}</h1>",
         f"<p>Manifest <code>{escape(str(campaign.path))}</code>, campaign date "

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from profiles.bench.errors import TrialError
+from profiles.trials.errors import TrialError
 
 
 def summed_force_n(

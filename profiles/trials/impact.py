@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from profiles.bench.errors import TrialError
+from profiles.trials.errors import TrialError
 
 
 @dataclass(frozen=True)

@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from profiles.bench.errors import FitError
-from profiles.bench.fits import PolyFit, conservative_coeffs, select_fit, valid_range
-from profiles.bench.params import FitParams
-from profiles.bench.pipeline import Campaign, TrialResult
 from profiles.models import AirframeProfile, BenchSpread, ImpactModel, Polynomial, Provenance
+from profiles.trials.errors import FitError
+from profiles.trials.fits import PolyFit, conservative_coeffs, select_fit, valid_range
+from profiles.trials.params import FitParams
+from profiles.trials.pipeline import Campaign, TrialResult
 
 
 def sample_sd(x: np.ndarray) -> float:

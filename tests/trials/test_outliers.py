@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from profiles.bench.manifest import load_manifest
-from profiles.bench.params import PipelineParams
-from profiles.bench.pipeline import process_trial
-from profiles.bench.synth import SynthNoise
-from profiles.bench.trial_data import load_trial
-from profiles.bench.velocity import reject_outliers
-from tests.bench.campaigns import make_synthetic
+from profiles.trials.manifest import load_manifest
+from profiles.trials.params import PipelineParams
+from profiles.trials.pipeline import process_trial
+from profiles.trials.synth import SynthNoise
+from profiles.trials.trial_data import load_trial
+from profiles.trials.velocity import reject_outliers
+from tests.trials.campaigns import make_synthetic
 
 
 def test_median_rejection_on_a_ramp() -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from profiles.bench.build import Configuration, sample_sd
-from profiles.bench.pipeline import TrialResult
+from profiles.trials.build import Configuration, sample_sd
+from profiles.trials.pipeline import TrialResult
 
 
 def _grid(rows: list[list[str]]) -> str:

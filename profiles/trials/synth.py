@@ -1,4 +1,4 @@
-"""Synthetic bench campaigns from known parameters: the paper's five table rows, or your own.
+"""Synthetic impact-trial campaigns from known parameters: the paper's five table rows, or your own.
 
 Per trial the truth is drawn around a row (normal, one table SD, truncated at ±2 SD):
 EC_i -> impact speed v = sqrt(2·EC_i/m); EC_r -> restitution e = sqrt(EC_r); F_max; Δt.
@@ -24,9 +24,9 @@ import numpy as np
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field
 
-from profiles.bench.manifest import FORMAT
-from profiles.bench.paper_rows import ROWS, SynthRow
-from profiles.bench.pulse import contact_force
+from profiles.trials.manifest import FORMAT
+from profiles.trials.paper_rows import ROWS, SynthRow
+from profiles.trials.pulse import contact_force
 
 
 class SynthNoise(BaseModel):

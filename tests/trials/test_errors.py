@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from profiles.bench.errors import ManifestError, TrialError
-from profiles.bench.manifest import load_manifest
-from profiles.bench.pipeline import process_campaign
-from profiles.bench.synth import write_campaign, write_csv
-from profiles.bench.trial_data import read_csv
+from profiles.trials.errors import ManifestError, TrialError
+from profiles.trials.manifest import load_manifest
+from profiles.trials.pipeline import process_campaign
+from profiles.trials.synth import write_campaign, write_csv
+from profiles.trials.trial_data import read_csv
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +89,7 @@ def test_mismatched_range_rate_in_manifest(campaign: Path) -> None:
 
 def test_slow_impact_is_rejected(campaign: Path) -> None:
     """Force above the onset but |v| <= 2.5 m/s: not an impact (the paper's Stage 3)."""
-    from profiles.bench.params import PipelineParams
+    from profiles.trials.params import PipelineParams
 
     with pytest.raises(TrialError, match=r"trial 'flywoo-0-01': impact rejected.*not above 5"):
         process_campaign(campaign / "manifest.toml", PipelineParams(min_impact_speed_mps=5.0))

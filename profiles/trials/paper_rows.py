@@ -3,7 +3,7 @@
 Derived truth: impact speed v = sqrt(2·EC_i/m), restitution e = sqrt(EC_r), and the
 rigid-body impulse J = m·v·(1 + e). For Carbon-45° that J (1.06 N·s) is 28 % below the
 table's measured 1.468 N·s; a synthetic trial keeps J = m·v·(1 + e), so its F_max·Δt/J is
-higher than the table's (see docs/bench.md).
+higher than the table's (see docs/trials.md).
 """
 
 from __future__ import annotations

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from profiles.bench.errors import TrialError
-from profiles.bench.force import lowpass
-from profiles.bench.impact import contact_window, rectified_impulse_ns
-from profiles.bench.velocity import (
+from profiles.trials.errors import TrialError
+from profiles.trials.force import lowpass
+from profiles.trials.impact import contact_window, rectified_impulse_ns
+from profiles.trials.velocity import (
     accelerometer_acceleration_mps2,
     boundary_velocity,
     kalman_track,

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from profiles.bench.align import aligned, rising_edge_s
-from profiles.bench.errors import TrialError
-from profiles.bench.manifest import (
+from profiles.trials.align import aligned, rising_edge_s
+from profiles.trials.errors import TrialError
+from profiles.trials.manifest import (
     ACCEL_UNITS,
     DISTANCE_UNITS,
     FORCE_UNITS,
@@ -22,7 +22,7 @@ from profiles.bench.manifest import (
     Manifest,
     TrialEntry,
 )
-from profiles.bench.params import PipelineParams
+from profiles.trials.params import PipelineParams
 
 
 @dataclass(frozen=True)

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from profiles.bench.align import rising_edge_s
-from profiles.bench.errors import ManifestError, TrialError
-from profiles.bench.pipeline import process_campaign
-from profiles.bench.synth import write_campaign, write_csv
-from profiles.bench.trial_data import read_csv
+from profiles.trials.align import rising_edge_s
+from profiles.trials.errors import ManifestError, TrialError
+from profiles.trials.pipeline import process_campaign
+from profiles.trials.synth import write_campaign, write_csv
+from profiles.trials.trial_data import read_csv
 
 
 @pytest.fixture(scope="module")
@@ -117,3 +117,11 @@ def test_manifest_pipeline_table_overrides_thresholds(campaign: Path) -> None:
     m.write_text(m.read_text().replace("force_onset_n = 500.0", "force_onset = 5.0"))
     with pytest.raises(ManifestError, match=r"pipeline\.force_onset: Extra inputs"):
         process_campaign(m)
+
+
+def test_manifest_under_the_formats_first_name_still_loads(campaign: Path) -> None:
+    m = campaign / "manifest.toml"
+    text = m.read_text()
+    assert 'format = "fleetsafe-trials/1"' in text
+    m.write_text(text.replace('"fleetsafe-trials/1"', '"fleetsafe-bench/1"'))
+    assert len(process_campaign(m).results) == 2

@@ -1,4 +1,4 @@
-"""`fleetsafe bench trials`: bench trials processed per second, and recovery errors.
+"""`fleetsafe bench trials`: impact trials processed per second, and recovery errors.
 
 Synthesizes `--trials` trials of each `--config` (default: the paper's five rows) in a
 temporary directory, then times, best of `--repeat` rounds:
@@ -20,13 +20,13 @@ import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
-from profiles.bench.build import build_profile
-from profiles.bench.manifest import load_manifest
-from profiles.bench.paper_rows import ROWS
-from profiles.bench.params import PipelineParams
-from profiles.bench.pipeline import TrialResult, process_campaign, process_trial
-from profiles.bench.synth import write_campaign
-from profiles.bench.trial_data import load_trial
+from profiles.trials.build import build_profile
+from profiles.trials.manifest import load_manifest
+from profiles.trials.paper_rows import ROWS
+from profiles.trials.params import PipelineParams
+from profiles.trials.pipeline import TrialResult, process_campaign, process_trial
+from profiles.trials.synth import write_campaign
+from profiles.trials.trial_data import load_trial
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
