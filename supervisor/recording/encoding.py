@@ -116,12 +116,25 @@ def decision_rows(
     """The logged rows of a batch as plain values: (stamp_ns, batch_seq, rows logged, batch
     size, the batch's fleet rows when it is a subset or reordered, else None, one tuple per row
     in _ROW_FIELDS order followed by the limited and commanded velocities)."""
-    t = batch.now_ns
-    size = len(batch.drone_ids)
     fleet_rows = [fleet_index[d] for d in batch.drone_ids]
     # a subset, or the whole fleet in another order (decide(..., rows=served) in arrival order)
     subset = fleet_rows if fleet_rows != list(range(len(fleet_index))) else None
-    b = batch
+    return rows_of(
+        batch, rows, rows, [fleet_rows[i] for i in rows], batch_seq, len(batch.drone_ids), subset
+    )
+
+
+def rows_of(
+    b: DecisionBatch,
+    rows: Sequence[int],
+    numbers: Sequence[int],
+    fleet_rows: Sequence[int],
+    batch_seq: int,
+    size: int,
+    subset: list[int] | None,
+) -> DecisionRows:
+    """`decision_rows` for rows `rows` of `b`, logged as rows `numbers` of a batch of `size`
+    rows whose fleet rows are `fleet_rows` (the writer process holds only the logged rows)."""
     # columns as Python lists once per batch: cheaper than indexing numpy scalars per field
     cap, plat, zone, force, sep = (
         a.tolist()
@@ -154,20 +167,20 @@ def decision_rows(
     lim_all = b.limited_velocity_mps.tolist()
     cmd_all = b.command_velocity_mps.tolist()
     out: list[DecisionRow] = []
-    for i in rows:
+    for i, number, fleet_row in zip(rows, numbers, fleet_rows, strict=True):
         p, z, s, code, bits = person[i], zone_i[i], stale[i], binding[i], flags[i]
         lim = lim_all[i]
         out.append(
             (
-                b.drone_ids[i], int(i), cap[i], _BINDING_LABELS[code], code, b.reason(i),
+                b.drone_ids[i], int(number), cap[i], _BINDING_LABELS[code], code, b.reason(i),
                 plat[i], zone[i], force[i], sep[i], yaw[i], _norm(lim), cmd_t[i], pose_t[i],
                 b.person_ids[p] if p >= 0 else "", b.person_sources[p] if p >= 0 else "",
                 dist[i], b.region_ids[region[i]], itilt[i], tilt[i],
                 b.zone_ids[z] if z >= 0 else "", b.source_ids[s] if s >= 0 else "",
-                bits, flag_labels(bits), model[i], fleet_rows[i], lim, cmd_all[i],
+                bits, flag_labels(bits), model[i], fleet_row, lim, cmd_all[i],
             )
         )  # fmt: skip
-    return t, batch_seq, len(rows), size, subset, out
+    return b.now_ns, batch_seq, len(rows), size, subset, out
 
 
 def encode_decision_rows(rows: DecisionRows) -> list[Record]:

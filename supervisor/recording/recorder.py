@@ -257,10 +257,10 @@ class Recorder:
     def _pack(self, items: list[Any]) -> list[transfer.Packed]:
         out = []
         index, pack_in, pack_dec = self._fleet_index, transfer.pack_input, transfer.pack_decisions
-        last = self._last_inputs
+        last, ids = self._last_inputs, self._session.drone_ids
         for item in items:
             if isinstance(item[0], DecisionBatch):
-                out.append(pack_dec(item[0], item[1], item[2], index))
+                out.append(pack_dec(item[0], item[1], item[2], index, ids))
             else:
                 packed = pack_in(*item)
                 out.append(packed)

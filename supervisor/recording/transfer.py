@@ -3,9 +3,11 @@
 The service's decision process must not spend its interpreter on the log: protobuf encoding,
 MCAP chunking, compression and the hash chain all run in the writer process. What crosses is
 the least the writer needs to write the same records the in-process recorder writes: each
-input as a tuple of its fields, each decision batch as its logged rows (`decision_rows`), all
-serialized with `marshal` (plain tuples, lists, strings and numbers; several times cheaper
-than pickling the frozen dataclasses and numpy arrays they came from).
+input as a tuple of its fields, each decision batch as the raw bytes of its arrays' logged
+rows with its name tables, all serialized with `marshal` (plain tuples, lists, strings, bytes
+and numbers; several times cheaper than pickling the frozen dataclasses and arrays they came
+from). Spelling decisions out (reasons, labels, per-field lists) is the writer's work: it
+costs ~20 µs a row, and the decision process pays ~1.5 µs per array per batch instead.
 
 Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "B" a decision batch.
 """
@@ -15,6 +17,8 @@ from __future__ import annotations
 import marshal
 from collections.abc import Iterable, Iterator
 from typing import Any
+
+import numpy as np
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
@@ -44,17 +48,75 @@ def pack_input(kind: str, key: str, recv_ns: int, value: Any) -> Packed:
     raise TypeError(f"cannot record {type(value).__name__}")
 
 
+# DecisionBatch's per-row arrays, in order: (name, dtype, values per row)
+_ARRAYS = (
+    ("cap_mps", "<f8", 1), ("binding", "<i8", 1), ("flags", "<i8", 1),
+    ("platform_cap_mps", "<f8", 1), ("zone_cap_mps", "<f8", 1), ("force_cap_mps", "<f8", 1),
+    ("separation_cap_mps", "<f8", 1), ("limited_velocity_mps", "<f8", 3),
+    ("limited_yaw_rate_rps", "<f8", 1), ("command_velocity_mps", "<f8", 3),
+    ("command_stamp_ns", "<i8", 1), ("pose_stamp_ns", "<i8", 1), ("nearest_person", "<i8", 1),
+    ("nearest_distance_m", "<f8", 1), ("region_index", "<i8", 1), ("model_index", "<i8", 1),
+    ("impact_tilt_deg", "<f8", 1), ("tilt_deg", "<f8", 1), ("zone_index", "<i8", 1),
+    ("stale_source", "<i8", 1),
+)  # fmt: skip
+
+
 def pack_decisions(
-    batch: DecisionBatch, rows: tuple[int, ...], batch_seq: int, fleet_index: dict[str, int]
+    batch: DecisionBatch,
+    rows: tuple[int, ...],
+    batch_seq: int,
+    fleet_index: dict[str, int],
+    fleet_ids: tuple[str, ...],
 ) -> Packed:
-    return ("B", encoding.decision_rows(batch, rows, batch_seq, fleet_index))
+    n = len(batch.drone_ids)
+    ids = batch.drone_ids
+    if ids == fleet_ids:  # the whole fleet in fleet order: no lookups
+        subset, fleet_rows = None, list(rows)
+    else:
+        all_rows = [fleet_index[d] for d in ids]
+        subset = all_rows if all_rows != list(range(len(fleet_index))) else None
+        fleet_rows = [all_rows[i] for i in rows]
+    if rows == tuple(range(n)):
+        columns = [np.ascontiguousarray(getattr(batch, name), dtype).tobytes()
+                   for name, dtype, _ in _ARRAYS]  # fmt: skip
+        sel_ids, invalid = list(ids), list(batch.invalid_reason)
+    else:
+        idx = np.asarray(rows, dtype=np.int64)
+        columns = [np.ascontiguousarray(getattr(batch, name)[idx], dtype).tobytes()
+                   for name, dtype, _ in _ARRAYS]  # fmt: skip
+        sel_ids = [ids[i] for i in rows]
+        invalid = [batch.invalid_reason[i] for i in rows]
+    names = (list(batch.person_ids), list(batch.person_sources), list(batch.source_ids),
+             list(batch.region_ids), list(batch.zone_ids))  # fmt: skip
+    return ("B", batch.now_ns, batch_seq, n, subset, list(rows), fleet_rows, sel_ids, invalid,
+            columns, names)  # fmt: skip
+
+
+def _batch_of(item: Packed) -> DecisionBatch:
+    """The logged rows of a packed batch, as a DecisionBatch of their own."""
+    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names = item
+    k = len(rows)
+    arrays = {
+        name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
+        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
+    }
+    person_ids, person_sources, source_ids, region_ids, zone_ids = names
+    return DecisionBatch(
+        now_ns=now_ns, drone_ids=tuple(sel_ids), person_ids=tuple(person_ids),
+        person_sources=tuple(person_sources), source_ids=tuple(source_ids),
+        region_ids=tuple(region_ids), zone_ids=tuple(zone_ids), invalid_reason=tuple(invalid),
+        **arrays,
+    )  # fmt: skip
 
 
 def unpack(item: Packed) -> list[Record]:
     """The records of one packed item, byte for byte those the in-process recorder writes."""
     tag = item[0]
     if tag == "B":
-        return encoding.encode_decision_rows(item[1])
+        _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
+        sub = _batch_of(item)
+        logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
+        return encoding.encode_decision_rows(logged)
     key, recv_ns = item[1], item[2]
     if tag == "P":
         return [
