@@ -133,6 +133,7 @@ def drive(
     got = _json_line(recv, timeout)
     got["offered_per_s"] = sent["sent_in_window"] / args.duration
     got["host_p99_ms"] = sent["host_p99_ms"]
+    got["load_cores"] = sent["cpu_per_s"] + got["cpu_per_s"]  # the load generator's own share
     got["cpu_main_s"] = sum(a.main_s - b.main_s for a, b in zip(after, before, strict=True))
     got["cpu_children_s"] = sum(
         a.children_s - b.children_s for a, b in zip(after, before, strict=True)
@@ -235,6 +236,11 @@ def run(args: argparse.Namespace) -> int:
         line = _who_hovers(sup)
         if line:
             print(line, flush=True)
+        print(
+            f"         load generator used {relay['load_cores']:.2f} / {sup['load_cores']:.2f} "
+            f"cores (relay run / supervisor run) of {os.cpu_count()}",
+            flush=True,
+        )
     print(
         "ans: served commands received / commands sent in the window (hovers are not served).\n"
         "hovers: fail-safe zeros (stale or invalid pose or command when decided). p50/p99: ms,\n"

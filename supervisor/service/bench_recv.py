@@ -77,12 +77,12 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--connect", required=True)
     args = p.parse_args()
-    got: list[tuple[int, str, bytes]] = []
+    got: list[tuple[int, zenoh.Sample]] = []
     append = got.append
     now = time.time_ns
 
-    def on_reply(sample: zenoh.Sample) -> None:
-        append((now(), str(sample.key_expr), sample.payload.to_bytes()))
+    def on_reply(sample: zenoh.Sample) -> None:  # the least work per sample: parsed later
+        append((now(), sample))
 
     with zenoh.open(client_config(args.connect)) as s:
         sub = s.declare_subscriber(
@@ -90,12 +90,16 @@ def main() -> int:
         )
         print("ready", flush=True)
         w0, w1, until = (int(x) for x in sys.stdin.readline().split())
+        cpu0 = time.process_time()
         delay = (until - time.time_ns()) / 1e9
         if delay > 0:
             time.sleep(delay)
+        cpu_s = time.process_time() - cpu0
         sub.undeclare()
-    out = summarize(list(got), (w0, w1), (w1 - w0) / 1e9)
-    out["raw_replies"] = len(got)
+        replies = [(t, str(s.key_expr), s.payload.to_bytes()) for t, s in got]
+    out = summarize(replies, (w0, w1), (w1 - w0) / 1e9)
+    out["raw_replies"] = len(replies)
+    out["cpu_per_s"] = cpu_s / max((until - w0) / 1e9, 1e-9)  # cores used while receiving
     print(json.dumps(out), flush=True)
     return 0
 

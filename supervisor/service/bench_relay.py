@@ -27,6 +27,12 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--listen", required=True)
     p.add_argument("--drones", type=int, required=True, help="drones b0 … b<N-1>")
+    p.add_argument(
+        "--ring",
+        type=int,
+        default=-1,
+        help="input ring size (default as the supervisor; 0: direct callbacks)",
+    )
     args = p.parse_args()
     stop = stop_event_on_signals()
     inbox: deque[tuple[str, bytes]] = deque()
@@ -34,7 +40,10 @@ def main() -> int:
     transport = ZenohTransport(ZenohConfig(listen=(args.listen,)))
     try:
         ids = [f"b{i}" for i in range(args.drones)]
-        transport.expect(keys.cmd_vel(d) for d in ids)
+        # every key the drones publish on, as the supervisor declares them (poses included:
+        # they reach this session too, subscribed or not)
+        transport.expect([k for d in ids for k in (keys.pose(d), keys.cmd_vel(d))])
+        transport.expect([keys.detections("bench-cam")])
         puts: dict[str, Put] = {d: transport.publisher(keys.cmd_vel_limited(d)) for d in ids}
 
         def on_cmd(key: str, payload: bytes) -> None:
@@ -52,7 +61,8 @@ def main() -> int:
                     if put is not None:
                         put(payload)
 
-        transport.subscribe(keys.ALL_COMMANDS, on_cmd, 2 * args.drones + RING_SLACK)
+        ring = 2 * args.drones + RING_SLACK if args.ring < 0 else args.ring
+        transport.subscribe(keys.ALL_COMMANDS, on_cmd, ring)
         worker = threading.Thread(target=loop, daemon=True)
         worker.start()
         print("relay ready", flush=True)

@@ -55,6 +55,7 @@ def main() -> int:
         if delay > 0:
             time.sleep(delay)
         t_start = time.monotonic()
+        cpu0 = time.process_time()
         t_end = t_start + args.seconds
         k = period = 0
         while True:
@@ -91,6 +92,7 @@ def main() -> int:
                 sent += 1
                 sent_in_window += stamp >= args.window_start_ns
             k += 1
+        cpu_s = time.process_time() - cpu0
     late_ms = np.array(lateness_s) * 1e3
     print(
         json.dumps(
@@ -99,6 +101,7 @@ def main() -> int:
                 "sent_poses": sent_poses,
                 "sent_in_window": sent_in_window,
                 "late_ticks": late,
+                "cpu_per_s": cpu_s / args.seconds,  # cores this process used while sending
                 "host_p99_ms": float(np.percentile(late_ms, 99)) if len(late_ms) else 0.0,
             }
         ),
