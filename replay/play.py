@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from typing import Any
 from google.protobuf.message import DecodeError
 
 from replay.decode import InputValue, SchemaDecoder, to_input
+from replay.evidence import refuse_or_report
 from replay.reader import LogReader
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
@@ -151,6 +153,9 @@ def open_session(mode: str, connect: list[str], listen: list[str]) -> Any:
 def run(args: argparse.Namespace) -> int:
     import zenoh
 
+    logs = refuse_or_report(args.logs, "play", sys.stderr)
+    if logs is None:
+        return 2
     session = open_session(args.mode, args.connect, args.listen)
     pubs: dict[str, zenoh.Publisher] = {}
 
@@ -162,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         pub.put(payload)
 
     try:
-        stats = play(sorted(args.logs), put, args.rate, keep_stamps=args.keep_stamps)
+        stats = play(logs, put, args.rate, keep_stamps=args.keep_stamps)
     finally:
         for p in pubs.values():
             p.undeclare()

@@ -2,7 +2,8 @@
 
 Deterministic: the core is driven in log time (each batch is re-decided at its logged
 `now_ns`), never a clock. Exit 0 when every logged decision is reproduced exactly, 1 on any
-difference, 2 when the log cannot be replayed.
+difference, 2 when the log cannot be replayed, 3 (NO-EVIDENCE) when no path given is a readable
+MCAP log or the logs hold no decision: nothing replayed is never "identical".
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from replay.evidence import EXIT_NO_EVIDENCE, Screen, refuse_unread, screen
 from replay.logsession import Core
 from replay.reader import LogMessage, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Recomputed, Visitor, decision_diff
@@ -32,6 +34,8 @@ class ReplayResult:
     errors: list[str] = field(default_factory=list)
     reports: list[ReadReport] = field(default_factory=list)
     undecodable: int = 0  # records that do not parse with the log's own schemas (skipped)
+    paths: list[Path] = field(default_factory=list)  # the files read, with `reports`
+    screen: Screen = field(default_factory=Screen)  # which paths were refused, and why
 
     @property
     def ok(self) -> bool:
@@ -79,10 +83,14 @@ class _DiffVisitor(Visitor):
 
 
 def replay_logs(paths: list[Path], keep: int = 20) -> ReplayResult:
-    result = ReplayResult()
-    rep = LogReplay(paths, stack=STACK_BATCHES)  # the same decisions as one batch at a time
+    result = ReplayResult(screen=screen(paths))
+    result.paths = result.screen.readable
+    rep = LogReplay(result.paths, stack=STACK_BATCHES)  # the same decisions as one at a time
     rep.run(_DiffVisitor(result, keep))
     result.reports = rep.reports
+    files = [{"file": str(p), "messages": r.messages, "error": r.error}
+             for p, r in zip(result.paths, rep.reports, strict=True)]  # fmt: skip
+    result.screen.refused += refuse_unread(files)
     return result
 
 
@@ -93,8 +101,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     result = replay_logs(list(args.logs), keep=args.show)
-    for p, rep in zip(args.logs, result.reports, strict=False):
-        print(f"{p}: {rep.summary()}")
+    for line in result.screen.lines():
+        print(line)
+    for p, rep in zip(result.paths, result.reports, strict=True):
+        if rep.messages:
+            print(f"{p}: {rep.summary()}")
     for e in result.errors:
         print(f"error: {e}")
     if result.undecodable > 10:
@@ -103,7 +114,13 @@ def run(args: argparse.Namespace) -> int:
         fields = ", ".join(f"{k}: log {a!r} != now {b!r}" for k, (a, b) in d.fields.items())
         print(f"  {d.stamp_ns} {d.drone_id}: {fields}")
     same = result.decisions - result.n_diff
+    if result.decisions == 0:
+        print(
+            f"NO-EVIDENCE: nothing replayed ({len(result.paths)} of {len(args.logs)} paths "
+            "read as MCAP, no decision in them)"
+        )
+        return EXIT_NO_EVIDENCE
     print(f"replayed {result.decisions} decisions: {same} identical, {result.n_diff} different")
-    if result.errors or result.decisions == 0:
+    if result.errors:
         return 2
     return 0 if result.ok else 1

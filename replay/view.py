@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import sys
 import threading
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ from typing import Any
 import rerun as rr
 
 from replay.decode import InputValue
+from replay.evidence import refuse_or_report
 from replay.logsession import Core
 from replay.reader import LogMessage
 from replay.recompute import LogReplay, Recomputed, Visitor
@@ -72,16 +74,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    rec = rr.RecordingStream("fleetsafe", recording_id=sorted(args.logs)[0].stem)
+    logs = refuse_or_report(args.logs, "view", sys.stderr)
+    if logs is None:
+        return 2
+    rec = rr.RecordingStream("fleetsafe", recording_id=logs[0].stem)
     if args.serve:
         url = rr.serve_grpc(recording=rec)
         if args.web:
             rr.serve_web_viewer(connect_to=url, open_browser=False)
         print(f"serving on {url} (open it with: rerun {url}); Ctrl-C to stop", flush=True)
     else:
-        out = args.output or Path(sorted(args.logs)[0]).with_suffix(".rrd")
+        out = args.output or logs[0].with_suffix(".rrd")
         rec.save(str(out))
-    counts = view(sorted(args.logs), rec)
+    counts = view(logs, rec)
     rec.flush()
     if args.serve:
         with contextlib.suppress(KeyboardInterrupt):

@@ -40,6 +40,10 @@ class FileChain:
     sequence_breaks: int = 0
     signatures_checked: int = 0
     dropped_total: int = 0
+    # the first record at which the chain is known broken, and the first record after the
+    # last checkpoint that matched before it (the break lies in [after_record, broken_at])
+    broken_at_record: int | None = None
+    broken_after_record: int = 0
 
 
 @dataclass
@@ -70,8 +74,11 @@ class ChainVerifier:
         if self.files and self._started:
             self.files[-1].records = self._count
 
-    def _fail(self, msg: str) -> None:
+    def _fail(self, msg: str, at_record: int | None = None) -> None:
         f = self.files[-1]
+        if f.broken_at_record is None:
+            f.broken_at_record = self._count if at_record is None else at_record
+            f.broken_after_record = f.verified_records
         if len(f.problems) < 20:
             f.problems.append(msg)
 
@@ -140,8 +147,8 @@ class ChainVerifier:
             f.sequence_breaks += 1
             if f.sequence_breaks == 1:
                 self._fail(
-                    f"record {self._count} ({msg.topic}) has sequence {msg.sequence}: "
-                    "records are missing, added or moved"
+                    f"chain broken at record {self._count} ({msg.topic}): it has sequence "
+                    f"{msg.sequence}, so records were deleted, added or reordered"
                 )
         if short == "Checkpoint":
             try:
@@ -160,8 +167,9 @@ class ChainVerifier:
         f.dropped_total = max(f.dropped_total, c.dropped_total)
         if c.record_count != self._count or c.chain_sha256 != self._head:
             self._fail(
-                f"checkpoint {f.checkpoints} (at record {self._count}) does not match: "
-                "records before it were removed, reordered or edited"
+                f"chain broken at record {self._count}: checkpoint {f.checkpoints} does not "
+                f"match the records {f.verified_records}-{self._count - 1} before it, so one of "
+                "them (or the checkpoint) was edited, deleted or reordered"
             )
             return
         if c.hmac_sha256:
@@ -182,8 +190,11 @@ class ChainVerifier:
 
     @property
     def ok(self) -> bool:
+        """No file's chain is broken. A file cut before its first checkpoint is not broken,
+        only unverified (the audit WARNs on the cut); a file with no record is not a log."""
         self._sync()
-        return bool(self.files) and all(not f.problems and f.checkpoints > 0 for f in self.files)
+        read = [f for f in self.files if f.records or f.problems]
+        return bool(read) and all(not f.problems for f in read)
 
     def verdict(self) -> dict[str, Any]:
         self._sync()
@@ -201,9 +212,14 @@ class ChainVerifier:
                     "signatures_verified": f.signatures_checked,
                     "dropped_by_recorder": f.dropped_total,
                     "problems": f.problems,
+                    "broken_at_record": f.broken_at_record,
+                    "broken_after_record": f.broken_after_record
+                    if f.broken_at_record is not None
+                    else None,
                     "sequence_breaks": f.sequence_breaks,
                     "notes": f.notes,
                 }
                 for f in self.files
+                if f.records or f.problems
             ],
         }

@@ -1,4 +1,5 @@
-"""`fleetsafe audit LOG...`: terminal summary, JSON verdict (exit 1 on FAIL), HTML report."""
+"""`fleetsafe audit LOG...`: terminal summary, JSON verdict, HTML report. Exit 0 on PASS or
+WARN, 1 on FAIL, 3 on NO-EVIDENCE (nothing readable, or no decision)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from typing import Any
 
 from replay.audit.run import AuditOptions, audit_logs
 from replay.audit.text import summary
+from replay.audit.verdict import exit_code
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         type=Path,
         metavar="LOG",
-        help="MCAP files of one session, in order (rotated files sort by name)",
+        help="MCAP files of one session, or directories of them (rotated files sort by name)",
     )
     parser.add_argument("--json", type=Path, help="write the JSON verdict here ('-': stdout)")
     parser.add_argument("--html", type=Path, help="write the self-contained HTML report here")
@@ -123,4 +125,4 @@ def run(args: argparse.Namespace) -> int:
         args.html.write_text(render(result))
         if not args.quiet:
             print(f"  report: {args.html}")
-    return 1 if result.verdict == "FAIL" else 0
+    return exit_code(result.verdict)

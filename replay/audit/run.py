@@ -21,6 +21,7 @@ from replay.audit.tail_proc import TailJob
 from replay.audit.verdict import verdict as decide_verdict
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
+from replay.evidence import refuse_unread, screen
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Visitor
@@ -274,7 +275,12 @@ def _split_at_bytes(paths: list[Path]) -> int:
 
 
 def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditResult:
+    """Audit the logs among `paths` (files, or directories of *.mcap); the others are refused
+    and listed with their reason in the report's `evidence`."""
     options = options or AuditOptions()
+    given = [str(p) for p in paths]
+    scr = screen(paths)
+    paths = scr.readable
     job = None
     if options.chain_process and paths:
         job = TailJob(list(paths), options.key, _split_at_bytes(list(paths)))
@@ -301,8 +307,15 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     chain = a.chain
     assert chain is not None
     s = a.session
+    unread = refuse_unread(a.files)
+    read = [f for f in a.files if f["messages"]]
     rep: dict[str, Any] = {
-        "files": a.files,
+        "evidence": {
+            "given": given,
+            "read": [f["file"] for f in read],
+            "refused": scr.refused + unread,
+        },
+        "files": read,
         "session": None
         if s is None
         else {

@@ -14,6 +14,10 @@ def summary(rep: dict[str, Any]) -> str:
     files = rep["files"]
     t0 = next((f["first_log_time_ns"] for f in files if f["first_log_time_ns"]), None)
     out.append(f"fleetsafe audit: {rep['verdict']}")
+    ev = rep["evidence"]
+    out.append(f"  files read: {len(ev['read'])}; refused: {len(ev['refused'])}")
+    for r in ev["refused"]:
+        out.append(f"    refused {r['file']}: {r['reason']}")
     for f in files:
         out.append(f"  {f['file']}: {f['summary']}")
         if not f["complete"]:
@@ -78,7 +82,9 @@ def summary(rep: dict[str, Any]) -> str:
                 f"[{mark}]; at measured speed {r['measured_force_n']:.1f} N"
             )
     h = rep["hash_chain"]
-    out.append(f"  hash chain: {'VERIFIED' if h['ok'] else 'BROKEN'}")
+    broken = any(f["broken_at_record"] is not None for f in h["files"])
+    state = "no file to verify" if not h["files"] else "BROKEN" if broken else "VERIFIED"
+    out.append(f"  hash chain: {state}")
     for f in h["files"]:
         sig = (
             f"signed, {f['signatures_verified']} signatures verified" if f["signed"] else "unsigned"

@@ -1,11 +1,27 @@
-"""The audit's verdict from its report.
+"""The audit's verdict from its report. docs/recording.md ("Verdict") states the same rules.
 
-FAIL: any output above its cap; a broken hash chain; a record that does not decode with the
-log's own schemas; a logged decision that the logged inputs and profiles do not reproduce; a
-stale-input episode not answered conservatively; a predicted contact force above its region's
-limit at the output speed; a log that cannot be rebuilt.
-WARN: a truncated file, gaps, records dropped by the recorder, state compliance below 100 %,
-a measured speed whose predicted force exceeds the limit.
+FAIL (exit 1):
+- an output above its cap (logged or recomputed);
+- a logged decision the logged inputs and profiles do not reproduce (a WARN instead when the
+  recorder dropped records, which can explain it);
+- edited, deleted or reordered: a file's hash chain broken at record k, records after the
+  final checkpoint of a file that was closed, or a signature that does not verify or is not
+  from a trusted key;
+- a record that does not decode with the log's own schemas;
+- a stale-input episode not answered conservatively;
+- the force limit not met: a predicted contact force at the output speed above its region's
+  limit while the force cap binds (`replay/audit/exposure.py`, the demo's same rule);
+- a session that cannot be rebuilt.
+NO-EVIDENCE (exit 3) when nothing FAILs but there is nothing to judge: no path given is a
+readable MCAP log, or the logs hold no decision.
+WARN (exit 0):
+- a refused file among readable ones (not an MCAP file, unreadable, no record);
+- cut: a file that ends without its footer, with an unverified tail of N records after its
+  last checkpoint (what a killed writer leaves; not evidence of editing);
+- gaps; records dropped by the recorder; state compliance below 100 %;
+- a predicted force at the *measured* speed above the limit once the cap has held for the
+  response time (the drone's own tracking, which state compliance also reports).
+PASS otherwise.
 """
 
 from __future__ import annotations
@@ -13,22 +29,62 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from replay.evidence import NO_EVIDENCE
+
+RANK = {"PASS": 0, "WARN": 1, NO_EVIDENCE: 2, "FAIL": 3}
+
+
+def _chain(rep: dict[str, Any], fail: list[str], warn: list[str]) -> None:
+    complete = {Path(f["file"]).name: f for f in rep["files"]}
+    for c in rep["hash_chain"]["files"]:
+        name = c["file"]
+        read = complete.get(name, {})
+        if c["broken_at_record"] is not None:
+            fail.append(
+                f"{name}: edited, deleted or reordered: the hash chain is broken at record "
+                f"{c['broken_at_record']} (intact up to record {c['broken_after_record']})"
+            )
+            continue
+        tail = c["unverified_tail_records"]
+        if read and not read["complete"]:
+            last = c["verified_records"]
+            where = f"after the last checkpoint (record {last - 1})" if last else (
+                "before the file's first checkpoint"
+            )
+            warn.append(
+                f"{name}: cut at byte {read['recovered_bytes']} of {read['size_bytes']}: an "
+                f"unverified tail of {tail} records {where}; not evidence of editing"
+            )
+        elif tail:
+            fail.append(
+                f"{name}: edited: {tail} records follow the last checkpoint of a file that was "
+                "closed (a closed file ends with its final checkpoint)"
+            )
+
 
 def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
-    """PASS, WARN or FAIL, and every reason for it (the FAILs first)."""
+    """PASS, WARN, NO-EVIDENCE or FAIL, and every reason for it (the FAILs first)."""
     fail: list[str] = []
+    none: list[str] = []
     warn: list[str] = []
+    ev = rep["evidence"]
+    for r in ev["refused"]:
+        warn.append(f"refused {Path(r['file']).name}: {r['reason']}")
     cmd = rep["command_compliance"]
+    if not ev["read"]:
+        n = len(ev["given"])
+        none.append(f"no evidence: none of the {n} paths given holds a readable MCAP log")
+    elif cmd["decisions"] == 0:
+        none.append(f"no evidence: the {len(ev['read'])} files read hold no decision")
     dropped = sum(f["dropped_by_recorder"] for f in rep["hash_chain"]["files"])
-    if cmd["decisions"] == 0:
-        fail.append("no decisions in the log")
     if cmd["violations"]:
         fail.append(f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap")
     if cmd["recomputed_different"]:
         msg = f"{cmd['recomputed_different']} decisions not reproduced from the logged inputs"
         (warn if dropped else fail).append(msg)
-    if not rep["hash_chain"]["ok"]:
-        fail.append("hash chain broken: records removed, reordered or edited")
+    _chain(rep, fail, warn)
+    for c in rep["hash_chain"]["files"]:
+        fail.extend(f"{c['file']}: {p}" for p in c.get("signature_problems", []))
     fail.extend(f"session: {e}" for e in rep["errors"])
     if rep["undecodable_records"]["count"]:
         n = rep["undecodable_records"]["count"]
@@ -38,17 +94,23 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
     for rid, r in rep["exposure"].get("contact_force_by_region", {}).items():
         if not r["within_limit"]:
             f, lim = r["output_force_n"], r["limit_n"]
-            fail.append(f"{rid}: predicted force {f:.1f} N > limit {lim:.1f} N at output speed")
+            fail.append(
+                f"{rid}: force limit not met: predicted {f:.1f} N > limit {lim:.1f} N "
+                "at output speed"
+            )
         elif not r["measured_within_limit"]:
             f, lim = r["measured_force_n"], r["measured_limit_n"]
             warn.append(f"{rid}: force at measured speed {f:.1f} N > limit {lim:.1f} N")
-    for f in rep["files"]:
-        if not f["complete"]:
-            warn.append(f"{Path(f['file']).name} truncated: {f['summary']}")
     if dropped:
         warn.append(f"{dropped} records dropped by the recorder (queue full)")
     if rep["gaps"].get("count"):
         warn.append(f"{rep['gaps']['count']} gaps in the record")
     if rep["state_compliance"].get("percent", 100.0) < 100.0:
         warn.append(f"state compliance {rep['state_compliance']['percent']:.2f} %")
-    return ("FAIL" if fail else "WARN" if warn else "PASS"), fail + warn
+    word = "FAIL" if fail else NO_EVIDENCE if none else "WARN" if warn else "PASS"
+    return word, fail + none + warn
+
+
+def exit_code(word: str) -> int:
+    """0 PASS/WARN, 1 FAIL, 3 NO-EVIDENCE (replay.evidence.EXIT_NO_EVIDENCE)."""
+    return {"FAIL": 1, NO_EVIDENCE: 3}.get(word, 0)

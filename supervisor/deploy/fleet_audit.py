@@ -7,7 +7,9 @@ Each shard records its own session (its own hash chain, its own files). This gro
 session, audits each session with the certification audit (`replay.audit`), and joins them per
 drone: the decisions of every shard that served a drone, merged in time, give the drone's
 coverage and its longest gap in the fleet record (a handover, or the tail a killed shard lost).
-Verdict: the worst of the shards'; FAIL also when a drone has no decision at all.
+Verdict: the worst of the shards' (PASS < WARN < NO-EVIDENCE < FAIL); FAIL also when a drone
+has no decision at all; NO-EVIDENCE (exit 3) when no path holds a readable log of any shard.
+Paths that are not MCAP logs are refused and listed with their reason (`replay.evidence`).
 """
 
 from __future__ import annotations
@@ -23,9 +25,10 @@ from typing import Any
 import numpy as np
 
 from replay.audit.run import AuditOptions, audit_logs
+from replay.audit.verdict import RANK as _RANK
+from replay.audit.verdict import exit_code
+from replay.evidence import NO_EVIDENCE, Screen, screen
 from replay.recompute import LogReplay, Visitor
-
-_RANK = {"PASS": 0, "WARN": 1, "FAIL": 2}
 
 
 @dataclass
@@ -67,11 +70,9 @@ class _Collect(Visitor):
 
 
 def expand(paths: Iterable[Path]) -> list[Path]:
-    """Files as given; directories searched recursively for *.mcap; names sorted per folder."""
-    out: list[Path] = []
-    for p in paths:
-        out.extend(sorted(p.rglob("*.mcap")) if p.is_dir() else [p])
-    return out
+    """The readable logs: files as given, directories searched recursively for *.mcap (names
+    sorted per folder); what is not an MCAP file is left out (`screen` says why)."""
+    return screen(paths).readable
 
 
 def collect(paths: Sequence[Path]) -> dict[str, ShardRecord]:
@@ -82,9 +83,22 @@ def collect(paths: Sequence[Path]) -> dict[str, ShardRecord]:
 
 
 def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> dict[str, Any]:
-    shards = collect(expand(paths))
+    scr: Screen = screen(paths)
+    shards = collect(scr.readable)
     verdict = "PASS"
     reasons: list[str] = []
+    seen = {str(f) for r in shards.values() for f in r.files}
+    refused = scr.refused + [
+        {"file": str(p), "reason": "no fleetsafe Session record could be read"}
+        for p in scr.readable
+        if str(p) not in seen
+    ]
+    for r in refused:
+        verdict = "WARN"
+        reasons.append(f"refused {r['file']}: {r['reason']}")
+    if not shards:
+        verdict = NO_EVIDENCE
+        reasons.insert(0, f"no evidence: none of the {len(list(paths))} paths holds a shard's log")
     for rec in shards.values():
         result = audit_logs(rec.files, options)
         rec.report = result.report
@@ -110,6 +124,11 @@ def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> d
     return {
         "verdict": verdict,
         "reasons": reasons,
+        "evidence": {
+            "given": [str(p) for p in paths],
+            "read": sorted(seen),
+            "refused": refused,
+        },
         "shards": [
             {
                 "supervisor_id": r.supervisor_id,
@@ -140,6 +159,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     rep = fleet_audit(args.logs)
+    ev = rep["evidence"]
+    print(f"files read: {len(ev['read'])}; refused: {len(ev['refused'])}")
+    for r in ev["refused"]:
+        print(f"  refused {r['file']}: {r['reason']}")
     for s in rep["shards"]:
         state = "complete" if s["complete"] else f"TRUNCATED ({s['unreadable_bytes']} B lost)"
         print(f"{s['supervisor_id']}: {s['verdict']}, {s['decisions']} decisions, {state}")
@@ -149,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {r}")
     if args.json is not None:
         args.json.write_text(json.dumps(rep, indent=2, default=str))
-    return 1 if rep["verdict"] == "FAIL" else 0
+    return exit_code(rep["verdict"])
 
 
 if __name__ == "__main__":

@@ -70,4 +70,4 @@ def test_sigkill_loses_at_most_about_one_second(tmp_path: Path) -> None:
     assert result.report["command_compliance"]["violations"] == 0
     assert result.report["command_compliance"]["recomputed_different"] == 0
     assert result.verdict == "WARN"
-    assert any("truncated" in r for r in result.reasons)
+    assert any("cut at byte" in r and "not evidence of editing" in r for r in result.reasons)
