@@ -16,6 +16,7 @@ from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
 from replay.audit.gaps import Feed, Gaps
 from replay.audit.pairing import MAX_BACKLOG_ROWS, TailPairing
+from replay.audit.refusals import Refusals
 from replay.audit.series import Series
 from replay.audit.tail_proc import TailJob
 from replay.audit.verdict import verdict as decide_verdict
@@ -26,7 +27,7 @@ from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Visitor
 from replay.split import Split, head_fraction
-from supervisor.core.inputs import Detections, Pose
+from supervisor.core.inputs import Detections, Pose, Rejected
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,7 @@ class _Auditor(Visitor):
     command: CommandCompliance = field(default_factory=CommandCompliance)
     episodes: StaleEpisodes = field(default_factory=StaleEpisodes)
     series: Series = field(default_factory=Series)
+    refusals: Refusals = field(default_factory=Refusals)
     state: StateCompliance | None = None
     exposure: Exposure | None = None
     gaps: Gaps | None = None
@@ -142,6 +144,8 @@ class _Auditor(Visitor):
         elif type(value) is Detections:
             self.gaps.feed(value.source_id, "detections", recv_ns)
             self.series.on_persons(value.persons)
+        elif type(value) is Rejected:
+            self.refusals.feed(kind, recv_ns, value)
         elif kind == "cmd_vel":
             self._command_gaps(getattr(value, "drone_id", "?"), recv_ns)
 
@@ -330,6 +334,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         "state_compliance": a.state.result() if a.state else {},
         "gaps": a.gaps.result() if a.gaps else {},
         "stale_inputs": a.episodes.result(),
+        "refused_inputs": a.refusals.result(),
         "exposure": a.exposure.result() if a.exposure else {},
         "hash_chain": chain.verdict(),
         "undecodable_records": {"count": a.undecodable, "examples": a.undecodable_examples},

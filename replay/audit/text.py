@@ -9,6 +9,13 @@ def _s(ns: int | None, t0: int | None) -> str:
     return "-" if ns is None or t0 is None else f"{(ns - t0) / 1e9:.2f} s"
 
 
+def _cut(out: list[str], shown: int, total: int, in_json: int, where: str) -> None:
+    """Say that a list was shortened, and where the rest is."""
+    if shown < total:
+        rest = "all in the JSON" if in_json >= total else f"the first {in_json} in the JSON"
+        out.append(f"    ({shown} of {total} shown; {rest}: {where})")
+
+
 def summary(rep: dict[str, Any]) -> str:
     out: list[str] = []
     files = rep["files"]
@@ -52,21 +59,41 @@ def summary(rep: dict[str, Any]) -> str:
         )
     g = rep["gaps"]
     out.append(f"  gaps: {g.get('count', 0)}")
-    for gap in g.get("gaps", [])[:8]:
+    listed = g.get("gaps", [])
+    for gap in listed[:8]:
         out.append(
             f"    {gap['stream']} silent {gap['duration_s']:.2f} s from {_s(gap['start_ns'], t0)}"
         )
+    _cut(out, min(8, len(listed)), g.get("count", 0), len(listed), "gaps.gaps")
     e = rep["stale_inputs"]
     out.append(
         f"  stale-input episodes: {e['count']} "
         f"({'all' if e['all_handled'] else 'NOT all'} handled conservatively)"
     )
-    for ep in e["episodes"][:10]:
+    eps = sorted(e["episodes"], key=lambda ep: ep["handled_conservatively"])  # NOT first
+    for ep in eps[:10]:
         how = "ok" if ep["handled_conservatively"] else f"NOT HANDLED: {ep['detail']}"
         out.append(
             f"    {ep['drone_id']} {ep['kind']} at {_s(ep['start_ns'], t0)} for "
             f"{ep['duration_s']:.2f} s ({ep['decisions']} decisions): {how}"
         )
+    _cut(out, min(10, len(eps)), e["count"], len(e["episodes"]), "stale_inputs.episodes")
+    rf = rep.get("refused_inputs") or {}
+    out.append(f"  refused inputs: {rf.get('count', 0)}")
+    if rf.get("count"):
+        kinds = ", ".join(f"{k} {n}" for k, n in sorted(rf["by_kind"].items()))
+        fields = ", ".join(f"{k} {n}" for k, n in sorted(rf["by_field"].items()))
+        who = ", ".join(f"{k} {n}" for k, n in sorted(rf["by_drone"].items()))
+        out.append(f"    by kind: {kinds}")
+        out.append(f"    by field: {fields}")
+        out.append(f"    by drone or source: {who}")
+        for grp in rf["groups"][:8]:
+            out.append(
+                f"    {grp['count']} x {grp['kind']}.{grp['field']} from {grp['who']}, "
+                f"{_s(grp['first_ns'], t0)}-{_s(grp['last_ns'], t0)}: {grp['example']}"
+            )
+        n = len(rf["groups"])
+        _cut(out, min(8, n), n, n, "refused_inputs.groups")
     x = rep["exposure"]
     if x:
         cs = ", ".join(f"{d} {v:.1f} s" for d, v in sorted(x["collaborative_space_s"].items()))
@@ -96,6 +123,8 @@ def summary(rep: dict[str, Any]) -> str:
             f"{f['dropped_by_recorder']} dropped by the recorder"
         )
         out.extend(f"      ! {p}" for p in f["problems"][:5])
+        _cut(out, min(5, len(f["problems"])), len(f["problems"]), len(f["problems"]),
+             "hash_chain.files[].problems")  # fmt: skip
     bad = rep.get("undecodable_records", {})
     if bad.get("count"):
         out.append(f"  records that do not decode with the log's schemas: {bad['count']}")
@@ -103,6 +132,8 @@ def summary(rep: dict[str, Any]) -> str:
             f"    {e['file']} record {e['sequence']} on {e['topic']} ({e['schema']}): {e['error']}"
             for e in bad["examples"][:3]
         )
+        _cut(out, min(3, len(bad["examples"])), bad["count"], len(bad["examples"]),
+             "undecodable_records.examples")  # fmt: skip
     for r in rep["reasons"]:
         out.append(f"  - {r}")
     return "\n".join(out)

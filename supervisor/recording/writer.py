@@ -63,6 +63,10 @@ class LogWriter:
         self._chain = chain.HashChain(b"")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
+        # topic -> the log time last written on it: MCAP log times never go backwards on a
+        # channel (a refusal stamped before the previous one is written at that one's time;
+        # its own recv_ns field keeps when it arrived)
+        self._channel_time: dict[str, int] = {}
         self._file_start_ns = start_ns
         self.directory.mkdir(parents=True, exist_ok=True)
 
@@ -154,6 +158,11 @@ class LogWriter:
 
     def write(self, record: Record) -> None:
         topic, log_time_ns, message, data = record
+        last = self._channel_time.get(topic)
+        if last is not None and log_time_ns < last:
+            log_time_ns = last
+        else:
+            self._channel_time[topic] = log_time_ns
         ch = self._channel(topic, message)
         seq = self._chain.add(topic, log_time_ns, data)
         assert self._mcap is not None
