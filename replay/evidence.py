@@ -11,7 +11,7 @@ verdict rule is in replay/audit/verdict.py.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,7 +80,7 @@ def screen(paths: Iterable[Path]) -> Screen:
     return s
 
 
-def refuse_unread(files: list[dict[str, object]]) -> list[dict[str, str]]:
+def refuse_unread(files: Sequence[Mapping[str, object]]) -> list[dict[str, str]]:
     """Files that start like MCAP but from which no record could be recovered."""
     return [
         {

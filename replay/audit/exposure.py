@@ -5,44 +5,35 @@ A drone is in the collaborative space of a person when its separation cap is bel
 platform speed (closer than S(v_max), ISO/TS 15066's collaborative-space radius). When the
 contact-force cap binds, contact at the commanded speed is possible: the bench model
 (`profiles.physics.bench_force_n`, and the ISO transient model when the policy uses it) then
-predicts the contact force at the output speed and at the measured speed, which must stay
-within the region's limit F* (`force_limit_n`).
+predicts the contact force at the output speed and at the measured speed less the speed
+tolerance, which must stay within the region's limit F* (`force_limit_n`): "force limit met",
+defined once in supervisor/core/force_limit.py for the audit and the demo alike.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from profiles.models import ImpactModelKind, Policy
-from profiles.physics import bench_force_n, force_limit_n, reduced_mass_kg
+from profiles.models import Policy
+from profiles.physics import force_limit_n
 from supervisor.core.capmodel import CapModel
+from supervisor.core.force_limit import (
+    SPEED_TOLERANCE_MPS,
+    ForceLimitCheck,
+    measured_speed_for_force,
+    predicted_force_n,
+    within_limit,
+)
 
 MAX_STEP_NS = 200_000_000  # a decision covers at most this long (longer is a gap)
-
-
-def predicted_force_n(
-    model: CapModel, af: int, k: int, region_id: str, policy: Policy, speed_mps: float
-) -> float:
-    frame = model.airframes[af]
-    region = model.regions.regions[model.regions.index(region_id)]
-    forces = []
-    if policy.impact_model in (ImpactModelKind.BENCH, ImpactModelKind.MIN):
-        m = frame.impact_models[min(k, len(frame.impact_models) - 1)]
-        forces.append(
-            bench_force_n(m, frame.mass_kg, speed_mps, policy.force_metric, policy.extrapolation)
-        )
-    if policy.impact_model in (ImpactModelKind.ISO, ImpactModelKind.MIN):
-        mu = reduced_mass_kg(region.effective_mass_kg, frame.mass_kg)
-        forces.append(speed_mps * math.sqrt(mu * region.spring_constant_n_per_mm * 1000.0))
-    return max(forces)
 
 
 @dataclass
 class Exposure:
     model: CapModel
     fleet_airframe: dict[str, int]
+    tolerance_mps: float = SPEED_TOLERANCE_MPS  # taken off the measured speed (force_limit)
     collaborative_s: dict[str, float] = field(default_factory=dict)
     zone_s: dict[str, float] = field(default_factory=dict)
     force_bound_s: dict[str, float] = field(default_factory=dict)
@@ -99,7 +90,9 @@ class Exposure:
         policy, limit = self._limit(d.zone_id, d.body_region)
         out = output_mps
         f_out = self._force(af, d, policy, out)
-        meas = self.latest_pose.get(d.drone_id, (0.0, 0.0, 0.0))[2]
+        meas = measured_speed_for_force(
+            self.latest_pose.get(d.drone_id, (0.0, 0.0, 0.0))[2], self.tolerance_mps
+        )
         f_meas = self._force(af, d, policy, meas) if settled else 0.0
         w = self.worst.setdefault(
             d.body_region,
@@ -148,8 +141,11 @@ class Exposure:
         for rid, w in self.worst.items():
             regions[rid] = {
                 **w,
-                "within_limit": w["output_force_n"] <= w["limit_n"] * (1 + 1e-9),
-                "measured_within_limit": w["measured_force_n"] <= w["limit_n"],
+                "within_limit": within_limit(w["output_force_n"], w["limit_n"]),
+                "measured_within_limit": within_limit(
+                    w["measured_force_n"], w.get("measured_limit_n", w["limit_n"])
+                ),
+                "measured_speed_tolerance_mps": self.tolerance_mps,
             }
         return {
             "collaborative_space_s": self.collaborative_s,
@@ -157,3 +153,13 @@ class Exposure:
             "policy_zone_s": self.zone_s,
             "contact_force_by_region": regions,
         }
+
+
+def force_check(exposure: dict[str, Any]) -> ForceLimitCheck:
+    """The report's worst ratios over every body region, as the shared "force limit met"."""
+    regions = exposure.get("contact_force_by_region", {}).values()
+    return ForceLimitCheck(
+        output_ratio=max((r["output_ratio"] for r in regions), default=0.0),
+        measured_ratio=max((r["measured_ratio"] for r in regions), default=0.0),
+        decisions=sum(r["decisions"] for r in regions),
+    )

@@ -22,8 +22,10 @@ def parts(kind: str, r: Rejected) -> tuple[str, str, str]:
     if head in ("pose", "cmd_vel", "detections"):
         kind = head
     else:  # no kind prefix: the key says which input it was (as replay/apply.py reads it)
-        kind = "pose" if r.key.endswith("/pose") else (
-            "detections" if "/detections/" in r.key else "cmd_vel"
+        kind = (
+            "pose"
+            if r.key.endswith("/pose")
+            else ("detections" if "/detections/" in r.key else "cmd_vel")
         )
         rest = r.reason
     fld, sep, _problem = rest.partition(": ")

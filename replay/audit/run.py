@@ -114,7 +114,9 @@ class _Auditor(Visitor):
                 r_s = m.policy.response_latency_s + m.max_speed_mps[af] / m.max_decel_mps2[af]
             resp[d] = round(r_s * 1e9)
         self.state = StateCompliance(resp, self.options.state_tolerance_mps)
-        self.exposure = Exposure(m, af_of, latest_pose=self.series.latest_pose)
+        self.exposure = Exposure(
+            m, af_of, self.options.state_tolerance_mps, latest_pose=self.series.latest_pose
+        )
         self.gaps = Gaps(
             {
                 "pose": t.pose_ns,

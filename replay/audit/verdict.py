@@ -48,8 +48,10 @@ def _chain(rep: dict[str, Any], fail: list[str], warn: list[str]) -> None:
         tail = c["unverified_tail_records"]
         if read and not read["complete"]:
             last = c["verified_records"]
-            where = f"after the last checkpoint (record {last - 1})" if last else (
-                "before the file's first checkpoint"
+            where = (
+                f"after the last checkpoint (record {last - 1})"
+                if last
+                else ("before the file's first checkpoint")
             )
             warn.append(
                 f"{name}: cut at byte {read['recovered_bytes']} of {read['size_bytes']}: an "

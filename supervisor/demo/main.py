@@ -110,9 +110,8 @@ def report(g: Summary, u: Summary, collab_m: float, margin_m: float, recorded: s
         ),
         "",
         f"  throughput governed / ungoverned: {ratio}",
-        f"  force limit {'met' if max(g.worst_ratio, g.reach_ratio) <= 1.0 else 'EXCEEDED'}"
-        f" under the governor (worst {max(g.worst_ratio, g.reach_ratio):.2f} of the limit);"
-        f" ungoverned worst {max(u.worst_ratio, u.reach_ratio):.2f}",
+        f"  governed: {g.force_check.describe()}",
+        f"  ungoverned: worst force {max(u.worst_ratio, u.reach_ratio):.2f} of the limit",
         f"  recorded: {recorded}",
     ]
     return "\n".join(lines)
@@ -128,6 +127,16 @@ def _recorded(directory: Path | None) -> str:
     return f"{len(files)} file(s), {size / 1024:.0f} KiB in {directory}: " + ", ".join(
         p.name for p in files[:4]
     )
+
+
+def _audit_line(directory: Path) -> str:
+    """The recorded log's audit, with the same "force limit met" as the lines above."""
+    from replay.audit.exposure import force_check
+    from replay.audit.run import AuditOptions, audit_logs
+
+    result = audit_logs([directory], AuditOptions(chain_process=False))
+    check = force_check(result.report["exposure"])
+    return f"  audit of the recorded log: {result.verdict}; {check.describe()}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -188,6 +197,8 @@ def run(args: argparse.Namespace) -> int:
             _recorded(args.record),
         )
     )
+    if args.record is not None:
+        print(_audit_line(args.record))
     if sum(bindings.values()) == 0:
         print("fleetsafe demo: no limited command came back from the supervisor", file=sys.stderr)
         return 1

@@ -12,10 +12,16 @@ the region's force limit. The worst ratio over the run is reported, with the tim
 contact was possible at all (v_i > 0). Separately, within the policy's reach margin C of a
 person (where a person reaching out could touch the drone), the force at the drone's actual
 speed: the contact-force cap's own check.
+
+"Force limit met" is the audit's definition (supervisor/core/force_limit.py), applied to the
+evaluator's own decisions on ground truth: while the force cap binds, the force at the output
+speed, and at the measured speed less the tracking tolerance once the cap has held for the
+response time, within the limit (`Summary.force_check`).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,8 +29,16 @@ import numpy.typing as npt
 
 from profiles.physics import bench_force_n, force_limit_n
 from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
+from supervisor.core.force_limit import (
+    SPEED_TOLERANCE_MPS,
+    ForceLimitCheck,
+    measured_speed_for_force,
+    predicted_force_n,
+)
 from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
+from supervisor.core.reasons import Binding
 from supervisor.core.separation import separation_distance_m
 from supervisor.core.state import DetectionState, FleetState, Source
 
@@ -51,6 +65,7 @@ class Summary:
     max_speed_mps: float = 0.0
     limited_steps: int = 0
     bindings: dict[str, int] = field(default_factory=dict)
+    force_check: ForceLimitCheck = field(default_factory=ForceLimitCheck)
 
     @property
     def crossings_per_min(self) -> float:
@@ -79,6 +94,9 @@ class Evaluator:
         self.person_height_m = person_height_m
         self.limits_n = [force_limit_n(r, p) for r in model.regions.regions]
         self.summary = Summary(0.0, 0)
+        a = self.airframe
+        self.response_ns = round((p.response_latency_s + a.max_speed_mps / a.max_decel_mps2) * 1e9)
+        self._caps: list[deque[tuple[int, float]]] = [deque() for _ in range(n_drones)]
 
     def observe(
         self, t_s: float, dt_s: float, position_m: F64, velocity_mps: F64, persons_m: F64
@@ -130,6 +148,7 @@ class Evaluator:
                 s.worst_force_limit_n = self.limits_n[r]
                 s.worst_force_region = b.region_ids[r]
                 s.worst_force_speed_mps = float(v_impact[j])
+        self._force_check(now, b, speed)
         for j in np.flatnonzero(d <= pol.margin_m).tolist():
             s.reach_time_s += dt_s
             force = bench_force_n(
@@ -142,3 +161,27 @@ class Evaluator:
             limit = self.limits_n[int(b.region_index[j])]
             if force / limit > s.reach_ratio:
                 s.reach_ratio, s.reach_force_n, s.reach_limit_n = force / limit, force, limit
+
+    def _force_check(self, now_ns: int, b: DecisionBatch, speed: F64) -> None:
+        """The shared "force limit met" rule on this step's decisions (force_limit.py)."""
+        out = np.linalg.norm(b.limited_velocity_mps, axis=1)
+        caps = b.cap_mps.tolist()
+        check = self.summary.force_check
+        for j, cap in enumerate(caps):
+            window = self._caps[j]
+            window.append((now_ns, cap))
+            while len(window) > 1 and window[1][0] <= now_ns - self.response_ns:
+                window.popleft()
+            if int(b.binding[j]) != int(Binding.FORCE):
+                continue
+            r = int(b.region_index[j])
+            region = b.region_ids[r]
+            k = int(b.model_index[j])
+            pol = self.model.policy
+            f_out = predicted_force_n(self.model, 0, k, region, pol, float(out[j]))
+            settled = max(c for _, c in window) <= cap + SPEED_TOLERANCE_MPS
+            f_meas = None
+            if settled:
+                v = measured_speed_for_force(float(speed[j]), SPEED_TOLERANCE_MPS)
+                f_meas = predicted_force_n(self.model, 0, k, region, pol, v)
+            check.feed(f_out, f_meas, self.limits_n[r])

@@ -15,7 +15,13 @@ def test_demo_runs_and_reports(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     text = out.stdout
     assert "crossings per minute" in text and "throughput governed / ungoverned" in text
-    assert "force limit met under the governor" in text, text
+    # one definition of "force limit met" (supervisor/core/force_limit.py), worded alike by
+    # the demo's own check and by the audit of the log it recorded
+    (governed,) = [ln for ln in text.splitlines() if ln.startswith("  governed: force limit")]
+    (audited,) = [ln for ln in text.splitlines() if ln.startswith("  audit of the recorded log")]
+    for line in (governed, audited):
+        assert "while the force cap bound" in line and "at the measured speed - 0.05 m/s" in line
+    assert "audit of the recorded log: FAIL" not in audited, audited
     received = int(text.split("limited commands received: ")[1].split(",")[0])
     # about one per command at 50 Hz; fewer on a loaded machine (a drone whose two commands
     # reach the supervisor within one loop iteration is answered once, with the newer)

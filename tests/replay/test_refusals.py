@@ -35,12 +35,12 @@ def attacked_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for j, back_ns in enumerate((0, 190_000, 50_000)):  # up to 0.19 ms backwards
             d = f"d0{j}"
             key = f"fleetsafe/drone/{d}/pose"
-            rec.on_input("rejected", key, now - back_ns, Rejected(key, None, None, "pose: key: "
-                         "unauthenticated payload"))  # fmt: skip
+            bad_key = Rejected(key, None, None, "pose: key: unauthenticated payload")
+            rec.on_input("rejected", key, now - back_ns, bad_key)
             if k % 2 == 0:
-                rec.on_input("rejected", f"fleetsafe/drone/{d}/cmd_vel", now - back_ns,
-                             Rejected(f"fleetsafe/drone/{d}/cmd_vel", d, None,
-                                      "cmd_vel: velocity_mps: must be 3 finite numbers"))  # fmt: skip
+                cmd_key = f"fleetsafe/drone/{d}/cmd_vel"
+                bad = Rejected(cmd_key, d, None, "cmd_vel: velocity_mps: must be 3 finite numbers")
+                rec.on_input("rejected", cmd_key, now - back_ns, bad)
         fleet.step(rec, now)
         if k % 25 == 24:
             rec.flush()
