@@ -1,5 +1,9 @@
 """`fleetsafe view LOG... [-o out.rrd | --serve]`: a rerun recording of a log.
 
+The log is read once and sent in columns (`replay.rerun_columns`: one `send_columns` per entity
+and component, not a log call per sample), with `--progress` on stderr for long logs. Paths
+that are not MCAP logs are refused (exit 2).
+
 Writes an .rrd (open it with `rerun out.rrd`), or serves it live to a rerun viewer over gRPC
 (`--serve`; connect with `rerun --connect`, or open the web viewer with `--web`).
 """
@@ -11,37 +15,58 @@ import contextlib
 import math
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import rerun as rr
 
+from replay.audit.cli import Progress
 from replay.decode import InputValue
 from replay.evidence import refuse_or_report
 from replay.logsession import Core
-from replay.reader import LogMessage
+from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import LogReplay, Recomputed, Visitor
+from replay.rerun_columns import ColumnScene
 from replay.rerun_scene import RerunScene
 from supervisor.core.inputs import Detections, Pose
 
 
 class _ViewVisitor(Visitor):
-    def __init__(self, rec: rr.RecordingStream) -> None:
+    def __init__(
+        self, rec: rr.RecordingStream, progress: Callable[[int, int], None] | None = None
+    ) -> None:
         self.rec = rec
-        self.scene: RerunScene | None = None
+        self.scene: ColumnScene | None = None
         self.counts = {"poses": 0, "detections": 0, "decisions": 0}
+        self.progress = progress
+        self.total_bytes = 0
+        self._done_bytes = 0
+        self._reader: LogReader | None = None
+
+    def on_file(self, path: Path, reader: LogReader) -> None:
+        self._reader = reader
+
+    def on_chunk(self, msgs: list[LogMessage], decode: Callable[[LogMessage], Any]) -> None:
+        if self.progress is not None and self._reader is not None:
+            self.progress(self._done_bytes + self._reader.chunk_offset_bytes, self.total_bytes)
+
+    def on_file_end(self, path: Path, report: ReadReport) -> None:
+        self._done_bytes += report.size_bytes
 
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if self.scene is None:
-            self.scene = RerunScene(self.rec, core.model if core is not None else None)
+            model = core.model if core is not None else None
+            statics = RerunScene(self.rec, model)  # the hall's zones, and S(v_max)
+            self.scene = ColumnScene(self.rec, model, statics.radius_m)
 
     def on_input(self, kind: str, recv_ns: int, value: InputValue, core: Core) -> None:
         if self.scene is None:
             return
-        if isinstance(value, Pose):
+        if type(value) is Pose:
             self.scene.on_pose(recv_ns, value)
             self.counts["poses"] += 1
-        elif isinstance(value, Detections):
+        elif type(value) is Detections:
             self.scene.on_detections(recv_ns, value)
             self.counts["detections"] += 1
 
@@ -55,13 +80,20 @@ class _ViewVisitor(Visitor):
         )
         self.counts["decisions"] += 1
 
-    def on_message(self, msg: LogMessage, decoded: Any) -> None:
-        return None
 
-
-def view(paths: list[Path], rec: rr.RecordingStream) -> dict[str, int]:
-    visitor = _ViewVisitor(rec)
+def view(
+    paths: list[Path],
+    rec: rr.RecordingStream,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, int]:
+    """Send the logs' view to `rec` in columns; `progress(bytes read, bytes in all)`."""
+    visitor = _ViewVisitor(rec, progress)
+    visitor.total_bytes = sum(Path(p).stat().st_size for p in paths)
     LogReplay(paths, redecide=False).run(visitor)
+    if visitor.scene is not None:
+        visitor.scene.flush()
+    if progress is not None:
+        progress(visitor.total_bytes, visitor.total_bytes)
     return visitor.counts
 
 
@@ -71,6 +103,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     out.add_argument("-o", "--output", type=Path, help="write this .rrd file")
     out.add_argument("--serve", action="store_true", help="serve over gRPC until interrupted")
     parser.add_argument("--web", action="store_true", help="with --serve: also host a web viewer")
+    parser.add_argument(
+        "--progress",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="how much of the logs is read, on stderr about once a second (auto: when stderr "
+        "is a terminal)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,7 +125,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         out = args.output or logs[0].with_suffix(".rrd")
         rec.save(str(out))
-    counts = view(logs, rec)
+    show = args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
+    progress = Progress(verb="viewed") if show else None
+    try:
+        counts = view(logs, rec, progress)
+    finally:
+        if progress is not None:
+            progress.end()
     rec.flush()
     if args.serve:
         with contextlib.suppress(KeyboardInterrupt):

@@ -15,6 +15,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "e2e": ("supervisor.service.bench", "command-to-limited-command latency and throughput"),
     "record": ("replay.bench_record", "recording overhead, log size per drone-hour"),
     "audit": ("replay.bench_audit", "audit rate against plain MCAP iteration"),
+    "view": ("replay.bench_view", "fleetsafe view time against the log's duration"),
     "trials": ("profiles.bench.benchmark", "bench trials processed per second"),
     "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
 }

@@ -57,11 +57,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-class _Progress:
-    """A line on stderr, rewritten at most once a second, and ended when the audit is."""
+class Progress:
+    """A line on stderr, rewritten at most once a second, and ended when the work is."""
 
-    def __init__(self, stream: Any = sys.stderr, interval_s: float = 1.0) -> None:
-        self.stream, self.interval_s = stream, interval_s
+    def __init__(
+        self, stream: Any = sys.stderr, interval_s: float = 1.0, verb: str = "audited"
+    ) -> None:
+        self.stream, self.interval_s, self.verb = stream, interval_s, verb
         self.last_s = -math.inf
         self.shown = False
 
@@ -72,7 +74,7 @@ class _Progress:
         self.last_s = now
         pct = 100.0 * done_bytes / total_bytes if total_bytes else 100.0
         self.stream.write(
-            f"\r  audited {done_bytes / 1e6:.0f} of {total_bytes / 1e6:.0f} MB ({pct:.0f} %)"
+            f"\r  {self.verb} {done_bytes / 1e6:.0f} of {total_bytes / 1e6:.0f} MB ({pct:.0f} %)"
         )
         self.stream.flush()
         self.shown = True
@@ -81,6 +83,9 @@ class _Progress:
         if self.shown:
             self.stream.write("\n")
             self.stream.flush()
+
+
+_Progress = Progress  # the name tests and scripts used
 
 
 def _clean(x: Any) -> Any:
@@ -102,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         key = read_key_file(args.key_file)
     two = args.processes == 2 or args.chain_process
     show = args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
-    progress = _Progress() if show else None
+    progress = Progress() if show else None
     opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, two, progress)
     try:
         result = audit_logs(sorted(args.logs), opts)
