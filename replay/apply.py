@@ -13,7 +13,13 @@ from typing import Any
 
 from replay.decode import InputValue
 from replay.logsession import Core
-from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
+from supervisor.core.inputs import (
+    Detections,
+    Pose,
+    Rejected,
+    VelocityCommand,
+    rejection_effect,
+)
 
 
 def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
@@ -56,26 +62,16 @@ BY_SCHEMA: dict[str, Callable[[Core, int, Any], None]] = {
 
 
 def _reject(core: Core, r: Rejected) -> None:
-    """The service's rule (supervisor/service/ingest.py): a payload refused for its content
-    marks the input invalid until the next valid one; a refused key (unknown drone, wrong
-    codec, bad source id) changes no state. Reasons read "<kind>: <field>: <problem>"."""
-    kind, _, detail = r.reason.partition(": ")
-    if kind not in ("pose", "cmd_vel", "detections"):  # no kind prefix: infer it from the key
-        kind = (
-            "pose"
-            if r.key.endswith("/pose")
-            else "detections"
-            if "/detections/" in r.key
-            else "cmd_vel"
-        )
-        detail = r.reason
-    if detail.startswith("key: "):
+    """The service's rule (`rejection_effect`): a payload refused for its content marks the
+    input invalid until the next valid one; a refused key changes no state."""
+    effect = rejection_effect(r)
+    if effect is None:
         return
+    kind, target, detail = effect
     if kind == "detections":
-        if r.source_id is not None:
-            core.detections.reject(r.source_id)
-    elif r.drone_id is not None and r.drone_id in core.fleet.index:
+        core.detections.reject(target)
+    elif target in core.fleet.index:
         if kind == "pose":
-            core.fleet.reject_pose(r.drone_id, detail)
+            core.fleet.reject_pose(target, detail)
         else:
-            core.fleet.reject_command(r.drone_id, detail)
+            core.fleet.reject_command(target, detail)

@@ -88,8 +88,13 @@ class Visitor:
 STACK_BATCHES = 50
 
 # How a schema's records are handled. Codes below _DECISION can be the split record.
-_INPUT, _SESSION, _OTHER, _DECISION, _CHECKPOINT = 0, 1, 2, 3, 4
-_CODES = {"Session": _SESSION, "Decision": _DECISION, "Checkpoint": _CHECKPOINT}
+_INPUT, _SESSION, _OTHER, _DECISION, _CHECKPOINT, _SNAPSHOT = 0, 1, 2, 3, 4, 5
+_CODES = {
+    "Session": _SESSION,
+    "Decision": _DECISION,
+    "Checkpoint": _CHECKPOINT,
+    "Snapshot": _SNAPSHOT,
+}
 # (code, the schema class's FromString, the input decoder and applier for input schemas)
 _Kind = tuple[
     int,
@@ -151,6 +156,7 @@ class LogReplay:
                 seen_seq = -1  # the batch of the last decision met (for the split)
                 last_skipped: LogMessage | None = None  # the tail's last undecoded decision
                 rec: Recomputed | None = None
+                fresh = False  # the core was built from this file's Session (audited alone)
                 kinds: dict[str, _Kind] = {}  # schema name -> how to handle it, this file
                 decode = self._decoding(kinds, reader)
                 for msgs in reader.chunks():
@@ -234,6 +240,12 @@ class LogReplay:
                             on_decision(m, rec if core is not None else None, core)
                         elif code == _CHECKPOINT:
                             visitor.on_checkpoint(m)
+                        elif code == _SNAPSHOT:
+                            # a rotated file's input state: needed only when the files before
+                            # it were not replayed (the state then already holds it)
+                            if fresh and core is not None and (phase < 2 or not head):
+                                self._apply_snapshot(core, m, msg.schema, reader)
+                            fresh = False
                         elif code == _SESSION:
                             if m.session_id != session_id or core is None:
                                 # a new session (not a rotation of the one in progress): new state
@@ -241,11 +253,31 @@ class LogReplay:
                             error = None
                             if core is None:
                                 core, error = self._core(m, reader)
+                                fresh = True
                             visitor.on_session(m, core, error)
                 self.reports.append(reader.report)
                 visitor.on_file_end(Path(path), reader.report)
                 base_bytes += reader.report.size_bytes
         flush()
+
+    def _apply_snapshot(self, core: Core, snap: Any, schema: str, reader: LogReader) -> None:
+        """Apply a `Snapshot`'s records (inputs of the files before) to a fresh core, in order;
+        each decoded with the log's own schemas (every schema is in the one descriptor set)."""
+        package = schema.rsplit(".", 1)[0]
+        data = reader.schema_data[schema]
+        for e in snap.entries:
+            name = f"{package}.{e.schema}"
+            to_value = INPUT_DECODERS.get(e.schema)
+            apply = BY_SCHEMA.get(e.schema)
+            if to_value is None or apply is None:
+                continue
+            try:
+                m = self.decoder.message_class(name, {name: data}).FromString(e.data)
+            except DecodeError:
+                self.undecodable += 1
+                continue
+            _what, recv_ns, value = to_value(m)
+            apply(core, recv_ns, value)
 
     def _kind(self, kinds: dict[str, _Kind], schema: str, reader: LogReader) -> _Kind:
         short = schema.rsplit(".", 1)[-1]

@@ -188,3 +188,34 @@ def record_scenario(
     rec.close()
     (path,) = rec.stats().files
     return path
+
+
+def record_rotated(
+    out_dir: Path,
+    spec: ScenarioSpec,
+    duration_s: float,
+    start_ns: int,
+    rotate_s: float,
+    flush_ticks: int = 25,
+    session_id: str = "rotated",
+) -> list[Path]:
+    """Like `record_scenario`, flushing every `flush_ticks` ticks and rotating to a new file
+    at the first flush `rotate_s` of log time after a file was opened: a rotated set."""
+    clock = ManualClock(start_ns)
+    fleet = SyntheticFleet(spec, start_ns)
+    ticks = round(duration_s * spec.rate_hz)
+    config = RecorderConfig(
+        directory=out_dir,
+        flush_interval_s=10.0,
+        queue_max_records=max(65536, 8 * ticks),
+        rotate_max_duration_s=rotate_s,
+    )
+    rec = Recorder(config, fleet.session_info(), clock=clock, session_id=session_id)
+    period_ns = round(1e9 / spec.rate_hz)
+    for k in range(ticks):
+        clock.set(start_ns + k * period_ns)
+        fleet.step(rec, clock.now_ns())
+        if k % flush_ticks == flush_ticks - 1:
+            rec.flush()
+    rec.close()
+    return list(rec.stats().files)

@@ -56,3 +56,24 @@ class Rejected:
     drone_id: str | None  # the drone it concerned, when the key names one
     source_id: str | None
     reason: str  # names the field and what was wrong
+
+
+def rejection_effect(r: Rejected) -> tuple[str, str, str] | None:
+    """What a refusal does to the state, as the service applies it (supervisor/service/ingest.py):
+    (kind, drone or source id, detail) with kind `pose`, `cmd_vel` or `detections`, or None for
+    a refused key (unknown drone, wrong codec, bad source id), which changes no state. Reasons
+    read "<kind>: <field>: <problem>"; one without a kind prefix is placed by its key."""
+    kind, _, detail = r.reason.partition(": ")
+    if kind not in ("pose", "cmd_vel", "detections"):
+        kind = (
+            "pose"
+            if r.key.endswith("/pose")
+            else "detections"
+            if "/detections/" in r.key
+            else "cmd_vel"
+        )
+        detail = r.reason
+    if detail.startswith("key: "):
+        return None
+    target = r.source_id if kind == "detections" else r.drone_id
+    return None if target is None else (kind, target, detail)

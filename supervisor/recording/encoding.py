@@ -16,6 +16,7 @@ from supervisor.recording import schemas
 CHECKPOINT_TOPIC = "/fleetsafe/checkpoint"
 SESSION_TOPIC = "/fleetsafe/session"
 REJECTED_TOPIC = "/fleetsafe/rejected"
+SNAPSHOT_TOPIC = "/fleetsafe/snapshot"
 
 Record = tuple[str, int, str, bytes]  # (topic, log_time_ns, schema message name, data)
 

@@ -160,6 +160,21 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("start_ns", "int64", False),
         ("recorder_config_json", "string", False),
     ],
+    # the first record after the Session in a rotated file: the records of the files before it
+    # that still determine the core's input state (supervisor/recording/snapshot.py), as written
+    "SnapshotEntry": [
+        ("topic", "string", False),
+        ("schema", "string", False),  # message name in this package, e.g. Pose
+        ("log_time_ns", "int64", False),
+        ("data", "bytes", False),  # the record's bytes, exactly as chained in its own file
+        ("file_seq", "uint32", False),  # where it was written: file and chain sequence
+        ("sequence", "uint32", False),
+    ],
+    "Snapshot": [
+        ("file_seq", "uint32", False),
+        ("stamp_ns", "int64", False),
+        ("entries", "SnapshotEntry", True),  # per source, then per drone, each in write order
+    ],
 }
 
 
@@ -209,6 +224,7 @@ RejectedMsg = CLASSES["Rejected"]
 DecisionMsg = CLASSES["Decision"]
 CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
+SnapshotMsg = CLASSES["Snapshot"]
 
 
 def full_name(message: str) -> str:

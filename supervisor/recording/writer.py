@@ -1,8 +1,10 @@
 """`LogWriter`: hash-chained MCAP files with bounded chunks, checkpoints and rotation.
 
-Single-threaded: the recorder's writer thread owns it. Each file starts with a `Session`
-record and the artifacts in force (attachments), so every file audits on its own; its chain
-starts from the previous file's final hash, so a set of rotated files audits as one.
+Single-threaded: whoever drives it (the recorder's writer thread, or a writer process) owns
+it. Each file starts with a `Session` record and the artifacts in force (attachments), and a
+rotated file then with a `Snapshot` of the input state so far (derived here from the records
+written, `snapshot.StateSnapshot`), so every file audits on its own; its chain starts from the
+previous file's final hash, so a set of rotated files audits as one.
 """
 
 from __future__ import annotations
@@ -16,8 +18,9 @@ from mcap.writer import CompressionType, Writer
 
 from supervisor.recording import chain, schemas
 from supervisor.recording.config import RecorderConfig
-from supervisor.recording.encoding import CHECKPOINT_TOPIC, SESSION_TOPIC, Record
+from supervisor.recording.encoding import CHECKPOINT_TOPIC, SESSION_TOPIC, SNAPSHOT_TOPIC, Record
 from supervisor.recording.session import SessionInfo
+from supervisor.recording.snapshot import StateSnapshot
 
 _COMPRESSION = {
     "zstd": CompressionType.ZSTD,
@@ -68,6 +71,7 @@ class LogWriter:
         # its own recv_ns field keeps when it arrived)
         self._channel_time: dict[str, int] = {}
         self._file_start_ns = start_ns
+        self.snapshot = StateSnapshot()  # what the records written so far leave in the core
         self.directory.mkdir(parents=True, exist_ok=True)
 
     # ------------------------------------------------------------------ files
@@ -97,6 +101,10 @@ class LogWriter:
             self._prev_hash,
         )
         self.write((SESSION_TOPIC, now_ns, "Session", msg.SerializeToString()))
+        if self._seq > 0:
+            self.write(
+                (SNAPSHOT_TOPIC, now_ns, "Snapshot", self.snapshot.message(self._seq, now_ns))
+            )
         for art in self.session.artifacts:
             self._mcap.add_attachment(now_ns, now_ns, art.attachment_name, art.media_type, art.data)
         self._mcap.add_metadata(
@@ -168,6 +176,7 @@ class LogWriter:
         assert self._mcap is not None
         self._mcap.add_message(ch, log_time_ns, data, log_time_ns, sequence=seq)
         self.records_written += 1
+        self.snapshot.observe((topic, log_time_ns, message, data, self._seq, seq))
 
     def checkpoint(self, now_ns: int, dropped: int, final: bool = False) -> None:
         count, head = self._chain.count, self._chain.head

@@ -1,0 +1,142 @@
+"""The state a rotated file needs to be audited alone, derived from the records written.
+
+The core's input state is a function of the inputs applied: per drone, its last accepted pose
+and command and whether a refusal has since marked either invalid (with the reason that the
+decision shows); per detection source, its last accepted frame and whether a refusal has since
+marked it stale (fusion and freshness are computed from those at each decision). `StateSnapshot`
+watches every record `LogWriter` writes and keeps the few that still determine that state:
+
+- per drone: the last accepted pose and command, the last refusal of each after it, and the
+  refusal whose reason the drone's invalid reason still is;
+- per source (in the order sources were first met, which fixes the order of unconfigured
+  ones): the last accepted frame and the last refusal after it.
+
+`entries()` gives them in write order per drone and per source; applied in that order to a
+freshly built state they give the same state as the whole log before them (the drones' and
+sources' states are independent of each other). Refusals are placed by
+`supervisor.core.inputs.rejection_effect`, the service's own rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from supervisor.core.inputs import Rejected, rejection_effect
+from supervisor.recording import schemas
+
+# (topic, log_time_ns, schema message name, data, file_seq, sequence): a record as written
+Entry = tuple[str, int, str, bytes, int, int]
+
+
+@dataclass
+class _Drone:
+    pose: Entry | None = None
+    cmd: Entry | None = None
+    pose_refused: Entry | None = None  # the last pose refusal after the last accepted pose
+    cmd_refused: Entry | None = None
+    pose_invalid: bool = False
+    cmd_invalid: bool = False
+    reason: Entry | None = None  # the refusal the invalid reason comes from
+
+    def entries(self) -> list[Entry]:
+        kept = {e[4:]: e for e in (self.pose, self.cmd, self.pose_refused, self.cmd_refused,
+                                   self.reason) if e is not None}  # fmt: skip
+        return [kept[k] for k in sorted(kept)]
+
+
+@dataclass
+class _Source:
+    frame: Entry | None = None
+    refused: Entry | None = None
+
+    def entries(self) -> list[Entry]:
+        return [e for e in (self.frame, self.refused) if e is not None]
+
+
+@dataclass
+class StateSnapshot:
+    drones: dict[str, _Drone] = field(default_factory=dict)
+    sources: dict[str, _Source] = field(default_factory=dict)  # in first-met order
+    _topics: dict[str, tuple[str, str]] = field(default_factory=dict)  # topic -> (kind, id)
+
+    def _where(self, topic: str) -> tuple[str, str]:
+        hit = self._topics.get(topic)
+        if hit is None:
+            parts = topic.split("/")
+            if len(parts) == 4 and parts[1] == "drone":
+                hit = (parts[3], parts[2])  # ("pose" | "cmd_vel" | "decision", drone)
+            elif len(parts) == 3 and parts[1] == "detections":
+                hit = ("detections", parts[2])
+            else:
+                hit = ("", "")
+            self._topics[topic] = hit
+        return hit
+
+    def observe(self, e: Entry) -> None:
+        """One record as written (called for every record; the common case is one lookup)."""
+        message = e[2]
+        if message == "Pose" or message == "VelocityCommand":
+            _kind, drone = self._where(e[0])
+            d = self.drones.get(drone) or self.drones.setdefault(drone, _Drone())
+            if message == "Pose":
+                d.pose, d.pose_refused, d.pose_invalid = e, None, False
+                if not d.cmd_invalid:
+                    d.reason = None
+            else:
+                d.cmd, d.cmd_refused, d.cmd_invalid = e, None, False
+                if not d.pose_invalid:
+                    d.reason = None
+        elif message == "Detections":
+            s = self._source(self._where(e[0])[1])
+            s.frame, s.refused = e, None
+        elif message == "Rejected":
+            self._refused(e)
+
+    def _source(self, source_id: str) -> _Source:
+        s = self.sources.get(source_id)
+        if s is None:
+            s = self.sources[source_id] = _Source()
+        return s
+
+    def _refused(self, e: Entry) -> None:
+        m = schemas.RejectedMsg.FromString(e[3])
+        r = Rejected(
+            m.key,
+            m.drone_id if m.has_drone_id else None,
+            m.source_id if m.has_source_id else None,
+            m.reason,
+        )
+        effect = rejection_effect(r)
+        if effect is None:
+            return
+        kind, target, _detail = effect
+        if kind == "detections":
+            self._source(target).refused = e
+            return
+        d = self.drones.get(target) or self.drones.setdefault(target, _Drone())
+        if kind == "pose":
+            d.pose_refused, d.pose_invalid = e, True
+        else:
+            d.cmd_refused, d.cmd_invalid = e, True
+        d.reason = e
+
+    def entries(self) -> list[Entry]:
+        out: list[Entry] = []
+        for s in self.sources.values():
+            out.extend(s.entries())
+        for d in self.drones.values():
+            out.extend(d.entries())
+        return out
+
+    def message(self, file_seq: int, stamp_ns: int) -> bytes:
+        m = schemas.SnapshotMsg(file_seq=file_seq, stamp_ns=stamp_ns)
+        for topic, log_time_ns, message, data, seq_file, seq in self.entries():
+            m.entries.add(
+                topic=topic,
+                schema=message,
+                log_time_ns=log_time_ns,
+                data=data,
+                file_seq=seq_file,
+                sequence=seq,
+            )
+        return bytes(m.SerializeToString())
