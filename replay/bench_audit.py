@@ -10,6 +10,10 @@ The audit runs twice: with a second (forked) process that verifies the hash chai
 re-decides the log's tail (`AuditOptions(chain_process=True)`), and in one process. Its CPU
 time (this process plus the reaped child) is set against the baselines' CPU time, so the
 parallel win cannot hide extra work.
+
+The log is signed (Ed25519 checkpoints, a fresh key made for the run, audited with `--trust`)
+unless `--unsigned`; the cost of signing and of verifying one checkpoint is measured in the
+same run and printed per checkpoint and per log.
 """
 
 from __future__ import annotations
@@ -49,10 +53,35 @@ def _plain(path: Path, decoded: bool) -> tuple[float, int]:
     return time.perf_counter() - t0, n
 
 
+_TRUSTED: tuple[bytes, ...] = ()  # the run's public key when the log is signed
+
+
 def _audit(path: Path, chain_process: bool) -> tuple[float, int]:
     t0 = time.perf_counter()
-    rep = audit_logs([path], AuditOptions(chain_process=chain_process)).report
+    opts = AuditOptions(chain_process=chain_process, trusted=_TRUSTED)
+    rep = audit_logs([path], opts).report
     return time.perf_counter() - t0, int(rep["command_compliance"]["decisions"])
+
+
+def _signing_cost_us(key_path: Path, n: int = 2000) -> tuple[float, float]:
+    """(sign, verify) microseconds per checkpoint, best of 3 rounds of `n`."""
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
+
+    from supervisor.recording.signing import Signer, load_private_key, signed_message
+
+    signer = Signer(load_private_key(key_path))
+    pub = Ed25519PublicKey.from_public_bytes(signer.public_raw)
+    msgs = [signed_message(1000 + i, False, 0, 0, bytes(32)) for i in range(n)]
+    best_sign = best_verify = 1e9
+    for _ in range(3):
+        t0 = time.perf_counter()
+        sigs = [signer.sign(m) for m in msgs]
+        t1 = time.perf_counter()
+        for m, sig in zip(msgs, sigs, strict=True):
+            pub.verify(sig, m)
+        t2 = time.perf_counter()
+        best_sign, best_verify = min(best_sign, t1 - t0), min(best_verify, t2 - t1)
+    return best_sign / n * 1e6, best_verify / n * 1e6
 
 
 # Runs `fleetsafe audit` in a fresh interpreter and prints the peak RSS of it and its forked
@@ -65,9 +94,9 @@ _PEAK = (
 )
 
 
-def _peak_rss_mb(path: Path, processes: int) -> float:
+def _peak_rss_mb(path: Path, processes: int, trust: list[str]) -> float:
     out = subprocess.run(
-        [sys.executable, "-c", _PEAK, str(path), "--processes", str(processes), "--quiet"],
+        [sys.executable, "-c", _PEAK, str(path), "--processes", str(processes), "--quiet", *trust],
         capture_output=True,
         text=True,
         check=True,
@@ -87,15 +116,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drones", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=20.0, help="log time to record")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument(
+        "--unsigned", action="store_true", help="record the log without Ed25519 signatures"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    global _TRUSTED
     with tempfile.TemporaryDirectory() as tmp:
         path = args.log
+        key_path: Path | None = None
+        trust: list[str] = []
+        if not args.unsigned:
+            from supervisor.recording.signing import new_key_pair
+
+            key_path = Path(tmp) / "bench.key"
+            _TRUSTED = (new_key_pair(key_path).public_raw,)
+            trust = ["--trust", f"{key_path}.pub"]
         if path is None:
             spec = ScenarioSpec(n_drones=args.drones)
-            path = record_scenario(Path(tmp), spec, args.seconds, 1_765_500_000_000_000_000)
-        audit_logs([path])  # warm: the cap model precompute is shared by repeats
+            path = record_scenario(
+                Path(tmp) / "log", spec, args.seconds, 1_765_500_000_000_000_000,
+                signing_key_file=key_path,
+            )  # fmt: skip
+        elif args.log is not None:
+            _TRUSTED, trust = (), []  # a given log: verified as it is, no key of ours
+        warm = audit_logs([path], AuditOptions(trusted=_TRUSTED))  # the cap model is shared
+        chain = warm.report["hash_chain"]["files"]
+        checkpoints = sum(f["checkpoints"] for f in chain)
+        signature = "; ".join(sorted({f["signature"] for f in chain}))
         runs = {
             "raw": (_plain, False),
             "decoded": (_plain, True),
@@ -119,11 +168,20 @@ def run(args: argparse.Namespace) -> int:
             for k, r in rounds.items():
                 r.append(walls["raw"] / walls[k])
         size = path.stat().st_size
-        peak = {k: _peak_rss_mb(path, k) for k in (2, 1)}
+        peak = {k: _peak_rss_mb(path, k, trust) for k in (2, 1)}
+        cost = _signing_cost_us(key_path) if key_path is not None else None
     rate = {k: n / v for k, v in best.items()}
     crate = {k: n / v for k, v in cpu.items()}
     what = str(args.log) if args.log else f"{args.drones} drones, {args.seconds:g} s at 50 Hz"
-    print(f"log: {n} decisions, {size / 1e6:.2f} MB ({what})")
+    print(f"log: {n} decisions, {size / 1e6:.2f} MB ({what}), {checkpoints} checkpoints")
+    print(f"  checkpoints: {signature}")
+    if cost is not None:
+        sign_us, verify_us = cost
+        print(
+            f"  Ed25519 per checkpoint: sign {sign_us:.0f} us, verify {verify_us:.0f} us "
+            f"({checkpoints * sign_us / 1e3:.1f} ms and {checkpoints * verify_us / 1e3:.1f} ms "
+            "for this log's checkpoints)"
+        )
     print(f"  mcap iter_messages (raw):          {rate['raw']:10.0f} decisions/s")
     print(f"  mcap iter_decoded_messages:        {rate['decoded']:10.0f} decisions/s")
     two, one = "chain + tail in a 2nd process", "one process"

@@ -168,14 +168,19 @@ def record_scenario(
     duration_s: float,
     start_ns: int,
     session_id: str = "scenario",
+    signing_key_file: Path | None = None,
 ) -> Path:
     """Record `duration_s` of the scenario, deterministically: a ManualClock drives the core and
-    the recorder, and checkpoints come from explicit flushes every 0.5 s of log time."""
+    the recorder, and checkpoints come from explicit flushes every 0.5 s of log time (signed
+    with `signing_key_file`, an Ed25519 or HMAC key, when given)."""
     clock = ManualClock(start_ns)
     fleet = SyntheticFleet(spec, start_ns)
     ticks = round(duration_s * spec.rate_hz)
     config = RecorderConfig(
-        directory=out_dir, flush_interval_s=10.0, queue_max_records=max(65536, 8 * ticks)
+        directory=out_dir,
+        flush_interval_s=10.0,
+        queue_max_records=max(65536, 8 * ticks),
+        signing_key_file=signing_key_file,
     )
     rec = Recorder(config, fleet.session_info(), clock=clock, session_id=session_id)
     period_ns = round(1e9 / spec.rate_hz)

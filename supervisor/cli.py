@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("replay.rerun_core", "re-run a log's inputs through the core and diff decisions"),
     "play": ("replay.play", "republish a log's inputs onto zenoh"),
     "view": ("replay.view", "write or serve a rerun recording of a log"),
+    "keys": ("supervisor.recording.signing", "make an Ed25519 key pair for signing logs"),
     "shim": ("supervisor.shim.cli", "the drone-side watchdog and command authenticator"),
     "shard": ("supervisor.deploy.shard", "run the supervisor as one shard of a fleet"),
     "router": ("supervisor.deploy.router", "run a zenoh router in-process"),

@@ -4,8 +4,10 @@ Rules (see supervisor/recording/chain.py for the writer's side):
     h_0 = SHA-256("fleetsafe-chain-v1" | session_id | u32 file_seq | prev_file_final_hash)
     h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | u64 log_time | topic | u32 len | data)
 A checkpoint record states (record_count, h_count) for the records before it, and optionally
-an HMAC-SHA256 over them. Every checkpoint must match; the MCAP sequence numbers must count
-0, 1, 2, ... in file order.
+an HMAC-SHA256 or an Ed25519 signature over them (supervisor/recording/signing.py; verified
+here with the `cryptography` package against the keys given with --trust, never the key the
+log carries). Every checkpoint must match; the MCAP sequence numbers must count 0, 1, 2, ...
+in file order.
 """
 
 from __future__ import annotations
@@ -17,12 +19,36 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from cryptography.exceptions import InvalidSignature
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 from google.protobuf.message import DecodeError
 
 from replay.reader import LogMessage
 
 _TAG = b"fleetsafe-chain-v1"
 _CKPT = b"fleetsafe-checkpoint-v1"
+_ED25519 = b"fleetsafe-checkpoint-ed25519-v1"
+_ED25519_HEAD = struct.Struct("<QBQI")  # record_count, final, dropped_total, file_seq
+
+
+def key_fingerprint(public_raw: bytes) -> str:
+    """The first 32 hex digits of the SHA-256 of a raw 32-byte Ed25519 public key."""
+    return hashlib.sha256(public_raw).hexdigest()[:32]
+
+
+@dataclass(frozen=True)
+class VerifyKeys:
+    """What the assessor verifies with: an HMAC key (`--key-file`) and trusted Ed25519 public
+    keys (`--trust`, raw 32 bytes each)."""
+
+    hmac: bytes | None = None
+    trusted: tuple[bytes, ...] = ()
+
+    @property
+    def by_fingerprint(self) -> dict[str, bytes]:
+        return {key_fingerprint(k): k for k in self.trusted}
+
+
 _PREFIX_LEN = len("fleetsafe.log.")
 _sha256 = hashlib.sha256
 
@@ -40,6 +66,11 @@ class FileChain:
     sequence_breaks: int = 0
     signatures_checked: int = 0
     dropped_total: int = 0
+    hmac_signed: int = 0  # checkpoints with an HMAC
+    # which Ed25519 key signed which checkpoints: [{fingerprint, first/last checkpoint,
+    # from_record, to_record}] in file order, a new span at each change of key
+    spans: list[dict[str, Any]] = field(default_factory=list)
+    signature_problems: list[str] = field(default_factory=list)
     # the first record at which the chain is known broken, and the first record after the
     # last checkpoint that matched before it (the break lies in [after_record, broken_at])
     broken_at_record: int | None = None
@@ -48,7 +79,7 @@ class FileChain:
 
 @dataclass
 class ChainVerifier:
-    key: bytes | None = None
+    key: VerifyKeys | bytes | None = None  # bytes: an HMAC key alone
     files: list[FileChain] = field(default_factory=list)
     _head: bytes = b""
     _count: int = 0
@@ -57,10 +88,16 @@ class ChainVerifier:
     _links: dict[str, tuple[struct.Struct, int, bytes]] = field(default_factory=dict)
     _fast: dict[str, tuple[tuple[struct.Struct, int, bytes], str]] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        keys = self.key if isinstance(self.key, VerifyKeys) else VerifyKeys(self.key)
+        self.hmac_key = keys.hmac
+        self.trusted = keys.by_fingerprint  # fingerprint -> raw public key
+        self._public: dict[str, Ed25519PublicKey] = {}
+
     def __getstate__(self) -> dict[str, Any]:
         """Pickled (from the audit's second process) without the per-topic structs."""
         self._sync()
-        return {**self.__dict__, "_links": {}, "_fast": {}}
+        return {**self.__dict__, "_links": {}, "_fast": {}, "_public": {}}
 
     def start_file(self, name: str) -> None:
         self._sync()
@@ -172,21 +209,87 @@ class ChainVerifier:
                 "them (or the checkpoint) was edited, deleted or reordered"
             )
             return
-        if c.hmac_sha256:
-            f.signed = True
-            if self.key is not None:
-                m = _CKPT + struct.pack("<Q?", c.record_count, c.final) + c.chain_sha256
-                want = hmac.new(self.key, m, hashlib.sha256).digest()
-                if not hmac.compare_digest(want, c.hmac_sha256):
-                    self._fail(f"checkpoint {f.checkpoints}: HMAC does not verify")
-                    return
-                f.signatures_checked += 1
-        elif self.key is not None:
-            self._fail(f"checkpoint {f.checkpoints} is unsigned but a key was given")
+        if not self._signature(f, c):
             return
-        if not f.problems:
+        if not f.problems and not f.signature_problems:
             f.verified_records = self._count + 1  # the records and this checkpoint
         f.final = bool(c.final)
+
+    def _sig_fail(self, f: FileChain, msg: str) -> bool:
+        if len(f.signature_problems) < 20:
+            f.signature_problems.append(msg)
+        return False
+
+    def _signature(self, f: FileChain, c: Any) -> bool:
+        """Check a matching checkpoint's signature; False (and a problem) when it fails."""
+        k = f.checkpoints
+        if c.hmac_sha256:
+            f.signed = True
+            f.hmac_signed += 1
+            if self.hmac_key is not None:
+                m = _CKPT + struct.pack("<Q?", c.record_count, c.final) + c.chain_sha256
+                want = hmac.new(self.hmac_key, m, hashlib.sha256).digest()
+                if not hmac.compare_digest(want, c.hmac_sha256):
+                    return self._sig_fail(f, f"checkpoint {k}: HMAC does not verify")
+                f.signatures_checked += 1
+            elif self.trusted:
+                return self._sig_fail(f, f"checkpoint {k} has an HMAC, not an Ed25519 signature")
+            return True
+        signature = getattr(c, "ed25519_signature", b"")  # absent from logs before 17 Dec
+        if signature:
+            f.signed = True
+            fp = c.signer_fingerprint
+            last = f.spans[-1] if f.spans else None
+            if last is None or last["fingerprint"] != fp:
+                start = last["to_record"] if last is not None else 0
+                last = {"fingerprint": fp, "first_checkpoint": k, "from_record": start}
+                f.spans.append(last)
+            last["last_checkpoint"], last["to_record"] = k, self._count + 1
+            if not self.trusted:
+                if self.hmac_key is not None:
+                    return self._sig_fail(f, f"checkpoint {k} is Ed25519-signed, not HMAC")
+                return True
+            raw = self.trusted.get(fp)
+            if raw is None:
+                return self._sig_fail(
+                    f, f"checkpoint {k} is signed by {fp}, which is not a trusted key"
+                )
+            pub = self._public.get(fp) or self._public.setdefault(
+                fp, Ed25519PublicKey.from_public_bytes(raw)
+            )
+            head = _ED25519_HEAD.pack(c.record_count, int(c.final), c.dropped_total, c.file_seq)
+            try:
+                pub.verify(signature, _ED25519 + head + c.chain_sha256)
+            except InvalidSignature:
+                return self._sig_fail(f, f"checkpoint {k}: the Ed25519 signature by {fp} "
+                                         "does not verify")  # fmt: skip
+            f.signatures_checked += 1
+            return True
+        if self.hmac_key is not None or self.trusted:
+            return self._sig_fail(f, f"checkpoint {k} is unsigned but a key was given")
+        return True
+
+    def signature_words(self, f: FileChain) -> str:
+        """What the file's checkpoints are signed with, and whether that was verified."""
+        if f.spans:
+            who = ", ".join(
+                f"{s['fingerprint']} (records {s['from_record']}-{s['to_record'] - 1})"
+                if len(f.spans) > 1
+                else s["fingerprint"]
+                for s in f.spans
+            )
+            if not self.trusted:
+                return f"signed by {who}, NOT verified (no --trust key given)"
+            if f.signature_problems:
+                return f"signed by {who}, signature problems"
+            return f"signed by {who}, {f.signatures_checked} signatures verified"
+        if f.hmac_signed:
+            done = (
+                f"{f.signatures_checked} verified" if self.hmac_key is not None
+                else "NOT verified (no --key-file given)"
+            )  # fmt: skip
+            return f"HMAC (verifier holds the secret), {done}"
+        return "chain only, unsigned"
 
     @property
     def ok(self) -> bool:
@@ -210,6 +313,9 @@ class ChainVerifier:
                     "closed_cleanly": f.final,
                     "signed": f.signed,
                     "signatures_verified": f.signatures_checked,
+                    "signature": self.signature_words(f),
+                    "signed_spans": f.spans,
+                    "signature_problems": f.signature_problems,
                     "dropped_by_recorder": f.dropped_total,
                     "problems": f.problems,
                     "broken_at_record": f.broken_at_record,

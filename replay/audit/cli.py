@@ -29,6 +29,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--html", type=Path, help="write the self-contained HTML report here")
     parser.add_argument("--key-file", type=Path, help="verify checkpoint HMACs with this key")
     parser.add_argument(
+        "--trust",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="PUBKEY",
+        help="verify Ed25519 checkpoint signatures against these public keys (.pub PEM files "
+        "from `fleetsafe keys new`, or 64 hex digits); several for a key rotation",
+    )
+    parser.add_argument(
         "--response-time-s",
         type=float,
         help="state compliance response time (default: latency + v_max/a_max)",
@@ -99,16 +108,46 @@ def _clean(x: Any) -> Any:
     return x
 
 
+def read_public_key(spec: str) -> bytes:
+    """A raw 32-byte Ed25519 public key from a PEM file or 64 hex digits. Raises ValueError."""
+    from cryptography.hazmat.primitives import serialization
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
+
+    path = Path(spec)
+    if path.is_file():
+        try:
+            key = serialization.load_pem_public_key(path.read_bytes())
+        except ValueError as exc:
+            raise ValueError(f"{spec}: not a PEM public key: {exc}") from exc
+        if not isinstance(key, Ed25519PublicKey):
+            raise ValueError(f"{spec}: a {type(key).__name__}, not an Ed25519 public key")
+        return key.public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)
+    try:
+        raw = bytes.fromhex(spec)
+    except ValueError:
+        raw = b""
+    if len(raw) != 32:
+        raise ValueError(f"{spec}: neither a public key file nor 64 hex digits")
+    return raw
+
+
 def run(args: argparse.Namespace) -> int:
     key = None
     if args.key_file is not None:
         from supervisor.recording.config import read_key_file
 
         key = read_key_file(args.key_file)
+    try:
+        trusted = tuple(read_public_key(k) for k in args.trust)
+    except ValueError as exc:
+        print(f"fleetsafe audit: --trust: {exc}", file=sys.stderr)
+        return 2
     two = args.processes == 2 or args.chain_process
     show = args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
     progress = Progress() if show else None
-    opts = AuditOptions(key, args.response_time_s, args.tolerance_mps, two, progress)
+    opts = AuditOptions(
+        key, args.response_time_s, args.tolerance_mps, two, progress, trusted=trusted
+    )
     try:
         result = audit_logs(sorted(args.logs), opts)
     finally:

@@ -234,10 +234,10 @@ def render(result: AuditResult) -> str:
                     f["records"],
                     f["verified_records"],
                     f["checkpoints"],
-                    f"{f['signatures_verified']} verified" if f["signed"] else "no",
+                    f["signature"],
                     "yes" if f["closed_cleanly"] else "no",
                     f["dropped_by_recorder"],
-                    "; ".join(f["problems"][:3]),
+                    "; ".join((f["problems"] + f["signature_problems"])[:3]),
                 ]
                 for f in h["files"]
             ],

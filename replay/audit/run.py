@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from replay.audit.chain_check import ChainVerifier
+from replay.audit.chain_check import ChainVerifier, VerifyKeys
 from replay.audit.compliance import OUTPUT_TOLERANCE_MPS, CommandCompliance, StateCompliance
 from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
@@ -32,13 +32,19 @@ from supervisor.core.inputs import Detections, Pose, Rejected
 
 @dataclass(frozen=True)
 class AuditOptions:
-    key: bytes | None = None
+    key: bytes | None = None  # HMAC key (`--key-file`)
     response_time_s: float | None = None  # default: policy latency + v_max / a_max
     state_tolerance_mps: float = 0.05
     # a second (forked) process verifies the hash chain and re-decides the log's tail
     chain_process: bool = False
     # called after each chunk with (bytes read, bytes in all the files): for long audits
     progress: Callable[[int, int], None] | None = None
+    # raw Ed25519 public keys whose checkpoint signatures are trusted (`--trust`)
+    trusted: tuple[bytes, ...] = ()
+
+    @property
+    def keys(self) -> VerifyKeys:
+        return VerifyKeys(self.key, self.trusted)
 
 
 @dataclass
@@ -289,14 +295,14 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     paths = scr.readable
     job = None
     if options.chain_process and paths:
-        job = TailJob(list(paths), options.key, _split_at_bytes(list(paths)))
+        job = TailJob(list(paths), options.keys, _split_at_bytes(list(paths)))
         if not job.runs:
             job = None
     if job is not None:
         a: _Auditor = _Auditor(options, None, tail=job)
         a.pairing = TailPairing(a.command)
     else:
-        a = _ChainedAuditor(options, ChainVerifier(options.key))
+        a = _ChainedAuditor(options, ChainVerifier(options.keys))
     a.total_bytes = sum(Path(p).stat().st_size for p in paths)
     split = Split(job.split_at_bytes, "head") if job else None
     try:

@@ -29,7 +29,7 @@ from pathlib import Path
 from queue import SimpleQueue
 from typing import Any
 
-from replay.audit.chain_check import ChainVerifier
+from replay.audit.chain_check import ChainVerifier, VerifyKeys
 from replay.compare import LOGGED_FIELDS, Diff, Recomputed, row_check
 from replay.logsession import Core
 from replay.reader import LogMessage, LogReader
@@ -90,7 +90,9 @@ class _Tail(Visitor):
             self.caps, self.diffs = [], {}
 
 
-def run_tail(paths: list[str], key: bytes | None, split_at_bytes: int, send: Send) -> ChainVerifier:
+def run_tail(
+    paths: list[str], key: VerifyKeys | bytes | None, split_at_bytes: int, send: Send
+) -> ChainVerifier:
     """Every record through the chain; the tail's decisions re-decided and compared, their
     checks handed to `send` in file order."""
     chain = ChainVerifier(key)
@@ -114,7 +116,9 @@ def _without_first(batches: list[RowBatch], n: int) -> list[RowBatch]:
     return out
 
 
-def _child(conn: Connection, paths: list[str], key: bytes | None, split_at: int) -> None:
+def _child(
+    conn: Connection, paths: list[str], key: VerifyKeys | bytes | None, split_at: int
+) -> None:
     try:
         chain = run_tail(paths, key, split_at, lambda batch: conn.send(("rows", batch)))
         conn.send(("done", chain))
@@ -154,7 +158,11 @@ class TailJob:
     or here at `finish` when `fork=False`)."""
 
     def __init__(
-        self, paths: list[Path], key: bytes | None, split_at_bytes: int, fork: bool = True
+        self,
+        paths: list[Path],
+        key: VerifyKeys | bytes | None,
+        split_at_bytes: int,
+        fork: bool = True,
     ) -> None:
         self._args = ([str(p) for p in paths], key, split_at_bytes)
         self._conn: Connection | None = None

@@ -113,18 +113,16 @@ def summary(rep: dict[str, Any]) -> str:
     state = "no file to verify" if not h["files"] else "BROKEN" if broken else "VERIFIED"
     out.append(f"  hash chain: {state}")
     for f in h["files"]:
-        sig = (
-            f"signed, {f['signatures_verified']} signatures verified" if f["signed"] else "unsigned"
-        )
+        sig = f["signature"]
         out.append(
             f"    {f['file']}: {f['verified_records']}/{f['records']} records verified "
             f"by {f['checkpoints']} checkpoints, {sig}, "
             f"{'closed cleanly' if f['closed_cleanly'] else 'not closed'}, "
             f"{f['dropped_by_recorder']} dropped by the recorder"
         )
-        out.extend(f"      ! {p}" for p in f["problems"][:5])
-        _cut(out, min(5, len(f["problems"])), len(f["problems"]), len(f["problems"]),
-             "hash_chain.files[].problems")  # fmt: skip
+        out.extend(f"      ! {p}" for p in (f["problems"] + f["signature_problems"])[:5])
+        n = len(f["problems"]) + len(f["signature_problems"])
+        _cut(out, min(5, n), n, n, "hash_chain.files[].problems")
     bad = rep.get("undecodable_records", {})
     if bad.get("count"):
         out.append(f"  records that do not decode with the log's schemas: {bad['count']}")

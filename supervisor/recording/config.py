@@ -7,7 +7,10 @@ import stat
 from pathlib import Path
 from typing import Annotated, Literal
 
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from pydantic import BaseModel, ConfigDict, Field
+
+from supervisor.recording.signing import PEM_PRIVATE, load_private_key
 
 MIN_KEY_BYTES = 16
 
@@ -30,7 +33,8 @@ class RecorderConfig(BaseModel):
     rotate_max_duration_s: Annotated[float, Field(gt=0.0)] = 3600.0
     # Records waiting for the writer thread; beyond this, records are dropped and counted.
     queue_max_records: Annotated[int, Field(ge=16)] = 65536
-    # HMAC-SHA256 signing of checkpoints: a key file (hex or raw, mode 600), named here.
+    # Checkpoint signing: an Ed25519 private key (PEM, from `fleetsafe keys new`), or an
+    # HMAC-SHA256 key (hex or raw); either file mode 600. The HMAC key is named here.
     signing_key_file: Path | None = None
     signing_key_id: str = ""
     allow_open_key_permissions: bool = False
@@ -40,10 +44,17 @@ class RecorderConfig(BaseModel):
             return ""
         return self.signing_key_id or self.signing_key_file.name
 
-    def load_signing_key(self) -> bytes | None:
-        """The checkpoint signing key, or None when signing is off. Raises ValueError."""
+    def load_signing_key(self) -> bytes | Ed25519PrivateKey | None:
+        """The checkpoint signing key: an Ed25519 private key (a PEM file), HMAC key bytes
+        (any other file), or None when signing is off. Raises ValueError."""
         if self.signing_key_file is None:
             return None
+        try:
+            head = self.signing_key_file.read_bytes()[:64]
+        except OSError as exc:
+            raise ValueError(f"{self.signing_key_file}: {exc.strerror or exc}") from exc
+        if head.lstrip().startswith(PEM_PRIVATE):
+            return load_private_key(self.signing_key_file, self.allow_open_key_permissions)
         return read_key_file(self.signing_key_file, self.allow_open_key_permissions)
 
 

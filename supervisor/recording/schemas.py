@@ -126,6 +126,10 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("dropped_total", "uint64", False),  # records the queue refused since start
         ("file_seq", "uint32", False),
         ("stamp_ns", "int64", False),
+        # Ed25519 (supervisor/recording/signing.py): the signature, who signed, their key
+        ("ed25519_signature", "bytes", False),
+        ("signer_fingerprint", "string", False),
+        ("signer_public_key", "bytes", False),  # raw 32 bytes; trusted only if given --trust
     ],
     "DroneSlot": [("id", "string", False), ("airframe_id", "string", False)],
     "SourceSpec": [
@@ -159,6 +163,8 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("prev_chain_sha256", "bytes", False),  # the previous file's final running hash
         ("start_ns", "int64", False),
         ("recorder_config_json", "string", False),
+        ("signing_scheme", "string", False),  # "ed25519", "hmac-sha256" or "" (unsigned)
+        ("signing_key_fingerprint", "string", False),  # Ed25519: of the key at file start
     ],
     # the first record after the Session in a rotated file: the records of the files before it
     # that still determine the core's input state (supervisor/recording/snapshot.py), as written

@@ -14,12 +14,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from mcap.writer import CompressionType, Writer
 
 from supervisor.recording import chain, schemas
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import CHECKPOINT_TOPIC, SESSION_TOPIC, SNAPSHOT_TOPIC, Record
 from supervisor.recording.session import SessionInfo
+from supervisor.recording.signing import SCHEME, Signer, signed_message
 from supervisor.recording.snapshot import StateSnapshot
 
 _COMPRESSION = {
@@ -47,13 +49,17 @@ class LogWriter:
         session: SessionInfo,
         session_id: str,
         start_ns: int,
-        key: bytes | None,
+        key: bytes | Ed25519PrivateKey | None,
     ) -> None:
+        """`key`: what `config.load_signing_key()` gives: an Ed25519 private key (checkpoints
+        signed, `signing.py`), HMAC key bytes, or None (chain only)."""
         self.config = config
         self.session = session
         self.session_id = session_id
         self.start_ns = start_ns
-        self.key = key
+        self.key: bytes | None = None  # the HMAC key
+        self.signer: Signer | None = None
+        self._set_key(key)
         if config.directory is None:
             raise ValueError("recording.directory is not set")
         self.directory: Path = config.directory
@@ -73,6 +79,27 @@ class LogWriter:
         self._file_start_ns = start_ns
         self.snapshot = StateSnapshot()  # what the records written so far leave in the core
         self.directory.mkdir(parents=True, exist_ok=True)
+
+    def _set_key(self, key: bytes | Ed25519PrivateKey | None) -> None:
+        if isinstance(key, Ed25519PrivateKey):
+            self.key, self.signer = None, Signer(key)
+        else:
+            self.key, self.signer = key, None
+
+    def _scheme(self) -> tuple[str, str]:
+        """(signing scheme, key id) written into the Session record and the metadata."""
+        if self.signer is not None:
+            return SCHEME, self.signer.fingerprint
+        if self.key is not None:
+            return "hmac-sha256", self.config.key_id()
+        return "", ""
+
+    def rotate_signing_key(self, key: Ed25519PrivateKey, now_ns: int, dropped: int) -> None:
+        """Sign with `key` from now on: a checkpoint signed by the old key closes its span,
+        and every later checkpoint says it is signed by the new one."""
+        if self._mcap is not None:
+            self.flush(now_ns, dropped)
+        self._set_key(key)
 
     # ------------------------------------------------------------------ files
 
@@ -100,6 +127,9 @@ class LogWriter:
             prev,
             self._prev_hash,
         )
+        scheme, key_id = self._scheme()
+        msg.signing_scheme = scheme
+        msg.signing_key_fingerprint = key_id if self.signer is not None else ""
         self.write((SESSION_TOPIC, now_ns, "Session", msg.SerializeToString()))
         if self._seq > 0:
             self.write(
@@ -114,7 +144,7 @@ class LogWriter:
                 "file_seq": str(self._seq),
                 "supervisor_id": self.session.supervisor_id,
                 "supervisor_version": self.session.supervisor_version,
-                "signing_key_id": self.config.key_id() if self.key else "",
+                "signing_key_id": key_id,
                 **{f"sha256:{a.attachment_name}": a.sha256 for a in self.session.artifacts},
             },
         )
@@ -191,6 +221,13 @@ class LogWriter:
         if self.key is not None:
             m.key_id = self.config.key_id()
             m.hmac_sha256 = chain.checkpoint_mac(self.key, count, head, final)
+        elif self.signer is not None:
+            fp = self.signer.fingerprint
+            m.key_id = m.signer_fingerprint = fp
+            m.signer_public_key = self.signer.public_raw
+            m.ed25519_signature = self.signer.sign(
+                signed_message(count, final, dropped, self._seq, head)
+            )
         self.write((CHECKPOINT_TOPIC, now_ns, "Checkpoint", m.SerializeToString()))
 
     def flush(self, now_ns: int, dropped: int) -> None:
