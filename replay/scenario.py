@@ -203,6 +203,7 @@ def record_rotated(
     rotate_s: float,
     flush_ticks: int = 25,
     session_id: str = "rotated",
+    signing_key_file: Path | None = None,
 ) -> list[Path]:
     """Like `record_scenario`, flushing every `flush_ticks` ticks and rotating to a new file
     at the first flush `rotate_s` of log time after a file was opened: a rotated set."""
@@ -214,6 +215,7 @@ def record_rotated(
         flush_interval_s=10.0,
         queue_max_records=max(65536, 8 * ticks),
         rotate_max_duration_s=rotate_s,
+        signing_key_file=signing_key_file,
     )
     rec = Recorder(config, fleet.session_info(), clock=clock, session_id=session_id)
     period_ns = round(1e9 / spec.rate_hz)

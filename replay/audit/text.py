@@ -111,6 +111,8 @@ def summary(rep: dict[str, Any]) -> str:
     h = rep["hash_chain"]
     broken = any(f["broken_at_record"] is not None for f in h["files"])
     state = "no file to verify" if not h["files"] else "BROKEN" if broken else "VERIFIED"
+    if any(f["signature_problems"] for f in h["files"]):
+        state += "; signatures: NOT VERIFIED"
     out.append(f"  hash chain: {state}")
     for f in h["files"]:
         sig = f["signature"]
@@ -122,7 +124,7 @@ def summary(rep: dict[str, Any]) -> str:
         )
         out.extend(f"      ! {p}" for p in (f["problems"] + f["signature_problems"])[:5])
         n = len(f["problems"]) + len(f["signature_problems"])
-        _cut(out, min(5, n), n, n, "hash_chain.files[].problems")
+        _cut(out, min(5, n), n, n, "hash_chain.files[].problems and .signature_problems")
     bad = rep.get("undecodable_records", {})
     if bad.get("count"):
         out.append(f"  records that do not decode with the log's schemas: {bad['count']}")

@@ -45,6 +45,8 @@ def _chain(rep: dict[str, Any], fail: list[str], warn: list[str]) -> None:
                 f"{c['broken_at_record']} (intact up to record {c['broken_after_record']})"
             )
             continue
+        if c.get("signature_problems"):
+            continue  # FAILs below, worded as what they are: signatures, not edits
         tail = c["unverified_tail_records"]
         if read and not read["complete"]:
             last = c["verified_records"]
@@ -86,7 +88,10 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
         (warn if dropped else fail).append(msg)
     _chain(rep, fail, warn)
     for c in rep["hash_chain"]["files"]:
-        fail.extend(f"{c['file']}: {p}" for p in c.get("signature_problems", []))
+        probs = c.get("signature_problems", [])
+        if probs:
+            more = f" (and {len(probs) - 1} more)" if len(probs) > 1 else ""
+            fail.append(f"{c['file']}: {probs[0]}{more}")
     fail.extend(f"session: {e}" for e in rep["errors"])
     if rep["undecodable_records"]["count"]:
         n = rep["undecodable_records"]["count"]

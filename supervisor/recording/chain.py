@@ -1,15 +1,15 @@
 """The tamper-evident hash chain over a log's records, and checkpoint signing.
 
     h_0 = SHA-256("fleetsafe-chain-v1" | session_id | file_seq | prev_file_final_hash)
-    h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | topic | u64 log_time_ns | u32 len | data)
+    h_i = SHA-256(h_{i-1} | u32 seq | u16 len(topic) | u64 log_time_ns | topic | u32 len | data)
 
 for every message record in write order (seq is the record's MCAP sequence number, which is
 also its index in the chain). A checkpoint record carries (record_count, h_count) and is itself
 chained, so removing, reordering or editing any record, checkpoints included, breaks every
-checkpoint after it. Without a key the chain catches accidents and naive edits; with the
-signing key a forger must also know the key to rewrite checkpoints (HMAC-SHA256, stdlib: a
-certifier verifying a log is given the key, and a symmetric MAC needs no extra dependency; an
-Ed25519 signature would let verifiers hold only a public key but needs `cryptography`).
+checkpoint after it. Without a key the chain catches accidents and naive edits; with a key a
+forger must also hold it to rewrite checkpoints: an Ed25519 private key (signing.py; the
+verifier holds only the public key) or an HMAC-SHA256 key (here; the verifier holds the same
+secret). docs/recording.md ("Verifying a log without fleetsafe") states the exact layout.
 """
 
 from __future__ import annotations
