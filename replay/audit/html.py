@@ -89,12 +89,13 @@ def render(result: AuditResult) -> str:
             [
                 [
                     f["file"],
-                    "complete" if f["complete"] else f"truncated: {f['error']}",
+                    "complete" if f["complete"] else f"cut: {f['error']}",
                     f["messages"],
                     f"{f['recovered_bytes']}/{f['size_bytes']}",
                 ]
                 for f in rep["files"]
-            ],
+            ]
+            + [[r["file"], f"refused: {r['reason']}", 0, "-"] for r in rep["evidence"]["refused"]],
         )
     )
     s = rep.get("session")
@@ -177,6 +178,25 @@ def render(result: AuditResult) -> str:
             ],
         )
     )
+    rf = rep["refused_inputs"]
+    out.append(f"<h2>Refused inputs ({rf['count']})</h2>")
+    out.append(
+        _table(
+            ["count", "kind", "field", "drone or source", "from (s)", "to (s)", "example reason"],
+            [
+                [
+                    grp["count"],
+                    grp["kind"],
+                    grp["field"],
+                    grp["who"],
+                    f"{(grp['first_ns'] - t0) / 1e9:.2f}",
+                    f"{(grp['last_ns'] - t0) / 1e9:.2f}",
+                    grp["example"],
+                ]
+                for grp in rf["groups"]
+            ],
+        )
+    )
     x = rep["exposure"]
     if x:
         out.append("<h2>Exposure</h2>")
@@ -215,7 +235,9 @@ def render(result: AuditResult) -> str:
             )
         )
     h = rep["hash_chain"]
-    out.append(f"<h2>Hash chain: {'verified' if h['ok'] else 'BROKEN'}</h2>")
+    broken = any(f["broken_at_record"] is not None for f in h["files"])
+    state = "no file" if not h["files"] else "BROKEN" if broken else "verified"
+    out.append(f"<h2>Hash chain: {state}</h2>")
     out.append(
         _table(
             [
