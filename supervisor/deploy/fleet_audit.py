@@ -96,13 +96,21 @@ def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> d
     for r in refused:
         verdict = "WARN"
         reasons.append(f"refused {r['file']}: {r['reason']}")
-    if not shards:
+    no_decisions = bool(shards) and not any(
+        s for r in shards.values() for s in r.stamps_ns.values()
+    )
+    if not shards or no_decisions:
         verdict = NO_EVIDENCE
-        reasons.insert(0, f"no evidence: none of the {len(list(paths))} paths holds a shard's log")
+        why = (
+            "the shards' logs hold no decision"
+            if shards
+            else (f"none of the {len(list(paths))} paths holds a shard's log")
+        )
+        reasons.insert(0, f"no evidence: {why}")
     for rec in shards.values():
         result = audit_logs(rec.files, options)
         rec.report = result.report
-        if _RANK[result.verdict] > _RANK[verdict]:
+        if _RANK[result.verdict] > _RANK[verdict]:  # FAIL > NO-EVIDENCE > WARN > PASS
             verdict = result.verdict
         reasons += [f"{rec.supervisor_id}: {r}" for r in result.reasons]
     drones: dict[str, dict[str, Any]] = {}
@@ -118,7 +126,7 @@ def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> d
         served_by = sorted(r.supervisor_id for r in shards.values() if r.stamps_ns.get(d))
         gap_ms = float(np.max(np.diff(stamps)) / 1e6) if stamps.size > 1 else None
         drones[d] = {"decisions": int(stamps.size), "served_by": served_by, "max_gap_ms": gap_ms}
-        if stamps.size == 0:
+        if stamps.size == 0 and not no_decisions:
             verdict = "FAIL"
             reasons.append(f"{d}: no decision in any shard's log")
     return {

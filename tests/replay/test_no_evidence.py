@@ -75,7 +75,7 @@ def test_audit_gives_no_evidence_and_says_what_it_refused(
 @pytest.mark.parametrize("case", CASES)
 def test_fleet_audit_gives_no_evidence(empties: dict[str, Path], case: str) -> None:
     rep = fleet_audit([empties[case]])
-    assert rep["verdict"] in (NO_EVIDENCE, "FAIL") and rep["verdict"] != "PASS"
+    assert rep["verdict"] == NO_EVIDENCE, rep["reasons"]
     code, text = _cli("fleet-audit", str(empties[case]))
     assert code != 0 and "fleet: PASS" not in text
 
