@@ -293,11 +293,12 @@ class ChainVerifier:
 
     @property
     def ok(self) -> bool:
-        """No file's chain is broken. A file cut before its first checkpoint is not broken,
-        only unverified (the audit WARNs on the cut); a file with no record is not a log."""
+        """No file's chain is broken and no signature failed. A file cut before its first
+        checkpoint is not broken, only unverified (the audit WARNs on the cut); a file with no
+        record is not a log."""
         self._sync()
         read = [f for f in self.files if f.records or f.problems]
-        return bool(read) and all(not f.problems for f in read)
+        return bool(read) and all(not f.problems and not f.signature_problems for f in read)
 
     def verdict(self) -> dict[str, Any]:
         self._sync()

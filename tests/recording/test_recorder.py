@@ -91,7 +91,8 @@ def test_signed_checkpoints_verify_only_with_the_key(tmp_path: Path) -> None:
     assert good["ok"] and good["files"][0]["signatures_verified"] >= 2
     bad = audit_logs(files, AuditOptions(key=bytes(32))).report["hash_chain"]
     assert not bad["ok"]
-    assert any("HMAC" in p for p in bad["files"][0]["problems"])
+    assert any("HMAC" in p for p in bad["files"][0]["signature_problems"])
+    assert bad["files"][0]["broken_at_record"] is None  # a wrong key is not an edit
 
 
 def test_mcap_reader_decodes_every_record_with_the_logged_schemas(small_log: Path) -> None:
