@@ -106,7 +106,8 @@ def summary(rep: dict[str, Any]) -> str:
             out.append(
                 f"    {rid:16s} {r['output_force_n']:7.1f} N at output speed "
                 f"{r.get('output_speed_mps', 0.0):.2f} m/s, limit {r['limit_n']:.1f} N "
-                f"[{mark}]; at measured speed {r['measured_force_n']:.1f} N"
+                f"[{mark}]; at measured speed - {r['measured_speed_tolerance_mps']:g} m/s "
+                f"{r['measured_force_n']:.1f} N"
             )
     h = rep["hash_chain"]
     broken = any(f["broken_at_record"] is not None for f in h["files"])
