@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "audit": ("replay.bench_audit", "audit rate against plain MCAP iteration"),
     "trials": ("profiles.trials.benchmark", "impact trials processed per second, recovery errors"),
     "caps": ("profiles.card_bench", "wall time of one `fleetsafe caps` safety card"),
+    "view": ("replay.bench_view", "fleetsafe view time against the log's duration"),
     "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
     "fanout": ("supervisor.service.bench_fanout", "bare zenoh relay fan-out by how it puts"),
 }

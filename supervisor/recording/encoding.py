@@ -18,6 +18,7 @@ CHECKPOINT_TOPIC = "/fleetsafe/checkpoint"
 SESSION_TOPIC = "/fleetsafe/session"
 REJECTED_TOPIC = "/fleetsafe/rejected"
 GAP_TOPIC = "/fleetsafe/recorder_gap"  # a restarted writer's first record: what was lost
+SNAPSHOT_TOPIC = "/fleetsafe/snapshot"
 
 Record = tuple[str, int, str, bytes]  # (topic, log_time_ns, schema message name, data)
 

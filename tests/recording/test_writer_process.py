@@ -70,9 +70,8 @@ def test_a_killed_writer_is_restarted_and_its_loss_recorded(tmp_path: Path) -> N
         time.sleep(0.02)
         if k == 50:
             os.kill(first_pid, signal.SIGKILL)
-    health = rec.health()
     rec.close()
-    stats = rec.stats()
+    health, stats = rec.health(), rec.stats()  # after close: the restart may take a second
     print(f"\nwriter killed: {stats.lost_with_writer} items lost, restarts {stats.writer_restarts}")
     assert stats.writer_restarts == 1 and health["writer_pid"] != first_pid
     assert stats.error is None
