@@ -17,11 +17,10 @@ The force limit is met when both hold. Pure functions: no clock, no I/O.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from profiles.models import ImpactModelKind, Policy
-from profiles.physics import bench_force_n, reduced_mass_kg
+from profiles.physics import bench_force_n, iso_contact_force_n
 from supervisor.core.capmodel import CapModel
 
 SPEED_TOLERANCE_MPS = 0.05
@@ -42,8 +41,8 @@ def predicted_force_n(
             bench_force_n(m, frame.mass_kg, speed_mps, policy.force_metric, policy.extrapolation)
         )
     if policy.impact_model in (ImpactModelKind.ISO, ImpactModelKind.MIN):
-        mu = reduced_mass_kg(region.effective_mass_kg, frame.mass_kg)
-        forces.append(speed_mps * math.sqrt(mu * region.spring_constant_n_per_mm * 1000.0))
+        # the policy's contact type: a clamped body part takes the drone's whole mass
+        forces.append(iso_contact_force_n(speed_mps, frame.mass_kg, region, policy.contact))
     return max(forces)
 
 
