@@ -7,9 +7,12 @@ wall clock (Unix ns, compared with the supervisor's `stamp_ns` for the acceptanc
 Acceptance of a limited command, in order:
 1. the envelope: JSON, MAC under this drone's key, drone id, members (`envelope.open_envelope`);
 2. the window: `wall_ns - max_age_ns <= stamp_ns <= wall_ns + max_future_ns`;
-3. replay: `seq` strictly greater than the last accepted from the same supervisor. That memory is
-   dropped once the last accepted stamp has left the window, so a restarted supervisor whose seq
-   starts again is accepted, while anything older than that stamp is refused as stale anyway.
+3. replay: `seq` strictly greater than the highest accepted from the same supervisor. That memory
+   is kept per supervisor on the highest accepted `seq` and the highest accepted `stamp_ns`, and
+   dropped only once that highest stamp has left the window. Every message accepted before then
+   is stamped at or below it, so it is refused as stale: the lapse never readmits a message seen
+   before, even when the signer's clock stepped backwards between two messages. A restarted
+   supervisor whose seq starts again is accepted once its previous messages are all stale.
 Caps go through the same three steps with their own sequence memory.
 
 Output on each tick: the most restrictive fresh command (received within `ttl_ns`), each
@@ -67,8 +70,8 @@ class Setpoint:
 
 @dataclass(slots=True)
 class _Accepted:
-    seq: int
-    stamp_ns: int
+    max_seq: int  # the highest accepted seq from one supervisor
+    max_stamp_ns: int  # the highest accepted stamp, which need not be the last one's
 
 
 @dataclass(slots=True)
@@ -83,9 +86,22 @@ class _SeqWindow:
         if stamp_ns > wall_ns + cfg.max_future_ns:
             return env.FUTURE
         prev = self.last.get(sid)
-        if prev is not None and prev.stamp_ns >= wall_ns - cfg.max_age_ns and seq <= prev.seq:
+        if (
+            prev is not None
+            and prev.max_stamp_ns >= wall_ns - cfg.max_age_ns
+            and seq <= prev.max_seq
+        ):
             return env.REPLAYED
         return ""
+
+    def accept(self, sid: str, seq: int, stamp_ns: int, wall_ns: int, cfg: WatchdogConfig) -> None:
+        """Remember an accepted message: the highest seq and stamp, restarted after a lapse."""
+        prev = self.last.get(sid)
+        if prev is None or prev.max_stamp_ns < wall_ns - cfg.max_age_ns:
+            self.last[sid] = _Accepted(seq, stamp_ns)
+        else:
+            prev.max_seq = max(prev.max_seq, seq)
+            prev.max_stamp_ns = max(prev.max_stamp_ns, stamp_ns)
 
 
 def clamp_speed(
@@ -154,7 +170,7 @@ class Watchdog:
             return env.Refusal(
                 why, f"seq {opened.seq} stamp_ns {opened.stamp_ns}", opened.supervisor_id
             )
-        table.last[opened.supervisor_id] = _Accepted(opened.seq, opened.stamp_ns)
+        table.accept(opened.supervisor_id, opened.seq, opened.stamp_ns, wall_ns, self.config)
         return opened
 
     def last_received_ns(self) -> int | None:

@@ -129,6 +129,41 @@ def test_replay_window_and_restart() -> None:
     assert w.accepted == 4
 
 
+def test_replay_after_a_backward_clock_step_is_refused_until_stale() -> None:
+    """The signer's clock steps back 60 ms between M1 and M2. The replay memory must lapse on
+    the highest accepted stamp (M1's), not the last (M2's): M1 replayed while the last stamp has
+    already left the window, but M1's has not, is refused, and M1 is stale once it is admitted
+    by the lapse."""
+    w = wd(max_age_ns=500 * MS, max_future_ns=100 * MS)
+    t = WALL0_NS
+    m1 = cmd(seq=1, stamp_ns=t)
+    m2 = cmd(seq=2, stamp_ns=t - 60 * MS)
+    assert isinstance(w.on_command(m1, 0, t), env.LimitedCommand)
+    assert isinstance(w.on_command(m2, MS, t + MS), env.LimitedCommand)  # seq rises: accepted
+    for at_ms in (440, 441, 470, 499, 500):  # M2 stale-window passed, M1 still in the window
+        wall = t + at_ms * MS
+        replay = w.on_command(m1, at_ms * MS, wall)
+        assert isinstance(replay, env.Refusal) and replay.reason == env.REPLAYED, at_ms
+    wall = t + 501 * MS  # the memory lapses only when M1 itself is stale
+    late = w.on_command(m1, 501 * MS, wall)
+    assert isinstance(late, env.Refusal) and late.reason == env.STALE
+    assert w.accepted == 2
+    # a supervisor restarting afterwards with seq 1 and a fresh stamp is accepted
+    fresh = cmd(seq=1, stamp_ns=wall)
+    assert isinstance(w.on_command(fresh, 501 * MS, wall), env.LimitedCommand)
+
+
+def test_caps_replay_memory_is_on_the_highest_stamp_too() -> None:
+    w = wd(max_age_ns=500 * MS, max_future_ns=100 * MS)
+    t = WALL0_NS
+    c1 = env.seal_caps(caps_fields(seq=1, stamp_ns=t, cap_mps=0.3), KEY)
+    c2 = env.seal_caps(caps_fields(seq=2, stamp_ns=t - 60 * MS, cap_mps=0.4), KEY)
+    assert isinstance(w.on_caps(c1, 0, t), env.CapsMessage)
+    assert isinstance(w.on_caps(c2, MS, t + MS), env.CapsMessage)
+    replay = w.on_caps(c1, 450 * MS, t + 450 * MS)
+    assert isinstance(replay, env.Refusal) and replay.reason == env.REPLAYED
+
+
 def test_refused_commands_do_not_change_the_output() -> None:
     w = wd()
     w.on_command(cmd(velocity_mps=[0.2, 0.0, 0.0]), 0, WALL0_NS)
