@@ -106,10 +106,18 @@ def warnings(doc: dict[str, Any]) -> list[str]:
     tls = doc["transport"]["link"].get("tls") or {}
     usrpwd = doc["transport"].get("auth", {}).get("usrpwd", {})
     out = []
-    if any("usernames" in s for s in subjects) and not usrpwd.get("dictionary_file"):
-        out.append("the ACL names users but there is no --usrpwd-dictionary: all are denied")
-    if any("cert_common_names" in s for s in subjects) and not tls.get("enable_mtls"):
-        out.append("the ACL names certificates but --mtls is off: all are denied")
+    # zenoh's parser gives every subject every member, null when the file omits it: test the
+    # values, not the keys
+    if any(s.get("usernames") for s in subjects) and not usrpwd.get("dictionary_file"):
+        out.append(
+            "the ACL names users but there is no --usrpwd-dictionary: no client has a user "
+            "name, so every subject that names users is denied"
+        )
+    if any(s.get("cert_common_names") for s in subjects) and not tls.get("enable_mtls"):
+        out.append(
+            "the ACL names certificates but --mtls is off: no client presents one, so every "
+            "subject that names certificates is denied"
+        )
     return out
 
 

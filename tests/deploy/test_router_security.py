@@ -221,3 +221,51 @@ def test_router_stops_cleanly_on_sigint(tmp_path):
     router.signal(signal.SIGINT)
     assert router.popen.wait(timeout=10.0) == 0
     assert router.next_line(lambda s: "stopped" in s, 5.0)
+
+
+ROUTER_WARNINGS = {
+    "users": "the ACL names users but there is no --usrpwd-dictionary",
+    "certs": "the ACL names certificates but --mtls is off",
+}
+
+
+@pytest.mark.parametrize(
+    ("auth", "dictionary", "mtls", "expected"),
+    [
+        ("usrpwd", True, False, set()),
+        ("usrpwd", False, False, {"users"}),
+        ("usrpwd", False, True, {"users"}),
+        ("tls", False, True, set()),
+        ("tls", False, False, {"certs"}),
+        ("tls", True, False, {"certs"}),
+        ("both", True, True, set()),
+        ("both", True, False, {"certs"}),
+        ("both", False, True, {"users"}),
+        ("both", False, False, {"users", "certs"}),
+    ],
+)
+def test_router_warns_only_about_the_identity_nobody_can_present(
+    tmp_path, capsys, auth, dictionary, mtls, expected
+):
+    """The ACL goes through `fleetsafe acl` and zenoh's own parser (which gives every subject
+    every member, null when absent), then through `fleetsafe router --write-config`."""
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(FLEET)
+    acl_file = tmp_path / "acl.json5"
+    args = ["acl", str(fleet), "--auth", auth, "-o", str(acl_file)]
+    assert cli([*args, "--credentials-dir", str(tmp_path / "creds")]) == 0
+    router = ["router", "--acl", str(acl_file), "--write-config", str(tmp_path / "r.json5")]
+    if dictionary:
+        router += ["--usrpwd-dictionary", str(tmp_path / "creds" / "usrpwd.dictionary")]
+    if mtls:
+        pems = {name: tmp_path / f"{name}.pem" for name in ("ca", "cert", "key")}
+        for pem in pems.values():
+            pem.write_text("-----BEGIN PLACEHOLDER-----\n")
+        router += ["--tls-ca", str(pems["ca"]), "--tls-cert", str(pems["cert"])]
+        router += ["--tls-key", str(pems["key"]), "--mtls"]
+    capsys.readouterr()
+    assert cli(router) == 0
+    err = capsys.readouterr().err
+    got = {name for name, text in ROUTER_WARNINGS.items() if text in err}
+    assert got == expected, err
+    assert err.count("warning:") == len(expected), err
