@@ -25,6 +25,7 @@ from google.protobuf.message import DecodeError
 
 from replay.decode import InputValue, SchemaDecoder, to_input
 from replay.reader import LogReader
+from supervisor.arguments import endpoint, mcap_file, number_in
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
 from supervisor.wire import json_codec, keys
@@ -119,17 +120,34 @@ def play(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed-up over log time")
+    parser.add_argument(
+        "logs", nargs="+", type=mcap_file, metavar="LOG", help="MCAP files, in order"
+    )
+    parser.add_argument(
+        "--rate",
+        type=number_in(0.0, 1000.0, low_open=True),
+        default=1.0,
+        help="speed-up over log time",
+    )
     parser.add_argument(
         "--connect",
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="zenoh endpoint to connect to (e.g. tcp/127.0.0.1:7447)",
+        type=endpoint,
+        help="zenoh endpoint to connect to (e.g. tcp/127.0.0.1:7447); repeatable",
     )
-    parser.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
-    parser.add_argument("--mode", choices=["peer", "client"], default="peer")
+    parser.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        type=endpoint,
+        help="zenoh endpoint to listen on; repeatable",
+    )
+    parser.add_argument(
+        "--mode", choices=["peer", "client"], default="peer", help="zenoh session mode"
+    )
     parser.add_argument(
         "--keep-stamps",
         action="store_true",

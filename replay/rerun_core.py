@@ -15,6 +15,7 @@ from typing import Any
 from replay.logsession import Core
 from replay.reader import LogMessage, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Recomputed, Visitor, decision_diff
+from supervisor.arguments import mcap_file, number_in
 
 
 @dataclass
@@ -87,8 +88,12 @@ def replay_logs(paths: list[Path], keep: int = 20) -> ReplayResult:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="MCAP files, in order")
-    parser.add_argument("--show", type=int, default=10, help="differences to print")
+    parser.add_argument(
+        "logs", nargs="+", type=mcap_file, metavar="LOG", help="MCAP files, in order"
+    )
+    parser.add_argument(
+        "--show", type=number_in(0, integer=True), default=10, help="differences to print"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,6 +20,7 @@ from replay.logsession import Core
 from replay.reader import LogMessage
 from replay.recompute import LogReplay, Recomputed, Visitor
 from replay.rerun_scene import RerunScene
+from supervisor.arguments import mcap_file, output_file
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -64,9 +65,13 @@ def view(paths: list[Path], rec: rr.RecordingStream) -> dict[str, int]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG")
+    parser.add_argument(
+        "logs", nargs="+", type=mcap_file, metavar="LOG", help="MCAP files, in order"
+    )
     out = parser.add_mutually_exclusive_group()
-    out.add_argument("-o", "--output", type=Path, help="write this .rrd file")
+    out.add_argument(
+        "-o", "--output", type=output_file, help="write this .rrd file (default: LOG.rrd)"
+    )
     out.add_argument("--serve", action="store_true", help="serve over gRPC until interrupted")
     parser.add_argument("--web", action="store_true", help="with --serve: also host a web viewer")
 
@@ -79,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             rr.serve_web_viewer(connect_to=url, open_browser=False)
         print(f"serving on {url} (open it with: rerun {url}); Ctrl-C to stop", flush=True)
     else:
-        out = args.output or Path(sorted(args.logs)[0]).with_suffix(".rrd")
+        out = args.output or output_file(str(Path(sorted(args.logs)[0]).with_suffix(".rrd")))
         rec.save(str(out))
     counts = view(sorted(args.logs), rec)
     rec.flush()

@@ -1,7 +1,15 @@
-"""`fleetsafe` command line: a thin dispatcher.
+"""fleetsafe: a safety supervisor for fleets of indoor drones that fly near people.
+
+It caps every drone's commanded speed, centrally and over zenoh, so that a contact with a person
+stays within the body region's force limit (bench impact tests turned into runtime limits), and
+writes MCAP compliance logs that an auditor can certify from.
 
 Each subcommand lives in its own module exposing `add_arguments(parser)` and `run(args) -> int`;
 modules are imported lazily so that, for example, `fleetsafe shim` needs only zenoh.
+
+Errors: an ordinary mistake (a missing file, an unknown id, a number out of range, a config
+field) prints one line, `fleetsafe <command>: <what>: <why>`, and exits 2. `--debug` adds the
+traceback; anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -9,10 +17,18 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
 from collections.abc import Sequence
+from importlib import metadata
+from typing import Any, NoReturn
+
+from supervisor.arguments import UsageError
+
+USAGE_EXIT = 2
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "init": ("supervisor.starter", "write a commented starter fleet.toml (and shim/ACL files)"),
     "run": ("supervisor.service.main", "run the supervisor on a fleet config (embedded defaults)"),
     "demo": ("supervisor.demo.main", "the paper's validation scenario, simulated over zenoh"),
     "caps": ("profiles.card", "print a safety card: force- and separation-limited speeds"),
@@ -31,8 +47,58 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Shows every option's default, unless its help already says it or there is none."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text
+            or default is None
+            or default is False
+            or default == []
+            or default is argparse.SUPPRESS
+            or action.option_strings == []
+        ):
+            return text
+        shown = ",".join(map(str, default)) if isinstance(default, list | tuple) else default
+        return f"{text} (default: {str(shown).replace('%', '%%')})"
+
+
+class Parser(argparse.ArgumentParser):
+    """A parser whose errors are one line, `<prog>: <message>`, exit status 2."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        parsed, rest = super().parse_known_args(args, namespace)
+        if not hasattr(parsed, "_prog"):  # the innermost subcommand finishes first
+            parsed._prog = self.prog
+        return parsed, rest
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(USAGE_EXIT, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _version() -> str:
+    try:
+        return metadata.version("fleetsafe")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object | None]:
-    parser = argparse.ArgumentParser(prog="fleetsafe", description=__doc__.splitlines()[0])
+    head, _, _ = (__doc__ or "").partition("\n\nEach subcommand")
+    parser = Parser(prog="fleetsafe", description=head)
+    parser.add_argument("--version", action="version", version=f"fleetsafe {_version()}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error, not just its line"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     chosen = next((a for a in argv if not a.startswith("-")), None)
     module = None
@@ -44,14 +110,48 @@ def build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object |
     return parser, module
 
 
+def ordinary_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions that mean the user gave something wrong, not that fleetsafe has a bug."""
+    kinds: list[type[BaseException]] = [UsageError, argparse.ArgumentTypeError, OSError]
+    for mod_name, attr in (
+        ("supervisor.service.config", "ConfigError"),
+        ("profiles.loading", "ProfileError"),
+        ("zenoh", "ZError"),
+    ):
+        module = sys.modules.get(mod_name)  # only what the command imported can have raised
+        kind = getattr(module, attr, None) if module is not None else None
+        if isinstance(kind, type) and issubclass(kind, BaseException):
+            kinds.append(kind)
+    return tuple(kinds)
+
+
+def describe(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    return str(exc) or type(exc).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     parser, module = build_parser(args_list)
-    args = parser.parse_args(args_list)
+    try:
+        args = parser.parse_args(args_list)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed
+        return exc.code if isinstance(exc.code, int) else USAGE_EXIT
     if module is None:
         parser.print_help()
-        return 2
-    return int(module.run(args) or 0)  # type: ignore[attr-defined]
+        return USAGE_EXIT
+    try:
+        return int(module.run(args) or 0)  # type: ignore[attr-defined]
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:
+        if not isinstance(exc, ordinary_errors()):
+            raise  # a bug: the traceback is the report
+        if args.debug:
+            traceback.print_exc()
+        print(f"{getattr(args, '_prog', 'fleetsafe')}: {describe(exc)}", file=sys.stderr)
+        return USAGE_EXIT
 
 
 if __name__ == "__main__":

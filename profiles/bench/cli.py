@@ -8,35 +8,53 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from profiles.bench.errors import BenchError
 from profiles.bench.paper_rows import ROWS
+from supervisor.arguments import input_file, number_in, output_dir, output_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="profile_command", metavar="{build,synth}", required=True)
     b = sub.add_parser("build", help="process a bench campaign and write an airframe profile")
-    b.add_argument("manifest", type=Path, help="campaign manifest (TOML)")
+    b.add_argument("manifest", type=input_file, help="campaign manifest (TOML)")
     b.add_argument(
-        "-o", "--output", type=Path, help="profile TOML (default: <id>.toml beside the manifest)"
+        "-o",
+        "--output",
+        type=output_file,
+        help="profile TOML (default: <id>.toml beside the manifest)",
     )
-    b.add_argument("--report", type=Path, metavar="DIR", help="write DIR/report.html")
+    b.add_argument("--report", type=output_dir, metavar="DIR", help="write DIR/report.html")
     b.add_argument(
         "--conservative",
         action="store_true",
         help="store the upper E_r and lower Δt prediction bounds, not the means",
     )
-    b.add_argument("--confidence", type=float, default=0.95, help="one-sided bound level")
-    b.add_argument("--duration-model", choices=("constant", "poly"), default="constant")
-    b.add_argument("--max-degree", type=int, default=2, help="highest E_r(v) order tried")
+    b.add_argument(
+        "--confidence",
+        type=number_in(0.5, 1.0, low_open=True),
+        default=0.95,
+        help="one-sided bound level",
+    )
+    b.add_argument(
+        "--duration-model",
+        choices=("constant", "poly"),
+        default="constant",
+        help="contact duration: one constant, or a polynomial in speed",
+    )
+    b.add_argument(
+        "--max-degree",
+        type=number_in(0, 4, integer=True),
+        default=2,
+        help="highest E_r(v) order tried",
+    )
     b.add_argument(
         "--skip-bad",
         action="store_true",
         help="report and skip trials that fail, instead of stopping",
     )
     s = sub.add_parser("synth", help="write a synthetic campaign (manifest, CSVs, truth)")
-    s.add_argument("outdir", type=Path)
+    s.add_argument("outdir", type=output_dir, help="folder for the campaign (created)")
     s.add_argument(
         "--config",
         action="append",
@@ -44,9 +62,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="CONFIG",
         help=f"paper row, repeatable for one airframe ({', '.join(ROWS)}); default carbon-0",
     )
-    s.add_argument("--trials", type=int, default=4, help="trials per configuration")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--spread", type=float, default=1.0, help="scale of the table's SDs")
+    s.add_argument(
+        "--trials",
+        type=number_in(1, 1000, integer=True),
+        default=4,
+        help="trials per configuration",
+    )
+    s.add_argument("--seed", type=int, default=0, help="random seed of the synthetic noise")
+    s.add_argument(
+        "--spread", type=number_in(0.0, 10.0), default=1.0, help="scale of the table's SDs"
+    )
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -99,5 +124,5 @@ def run(args: argparse.Namespace) -> int:
     try:
         return _build(args) if args.profile_command == "build" else _synth(args)
     except (BenchError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
+        print(f"fleetsafe profile {args.profile_command}: {err}", file=sys.stderr)
+        return 2

@@ -8,31 +8,38 @@ import math
 import os
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from replay.audit.run import AuditOptions, audit_logs
 from replay.audit.text import summary
+from supervisor.arguments import input_file, mcap_file, number_in, output_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "logs",
         nargs="+",
-        type=Path,
+        type=mcap_file,
         metavar="LOG",
         help="MCAP files of one session, in order (rotated files sort by name)",
     )
-    parser.add_argument("--json", type=Path, help="write the JSON verdict here ('-': stdout)")
-    parser.add_argument("--html", type=Path, help="write the self-contained HTML report here")
-    parser.add_argument("--key-file", type=Path, help="verify checkpoint HMACs with this key")
+    parser.add_argument(
+        "--json", type=output_file, help="write the JSON verdict here ('-': stdout)"
+    )
+    parser.add_argument(
+        "--html", type=output_file, help="write the self-contained HTML report here"
+    )
+    parser.add_argument("--key-file", type=input_file, help="verify checkpoint HMACs with this key")
     parser.add_argument(
         "--response-time-s",
-        type=float,
+        type=number_in(0.0, 60.0, low_open=True),
         help="state compliance response time (default: latency + v_max/a_max)",
     )
     parser.add_argument(
-        "--tolerance-mps", type=float, default=0.05, help="state compliance speed tolerance"
+        "--tolerance-mps",
+        type=number_in(0.0, 10.0),
+        default=0.05,
+        help="state compliance speed tolerance",
     )
     parser.add_argument(
         "--processes",

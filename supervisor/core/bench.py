@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from profiles.loading import load_airframe, load_body_regions, load_policy
+from supervisor.arguments import Flatten, comma_list, number_in
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.engine import decide, decide_vectorized
 from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
@@ -23,15 +24,35 @@ from supervisor.core.scalar import decide_scalar
 from supervisor.core.state import DetectionState, FleetState, PersonSnapshot, Source
 
 NOW_NS = 1_700_000_000_000_000_000
+DRONES = (1, 10, 100, 1000)
+PERSONS = (1, 10, 100)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", type=int, nargs="+", default=[1, 10, 100, 1000])
-    parser.add_argument("--persons", type=int, nargs="+", default=[1, 10, 100])
-    parser.add_argument("--profile", default="cognifly-carbon")
-    parser.add_argument("--policy", default="default")
-    parser.add_argument("--seconds", type=float, default=0.4, help="time budget per cell")
-    parser.add_argument("--seed", type=int, default=7)
+    sizes = comma_list(number_in(1, 100_000, integer=True))
+    parser.add_argument(
+        "--drones",
+        type=sizes,
+        nargs="+",
+        action=Flatten,
+        help="fleet sizes, comma-separated (default: 1,10,100,1000)",
+    )
+    parser.add_argument(
+        "--persons",
+        type=sizes,
+        nargs="+",
+        action=Flatten,
+        help="person counts, comma-separated (default: 1,10,100)",
+    )
+    parser.add_argument("--profile", default="cognifly-carbon", help="airframe id or TOML path")
+    parser.add_argument("--policy", default="default", help="policy id or TOML path")
+    parser.add_argument(
+        "--seconds",
+        type=number_in(0.0, 60.0, low_open=True),
+        default=0.4,
+        help="time budget per cell",
+    )
+    parser.add_argument("--seed", type=int, default=7, help="random seed of the scene")
 
 
 def _scene(
@@ -82,8 +103,8 @@ def run(args: argparse.Namespace) -> int:
         f"{'us/call':>9} {'vector':>9} {'fast':>9} {'baseline/s':>12} {'ratio':>7}"
     )
     print(header)
-    for n in args.drones:
-        for m in args.persons:
+    for n in args.drones or DRONES:
+        for m in args.persons or PERSONS:
             fleet, det = _scene(model, n, m, rng)
             snap = det.snapshot(NOW_NS)
 

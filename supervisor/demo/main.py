@@ -4,35 +4,79 @@ The supervisor runs in its own process (`fleetsafe run` on a generated fleet con
 loopback port); the simulated drones and the person detector join it over zenoh as clients.
 The same mission is then flown ungoverned (commands applied directly, no supervisor) for the
 throughput ratio. Both runs are scored on ground truth by `metrics.Evaluator`.
+
+With `--connect ENDPOINT` the simulated fleet flies against a supervisor that is already running
+there instead (`fleetsafe run --config FLEET --record logs/`): the drones, the detector (the first
+source), the airframe and the policy are taken from that fleet config (`--config`, default the
+embedded one), so the supervisor's own log has traffic to audit.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
+import zenoh
+
 from profiles import loading
+from supervisor.arguments import UsageError, endpoint, input_file, number_in, output_dir
 from supervisor.core.capmodel import CapModel
 from supervisor.demo.fleet import Progress, ZenohFleet, direct, fly
 from supervisor.demo.metrics import Evaluator, Summary
 from supervisor.demo.mission import ForceField
 from supervisor.demo.scenario import Scenario
-from supervisor.service.config import FleetConfig, parse_config
-from supervisor.service.process import SupervisorProcess, free_port
+from supervisor.service.config import FleetConfig, load_config, parse_config
+from supervisor.service.process import SupervisorProcess, client_config, free_port
+from supervisor.wire import keys
 
 SOURCE_ID = "detector"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=20.0, help="seconds per run (default 20)")
-    parser.add_argument("--drones", type=int, default=6, help="fleet size (default 6)")
-    parser.add_argument("--people", type=int, default=3, help="walking people (default 3)")
-    parser.add_argument("--airframe", default="cognifly-carbon", help="airframe profile id or path")
-    parser.add_argument("--policy", default="default", help="policy id or path (default: default)")
-    parser.add_argument("--cruise", type=float, default=8.0, help="cruise speed, m/s (default 8)")
-    parser.add_argument("--record", type=Path, metavar="DIR", help="record MCAP logs to DIR")
+    parser.add_argument(
+        "--duration-s",
+        "--duration",  # the old spelling, kept for scripts
+        dest="duration",
+        type=number_in(0.0, 3600.0, low_open=True),
+        default=20.0,
+        help="seconds per run, governed and then ungoverned (--duration: the old spelling)",
+    )
+    parser.add_argument(
+        "--drones", type=number_in(1, 200, integer=True), default=6, help="fleet size"
+    )
+    parser.add_argument(
+        "--people", type=number_in(0, 50, integer=True), default=3, help="walking people"
+    )
+    parser.add_argument(
+        "--airframe", default="cognifly-carbon", help="airframe profile id or TOML path"
+    )
+    parser.add_argument("--policy", default="default", help="policy id or TOML path")
+    parser.add_argument(
+        "--cruise-mps",
+        "--cruise",  # the old spelling, kept for scripts
+        dest="cruise",
+        type=number_in(0.0, low_open=True),
+        default=8.0,
+        help="cruise speed, at most the airframe's v_max (--cruise: the old spelling)",
+    )
+    parser.add_argument(
+        "--record", type=output_dir, metavar="DIR", help="record MCAP logs to DIR (created)"
+    )
+    parser.add_argument(
+        "--connect",
+        type=endpoint,
+        metavar="ENDPOINT",
+        help="fly against the supervisor already running there (default: start one)",
+    )
+    parser.add_argument(
+        "--config",
+        type=input_file,
+        help="with --connect: the fleet config that supervisor runs (default: the embedded one)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -47,6 +91,53 @@ def fleet_config(args: argparse.Namespace, port: int) -> FleetConfig:
     if args.record is not None:
         data["recording"] = {"directory": str(args.record)}
     return parse_config(data, "<demo>")
+
+
+def external_config(args: argparse.Namespace) -> FleetConfig:
+    """The running supervisor's fleet config, with the demo's choices checked against it."""
+    if args.record is not None:
+        raise UsageError("--record: with --connect the supervisor records (run --record DIR)")
+    config = load_config(args.config)
+    origin = str(args.config or "<embedded fleet.toml>")
+    if not config.drones or not config.sources:
+        raise UsageError(f"{origin}: --connect needs at least one drone and one source")
+    if len({d.airframe for d in config.drones}) > 1:
+        raise UsageError(f"{origin}: --connect simulates one airframe; the drones name several")
+    return config
+
+
+def _open_client(endpoint_text: str, deadline: float) -> zenoh.Session | None:
+    while True:
+        try:
+            return zenoh.open(client_config(endpoint_text))
+        except zenoh.ZError:  # not listening yet: `fleetsafe run ... &` may still be starting
+            if time.monotonic() > deadline:
+                return None
+            time.sleep(0.2)
+
+
+def _answers(session: zenoh.Session, supervisor_id: str, deadline: float) -> bool:
+    while time.monotonic() < deadline:
+        if any(r.ok is not None for r in session.get(keys.status(supervisor_id), timeout=0.5)):
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@contextlib.contextmanager
+def external_session(endpoint_text: str, config: FleetConfig) -> Iterator[zenoh.Session]:
+    """A client session to a running supervisor, once its status queryable answers (20 s)."""
+    deadline = time.monotonic() + 20.0
+    session = _open_client(endpoint_text, deadline)
+    if session is None or not _answers(session, config.supervisor_id, deadline):
+        if session is not None:
+            session.close()
+        raise UsageError(
+            f"--connect {endpoint_text}: no supervisor {config.supervisor_id!r} answers there "
+            "within 20 s (is `fleetsafe run --config ...` running?)"
+        )
+    with session:
+        yield session
 
 
 def _progress(label: str, quiet: bool) -> Progress:
@@ -131,13 +222,23 @@ def _recorded(directory: Path | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    external = external_config(args) if args.connect else None
+    if external is not None:
+        args.drones, args.airframe = len(external.drones), external.drones[0].airframe
+        args.policy = external.policy
     s = Scenario(n_drones=args.drones, n_people=args.people, cruise_mps=args.cruise)
     airframe = loading.load_airframe(args.airframe)
+    if args.cruise > airframe.max_speed_mps:
+        raise UsageError(
+            f"--cruise-mps {args.cruise:g}: above {airframe.id}'s v_max "
+            f"({airframe.max_speed_mps:g} m/s)"
+        )
     regions = loading.load_body_regions()
     policy = loading.load_policy(args.policy, regions)
     model = CapModel([airframe], regions, policy)
     port = free_port()
-    config = fleet_config(args, port)
+    config = external or fleet_config(args, port)
+    source_id = config.sources[0].id if external is not None else SOURCE_ID
     print(
         f"fleetsafe demo: {s.n_drones} × {airframe.id} (a = {airframe.max_decel_mps2:g} m/s², "
         f"cruise {s.cruise_mps:g} m/s), {s.n_people} people, detector {s.detector_hz:g} Hz, "
@@ -146,12 +247,16 @@ def run(args: argparse.Namespace) -> int:
     )
     governed = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
     t0 = time.monotonic()
-    with SupervisorProcess(config) as sp, sp.open_client() as session:
-        print(
-            f"  supervisor up on tcp/127.0.0.1:{port} after {time.monotonic() - t0:.1f} s",
-            flush=True,
-        )
-        zf = ZenohFleet(session, s, [d.id for d in config.drones], SOURCE_ID)
+    with contextlib.ExitStack() as stack:
+        if external is not None:
+            session = stack.enter_context(external_session(args.connect, external))
+            where = f"{args.connect} ({config.supervisor_id})"
+        else:
+            sp = stack.enter_context(SupervisorProcess(config))
+            session = stack.enter_context(sp.open_client())
+            where = f"tcp/127.0.0.1:{port}"
+        print(f"  supervisor up on {where} after {time.monotonic() - t0:.1f} s", flush=True)
+        zf = ZenohFleet(session, s, [d.id for d in config.drones], source_id)
         try:
             g_mission = fly(
                 s,
@@ -185,7 +290,9 @@ def run(args: argparse.Namespace) -> int:
             ungoverned.summary,
             governed.collab_radius_m,
             policy.margin_m,
-            _recorded(args.record),
+            f"by the supervisor at {args.connect}, if it runs with --record"
+            if external is not None
+            else _recorded(args.record),
         )
     )
     if sum(bindings.values()) == 0:

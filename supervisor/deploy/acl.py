@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from supervisor.arguments import input_file, output_dir, output_file
 from supervisor.service.config import ConfigError, FleetConfig, load_config
 from supervisor.wire import keys
 
@@ -213,7 +214,7 @@ def _write_private(path: Path, text: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("fleet_config", type=Path, help="fleet config TOML")
+    parser.add_argument("fleet_config", type=input_file, help="fleet config TOML")
     parser.add_argument(
         "--supervisor",
         action="append",
@@ -221,7 +222,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ID",
         help="a supervisor (shard) id; default: the config's supervisor_id",
     )
-    parser.add_argument("--observer", action="append", default=[], metavar="ID")
+    parser.add_argument(
+        "--observer",
+        action="append",
+        default=[],
+        metavar="ID",
+        help="a read-only observer (subscribes to fleetsafe/**, queries status); repeatable",
+    )
     parser.add_argument(
         "--router",
         action="append",
@@ -235,10 +242,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="usrpwd",
         help="identify principals by user name, certificate CN, or both",
     )
-    parser.add_argument("-o", "--output", type=Path, help="write here (default: stdout)")
+    parser.add_argument("-o", "--output", type=output_file, help="write here (default: stdout)")
     parser.add_argument(
         "--credentials-dir",
-        type=Path,
+        type=output_dir,
         metavar="DIR",
         help="also write a password per principal and usrpwd.dictionary",
     )

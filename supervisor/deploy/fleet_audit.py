@@ -24,6 +24,7 @@ import numpy as np
 
 from replay.audit.run import AuditOptions, audit_logs
 from replay.recompute import LogReplay, Visitor
+from supervisor.arguments import mcap_file_or_dir, output_file
 
 _RANK = {"PASS": 0, "WARN": 1, "FAIL": 2}
 
@@ -128,8 +129,14 @@ def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> d
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, help="shard log files or directories")
-    parser.add_argument("--json", type=Path, help="write the fleet verdict here")
+    parser.add_argument(
+        "logs",
+        nargs="+",
+        type=mcap_file_or_dir,
+        metavar="LOG",
+        help="shard log files, or directories searched for *.mcap",
+    )
+    parser.add_argument("--json", type=output_file, help="write the fleet verdict here")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -23,6 +23,7 @@ from typing import Any
 
 import zenoh
 
+from supervisor.arguments import endpoint, input_file, number_in, output_file
 from supervisor.deploy import zenoh_documents as docs
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
@@ -30,38 +31,61 @@ DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--listen", action="append", metavar="ENDPOINT", help=f"default {DEFAULT_LISTEN}"
+        "--listen",
+        action="append",
+        type=endpoint,
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on; repeatable (default: {DEFAULT_LISTEN})",
     )
     parser.add_argument(
         "--connect",
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="another router to mesh with",
+        type=endpoint,
+        help="another router to mesh with; repeatable",
     )
-    parser.add_argument("--config", type=Path, help="a zenoh JSON5 config to start from")
-    parser.add_argument("--acl", type=Path, help="access control written by `fleetsafe acl`")
-    parser.add_argument("--tls-ca", type=Path, help="CA certificate (PEM) verifying peers")
-    parser.add_argument("--tls-cert", type=Path, help="the router's certificate (PEM)")
-    parser.add_argument("--tls-key", type=Path, help="the router's private key (PEM)")
+    parser.add_argument("--config", type=input_file, help="a zenoh JSON5 config to start from")
+    parser.add_argument("--acl", type=input_file, help="access control written by `fleetsafe acl`")
+    parser.add_argument("--tls-ca", type=input_file, help="CA certificate (PEM) verifying peers")
+    parser.add_argument("--tls-cert", type=input_file, help="the router's certificate (PEM)")
+    parser.add_argument("--tls-key", type=input_file, help="the router's private key (PEM)")
     parser.add_argument("--mtls", action="store_true", help="require client certificates")
     parser.add_argument(
         "--usrpwd-dictionary",
-        type=Path,
+        type=input_file,
         metavar="FILE",
         help="accepted `user:password` lines: clients must authenticate",
     )
     parser.add_argument("--user", help="the router's own user (for router-to-router links)")
-    parser.add_argument("--password-file", type=Path, help="the router's own password")
-    parser.add_argument("--lease-ms", type=int, default=docs.DEFAULT_LEASE_MS)
-    parser.add_argument("--keep-alive", type=int, default=docs.DEFAULT_KEEP_ALIVE)
+    parser.add_argument(
+        "--password-file",
+        type=input_file,
+        help="the router's own password (trailing newline ignored)",
+    )
+    parser.add_argument(
+        "--lease-ms",
+        type=number_in(100, 600_000, integer=True),
+        default=docs.DEFAULT_LEASE_MS,
+        help="zenoh lease: a silent client is dropped after this long",
+    )
+    parser.add_argument(
+        "--keep-alive",
+        type=number_in(1, 100, integer=True),
+        default=docs.DEFAULT_KEEP_ALIVE,
+        help="keep-alive messages per lease",
+    )
     parser.add_argument(
         "--write-config",
-        type=Path,
+        type=output_file,
         metavar="FILE",
         help="write the JSON5 config (for zenohd -c) and exit",
     )
-    parser.add_argument("--duration-s", type=float, help="stop after this long (tests)")
+    parser.add_argument(
+        "--duration-s",
+        type=number_in(0.0, low_open=True),
+        help="stop after this long (tests; default: until SIGINT/SIGTERM)",
+    )
 
 
 def load_access_control(path: Path) -> dict[str, Any]:

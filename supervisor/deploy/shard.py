@@ -19,12 +19,12 @@ import json
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import zenoh
 
 from profiles.loading import ProfileError
+from supervisor.arguments import endpoint, input_file, number_in, output_dir
 from supervisor.core.clock import SystemClock
 from supervisor.deploy import zenoh_documents as docs
 from supervisor.deploy.masked_outputs import MaskedOutputs
@@ -49,25 +49,62 @@ class SessionTransport(ZenohTransport):
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", type=Path, help="fleet config TOML (default: embedded)")
-    parser.add_argument("--supervisor-id", required=True)
-    parser.add_argument("--connect", action="append", required=True, metavar="ENDPOINT")
-    parser.add_argument("--record", type=Path, metavar="DIR", help="log to DIR/<supervisor-id>")
-    parser.add_argument("--replicas", type=int, default=1, help="supervisors per drone")
-    parser.add_argument("--handoff-s", type=float, default=0.1)
+    parser.add_argument(
+        "--config", type=input_file, help="fleet config TOML (default: the embedded one)"
+    )
+    parser.add_argument(
+        "--supervisor-id", required=True, help="this shard's id (each shard its own; required)"
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        required=True,
+        type=endpoint,
+        metavar="ENDPOINT",
+        help="the router to join, e.g. tls/router:7447; repeatable (required)",
+    )
+    parser.add_argument(
+        "--record", type=output_dir, metavar="DIR", help="log to DIR/<supervisor-id>"
+    )
+    parser.add_argument(
+        "--replicas",
+        type=number_in(1, 16, integer=True),
+        default=1,
+        help="supervisors per drone",
+    )
+    parser.add_argument(
+        "--handoff-s",
+        type=number_in(0.0, 60.0),
+        default=0.1,
+        help="a joining shard takes over its drones after this long",
+    )
     parser.add_argument(
         "--subscribe",
         choices=["per-drone", "wildcard"],
         default="per-drone",
         help="per-drone: the router sends this shard only its drones' inputs",
     )
-    parser.add_argument("--lease-ms", type=int, default=docs.DEFAULT_LEASE_MS)
-    parser.add_argument("--keep-alive", type=int, default=docs.DEFAULT_KEEP_ALIVE)
+    parser.add_argument(
+        "--lease-ms",
+        type=number_in(100, 600_000, integer=True),
+        default=docs.DEFAULT_LEASE_MS,
+        help="zenoh lease: a silent shard is dropped after this long",
+    )
+    parser.add_argument(
+        "--keep-alive",
+        type=number_in(1, 100, integer=True),
+        default=docs.DEFAULT_KEEP_ALIVE,
+        help="keep-alive messages per lease",
+    )
     parser.add_argument("--user", help="zenoh user name (usrpwd), e.g. supervisor-sup-2")
-    parser.add_argument("--password-file", type=Path)
-    parser.add_argument("--tls-ca", type=Path)
-    parser.add_argument("--tls-cert", type=Path, help="client certificate (mutual TLS)")
-    parser.add_argument("--tls-key", type=Path)
+    parser.add_argument(
+        "--password-file",
+        type=input_file,
+        help="this user's password (the file's text, trailing newline ignored)",
+    )
+    parser.add_argument("--tls-ca", type=input_file, help="CA certificate (PEM) for the router")
+    parser.add_argument("--tls-cert", type=input_file, help="client certificate (PEM, mutual TLS)")
+    parser.add_argument("--tls-key", type=input_file, help="its private key (PEM)")
 
 
 def shard_config(args: argparse.Namespace) -> FleetConfig:

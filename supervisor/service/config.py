@@ -2,18 +2,30 @@
 
 `load_config(None)` reads the embedded `supervisor/data/fleet.toml`; a user file replaces it
 (sections it omits take the models' defaults). Errors name the file, the field and what was
-wrong, e.g. `fleet.toml: timeouts.pose_s: Input should be greater than 0.005`.
+wrong, in one style: `file: field.path[index]: reason`, e.g.
+`fleet.toml: timeouts.pose_s: Input should be greater than 0.005 (got 0.001)` or
+`fleet.toml: drones[2].id: 'd1' is also drones[0].id`. The `[recording]` section is validated
+here too, against the recorder's own model, so that its typos are found before anything starts.
 """
 
 from __future__ import annotations
 
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
 
+from supervisor.arguments import endpoint_problem
 from supervisor.wire.keys import ID_PATTERN, NAMESPACE_PATTERN
 
 EMBEDDED = "fleet.toml"
@@ -21,6 +33,16 @@ EMBEDDED = "fleet.toml"
 Seconds = Annotated[float, Field(gt=0.005, le=60.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 XY = tuple[Finite, Finite]
+
+
+def _endpoint(text: str) -> str:
+    problem = endpoint_problem(text)
+    if problem:
+        raise ValueError(problem)
+    return text
+
+
+Endpoint = Annotated[str, AfterValidator(_endpoint)]
 
 
 class Frozen(BaseModel):
@@ -58,8 +80,8 @@ class TimeoutsConfig(Frozen):
 
 class ZenohConfig(Frozen):
     mode: Literal["peer", "client", "router"] = "peer"
-    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
-    connect: tuple[str, ...] = ()
+    listen: tuple[Endpoint, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[Endpoint, ...] = ()
     multicast_scouting: bool = False
     # A zenoh JSON5 file to start from: TLS certificates, user/password, a short lease, ACL
     # identity. mode, listen, connect and multicast_scouting above are laid over it.
@@ -99,14 +121,19 @@ class FleetConfig(Frozen):
 
     @model_validator(mode="after")
     def _unique(self) -> FleetConfig:
-        for name, ids in (
-            ("drones", [d.id for d in self.drones]),
-            ("sources", [s.id for s in self.sources]),
-            ("ros_namespace", [d.ros_namespace for d in self.drones if d.ros_namespace]),
+        for section, member, values in (
+            ("drones", "id", [d.id for d in self.drones]),
+            ("sources", "id", [s.id for s in self.sources]),
+            ("drones", "ros_namespace", [d.ros_namespace for d in self.drones]),
         ):
-            dup = sorted({i for i in ids if ids.count(i) > 1}) if len(set(ids)) != len(ids) else []
-            if dup:
-                raise ValueError(f"{name}: duplicate ids {dup[:5]}")
+            first: dict[str, int] = {}
+            for k, value in enumerate(values):
+                if value is None:
+                    continue
+                if value in first:
+                    where = f"{section}[{first[value]}].{member}"
+                    raise ValueError(f"{section}[{k}].{member}: {value!r} is also {where}")
+                first[value] = k
         return self
 
 
@@ -114,20 +141,57 @@ class ConfigError(ValueError):
     pass
 
 
-def _format(origin: str, exc: ValidationError) -> str:
+_PATH_IN_MESSAGE = re.compile(r"^([A-Za-z_][\w.\[\]]*): (.*)$", re.DOTALL)
+
+
+def field_path(loc: tuple[int | str, ...]) -> str:
+    """("drones", 0, "id") -> "drones[0].id": the one style of every config error."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else f".{part}" if out else str(part)
+    return out
+
+
+def _format(origin: str, exc: ValidationError, prefix: tuple[int | str, ...] = ()) -> str:
     lines = []
     for e in exc.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        got = f" (got {e['input']!r:.60})" if e["type"] != "missing" and "input" in e else ""
-        lines.append(f"{origin}: {loc}: {e['msg']}{got}")
+        loc = field_path(prefix + tuple(e["loc"]))
+        msg = e["msg"]
+        if e["type"] == "value_error":  # our validators: a leading "field: " extends the path
+            msg = msg.removeprefix("Value error, ")
+            m = _PATH_IN_MESSAGE.match(msg)
+            if m:
+                inner, msg = m.group(1), m.group(2)
+                loc = f"{loc}{'' if inner.startswith('[') or not loc else '.'}{inner}"
+        elif e["type"] == "extra_forbidden":
+            where = "docs/recording.md" if prefix == ("recording",) else "docs/service.md"
+            msg = f"unknown field (a typo? every field is in {where})"
+        value = e.get("input")
+        scalar = "input" in e and not isinstance(value, dict | list | tuple)  # never a dump
+        shown = scalar and e["type"] not in ("missing", "extra_forbidden")
+        got = f" (got {value!r:.60})" if shown else ""
+        lines.append(f"{origin}: {loc or '(top level)'}: {msg}{got}")
     return "\n".join(lines)
+
+
+def _check_recording(config: FleetConfig, origin: str) -> None:
+    """`[recording]` against the recorder's own model: its typos are errors now, not when the
+    recorder opens."""
+    from supervisor.recording.config import RecorderConfig
+
+    try:
+        RecorderConfig.model_validate(config.recording.model_dump(exclude_none=True))
+    except ValidationError as exc:
+        raise ConfigError(_format(origin, exc, ("recording",))) from None
 
 
 def parse_config(data: dict[str, Any], origin: str = "<config>") -> FleetConfig:
     try:
-        return FleetConfig.model_validate(data)
+        config = FleetConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format(origin, exc)) from None
+    _check_recording(config, origin)
+    return config
 
 
 def load_config(path: str | Path | None = None) -> FleetConfig:

@@ -6,11 +6,11 @@ import argparse
 import importlib
 import logging
 import sys
-from pathlib import Path
 
 import zenoh
 
 from profiles.loading import ProfileError
+from supervisor.arguments import endpoint, input_file, output_dir
 from supervisor.service import setup
 from supervisor.service.config import ConfigError, FleetConfig, load_config
 from supervisor.service.signals import stop_event_on_signals
@@ -22,14 +22,39 @@ log = logging.getLogger("fleetsafe.service")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", type=Path, help="fleet config TOML (default: embedded)")
-    parser.add_argument("--listen", action="append", help="zenoh endpoint to listen on")
-    parser.add_argument("--connect", action="append", help="zenoh endpoint to connect to")
-    parser.add_argument("--record", type=Path, metavar="DIR", help="write MCAP logs to DIR")
+    parser.add_argument(
+        "--config", type=input_file, help="fleet config TOML (default: the embedded one)"
+    )
+    parser.add_argument(
+        "--listen",
+        action="append",
+        type=endpoint,
+        metavar="ENDPOINT",
+        help="zenoh endpoint to listen on, replacing the config's; repeatable",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        type=endpoint,
+        metavar="ENDPOINT",
+        help="zenoh endpoint to connect to, replacing the config's; repeatable",
+    )
+    parser.add_argument(
+        "--record",
+        type=output_dir,
+        metavar="DIR",
+        help="write MCAP logs to DIR (created if missing; default: the config's [recording])",
+    )
     parser.add_argument(
         "--rerun", action="store_true", help="serve a live rerun view (gRPC; prints its URL)"
     )
-    parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ...")
+    parser.add_argument(
+        "--log-level",
+        default="INFO",
+        type=str.upper,
+        choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+        help="logging threshold",
+    )
 
 
 def open_sink(config: FleetConfig, loaded: setup.Loaded) -> DecisionSink:
@@ -44,6 +69,18 @@ def open_sink(config: FleetConfig, loaded: setup.Loaded) -> DecisionSink:
     sink: DecisionSink = recording.open_sink(config, loaded)
     log.info("recording to %s", config.recording.directory)
     return sink
+
+
+def check_key_files(config: FleetConfig, origin: str) -> None:
+    """Every drone's signing key loads (exists, mode 600, long enough) before anything starts."""
+    from supervisor.shim.keys import KeyFileError, load_key
+
+    for k, drone in enumerate(config.drones):
+        if drone.key_file is not None:
+            try:
+                load_key(drone.key_file)
+            except KeyFileError as exc:
+                raise ConfigError(f"{origin}: drones[{k}].key_file: {exc}") from None
 
 
 def _overrides(config: FleetConfig, args: argparse.Namespace) -> FleetConfig:
@@ -65,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     )
     try:
         config = _overrides(load_config(args.config), args)
+        check_key_files(config, str(args.config or "<embedded fleet.toml>"))
         loaded = setup.load_model(config)  # every force cap computed before serving
         sink = open_sink(config, loaded)
         if args.rerun:

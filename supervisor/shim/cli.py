@@ -17,6 +17,7 @@ from types import FrameType
 
 import zenoh
 
+from supervisor.arguments import require_extra
 from supervisor.shim import keys as keyfiles
 from supervisor.shim.autopilot import Autopilot, SimAdapter, sim_setpoint_key
 from supervisor.shim.config import ShimSettings, from_args
@@ -57,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
     )
     try:
         settings = from_args(args)
+        if settings.autopilot == "px4":
+            require_extra("pymavlink", "px4", "--autopilot px4")
         keys = (
             keyfiles.load_keys(
                 settings.key_files, allow_open_permissions=settings.allow_open_key_permissions

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from supervisor.arguments import endpoint, input_file, number_in
 from supervisor.shim.node import ZenohSettings
 from supervisor.shim.watchdog import WatchdogConfig
 
@@ -116,32 +117,83 @@ def load_file(settings: ShimSettings, path: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    # Defaults are ShimSettings' (so that a --config file can set them): None here means "not
+    # given on the command line", and each help text states the default.
     a = parser.add_argument
-    a("--config", help="shim TOML file ([shim] table) or the fleet config ([[drones]] key_file)")
+    positive = number_in(0.0, low_open=True)
+    a("--config", type=input_file, help="shim TOML ([shim] table) or the fleet config's drone")
     a("--drone-id", help="this drone's id (its key expressions are fleetsafe/drone/<id>/...)")
-    a("--key-file", action="append", dest="key_files", help="key file (hex or raw); repeatable")
+    a(
+        "--key-file",
+        action="append",
+        dest="key_files",
+        type=lambda t: str(input_file(t)),
+        help="key file (hex or raw, mode 600); repeatable (current key first)",
+    )
     a("--insecure-no-auth", action="store_true", default=None, help="accept unsealed commands")
-    a("--allow-open-key-permissions", action="store_true", default=None)
-    a("--ttl-ms", type=float, help="hover if no fresh valid command within this (default 250)")
-    a("--tick-hz", type=float, help="autopilot setpoint rate (default 20)")
-    a("--max-age-ms", type=float, help="refuse stamps older than this (default 500)")
-    a("--max-future-ms", type=float, help="refuse stamps further ahead than this (default 100)")
-    a("--caps-hold-ms", type=float, help="caps count as fresh this long (default 1000)")
-    a("--max-speed-mps", type=float, help="platform limit applied to every command")
-    a("--max-yaw-rate-rps", type=float)
-    a("--autopilot", choices=["sim", "px4"], help="sim: publish fleetsafe/sim/<id>/setpoint")
+    a(
+        "--allow-open-key-permissions",
+        action="store_true",
+        default=None,
+        help="accept key files readable by group or others (default: refused)",
+    )
+    a("--ttl-ms", type=positive, help="hover if no fresh valid command within this (default 250)")
+    a("--tick-hz", type=number_in(1.0, 1000.0), help="autopilot setpoint rate (default 20)")
+    a("--max-age-ms", type=positive, help="refuse stamps older than this (default 500)")
+    a(
+        "--max-future-ms",
+        type=number_in(0.0),
+        help="refuse stamps further ahead than this (default 100)",
+    )
+    a("--caps-hold-ms", type=positive, help="caps count as fresh this long (default 1000)")
+    a(
+        "--max-speed-mps",
+        type=number_in(0.0),
+        help="platform limit applied to every command (default: none)",
+    )
+    a(
+        "--max-yaw-rate-rps",
+        type=number_in(0.0),
+        help="platform yaw-rate limit applied to every command (default: none)",
+    )
+    a(
+        "--autopilot",
+        choices=["sim", "px4"],
+        help="sim: publish fleetsafe/sim/<id>/setpoint; px4: MAVLink (default sim)",
+    )
     a("--mavlink", help="pymavlink connection (default udpin:0.0.0.0:14540)")
-    a("--mavlink-baud", type=int)
-    a("--target-system", type=int, help="PX4's MAVLink system id (default 1)")
-    a("--world-yaw-deg", type=float, help="angle from east to world x, CCW (default 0: x east)")
-    a("--status-period-s", type=float)
-    a("--duration-s", type=float, help="stop after this long (tests, benches)")
-    a("--zenoh-mode", choices=["peer", "client"])
-    a("--connect", action="append", help="zenoh endpoint to connect to; repeatable")
-    a("--listen", action="append", help="zenoh endpoint to listen on; repeatable")
-    a("--no-multicast-scouting", action="store_true", default=None)
-    a("--zenoh-config", help="zenoh JSON5 file to start from (TLS, user/password, lease)")
-    a("-v", "--verbose", action="count", default=0)
+    a(
+        "--mavlink-baud",
+        type=number_in(1, integer=True),
+        help="serial baud rate of a serial --mavlink (default 921600)",
+    )
+    a(
+        "--target-system",
+        type=number_in(1, 255, integer=True),
+        help="PX4's MAVLink system id (default 1)",
+    )
+    a(
+        "--world-yaw-deg",
+        type=number_in(-360.0, 360.0),
+        help="angle from east to world x, CCW (default 0: x east)",
+    )
+    a("--status-period-s", type=positive, help="status message period (default 0.5)")
+    a("--duration-s", type=positive, help="stop after this long (tests, benches; default: never)")
+    a("--zenoh-mode", choices=["peer", "client"], help="zenoh session mode (default peer)")
+    a("--connect", action="append", type=endpoint, help="zenoh endpoint to connect to; repeatable")
+    a("--listen", action="append", type=endpoint, help="zenoh endpoint to listen on; repeatable")
+    a(
+        "--no-multicast-scouting",
+        action="store_true",
+        default=None,
+        help="turn zenoh's multicast scouting off (default: on)",
+    )
+    a(
+        "--zenoh-config",
+        type=lambda t: str(input_file(t)),
+        help="zenoh JSON5 file to start from: TLS, user/password, lease (docs/shim.md)",
+    )
+    a("-v", "--verbose", action="count", default=0, help="-v: info, -vv: debug (default: warnings)")
 
 
 def from_args(args: argparse.Namespace) -> ShimSettings:

@@ -54,12 +54,12 @@ def test_build_conservative_and_default_output(
     assert "prediction bounds" in doc["impact_models"][0]["provenance"]["notes"]
 
 
-def test_build_error_exits_1_naming_the_problem(
+def test_build_error_exits_2_naming_the_problem(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bad = tmp_path / "m.toml"
     bad.write_text('date = "2026-01-01"\n[airframe]\nid = "Bad Id"\n')
-    assert main(["profile", "build", str(bad)]) == 1
+    assert main(["profile", "build", str(bad)]) == 2
     err = capsys.readouterr().err
     assert f"{bad}: airframe.id" in err and "trials" in err
 

@@ -39,7 +39,7 @@ def test_shim_imports_nothing_heavy() -> None:
     loaded = json.loads(done.stdout)
     assert loaded["heavy"] == []
     outside = [m for m in loaded["fleetsafe"] if not m.startswith("supervisor.shim")]
-    assert outside == ["supervisor", "supervisor.cli"]
+    assert outside == ["supervisor", "supervisor.arguments", "supervisor.cli"]  # stdlib only
 
 
 def test_key_file_formats_and_permissions(tmp_path: Path) -> None:
