@@ -27,6 +27,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from replay.audit.run import AuditOptions, audit_logs
 from replay.scenario import ScenarioSpec, record_scenario
+from supervisor.arguments import mcap_file, number_in
 
 
 def _cpu() -> float:
@@ -83,10 +84,19 @@ def _timed(fn: object, *args: object) -> tuple[float, float, int]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--log", type=Path, help="audit this log (default: record one)")
-    parser.add_argument("--drones", type=int, default=20)
-    parser.add_argument("--seconds", type=float, default=20.0, help="log time to record")
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--log", type=mcap_file, help="audit this log (default: record one)")
+    parser.add_argument(
+        "--drones", type=number_in(1, 10_000, integer=True), default=20, help="recorded fleet"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=number_in(0.0, 3600.0, low_open=True),
+        default=20.0,
+        help="log time to record",
+    )
+    parser.add_argument(
+        "--repeat", type=number_in(1, 100, integer=True), default=5, help="runs; best is kept"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

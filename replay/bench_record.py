@@ -19,6 +19,7 @@ from typing import Any
 
 from replay.recompute import apply_input
 from replay.scenario import ScenarioSpec, SyntheticFleet
+from supervisor.arguments import number_in
 from supervisor.core.clock import ManualClock
 from supervisor.core.engine import decide
 from supervisor.recording.config import RecorderConfig
@@ -75,9 +76,18 @@ def _loop(fleet: SyntheticFleet, ticks: list[Any], sink: Any) -> float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", type=int, default=20)
-    parser.add_argument("--seconds", type=float, default=30.0, help="log time per run (50 Hz)")
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--drones", type=number_in(1, 10_000, integer=True), default=20, help="fleet size"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=number_in(0.0, 3600.0, low_open=True),
+        default=30.0,
+        help="log time per run (50 Hz)",
+    )
+    parser.add_argument(
+        "--repeat", type=number_in(1, 100, integer=True), default=3, help="runs; best is kept"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

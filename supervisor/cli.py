@@ -81,6 +81,18 @@ class Parser(argparse.ArgumentParser):
             parsed._prog = self.prog
         return parsed, rest
 
+    def parse_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> argparse.Namespace:
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:  # named by the subcommand that did not know them, not by "fleetsafe"
+            prog = getattr(parsed, "_prog", self.prog)
+            self.exit(
+                USAGE_EXIT,
+                f"{prog}: unrecognized arguments: {' '.join(extras)} (see {prog} --help)\n",
+            )
+        return parsed
+
     def error(self, message: str) -> NoReturn:
         self.exit(USAGE_EXIT, f"{self.prog}: {message} (see {self.prog} --help)\n")
 

@@ -113,7 +113,7 @@ def format_validation_error(path: Path | str, err: ValidationError) -> str:
     for e in err.errors():
         got = "" if e["type"] == "missing" else f" (got {e.get('input')!r})"
         lines.append(f"  {path}: {_loc(tuple(e['loc']))}: {e['msg']}{got}")
-    return "\n".join(lines)
+    return lines[1].strip() if len(lines) == 2 else "\n".join(lines)  # one problem: one line
 
 
 def parse_manifest(data: dict[str, object], path: Path | str = "<manifest>") -> Manifest:

@@ -26,13 +26,26 @@ import time
 from pathlib import Path
 from typing import Any
 
+from supervisor.arguments import Flatten, comma_list, number_in
 from supervisor.service.config import parse_config
 from supervisor.service.process import free_port, write_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--shards", default="1,2,3", help="shard counts (default 1,2,3)")
-    parser.add_argument("--drones", default="50,100,150,200,300,400", help="fleet sizes")
+    parser.add_argument(
+        "--shards",
+        type=comma_list(number_in(1, 16, integer=True)),
+        nargs="+",
+        action=Flatten,
+        help="shard counts, comma-separated (default: 1,2,3)",
+    )
+    parser.add_argument(
+        "--drones",
+        type=comma_list(number_in(1, 100_000, integer=True)),
+        nargs="+",
+        action=Flatten,
+        help="fleet sizes, comma-separated (default: 50,100,150,200,300,400)",
+    )
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0)
     parser.add_argument("--duration", type=float, default=3.0, help="measured seconds per run")
@@ -135,8 +148,8 @@ def trial(shards: int, drones: int, args: argparse.Namespace, tmp: Path) -> dict
 
 
 def run(args: argparse.Namespace) -> int:
-    counts = [int(x) for x in str(args.shards).split(",") if x.strip()]
-    sizes = sorted(int(x) for x in str(args.drones).split(",") if x.strip())
+    counts = [int(x) for x in args.shards or (1, 2, 3)]
+    sizes = sorted(int(x) for x in args.drones or (50, 100, 150, 200, 300, 400))
     print(
         f"fleetsafe bench scale: {args.rate:g} Hz commands, served = >= "
         f"{args.min_served:.0%} returned with p99 <= {args.p99_ms:g} ms; "

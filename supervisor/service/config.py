@@ -204,6 +204,8 @@ def load_config(path: str | Path | None = None) -> FleetConfig:
             text = Path(path).read_text("utf-8")
         except OSError as exc:
             raise ConfigError(f"{origin}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{origin}: not a TOML file: not UTF-8 (byte {exc.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
