@@ -8,6 +8,7 @@ difference, 2 when the log cannot be replayed.
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,6 +110,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {d.stamp_ns} {d.drone_id}: {fields}")
     same = result.decisions - result.n_diff
     print(f"replayed {result.decisions} decisions: {same} identical, {result.n_diff} different")
-    if result.errors or result.decisions == 0:
-        return 2
-    return 0 if result.ok else 1
+    code, why = exit_reason(result)
+    if code:
+        print(f"fleetsafe replay: exit {code}: {why}", file=sys.stderr)
+    return code
+
+
+def exit_reason(result: ReplayResult) -> tuple[int, str]:
+    """The exit status and, when it is not 0, the reason, said on stderr."""
+    if result.errors:
+        return 2, f"the log cannot be replayed as recorded ({len(result.errors)} error(s) above)"
+    if result.decisions == 0:
+        return 2, "no decisions in the log: nothing to compare (did the supervisor get traffic?)"
+    if result.n_diff:
+        return 1, f"{result.n_diff} of {result.decisions} decisions differ from the log"
+    return 0, ""

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper row, repeatable (default: all five)",
     )
     parser.add_argument("--repeat", type=int, default=3, help="timed rounds; best is reported")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the trials")
 
 
 def _best(fn: Callable[[], object], repeat: int) -> float:

@@ -47,8 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="fleet sizes, comma-separated (default: 50,100,150,200,300,400)",
     )
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=float, default=10.0)
-    parser.add_argument("--duration", type=float, default=3.0, help="measured seconds per run")
+    parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
+    parser.add_argument(
+        "--duration-s",
+        "--duration",  # the old spelling, kept for scripts
+        dest="duration",
+        type=number_in(0.0, 600.0, low_open=True),
+        default=3.0,
+        help="measured seconds per run (--duration: the old spelling)",
+    )
     parser.add_argument("--p99-ms", type=float, default=100.0, help="latency bound for 'served'")
     parser.add_argument("--min-served", type=float, default=0.95, help="fraction of offered")
     parser.add_argument(

@@ -30,7 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drones", default="10,100,1000", help="fleet sizes (default 10,100,1000)")
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
-    parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per run")
+    parser.add_argument(
+        "--duration-s", "--duration", dest="duration", type=float, default=5.0,
+        help="measured seconds per run (--duration: the old spelling)",
+    )  # fmt: skip
     parser.add_argument(
         "--repeat", type=int, default=3, help="interleaved relay/supervisor runs per size (median)"
     )
