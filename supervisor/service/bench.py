@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from supervisor.arguments import Flatten, comma_list, number_in
 from supervisor.service.config import parse_config
 from supervisor.service.process import SupervisorProcess, free_port
 
@@ -27,7 +28,10 @@ TARGET_P50_RATIO = 1.5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", default="10,100,1000", help="fleet sizes (default 10,100,1000)")
+    parser.add_argument(
+        "--drones", type=comma_list(number_in(1, 100_000, integer=True)), nargs="+",
+        action=Flatten, help="fleet sizes, comma-separated (default 10,100,1000)",
+    )  # fmt: skip
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
     parser.add_argument(
@@ -120,7 +124,7 @@ def _row(n: int, r: dict[str, Any], s: dict[str, Any], rate: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    sizes = [int(x) for x in str(args.drones).split(",") if x.strip()]
+    sizes = [int(x) for x in args.drones or (10, 100, 1000)]
     print(
         f"fleetsafe bench e2e: {args.rate:g} Hz commands, {args.pose_rate:g} Hz poses, "
         f"{args.duration:g} s measured per run, {os.cpu_count()} CPUs (shared: expect noise)"

@@ -126,6 +126,7 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench core --drones 0", "--drones", ""),
     ("bench core --drones 1,x", "'x'", ""),
     ("bench e2e --rate x", "--rate", ""),
+    ("bench e2e --drones 10,x", "'x'", ""),
     ("bench record --drones 0", "--drones", ""),
     ("bench audit --log /nonexistent.mcap", "/nonexistent.mcap", ""),
     ("bench trials --trials x", "--trials", ""),
