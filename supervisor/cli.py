@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 import traceback
 from collections.abc import Sequence
@@ -137,10 +138,16 @@ def ordinary_errors() -> tuple[type[BaseException], ...]:
     return tuple(kinds)
 
 
+ZENOH_SOURCE = re.compile(r"\s+at /\S+\.rs:\d+\.?$")  # where in zenoh's Rust it was raised
+
+
 def describe(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None:
         return f"{exc.filename}: {exc.strerror or exc}"
-    return str(exc) or type(exc).__name__
+    text = str(exc) or type(exc).__name__
+    if type(exc).__module__.startswith("zenoh"):
+        return "zenoh: " + ZENOH_SOURCE.sub("", text.strip())
+    return text
 
 
 def main(argv: Sequence[str] | None = None) -> int:

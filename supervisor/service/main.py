@@ -118,7 +118,9 @@ def run(args: argparse.Namespace) -> int:
         transport = ZenohTransport(config.zenoh)
     except zenoh.ZError as exc:
         sink.close()
-        print(f"fleetsafe run: zenoh: {exc}", file=sys.stderr)
+        from supervisor.cli import describe
+
+        print(f"fleetsafe run: {describe(exc)}", file=sys.stderr)
         return 2
     sup: Supervisor | None = None
     try:

@@ -91,6 +91,7 @@ ROWS: list[tuple[str, str, str]] = [
     ("play {dir}", "{dir}", ""),
     ("play {scenario} --rate 0", "--rate", ""),
     ("play {scenario} --connect bogus", "bogus", ""),
+    ("play {scenario} --mode client --connect tcp/127.0.0.1:1", "tcp/127.0.0.1:1", ""),
     ("view {random} -o /nonexistent/x.rrd", "{random}", ""),
     ("view {scenario} -o /nonexistent/x.rrd", "/nonexistent", ""),
     ("view {scenario} -o {dir}", "{dir}", ""),
@@ -222,6 +223,7 @@ def test_bad_argument_exits_2_with_one_line(
     assert len(lines) == 1, shown
     assert lines[0].startswith(f"fleetsafe {argv[0]}"), shown
     assert culprit.format(**workspace) in lines[0], shown
+    assert ".rs:" not in lines[0], shown  # never where in zenoh's Rust sources it failed
 
 
 def test_debug_shows_the_traceback(workspace: dict[str, str]) -> None:
