@@ -20,19 +20,19 @@ SCENARIO = REPO / "tests" / "data" / "scenario.mcap"
 CARBON = REPO / "profiles" / "data" / "airframes" / "cognifly-carbon.toml"
 NO_PYMAVLINK = "import sys; sys.modules['pymavlink'] = None"  # find_spec() -> None: "missing"
 
-# (arguments, the culprit stderr must name, optional Python run before the CLI). Placeholders:
-# {random} random bytes named .mcap, {dir} a directory, {empty} a directory without logs,
-# {scenario} the shipped log, {fleet} a good fleet config, {tmp} a scratch folder, and the
-# broken files made by `workspace`.
+# (arguments, the culprit stderr must name, optional Python run before the CLI). Each row runs in
+# the `workspace` folder, which holds random.mcap (4 KiB of random bytes), zero.mcap (empty),
+# a-directory/ and empty/ (no logs); placeholders: {scenario} the shipped log, {fleet} a good
+# fleet config, {tmp} a scratch folder, and the broken files made by `workspace`.
 ROWS: list[tuple[str, str, str]] = [
     # init
-    ("init {random}", "{random}", ""),
+    ("init random.mcap", "random.mcap", ""),
     ("init {tmp}/site --drones 0", "--drones", ""),
     ("init {tmp}/site --bogus", "--bogus", ""),
     # run
     ("run --config /nonexistent.toml", "/nonexistent.toml", ""),
-    ("run --config {dir}", "{dir}", ""),
-    ("run --config {random}", "{random}", ""),
+    ("run --config a-directory", "a-directory", ""),
+    ("run --config random.mcap", "random.mcap", ""),
     ("run --config {bad_toml}", "not valid TOML", ""),
     ("run --config {rec_typo}", "recording.directry", ""),
     ("run --config {dup_ids}", "drones[2].id", ""),
@@ -41,7 +41,7 @@ ROWS: list[tuple[str, str, str]] = [
     ("run --config {key_open}", "mode 644", ""),
     ("run --config {key_short}", "at least 16", ""),
     ("run --record /proc/nope", "/proc/nope", ""),
-    ("run --record {random}", "{random}", ""),
+    ("run --record random.mcap", "random.mcap", ""),
     ("run --listen 127.0.0.1:7447", "--listen", ""),
     ("run --log-level LOUD", "--log-level", ""),
     # demo
@@ -63,38 +63,38 @@ ROWS: list[tuple[str, str, str]] = [
     ("caps --policy nosuch", "paper-validation", ""),
     ("profiles --bogus", "--bogus", ""),
     ("profile build /nonexistent.toml", "/nonexistent.toml", ""),
-    ("profile build {dir}", "{dir}", ""),
+    ("profile build a-directory", "a-directory", ""),
     ("profile build {bad_manifest}", "airframe.id", ""),
     ("profile build {bad_manifest} --confidence 2", "--confidence", ""),
-    ("profile synth {random}", "{random}", ""),
+    ("profile synth random.mcap", "random.mcap", ""),
     ("profile synth {tmp}/c --trials 0", "--trials", ""),
     ("profile nosuch", "nosuch", ""),
     # audit
     ("audit /nonexistent.mcap", "/nonexistent.mcap", ""),
-    ("audit {dir}", "{dir}", ""),
-    ("audit {random}", "{random}", ""),
-    ("audit {zero}", "{zero}", ""),
+    ("audit a-directory", "a-directory", ""),
+    ("audit random.mcap", "random.mcap", ""),
+    ("audit zero.mcap", "zero.mcap", ""),
     ("audit {scenario} --json /nonexistent/v.json", "/nonexistent", ""),
-    ("audit {scenario} --html {dir}", "{dir}", ""),
+    ("audit {scenario} --html a-directory", "a-directory", ""),
     ("audit {scenario} --key-file /nonexistent.key", "/nonexistent.key", ""),
     ("audit {scenario} --tolerance-mps -1", "--tolerance-mps", ""),
     # fleet-audit
-    ("fleet-audit {empty}", "{empty}", ""),
+    ("fleet-audit empty", "empty", ""),
     ("fleet-audit /nonexistent", "/nonexistent", ""),
-    ("fleet-audit {random}", "{random}", ""),
+    ("fleet-audit random.mcap", "random.mcap", ""),
     ("fleet-audit {scenario} --json /nonexistent/f.json", "/nonexistent", ""),
     # replay, play, view
     ("replay /nonexistent.mcap", "/nonexistent.mcap", ""),
-    ("replay {random}", "{random}", ""),
+    ("replay random.mcap", "random.mcap", ""),
     ("replay {scenario} --show -1", "--show", ""),
     ("play /nonexistent.mcap", "/nonexistent.mcap", ""),
-    ("play {dir}", "{dir}", ""),
+    ("play a-directory", "a-directory", ""),
     ("play {scenario} --rate 0", "--rate", ""),
     ("play {scenario} --connect bogus", "bogus", ""),
     ("play {scenario} --mode client --connect tcp/127.0.0.1:1", "tcp/127.0.0.1:1", ""),
-    ("view {random} -o /nonexistent/x.rrd", "{random}", ""),
+    ("view random.mcap -o /nonexistent/x.rrd", "random.mcap", ""),
     ("view {scenario} -o /nonexistent/x.rrd", "/nonexistent", ""),
-    ("view {scenario} -o {dir}", "{dir}", ""),
+    ("view {scenario} -o a-directory", "a-directory", ""),
     ("view /nonexistent.mcap", "/nonexistent.mcap", ""),
     # shim
     ("shim --drone-id d1", "--key-file", ""),
