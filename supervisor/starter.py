@@ -14,10 +14,12 @@ from __future__ import annotations
 import argparse
 import json
 import secrets
+import tomllib
 from pathlib import Path
 
 from supervisor.arguments import UsageError, number_in, output_dir
 from supervisor.service.config import parse_config
+from supervisor.shim.keys import write_key_file
 
 FLEET_HEAD = """\
 # fleetsafe fleet config, written by `fleetsafe init`. Run it with
@@ -124,11 +126,15 @@ def fleet_text(path: Path, n_drones: int, source: str, listen: str, keys: Path |
     return head + "".join(drones) + FLEET_TAIL
 
 
-def _write(path: Path, text: str, force: bool, written: list[Path], mode: int = 0o644) -> None:
-    if path.exists() and not force:
-        raise UsageError(f"{path}: exists (pass --force to overwrite)")
+def _write(path: Path, text: str, written: list[Path]) -> None:
     path.write_text(text, "utf-8")
-    path.chmod(mode)
+    written.append(path)
+
+
+def _write_key(path: Path, written: list[Path]) -> None:
+    """A new random key, created mode 600 (never readable by others, not even for a moment)."""
+    path.unlink(missing_ok=True)  # --force: write_key_file refuses an existing file
+    write_key_file(path, secrets.token_bytes(32))
     written.append(path)
 
 
@@ -137,8 +143,6 @@ def run(args: argparse.Namespace) -> int:
     fleet = directory / "fleet.toml"
     keys_dir = (directory / "keys").resolve() if args.shim else None
     text = fleet_text(fleet, args.drones, args.source, args.listen, keys_dir)
-    import tomllib
-
     config = parse_config(tomllib.loads(text), str(fleet))  # what we write must load
     planned = [fleet]
     if args.shim:
@@ -153,13 +157,13 @@ def run(args: argparse.Namespace) -> int:
     if keys_dir is not None:
         keys_dir.mkdir(exist_ok=True)
         for d in config.drones:
-            _write(keys_dir / f"{d.id}.key", secrets.token_hex(32) + "\n", True, written, 0o600)
+            _write_key(keys_dir / f"{d.id}.key", written)
             shim = directory / f"shim-{d.id}.toml"
             body = SHIM.format(
                 id=d.id, path=shim, key=keys_dir / f"{d.id}.key", connect=args.listen
             )
-            _write(shim, body, True, written)
-    _write(fleet, text, True, written)
+            _write(shim, body, written)
+    _write(fleet, text, written)
     if args.acl:
         from supervisor.deploy import acl
 
@@ -169,7 +173,6 @@ def run(args: argparse.Namespace) -> int:
         _write(
             directory / "acl.json5",
             head + json.dumps({"access_control": block}, indent=2) + "\n",
-            True,
             written,
         )
         dictionary = acl.write_credentials(people, directory / "credentials")
