@@ -9,6 +9,7 @@ MCAP log or the logs hold no decision: nothing replayed is never "identical".
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from replay.evidence import EXIT_NO_EVIDENCE, Screen, refuse_unread, screen
 from replay.logsession import Core
 from replay.reader import LogMessage, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Recomputed, Visitor, decision_diff
+from supervisor.arguments import number_in
 
 
 @dataclass
@@ -95,8 +97,16 @@ def replay_logs(paths: list[Path], keep: int = 20) -> ReplayResult:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="MCAP files, in order")
-    parser.add_argument("--show", type=int, default=10, help="differences to print")
+    parser.add_argument(
+        "logs",
+        nargs="+",
+        type=Path,
+        metavar="LOG",
+        help="MCAP files, in order (what is not a log is refused with its reason)",
+    )
+    parser.add_argument(
+        "--show", type=number_in(0, integer=True), default=10, help="differences to print"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -121,6 +131,18 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_NO_EVIDENCE
     print(f"replayed {result.decisions} decisions: {same} identical, {result.n_diff} different")
+    code, why = exit_reason(result)
+    if code:
+        print(f"fleetsafe replay: exit {code}: {why}", file=sys.stderr)
+    return code
+
+
+def exit_reason(result: ReplayResult) -> tuple[int, str]:
+    """The exit status and, when it is not 0, the reason, said on stderr."""
     if result.errors:
-        return 2
-    return 0 if result.ok else 1
+        return 2, f"the log cannot be replayed as recorded ({len(result.errors)} error(s) above)"
+    if result.decisions == 0:
+        return EXIT_NO_EVIDENCE, "no decisions in the log: nothing to compare"
+    if result.n_diff:
+        return 1, f"{result.n_diff} of {result.decisions} decisions differ from the log"
+    return 0, ""

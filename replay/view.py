@@ -29,6 +29,7 @@ from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import LogReplay, Recomputed, Visitor
 from replay.rerun_columns import ColumnScene
 from replay.rerun_scene import RerunScene
+from supervisor.arguments import mcap_file, output_file
 from supervisor.core.inputs import Detections, Pose
 
 
@@ -98,9 +99,13 @@ def view(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG")
+    parser.add_argument(
+        "logs", nargs="+", type=mcap_file, metavar="LOG", help="MCAP files, in order"
+    )
     out = parser.add_mutually_exclusive_group()
-    out.add_argument("-o", "--output", type=Path, help="write this .rrd file")
+    out.add_argument(
+        "-o", "--output", type=output_file, help="write this .rrd file (default: LOG.rrd)"
+    )
     out.add_argument("--serve", action="store_true", help="serve over gRPC until interrupted")
     parser.add_argument("--web", action="store_true", help="with --serve: also host a web viewer")
     parser.add_argument(
@@ -123,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
             rr.serve_web_viewer(connect_to=url, open_browser=False)
         print(f"serving on {url} (open it with: rerun {url}); Ctrl-C to stop", flush=True)
     else:
-        out = args.output or logs[0].with_suffix(".rrd")
+        out = args.output or output_file(str(logs[0].with_suffix(".rrd")))
         rec.save(str(out))
     show = args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
     progress = Progress(verb="viewed") if show else None

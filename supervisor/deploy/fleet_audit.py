@@ -29,6 +29,7 @@ from replay.audit.verdict import RANK as _RANK
 from replay.audit.verdict import exit_code
 from replay.evidence import NO_EVIDENCE, Screen, screen
 from replay.recompute import LogReplay, Visitor
+from supervisor.arguments import output_file
 
 
 @dataclass
@@ -155,8 +156,14 @@ def fleet_audit(paths: Sequence[Path], options: AuditOptions | None = None) -> d
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, help="shard log files or directories")
-    parser.add_argument("--json", type=Path, help="write the fleet verdict here")
+    parser.add_argument(
+        "logs",
+        nargs="+",
+        type=Path,  # replay.evidence refuses what is not a log, and says why
+        metavar="LOG",
+        help="shard log files, or directories searched for *.mcap",
+    )
+    parser.add_argument("--json", type=output_file, help="write the fleet verdict here")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
