@@ -23,18 +23,26 @@ from replay.recompute import LogReplay, Visitor
 from replay.rerun_scene import RerunScene
 from replay.scenario import ScenarioSpec, record_scenario
 from replay.view import view
+from supervisor.arguments import mcap_file, number_in
 from supervisor.core.inputs import Detections, Pose
 
 START_NS = 1_765_600_000_000_000_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", type=int, default=20)
-    parser.add_argument("--seconds", type=float, default=60.0, help="log duration")
-    parser.add_argument("--log", type=Path, help="view this log instead of a synthetic one")
     parser.add_argument(
-        "--baseline-seconds", type=float, default=2.0, help="short log for the per-call baseline"
-    )
+        "--drones", type=number_in(1, 10_000, integer=True), default=20,
+        help="drones in the synthetic log",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seconds", type=number_in(0.0, 3600.0, low_open=True), default=60.0,
+        help="log duration",
+    )  # fmt: skip
+    parser.add_argument("--log", type=mcap_file, help="view this log instead of a synthetic one")
+    parser.add_argument(
+        "--baseline-seconds", type=number_in(0.0, 3600.0, low_open=True), default=2.0,
+        help="short log for the per-call baseline",
+    )  # fmt: skip
 
 
 def _view_bulk(path: Path, out: Path) -> tuple[float, float, dict[str, int]]:

@@ -15,7 +15,7 @@ from typing import Any
 from replay.audit.run import AuditOptions, audit_logs
 from replay.audit.text import summary
 from replay.audit.verdict import exit_code
-from supervisor.arguments import input_file, number_in, output_file
+from supervisor.arguments import Flatten, comma_list, input_file, number_in, output_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,12 +35,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--key-file", type=input_file, help="verify checkpoint HMACs with this key")
     parser.add_argument(
         "--trust",
+        type=comma_list(str),
         nargs="+",
-        action="extend",
+        action=Flatten,
         default=[],
         metavar="PUBKEY",
         help="verify Ed25519 checkpoint signatures against these public keys (.pub PEM files "
-        "from `fleetsafe keys new`, or 64 hex digits); several for a key rotation",
+        "from `fleetsafe keys new`, or 64 hex digits), comma-separated; several for a key "
+        "rotation",
     )
     parser.add_argument(
         "--response-time-s",

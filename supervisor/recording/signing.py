@@ -20,6 +20,7 @@ import hashlib
 import os
 import stat
 import struct
+import sys
 from pathlib import Path
 
 from cryptography.hazmat.primitives import serialization
@@ -104,10 +105,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         signer = new_key_pair(args.path)
     except FileExistsError:
-        print(f"fleetsafe keys: {args.path} exists; not overwritten")
+        print(f"fleetsafe keys: {args.path}: exists; not overwritten", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"fleetsafe keys: {args.path}: {exc.strerror or exc}")
+        print(f"fleetsafe keys: {args.path}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     print(f"private key: {args.path} (mode 600; set [recording] signing_key_file to it)")
     print(f"public key:  {args.path}.pub (give it to the assessor: fleetsafe audit --trust)")

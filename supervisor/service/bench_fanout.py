@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from supervisor.arguments import comma_list, number_in
 from supervisor.service.process import free_port
 
 PROBE = Path(__file__).with_name("fanout_probe.py")
@@ -36,18 +37,41 @@ MODES = ("pub", "str", "ke", "pub+in", "str+in", "ke+in")
 DRAIN_S = 1.0  # after the sender stops, what the relay still passes on counts too
 
 
+def _mode(text: str) -> str:
+    if text not in MODES:
+        raise argparse.ArgumentTypeError(f"{text!r}: not one of {', '.join(MODES)}")
+    return text
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--keys", default="1,100,1000", help="relay's outbound keys (1,100,1000)")
     parser.add_argument(
-        "--modes", default="pub,str,pub+in", help=f"any of {','.join(MODES)} (pub,str,pub+in)"
-    )
-    parser.add_argument("--drones", type=int, default=1000, help="messages per period (1000)")
-    parser.add_argument("--rate", type=float, default=50.0, help="Hz per drone (50)")
-    parser.add_argument("--duration", type=float, default=7.0, help="seconds sent per run (7)")
-    parser.add_argument("--repeat", type=int, default=1, help="interleaved rounds (1)")
+        "--keys", type=comma_list(number_in(1, 100_000, integer=True)), default=[1, 100, 1000],
+        help="relay's outbound keys, comma-separated (default 1,100,1000)",
+    )  # fmt: skip
     parser.add_argument(
-        "--inbound-keys", type=int, default=1, help="sender's keys bench/d<i>/cmd (1)"
-    )
+        "--modes", type=comma_list(_mode), default=["pub", "str", "pub+in"],
+        help=f"any of {','.join(MODES)}, comma-separated (default pub,str,pub+in)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--drones", type=number_in(1, 100_000, integer=True), default=1000,
+        help="messages per period (default 1000)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--rate", type=number_in(0.0, 10_000.0, low_open=True), default=50.0,
+        help="Hz per drone (default 50)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--duration-s", "--duration", dest="duration", default=7.0,
+        type=number_in(0.0, 3600.0, low_open=True), help="seconds sent per run (default 7)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--repeat", type=number_in(1, 100, integer=True), default=1,
+        help="interleaved rounds (default 1)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--inbound-keys", type=number_in(1, 100_000, integer=True), default=1,
+        help="sender's keys bench/d<i>/cmd (default 1)",
+    )  # fmt: skip
     parser.add_argument(
         "--per-key-receiver",
         action="store_true",
@@ -56,7 +80,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--python",
         default=sys.executable,
-        help="interpreter for the three processes, e.g. a venv with another eclipse-zenoh",
+        help="interpreter for the three processes, e.g. a venv with another eclipse-zenoh "
+        "(default: this one)",
     )
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
 
@@ -150,12 +175,8 @@ def _row(r: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    keys = [int(x) for x in str(args.keys).split(",") if x.strip()]
-    modes = [m.strip() for m in str(args.modes).split(",") if m.strip()]
-    bad = [m for m in modes if m not in MODES]
-    if bad or not keys or min(keys) < 1:
-        print(f"--modes takes {', '.join(MODES)}; --keys positive integers (got {args.modes!r})")
-        return 2
+    keys = [int(k) for k in args.keys]
+    modes = list(args.modes)
     version = _zenoh_version(args.python)
     receiver = "one subscriber per key" if args.per_key_receiver else "bench/*/out"
     print(

@@ -70,22 +70,13 @@ ROWS: list[tuple[str, str, str]] = [
     ("profile synth {tmp}/c --trials 0", "--trials", ""),
     ("profile nosuch", "nosuch", ""),
     # audit
-    ("audit /nonexistent.mcap", "/nonexistent.mcap", ""),
-    ("audit a-directory", "a-directory", ""),
-    ("audit random.mcap", "random.mcap", ""),
-    ("audit zero.mcap", "zero.mcap", ""),
     ("audit {scenario} --json /nonexistent/v.json", "/nonexistent", ""),
     ("audit {scenario} --html a-directory", "a-directory", ""),
     ("audit {scenario} --key-file /nonexistent.key", "/nonexistent.key", ""),
     ("audit {scenario} --tolerance-mps -1", "--tolerance-mps", ""),
     # fleet-audit
-    ("fleet-audit empty", "empty", ""),
-    ("fleet-audit /nonexistent", "/nonexistent", ""),
-    ("fleet-audit random.mcap", "random.mcap", ""),
     ("fleet-audit {scenario} --json /nonexistent/f.json", "/nonexistent", ""),
     # replay, play, view
-    ("replay /nonexistent.mcap", "/nonexistent.mcap", ""),
-    ("replay random.mcap", "random.mcap", ""),
     ("replay {scenario} --show -1", "--show", ""),
     ("play /nonexistent.mcap", "/nonexistent.mcap", ""),
     ("play a-directory", "a-directory", ""),
@@ -132,7 +123,15 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench audit --log /nonexistent.mcap", "/nonexistent.mcap", ""),
     ("bench trials --trials x", "--trials", ""),
     ("bench scale --shards 0", "--shards", ""),
+    ("bench fanout --keys x", "'x'", ""),
+    ("bench fanout --modes nosuch", "nosuch", ""),
+    ("bench view --seconds x", "--seconds", ""),
+    ("bench caps --rounds x", "--rounds", ""),
     ("bench nosuch", "nosuch", ""),
+    # keys
+    ("keys new /proc/nope/k", "/proc/nope/k", ""),
+    ("keys new random.mcap", "random.mcap", ""),
+    ("keys bogus", "bogus", ""),
 ]
 
 
@@ -226,6 +225,35 @@ def test_bad_argument_exits_2_with_one_line(
     assert ".rs:" not in lines[0], shown  # never where in zenoh's Rust sources it failed
 
 
+# Paths given to the commands that certify a log, holding no log: not a usage mistake but no
+# evidence (issue 12). The verdict is NO-EVIDENCE with exit 3, the output names every path
+# refused and why, and nothing ends in a traceback.
+EVIDENCE_ROWS: list[tuple[str, str]] = [
+    ("audit /nonexistent.mcap", "nonexistent.mcap"),
+    ("audit a-directory", "a-directory"),
+    ("audit random.mcap", "random.mcap"),
+    ("audit zero.mcap", "zero.mcap"),
+    ("fleet-audit empty", "empty"),
+    ("fleet-audit /nonexistent", "nonexistent"),
+    ("fleet-audit random.mcap", "random.mcap"),
+    ("replay /nonexistent.mcap", "nonexistent.mcap"),
+    ("replay random.mcap", "random.mcap"),
+]
+
+
+@pytest.mark.parametrize(("args", "culprit"), EVIDENCE_ROWS, ids=[r[0] for r in EVIDENCE_ROWS])
+def test_no_log_is_no_evidence_with_exit_3(
+    workspace: dict[str, str], args: str, culprit: str
+) -> None:
+    argv = [a.format(**workspace) for a in args.split()]
+    done = fleetsafe(argv, workspace["cwd"], "")
+    out = done.stdout + done.stderr
+    shown = f"exit {done.returncode}\nstderr:\n{done.stderr}\nstdout:\n{done.stdout[-2000:]}"
+    assert "Traceback" not in out, shown
+    assert done.returncode == 3, shown
+    assert "NO-EVIDENCE" in out and culprit in out, shown
+
+
 def test_debug_shows_the_traceback(workspace: dict[str, str]) -> None:
     done = fleetsafe(["--debug", "demo", "--airframe", "nosuch"], workspace["cwd"])
     assert done.returncode == 2
@@ -235,7 +263,7 @@ def test_debug_shows_the_traceback(workspace: dict[str, str]) -> None:
 
 
 def test_every_subcommand_has_rows() -> None:
-    first = {r[0].split()[0] for r in ROWS}
+    first = {r[0].split()[0] for r in ROWS} | {r[0].split()[0] for r in EVIDENCE_ROWS}
     assert set(COMMANDS) <= first, sorted(set(COMMANDS) - first)
     benches = {r[0].split()[1] for r in ROWS if r[0].startswith("bench ")}
     assert set(BENCHMARKS) <= benches, sorted(set(BENCHMARKS) - benches)

@@ -91,7 +91,7 @@ def test_numeric_lists_are_comma_separated_everywhere() -> None:
 def test_replay_says_why_it_exits_non_zero() -> None:
     assert exit_reason(ReplayResult(decisions=5)) == (0, "")
     code, why = exit_reason(ReplayResult())
-    assert code == 2 and "no decisions" in why
+    assert code == 3 and "no decisions" in why  # NO-EVIDENCE (issue 12)
     code, why = exit_reason(ReplayResult(decisions=5, n_diff=2))
     assert code == 1 and "2 of 5 decisions differ" in why
     code, why = exit_reason(ReplayResult(decisions=5, errors=["x"]))
