@@ -95,7 +95,9 @@ def test_view_and_play_refuse_what_is_not_mcap(
         extra = ["-o", str(tmp_path / "x.rrd")] if command == "view" else []
         code, text = _cli(command, str(empties[case]), *extra)
         assert code == 2, (case, text)
-        assert f"fleetsafe {command}: refused" in text
+        # refused before anything is read, naming the path and why (one CLI error path)
+        assert f"fleetsafe {command}:" in text and empties[case].name in text, (case, text)
+        assert "Traceback" not in text
     assert not (tmp_path / "x.rrd").exists()
 
 

@@ -28,7 +28,7 @@ def test_bad_mode_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
     from supervisor.cli import main
 
     assert main(["bench", "fanout", "--modes", "pub,nope"]) == 2
-    assert "--modes takes" in capsys.readouterr().out
+    assert "'nope': not one of pub, str" in capsys.readouterr().err
 
 
 @pytest.mark.slow
