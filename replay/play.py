@@ -25,6 +25,7 @@ from google.protobuf.message import DecodeError
 
 from replay.decode import InputValue, SchemaDecoder, to_input
 from replay.reader import LogReader
+from supervisor import zenoh_session
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
 from supervisor.wire import json_codec, keys
@@ -145,7 +146,7 @@ def open_session(mode: str, connect: list[str], listen: list[str]) -> Any:
     conf.insert_json5("connect/endpoints", json.dumps(connect))
     conf.insert_json5("listen/endpoints", json.dumps(listen))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(conf)
+    return zenoh_session.open_session(conf)
 
 
 def run(args: argparse.Namespace) -> int:

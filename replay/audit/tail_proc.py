@@ -11,7 +11,7 @@ the logged data (`replay.audit.pairing`), so neither side holds the whole tail.
 A fork, not a spawn: the child inherits the imported core and the cap model already built, so
 it starts in milliseconds, where a fresh interpreter spends ~0.7 s importing numpy, scipy and
 pydantic before reading a byte. Without fork (not POSIX, other threads running, whose locks a
-fork would copy mid-state, or zenoh imported, whose session threads `threading` cannot see)
+fork would copy mid-state, or a zenoh session opened in this process: `zenoh_runtime_running`)
 the audit runs in one process. If the child dies, `finish()` runs the same function here,
 skipping the rows already handed over; `TailJob(fork=False)` always does (tests).
 """
@@ -35,6 +35,7 @@ from replay.logsession import Core
 from replay.reader import LogMessage, LogReader
 from replay.recompute import STACK_BATCHES, LogReplay, Visitor
 from replay.split import Split
+from supervisor.zenoh_session import session_opened
 
 SEND_ROWS = 2048  # tail row checks per message to the first process
 
@@ -126,10 +127,14 @@ _ZENOH_THREAD = re.compile(r"(acc|app|net|rx|tx)-\d+")
 
 
 def zenoh_runtime_running() -> bool:
-    """Whether this process has (or may have) zenoh's runtime threads, which `threading` does
-    not see and a fork must not copy ("never fork after opening a session"). They are named
-    acc-N, app-N, net-N, rx-N, tx-N and outlive the session; where /proc is missing, having
-    imported zenoh counts."""
+    """Whether this process has (or may have) zenoh's runtime, which `threading` does not see
+    and a fork must not copy ("never fork after opening a session"): a session was opened
+    through the project's `open_session` (set before `zenoh.open` runs, so no thread start can
+    race it), or zenoh is imported and its runtime threads (acc-N, app-N, net-N, rx-N, tx-N,
+    which outlive the session) are there, or /proc cannot tell. A session opened by calling
+    `zenoh.open` directly, outside the project's openers, is seen only by its threads."""
+    if session_opened():
+        return True
     if "zenoh" not in sys.modules:
         return False
     try:
@@ -142,9 +147,9 @@ def zenoh_runtime_running() -> bool:
 
 def fork_is_safe() -> bool:
     return (
-        threading.active_count() == 1
+        not zenoh_runtime_running()
+        and threading.active_count() == 1
         and "fork" in multiprocessing.get_all_start_methods()
-        and not zenoh_runtime_running()
     )
 
 

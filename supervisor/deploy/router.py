@@ -24,6 +24,7 @@ from typing import Any
 import zenoh
 
 from supervisor.deploy import zenoh_documents as docs
+from supervisor.zenoh_session import open_session
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 
@@ -151,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with zenoh.open(conf) as session:
+        with open_session(conf) as session:
             print(f"fleetsafe router: ready zid {session.info.zid()} ({describe(doc)})", flush=True)
             stop.wait(args.duration_s)
         print("fleetsafe router: stopped", flush=True)

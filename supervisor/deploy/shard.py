@@ -37,6 +37,7 @@ from supervisor.service.main import open_sink
 from supervisor.service.signals import stop_event_on_signals
 from supervisor.service.supervisor import Supervisor
 from supervisor.service.zenoh_transport import ZenohTransport
+from supervisor.zenoh_session import open_session
 
 
 class SessionTransport(ZenohTransport):
@@ -138,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     )
     ros = [(d.id, d.ros_namespace) for d in config.drones if d.ros_namespace]
     try:
-        transport = SessionTransport(zenoh.open(docs.to_config(doc)))
+        transport = SessionTransport(open_session(docs.to_config(doc)))
     except zenoh.ZError as exc:  # unreachable router, refused credentials or certificate
         print(f"fleetsafe shard: {exc}", file=sys.stderr)
         return 2

@@ -26,6 +26,7 @@ import zenoh
 
 from supervisor.service.process import client_config
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 
 def main() -> int:
@@ -48,7 +49,7 @@ def main() -> int:
         with lock:
             got.append((t, payload))
 
-    with zenoh.open(client_config(args.connect)) as s:
+    with open_session(client_config(args.connect)) as s:
         cmd_pubs = [s.declare_publisher(keys.cmd_vel(d)) for d in ids]
         pose_pubs = [s.declare_publisher(keys.pose(d)) for d in ids]
         det = s.declare_publisher(keys.detections("bench-cam"))

@@ -18,6 +18,7 @@ from supervisor.service.config import ZenohConfig
 from supervisor.service.signals import stop_event_on_signals
 from supervisor.service.zenoh_transport import zenoh_config
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 
 def main() -> int:
@@ -28,7 +29,7 @@ def main() -> int:
     inbox: deque[tuple[str, bytes]] = deque()
     ready = threading.Event()
     conf = zenoh_config(ZenohConfig(listen=(args.listen,)))
-    with zenoh.open(conf) as session:
+    with open_session(conf) as session:
         pubs: dict[str, zenoh.Publisher] = {}
 
         def on_cmd(sample: zenoh.Sample) -> None:

@@ -19,6 +19,7 @@ import zenoh
 
 from supervisor.service.config import FleetConfig
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 
 def free_port() -> int:
@@ -69,7 +70,7 @@ class SupervisorProcess:
             if self.proc is not None and self.proc.poll() is not None:
                 raise RuntimeError(f"supervisor exited ({self.proc.returncode}):\n{self.log()}")
             try:
-                session = zenoh.open(client_config(self.endpoint))
+                session = open_session(client_config(self.endpoint))
                 break
             except zenoh.ZError:
                 if time.monotonic() > deadline:

@@ -10,6 +10,7 @@ import zenoh
 
 from supervisor.service.config import ZenohConfig
 from supervisor.service.transport import Callback, Put
+from supervisor.zenoh_session import open_session
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR = zenoh.Encoding.APPLICATION_CDR
@@ -26,7 +27,7 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
 
 class ZenohTransport:
     def __init__(self, cfg: ZenohConfig) -> None:
-        self.session = zenoh.open(zenoh_config(cfg))
+        self.session = open_session(zenoh_config(cfg))
         self._entities: list[Any] = []
         self._publishers: dict[str, zenoh.Publisher] = {}
 

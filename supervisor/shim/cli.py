@@ -23,6 +23,7 @@ from supervisor.shim.config import ShimSettings, from_args
 from supervisor.shim.config import add_arguments as _add_arguments
 from supervisor.shim.node import ShimNode
 from supervisor.shim.watchdog import Watchdog
+from supervisor.zenoh_session import open_session
 
 log = logging.getLogger("fleetsafe.shim")
 
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if keys is None:
         log.warning("authentication is OFF (--insecure-no-auth): unsealed commands are obeyed")
-    with zenoh.open(settings.zenoh.config()) as session:
+    with open_session(settings.zenoh.config()) as session:
         autopilot = _autopilot(settings, session)
         node = ShimNode(
             session,

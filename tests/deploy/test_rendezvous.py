@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 from collections import Counter
+from pathlib import Path
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -69,8 +75,57 @@ def test_balance_over_three_members_and_after_one_leaves():
     assert rendezvous.assign([], ["d1"]) == {"d1": ()}
 
 
-def test_weights_are_stable_across_processes():
-    # BLAKE2b of the ids, not Python's per-process salted hash(): pinned values
-    assert rendezvous.weight("sup-1", "d1") == rendezvous.weight("sup-1", "d1")
-    assert rendezvous.weight("sup-1", "d1") != rendezvous.weight("sup-2", "d1")
-    assert rendezvous.owners(["a", "b", "c"], "d1") == rendezvous.owners(["c", "b", "a"], "d1")
+# BLAKE2b of the ids (personalised "fleetsafe-hrw"), not Python's per-process salted hash():
+# these values are the contract every supervisor process agrees on.
+PINNED_WEIGHTS = {
+    ("sup-1", "d1"): 2372754475431423714,
+    ("sup-2", "d1"): 5614713150028839151,
+    ("sup-1", "drone-00042"): 16018950762599746791,
+    ("a", ""): 12303640441359624547,
+}
+PINNED_MEMBERS = ["sup-1", "sup-2", "sup-3"]
+PINNED_DRONES = ["d00", "d01", "d02", "d03", "d04", "d05"]
+PINNED_ASSIGNMENT = {
+    "d00": ("sup-2", "sup-3"),
+    "d01": ("sup-3", "sup-2"),
+    "d02": ("sup-3", "sup-2"),
+    "d03": ("sup-2", "sup-1"),
+    "d04": ("sup-3", "sup-1"),
+    "d05": ("sup-3", "sup-1"),
+}
+
+_PRINT_PINNED = (
+    "import json\n"
+    "from supervisor.deploy import rendezvous as r\n"
+    "from tests.deploy.test_rendezvous import PINNED_DRONES, PINNED_MEMBERS, PINNED_WEIGHTS\n"
+    "print(json.dumps({\n"
+    "    'weights': [r.weight(m, d) for m, d in PINNED_WEIGHTS],\n"
+    "    'assignment': r.assign(PINNED_MEMBERS, PINNED_DRONES, 2),\n"
+    "}))\n"
+)
+
+
+def test_weights_are_pinned_values():
+    for (member, drone), w in PINNED_WEIGHTS.items():
+        assert rendezvous.weight(member, drone) == w, (member, drone)
+    assert rendezvous.assign(PINNED_MEMBERS, PINNED_DRONES, 2) == PINNED_ASSIGNMENT
+    assert rendezvous.owners(["a", "b", "c"], "d1", 3) == ("a", "c", "b")
+
+
+@pytest.mark.parametrize("hash_seed", ["0", "1", "4242"])
+def test_weights_are_stable_across_processes(hash_seed):
+    """A fresh interpreter with another string-hash salt computes the same weights and the
+    same assignment (a weight built on hash() would differ here)."""
+    env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+    out = subprocess.run(
+        [sys.executable, "-c", _PRINT_PINNED],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+        env=env,
+        cwd=Path(__file__).resolve().parents[2],
+    )
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["weights"] == list(PINNED_WEIGHTS.values())
+    assert {d: tuple(o) for d, o in got["assignment"].items()} == PINNED_ASSIGNMENT

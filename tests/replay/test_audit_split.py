@@ -153,17 +153,70 @@ def test_the_cli_forks_a_second_process_with_the_same_verdict(log: str, tmp_path
     assert runs["1"][0] == (0 if log == "scenario" else 1)
 
 
-def test_no_fork_once_a_zenoh_session_has_run() -> None:
-    """A zenoh session's runtime threads outlive it and are invisible to `threading`: the
-    fork guard sees them (in a fresh process, loopback only, no scouting)."""
+# In a fresh process: zenoh imported, no session yet; then the race provoked on purpose. The
+# guard is asked from *inside* zenoh.open, before it returns (when zenoh's runtime threads may
+# not exist yet), and the thread check is blinded (a pattern that matches no thread), so only
+# the process-wide flag set by the project's opener can refuse the fork.
+_RACE = """
+import json, re, sys
+from pathlib import Path
+import zenoh
+import replay.audit.tail_proc as tp
+from supervisor.zenoh_session import open_session
+log = Path(sys.argv[1])
+out = {"before": tp.fork_is_safe()}
+probe = tp.TailJob([log], None, log.stat().st_size // 2)
+out["forked_before"] = probe.forked
+probe.finish()
+tp._ZENOH_THREAD = re.compile(r"(?!)")  # zenoh's threads invisible, whatever they are
+real_open = zenoh.open
+def racing_open(conf):
+    out["inside_open"] = tp.fork_is_safe()
+    return real_open(conf)
+zenoh.open = racing_open
+c = zenoh.Config()
+c.insert_json5("scouting/multicast/enabled", "false")
+c.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+with open_session(c):
+    out["during"] = tp.fork_is_safe()
+    job = tp.TailJob([log], None, log.stat().st_size // 2)
+    out["forked_during"] = job.forked
+    rows, chain = job.finish()
+    out["tail_rows"] = sum(len(caps) for caps, _ in rows)
+    out["chain_ok"] = chain.ok
+out["after"] = tp.fork_is_safe()
+print(json.dumps(out))
+"""
+
+
+def test_no_fork_once_a_zenoh_session_is_opened_whatever_threads_are_visible() -> None:
+    """The fork guard refuses from the moment a session is being opened through the project's
+    opener, even while zenoh's runtime threads are not (yet) visible, and for good after it
+    closes; before any session, with zenoh imported, it forks."""
+    out = subprocess.run(
+        [sys.executable, "-c", _RACE, str(SCENARIO)],
+        capture_output=True, text=True, timeout=120, check=True,
+    )  # fmt: skip
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["before"] is True and got["forked_before"] is True
+    assert got["inside_open"] is False
+    assert got["during"] is False and got["forked_during"] is False
+    assert got["after"] is False
+    assert got["tail_rows"] > 0 and got["chain_ok"] is True  # the tail ran here, in one process
+
+
+def test_no_fork_once_a_directly_opened_zenoh_session_has_run() -> None:
+    """A session opened with zenoh.open itself, not through the project's opener: its runtime
+    threads outlive it and are invisible to `threading`; the guard sees them in /proc."""
     code = (
-        "import json, zenoh\n"
+        "import json, time, zenoh\n"
         "from replay.audit.tail_proc import zenoh_runtime_running as z\n"
         "before = z()\n"
         "c = zenoh.Config()\n"
         "c.insert_json5('scouting/multicast/enabled', 'false')\n"
         "c.insert_json5('listen/endpoints', '[\"tcp/127.0.0.1:0\"]')\n"
         "with zenoh.open(c):\n"
+        "    time.sleep(0.5)\n"
         "    during = z()\n"
         "print(json.dumps([before, during, z()]))\n"
     )
