@@ -19,6 +19,11 @@ from tests.faults.rig import DroneSide, start_shard, write_fleet
 SIDS = ("sup-1", "sup-2", "sup-3")
 DRONES = [f"d{i:02d}" for i in range(9)]
 MS = 1_000_000
+# What a SIGKILL may lose of a shard's record: the recorder's flush interval (0.5 s) plus its
+# poll, with slack for a shard whose decision loop and zenoh threads share the GIL with the
+# writer on a loaded 2-core machine (tests/recording/test_sigkill.py bounds the recorder alone
+# at 0.9 s).
+LOSS_BOUND_NS = 1_000_000_000
 
 
 @pytest.mark.slow
@@ -54,7 +59,8 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
             p.stop()
         router.stop()
     report = fleet_audit([logs])
-    assert fleet_audit_main([str(logs), "--json", str(tmp_path / "fleet.json")]) in (0, 1)
+    # a truncated shard log and a handoff gap are warnings, not failures: exit code 0
+    assert fleet_audit_main([str(logs), "--json", str(tmp_path / "fleet.json")]) == 0
     assert json.loads((tmp_path / "fleet.json").read_text())["verdict"] == report["verdict"]
     by_sid = {s["supervisor_id"]: s for s in report["shards"]}
     killed = by_sid[victim]
@@ -67,6 +73,8 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
         ]
     last = killed["last_decision_ns"]
     lost = sum(c.stamp_ns > last for c in received)
+    # the records the drones accepted from it in the bound's span before the kill
+    allowed = sum(wall_kill - LOSS_BOUND_NS < c.stamp_ns <= wall_kill for c in received)
     time_lost_ms = (wall_kill - last) / MS
     worst_gap = max(d["max_gap_ms"] for d in report["drones"].values())
     print(
@@ -80,8 +88,15 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
     assert set(by_sid) == set(SIDS)  # every shard's session is in the fleet record
     assert killed["decisions"] > 0 and not killed["complete"]
     assert all(by_sid[s]["complete"] for s in SIDS if s != victim)
-    assert time_lost_ms < 1500  # the recorder's bound: about 1 s of records on SIGKILL
+    # the loss bound, in time and in records: what is missing from its log is what it sent in
+    # at most its last second before the kill
+    assert 0 <= time_lost_ms < LOSS_BOUND_NS / MS
+    assert 0 <= lost <= allowed and len(received) > lost
     assert all(d["decisions"] > 0 for d in report["drones"].values())
-    # audited, its verdict printed; no output over its cap in any shard's record
-    assert killed["verdict"] in ("PASS", "WARN", "FAIL")
+    # audited: WARN, for its truncation (and gaps), never FAIL (its chain verified up to the last
+    # checkpoint, every recovered decision reproduced); the fleet record WARN; no output over cap
+    victim_reasons = [r for r in report["reasons"] if r.startswith(f"{victim}: ")]
+    assert killed["verdict"] == "WARN", victim_reasons
+    assert any("truncated" in r for r in victim_reasons), victim_reasons
+    assert report["verdict"] == "WARN", report["reasons"]
     assert not [r for r in report["reasons"] if "over cap" in r], report["reasons"]

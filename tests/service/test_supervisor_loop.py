@@ -185,22 +185,33 @@ def test_malformed_payload_on_one_drone_leaves_others_served(rig: Rig) -> None:
 
 
 def test_ros2_twist_round_trip() -> None:
+    """A ROS 2 drone's twist comes back scaled to the force cap (no detection source: a person
+    may be anywhere), the cap a JSON drone at the same altitude gets, direction and yaw kept."""
     rig = Rig(
-        config(drones=[{"id": "r1", "codec": "ros2", "ros_namespace": "robot/r1"}], sources=[])
+        config(
+            drones=[{"id": "r1", "codec": "ros2", "ros_namespace": "robot/r1"}, {"id": "d1"}],
+            sources=[],
+        )
     )
     odom = cdr.Odometry(
-        rig.clock.now_ns(), "map", "base", (0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0),
+        rig.clock.now_ns(), "map", "base", (0.0, 0.0, 1.3), (0.0, 0.0, 0.0, 1.0),
         cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
     )  # fmt: skip
     rig.put("robot/r1/odom", cdr.encode_odometry(odom))
-    rig.put("robot/r1/cmd_vel", cdr.encode_twist(cdr.Twist((0.3, 0.1, 0.0), (0.0, 0.0, 0.2))))
+    rig.put("robot/r1/cmd_vel", cdr.encode_twist(cdr.Twist((3.0, 1.0, 0.0), (0.0, 0.0, 0.2))))
+    rig.pose("d1")  # z = 1.3 m too
+    rig.cmd("d1", 8.0)
     rig.sup.step(tick=False)
+    reference = rig.limited("d1")[-1]
+    assert reference["binding"] == "force", reference
+    force_cap = float(reference["cap_mps"])  # type: ignore[arg-type]
+    commanded = (3.0**2 + 1.0**2) ** 0.5
+    assert 0.0 < force_cap < commanded  # the cap binds this command
     (payload,) = [p for k, p in rig.out if k == "robot/r1/cmd_vel_limited"]
     back = cdr.decode_twist(payload)
-    # no detection source: a person may be anywhere, so the force cap applies
     assert back.angular == (0.0, 0.0, 0.2)
     speed = (back.linear[0] ** 2 + back.linear[1] ** 2) ** 0.5
-    assert 0.0 < speed <= (0.3**2 + 0.1**2) ** 0.5
+    assert speed == pytest.approx(force_cap, rel=1e-6)
     assert back.linear[0] / back.linear[1] == pytest.approx(3.0)
 
 

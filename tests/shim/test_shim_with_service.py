@@ -1,12 +1,15 @@
 """The shim against the real supervisor service (`fleetsafe run`), each in its own process.
 
-This process is the zenoh hub and plays the planner: pose and velocity commands for d1 at 50 Hz.
-The supervisor seals its limited commands and caps with d1's key; the shim must accept both,
-apply them, and hover within TTL + one tick of the supervisor's kill -9.
+This process is the zenoh hub and plays the planner: pose and velocity commands for d1 at 50 Hz,
+far faster than any force cap. No detection source is configured, so a person may be anywhere:
+the supervisor caps d1 at its force cap and seals its limited commands and caps with d1's key;
+the shim must accept both, apply nothing faster than that cap, and hover within TTL + one tick
+of the supervisor's kill -9 (the tick as long as the longest one measured in the same run).
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -15,7 +18,6 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
 import zenoh
 
 from supervisor.shim.keys import write_key_file
@@ -30,9 +32,8 @@ from tests.shim.shim_testkit import (
     wait_for,
 )
 
-pytest.importorskip("supervisor.service.main")
-
-TTL_MS, TICK_MS, SLACK_MS, JITTER_MS = 250.0, 50.0, 100.0, 10.0
+TTL_MS = 250.0
+COMMANDED_MPS = 6.0  # above the platform's and the force cap: the cap binds every command
 
 
 def planner(hub: zenoh.Session, halt: threading.Event) -> None:
@@ -51,7 +52,7 @@ def planner(hub: zenoh.Session, halt: threading.Event) -> None:
                     }
                 )
             )
-            cmd.put(json.dumps({"stamp_ns": now, "velocity_mps": [0.4, 0.0, 0.0]}))
+            cmd.put(json.dumps({"stamp_ns": now, "velocity_mps": [COMMANDED_MPS, 0.0, 0.0]}))
             halt.wait(0.02)
     finally:
         pose.undeclare()
@@ -73,6 +74,7 @@ def test_real_supervisor_kill_9_and_sealed_caps(tmp_path: Path) -> None:
         subs = [
             hub.declare_subscriber("fleetsafe/sim/d1/setpoint", rec),
             hub.declare_subscriber("fleetsafe/drone/d1/cmd_vel_limited", rec),
+            hub.declare_subscriber("fleetsafe/drone/d1/caps", rec),
         ]
         shim = spawn(shim_args("d1", key_file, hub_port), tmp_path / "shim.log")
         sup = spawn(
@@ -117,19 +119,29 @@ def test_real_supervisor_kill_9_and_sealed_caps(tmp_path: Path) -> None:
         for s in subs:
             s.undeclare()
     limited = rec.get("fleetsafe/drone/d1/cmd_vel_limited")
-    caps_in_commands = max(m["cap_mps"] for _, m in limited)
-    for s in applied():
-        assert math.hypot(*s["velocity_mps"]) <= caps_in_commands + 1e-9
+    caps = rec.get("fleetsafe/drone/d1/caps")
+    force_caps = {m["caps_mps"]["force"] for _, m in caps}
+    assert len(force_caps) == 1, force_caps  # one airframe, one region, no person: one force cap
+    (force_cap,) = force_caps
+    assert 0.0 < force_cap < COMMANDED_MPS
+    assert all(m["cap_mps"] <= force_cap for _, m in limited)
+    before_kill = [(t, s) for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t < t_kill]
+    speeds = [math.hypot(*s["velocity_mps"]) for _, s in before_kill if not s["hover"]]
+    assert speeds and max(speeds) <= force_cap + 1e-9  # what the drone applied, not just caps
+    assert max(speeds) >= 0.99 * min(m["cap_mps"] for _, m in limited)  # capped, not stopped
+    # the control: the longest interval between two setpoints the shim sent while served
+    tick_gap_ms = max(b[0] - a[0] for a, b in itertools.pairwise(before_kill)) / 1e6
     t_hover = min(t for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t > t_kill and s["hover"])
     after_last_ms = (t_hover - max(t for t, _ in limited)) / 1e6
     status = json.loads(out)
     own_ms = status["ttl_hover_after_ms"]
     print(
         f"\nreal supervisor: {len(limited)} sealed limited commands, {status['accepted_caps']} "
-        f"sealed caps accepted; after kill -9 hover {after_last_ms:.1f} ms after the last command "
-        f"({own_ms:.1f} ms on the shim's clock)"
+        f"sealed caps accepted, applied speeds up to {max(speeds):.3f} m/s (force cap "
+        f"{force_cap:.3f}); after kill -9 hover {after_last_ms:.1f} ms after the last command "
+        f"({own_ms:.1f} ms on the shim's clock; longest tick measured {tick_gap_ms:.1f} ms)"
     )
     assert status["accepted"] >= 10 and status["accepted_caps"] >= 1, status
     assert status["caps_refusals"] == {} and set(status["refusals"]) <= {"replayed"}, status
-    assert after_last_ms <= TTL_MS + TICK_MS + SLACK_MS
-    assert TTL_MS < own_ms <= TTL_MS + TICK_MS + JITTER_MS
+    assert TTL_MS < own_ms <= TTL_MS + tick_gap_ms
+    assert after_last_ms <= TTL_MS + 2 * tick_gap_ms  # plus one delivery each way
