@@ -1,8 +1,10 @@
 """A detector frozen with SIGSTOP: within the source's timeout every drone gets the force cap
-(a person may be anywhere that source covers), never "no limit"."""
+(a person may be anywhere that source covers), never "no limit": in the caps, and in the
+commands each drone's shim actually accepted (real key, MAC and TTL checks)."""
 
 from __future__ import annotations
 
+import math
 import signal
 import time
 from pathlib import Path
@@ -10,6 +12,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from supervisor.shim import envelope as env
 from tests.deploy.loopback import Proc, client, free_port, start_router, wait_for
 from tests.faults.rig import DroneSide, start_shard, write_fleet
 
@@ -73,6 +76,20 @@ def test_sigstop_detector_gives_force_caps_within_its_timeout(tmp_path: Path):
                     next(t for t, b in caps_after(t_stop, d) if _stale_force(b)) for d in DRONES
                 ]
                 sample = next(b for _, b in caps_after(t_stop, DRONES[0]) if _stale_force(b))
+                time.sleep(0.6)  # the drones keep flying on the stale source
+                t_end = time.monotonic_ns()
+                with side.lock:
+                    applied = {
+                        d: [
+                            (t, c)
+                            for t, c in zip(
+                                (t for t, _ in side.logs[d].accepted),
+                                side.logs[d].accepted_commands,
+                                strict=True,
+                            )
+                        ]
+                        for d in DRONES
+                    }
             finally:
                 side.close()
     finally:
@@ -87,3 +104,18 @@ def test_sigstop_detector_gives_force_caps_within_its_timeout(tmp_path: Path):
     assert worst_ms <= bound_ms
     caps = sample["caps_mps"]
     assert isinstance(caps, dict) and sample["cap_mps"] == caps["force"] > 0.0
+    force_cap = float(caps["force"])  # type: ignore[arg-type]
+    for d, first in zip(DRONES, firsts, strict=True):
+        speeds_before = [_speed(c) for t, c in applied[d] if t_ok <= t < t_stop]
+        # alive detector, nobody seen: the drones flew faster than the force cap...
+        assert speeds_before and min(speeds_before) > force_cap, (d, speeds_before[:5])
+        # ... and once the source was stale, every command the shim accepted (after the first
+        # stale caps and one decision in flight) was within the force cap, and said why
+        after = [c for t, c in applied[d] if first + 2 * TICK_S * 1e9 < t <= t_end]
+        assert len(after) >= 10, (d, len(after))
+        assert all(_speed(c) <= force_cap + 1e-9 for c in after), (d, after[:3])
+        assert all(c.binding == "force" and c.cap_mps <= force_cap for c in after)
+
+
+def _speed(c: env.LimitedCommand) -> float:
+    return math.hypot(*c.velocity_mps)

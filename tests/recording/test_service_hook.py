@@ -11,9 +11,8 @@ from supervisor import recording
 from supervisor.core.clock import ManualClock
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Pose, VelocityCommand
-
-config_mod = pytest.importorskip("supervisor.service.config")
-setup = pytest.importorskip("supervisor.service.setup")
+from supervisor.service import config as config_mod
+from supervisor.service import setup
 
 
 def test_open_sink_from_fleet_config(tmp_path: Path) -> None:

@@ -6,16 +6,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-
 from replay.audit.run import audit_logs
 from replay.rerun_core import replay_logs
 from supervisor import recording
 from supervisor.core.clock import ManualClock
-
-svc = pytest.importorskip("supervisor.service.supervisor")
-transport = pytest.importorskip("supervisor.service.transport")
-config_mod = pytest.importorskip("supervisor.service.config")
+from supervisor.service import config as config_mod
+from supervisor.service import supervisor as svc
+from supervisor.service import transport
 
 T0 = 1_800_000_000_000_000_000
 MS = 1_000_000
