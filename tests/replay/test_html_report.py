@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import struct
@@ -32,8 +33,13 @@ def test_report_is_self_contained(tmp_path: Path) -> None:
     assert "1500 of 1500 outputs within their cap" in text
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
 def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
+    """Skipped on a developer's machine without chromium; in CI (CI=true, where .ci/run
+    installs it or fails) a missing browser fails the test instead of hiding it."""
+    if CHROMIUM is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("CI=true but chromium is not installed (.ci/run installs it with apt-get)")
+        pytest.skip("chromium not installed (apt-get install chromium)")
     html = _report(tmp_path)
     shot = tmp_path / "audit-report.png"
     assert CHROMIUM is not None
