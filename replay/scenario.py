@@ -45,7 +45,8 @@ class ScenarioSpec:
     airframe: str = "cognifly-carbon"
     policy: str = "warehouse-altitude"
     seed: int = 7
-    faults: bool = True  # pose dropout at 4 s, detector silent at 6 s, bad command at 2 s
+    # pose dropout at 4 s, detector silent at 6 s, bad command at 2 s, commands stop at 8 s
+    faults: bool = True
 
 
 class SyntheticFleet:
@@ -122,6 +123,8 @@ class SyntheticFleet:
                 rej = Rejected(key, d, None, f"cmd_vel: {problem}")
                 self.fleet.reject_command(d, problem)
                 sink.on_input("rejected", key, now_ns, rej)
+                continue
+            if faults and i == 1 and 8.0 <= t_s < 8.5:  # the planner goes quiet: stale at 8.2 s
                 continue
             cmd = VelocityCommand(d, now_ns - 1_000_000, _t3(cmds[i]))
             self.fleet.apply_command(cmd, now_ns)

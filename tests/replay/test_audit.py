@@ -73,9 +73,15 @@ def test_scenario_passes_command_compliance_and_exit_zero(tmp_path: Path, capsys
     rep = json.loads(out.read_text())
     assert rep["verdict"] == "WARN"  # the scenario's injected faults leave two gaps
     assert rep["command_compliance"]["percent"] == 100.0
-    assert rep["stale_inputs"]["all_handled"] and rep["stale_inputs"]["count"] == 5
+    assert rep["stale_inputs"]["all_handled"] and rep["stale_inputs"]["count"] == 6
     kinds = {e["kind"] for e in rep["stale_inputs"]["episodes"]}
-    assert kinds == {"pose_stale", "command_invalid", "source_stale:cam"}
+    assert kinds == {"pose_stale", "command_invalid", "source_stale:cam", "command_stale"}
+    # d01's planner goes quiet at 8.0 s (last command 7.98 s): stale after the 0.2 s command
+    # timeout, answered with zero until commands resume at 8.5 s
+    (quiet,) = [e for e in rep["stale_inputs"]["episodes"] if e["kind"] == "command_stale"]
+    assert quiet["drone_id"] == "d01" and quiet["handled_conservatively"]
+    assert quiet["start_ns"] - 1_765_500_000_000_000_000 == 8_180_000_000
+    assert quiet["decisions"] == 16
     assert rep["exposure"]["policy_zone_s"]["d00/main-aisle"] > 9.0
     for r in rep["exposure"]["contact_force_by_region"].values():
         assert r["within_limit"] and r["output_force_n"] <= r["limit_n"] * (1 + 1e-9)
