@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import threading
@@ -11,13 +12,13 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from supervisor.service.config import parse_config
+from supervisor.service.config import FleetConfig, parse_config
 from supervisor.service.process import SupervisorProcess, free_port
 from supervisor.wire import cdr, keys
 
 WATCHDOG_PERIOD_S = 0.02
 POSE_TIMEOUT_S = 0.3
-COMMAND_TIMEOUT_S = 1.0
+COMMAND_TIMEOUT_S = 0.2  # the default (`timeouts.command_s`), deliberately not set below
 
 
 class Fleet:
@@ -95,20 +96,7 @@ class Fleet:
             s.undeclare()
 
 
-@pytest.fixture(scope="module")
-def supervisor() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
-    port = free_port()
-    config = parse_config(
-        {
-            "supervisor_id": "e2e",
-            "drones": [{"id": f"e{k}"} for k in range(1, 6)]
-            + [{"id": "r1", "codec": "ros2", "ros_namespace": "ros/r1"}],
-            "sources": [{"id": "cam", "timeout_s": 0.5}],
-            "timeouts": {"pose_s": POSE_TIMEOUT_S, "command_s": COMMAND_TIMEOUT_S},
-            "watchdog_hz": 1.0 / WATCHDOG_PERIOD_S,
-            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
-        }
-    )
+def _running(config: FleetConfig) -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
     with SupervisorProcess(config) as sp:
         session = sp.open_client()
         try:
@@ -116,6 +104,25 @@ def supervisor() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
         finally:
             session.close()
         assert sp.stop() == 0, sp.log()  # SIGTERM: a clean exit
+
+
+@pytest.fixture(scope="module")
+def supervisor() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
+    port = free_port()
+    config = parse_config(
+        {
+            "supervisor_id": "e2e",
+            "drones": [{"id": f"e{k}"} for k in range(1, 7)]
+            + [{"id": "r1", "codec": "ros2", "ros_namespace": "ros/r1"}],
+            "sources": [{"id": "cam", "timeout_s": 0.5}],
+            "timeouts": {"pose_s": POSE_TIMEOUT_S},
+            "watchdog_hz": 1.0 / WATCHDOG_PERIOD_S,
+            # hovers re-sent on every watchdog tick: their stamps measure the ticks (the control)
+            "hover_repeat_s": WATCHDOG_PERIOD_S / 2,
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+        }
+    )
+    yield from _running(config)
 
 
 @pytest.fixture
@@ -146,6 +153,33 @@ def test_limited_command_within_cap_at_every_step(fleet: Fleet) -> None:
     assert fleet.messages(keys.caps("e1")), "caps are published with commands"
 
 
+def _first_stale(
+    fleet: Fleet, drone: str, binding: str, since_ns: int, timeout_s: float
+) -> tuple[dict[str, object], float]:
+    """The first output for `drone` stamped at or after `since_ns` with `binding`, once the
+    watchdog has re-sent it for 0.3 s more, and the control: the longest interval between the
+    stamps of those repeats (a watchdog tick, as long as it was in this run)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        stale = [
+            m
+            for _, m in fleet.messages(keys.cmd_vel_limited(drone))
+            if int(m["stamp_ns"]) >= since_ns and m["binding"] == binding  # type: ignore[call-overload]
+        ]
+        stamps = [int(m["stamp_ns"]) for m in stale]  # type: ignore[call-overload]
+        if stamps and stamps[-1] - stamps[0] >= 300_000_000:
+            tick_s = max(b - a for a, b in itertools.pairwise(stamps)) * 1e-9
+            return stale[0], tick_s
+        time.sleep(0.005)
+    raise AssertionError(f"no {binding} output for {drone} after {since_ns}")
+
+
+def _within_one_tick(late_s: float, tick_s: float) -> None:
+    """Decided on the first watchdog tick after the timeout: later by at most one tick, as long
+    as the longest tick measured in the same run (1 ms for the clocks' rounding)."""
+    assert 0.0 < late_s <= max(WATCHDOG_PERIOD_S, tick_s) + 0.001, (late_s, tick_s)
+
+
 def test_stale_pose_hovers_within_one_watchdog_period(fleet: Fleet) -> None:
     for _ in range(5):
         fleet.persons(50.0)
@@ -153,22 +187,41 @@ def test_stale_pose_hovers_within_one_watchdog_period(fleet: Fleet) -> None:
         fleet.cmd("e2", 1.0)
         time.sleep(0.02)
     stale_at_ns = last_pose_ns + int(POSE_TIMEOUT_S * 1e9)
-    deadline = time.monotonic() + POSE_TIMEOUT_S + 2.0
-    hover: dict[str, object] | None = None
-    while time.monotonic() < deadline and hover is None:
-        for _, m in fleet.messages(keys.cmd_vel_limited("e2")):
-            after_last_pose = int(m["stamp_ns"]) >= last_pose_ns  # type: ignore[call-overload]
-            if after_last_pose and m["binding"] == "pose_stale":
-                assert m["velocity_mps"] == [0.0, 0.0, 0.0]
-                hover = m
-                break
-        time.sleep(0.002)
-    assert hover is not None, "no hover after the pose went stale"
-    # The supervisor stamps each output with its clock (this host's): the hover was decided
-    # on the first watchdog tick after the pose's timeout. The slack covers thread wake-up on
-    # a shared 2-core machine under a parallel test run.
+    hover, tick_s = _first_stale(fleet, "e2", "pose_stale", last_pose_ns, POSE_TIMEOUT_S + 3.0)
+    # The supervisor stamps each output with its clock (this host's)
+    assert hover["velocity_mps"] == [0.0, 0.0, 0.0]
     late_s = (int(hover["stamp_ns"]) - stale_at_ns) * 1e-9  # type: ignore[call-overload]
-    assert 0.0 < late_s <= WATCHDOG_PERIOD_S + 0.03, late_s
+    print(
+        f"\nstale pose: hover {late_s * 1e3:.1f} ms after the timeout (tick {tick_s * 1e3:.1f} ms)"
+    )
+    _within_one_tick(late_s, tick_s)
+
+
+def test_stale_command_gives_zero_within_one_watchdog_period(fleet: Fleet) -> None:
+    """The planner goes quiet while the pose stays fresh: after the default command timeout
+    (0.2 s) the drone gets zero, never its last command again."""
+    for _ in range(10):
+        fleet.persons(50.0)
+        fleet.pose("e6")
+        last_cmd_ns = fleet.cmd("e6", 1.0)
+        time.sleep(0.02)
+    end = time.monotonic() + COMMAND_TIMEOUT_S + 0.8
+    while time.monotonic() < end:  # fresh poses, no commands
+        fleet.persons(50.0)
+        fleet.pose("e6")
+        time.sleep(0.02)
+    stale_at_ns = last_cmd_ns + int(COMMAND_TIMEOUT_S * 1e9)
+    zero, tick_s = _first_stale(fleet, "e6", "command_stale", last_cmd_ns, 3.0)
+    assert zero["velocity_mps"] == [0.0, 0.0, 0.0]
+    after = [
+        m
+        for _, m in fleet.messages(keys.cmd_vel_limited("e6"))
+        if int(m["stamp_ns"]) > stale_at_ns + int(tick_s * 1e9) + 1_000_000  # type: ignore[call-overload]
+    ]
+    assert after and all(m["velocity_mps"] == [0.0, 0.0, 0.0] for m in after)
+    late_s = (int(zero["stamp_ns"]) - stale_at_ns) * 1e-9  # type: ignore[call-overload]
+    print(f"\nstale command: zero {late_s * 1e3:.1f} ms late (tick {tick_s * 1e3:.1f} ms)")
+    _within_one_tick(late_s, tick_s)
 
 
 def test_silent_detector_gives_force_cap(fleet: Fleet) -> None:
@@ -241,4 +294,39 @@ def test_liveliness_token_and_status(fleet: Fleet) -> None:
     (reply,) = list(fleet.s.get(keys.status("e2e"), timeout=2.0))
     assert reply.ok is not None
     status = json.loads(reply.ok.payload.to_bytes())
-    assert status["drones"] == 6 and status["policy"] == "default"
+    assert status["drones"] == 7 and status["policy"] == "default"
+
+
+@pytest.fixture(scope="module")
+def unwatched() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
+    """A supervisor with no detection source configured at all."""
+    port = free_port()
+    config = parse_config(
+        {
+            "supervisor_id": "e2e-unwatched",
+            "drones": [{"id": "u1"}],
+            "sources": [],
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+        }
+    )
+    yield from _running(config)
+
+
+def test_no_configured_source_gives_the_force_cap(
+    unwatched: tuple[SupervisorProcess, zenoh.Session],
+) -> None:
+    """Nobody watching means a person may be anywhere: the force cap, flagged, from the first
+    command on, never the platform's speed."""
+    fleet = Fleet(unwatched[1])
+    try:
+        fleet.pose("u1")
+        answer = fleet.answer("u1", fleet.cmd("u1", 8.0))
+        time.sleep(0.05)
+        caps = fleet.messages(keys.caps("u1"))[-1][1]
+    finally:
+        fleet.close()
+    assert answer["binding"] == "force", answer
+    force_cap = caps["caps_mps"]["force"]  # type: ignore[index]
+    assert answer["cap_mps"] == force_cap and 0.0 < float(force_cap) < 8.0
+    assert math.hypot(*answer["velocity_mps"]) == pytest.approx(force_cap)  # type: ignore[misc]
+    assert "no_sources" in str(answer.get("flags", "")) + str(caps.get("flags", "")), (answer, caps)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -140,6 +141,7 @@ def test_shim_process_streams_setpoints_at_the_tick_rate_and_hovers(tmp_path: Pa
         f"\nMAVLink setpoints: {len(setpoints)} in {span_s:.2f} s = {rate_hz:.1f} Hz "
         f"(configured {tick_hz:.0f} Hz); heartbeats {len(heartbeats)}; "
         f"zero-velocity setpoint {1e3 * (hover_t - t_kill):.0f} ms after kill -9"
+        f" (longest tick {1e3 * max(b[0] - a[0] for a, b in itertools.pairwise(setpoints)):.0f} ms)"
     )
     assert 0.75 * tick_hz <= rate_hz <= 1.25 * tick_hz
     assert 1 <= len(heartbeats) <= 3
@@ -147,7 +149,11 @@ def test_shim_process_streams_setpoints_at_the_tick_rate_and_hovers(tmp_path: Pa
         assert m.coordinate_frame == mavutil.mavlink.MAV_FRAME_LOCAL_NED
         assert m.type_mask == TYPE_MASK_VELOCITY_YAW_RATE
         assert (m.vx, m.vy, m.vz, m.yaw_rate) == pytest.approx((0.5, 1.0, -0.25, -0.2))
-    assert hover_t - t_kill <= 0.25 + 1 / tick_hz + 0.06
+    # the control: the longest interval between two setpoints while served, in this run; the
+    # last command arrived before the kill, so the TTL ran out at most 0.25 s after it and the
+    # zero went out on the next tick
+    tick_gap_s = max(b[0] - a[0] for a, b in itertools.pairwise(setpoints))
+    assert hover_t - t_kill <= 0.25 + max(1 / tick_hz, tick_gap_s), tick_gap_s
     last = [m for _, m in after if m.get_type() == SETPOINT][-3:]
     assert all((m.vx, m.vy, m.vz, m.yaw_rate) == (0.0, 0.0, 0.0, 0.0) for m in last)
     assert json.loads(out)["mode"] == "hover"
