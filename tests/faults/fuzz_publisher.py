@@ -2,8 +2,11 @@
 
     python tests/faults/fuzz_publisher.py --connect EP --per-key 10000 --rounds 5 --seed 1
 
-Prints `ready`; then for each line `go` on stdin publishes the next round's payloads (about
-2,500 payloads/s over all keys) and prints `done <payloads>`; exits at end of input.
+Prints `ready`; then for each line `fuzz` (or `valid`) on stdin publishes the next fuzzed (or
+valid: the control) round's payloads on the same keys at the same pace (about 2,500 payloads/s
+over all keys) and prints `done <payloads>`; exits at end of input. Each valid payload is
+padded to the length of the fuzzed one it mirrors, so both kinds of round move the same bytes.
+Every payload is generated before `ready`, so nothing is built while the others are measured.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pathlib import Path
 import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from tests.faults.fuzz_payloads import FUZZ_KEYS, fuzz
+from tests.faults.fuzz_payloads import FUZZ_KEYS, fuzz, valid_payload
 
 
 def main() -> int:
@@ -34,17 +37,30 @@ def main() -> int:
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
     per_round = args.per_key // args.rounds
+    base_ns = time.time_ns()  # valid stamps: increasing per key, in the past when sent
+    fuzzed = [
+        [[fuzz(k, rng) for k in FUZZ_KEYS] for _ in range(per_round)] for _ in range(args.rounds)
+    ]
+    # the control: valid payloads on the same keys, each as long as the fuzzed one it mirrors
+    valid = [
+        [
+            [
+                valid_payload(k, base_ns + (r * per_round + i) * 1000, len(p))
+                for k, p in zip(FUZZ_KEYS, payloads, strict=True)
+            ]
+            for i, payloads in enumerate(batch)
+        ]
+        for r, batch in enumerate(fuzzed)
+    ]
+    rounds = {"fuzz": fuzzed, "valid": valid}
     with zenoh.open(conf) as session:
         pubs = [session.declare_publisher(k) for k in FUZZ_KEYS]
-        rounds = [  # generated up front: no payload is built while the others are measured
-            [[fuzz(k, rng) for k in FUZZ_KEYS] for _ in range(per_round)]
-            for _ in range(args.rounds)
-        ]
         print("ready", flush=True)
-        for batch in rounds:
-            if sys.stdin.readline().strip() != "go":
+        for line in sys.stdin:
+            kind = line.strip()
+            if kind not in rounds or not rounds[kind]:
                 break
-            for i, payloads in enumerate(batch):
+            for i, payloads in enumerate(rounds[kind].pop(0)):
                 for pub, payload in zip(pubs, payloads, strict=True):
                     pub.put(payload)
                 if i % 5 == 4:
