@@ -150,3 +150,85 @@ def test_config_rejects_nonsense() -> None:
     with pytest.raises(ValueError):
         WatchdogConfig(ttl_ns=0)
     assert math.isclose(WatchdogConfig().ttl_ns / 1e6, 250.0)
+
+
+# Found by mutation testing (docs/mutation.md): edges the tests above did not pin.
+
+
+def test_clamp_speed_edges() -> None:
+    assert clamp_speed((3.0, 4.0, 0.0), 5.0) == ((3.0, 4.0, 0.0), False)  # at the limit: as is
+    assert clamp_speed((1.0, 0.0, 0.0), 0.5) == ((0.5, 0.0, 0.0), True)  # a unit speed scales
+    assert clamp_speed((1.0, 0.0, 0.0), -1.0) == ((0.0, 0.0, 0.0), True)  # never reversed
+    assert clamp_speed((0.0, 0.0, 0.0), 0.0) == ((0.0, 0.0, 0.0), False)
+
+
+def test_lowest_fresh_cap_wins_over_the_last_received_and_holds_to_its_end() -> None:
+    w = wd(caps_hold_ns=100 * MS)
+    w.on_caps(env.seal_caps(caps_fields(supervisor_id="s2", cap_mps=0.4), KEY), 0, WALL0_NS)
+    w.on_caps(env.seal_caps(caps_fields(cap_mps=0.7), KEY), 10 * MS, WALL0_NS)
+    assert w.caps_limit_mps(100 * MS) == 0.4  # s2's, exactly at its hold: still fresh
+    assert w.caps_limit_mps(100 * MS + 1) == 0.7
+    assert w.accepted_caps == 2 and w.caps_refusals == {}
+    w.on_command(cmd(velocity_mps=[2.0, 0.0, 0.0]), 20 * MS, WALL0_NS)
+    assert w.tick(30 * MS).speed_mps == pytest.approx(0.4)
+
+
+def test_window_edges_are_inclusive() -> None:
+    w = wd(max_age_ns=500 * MS, max_future_ns=100 * MS)
+    edge = WALL0_NS - 500 * MS  # exactly max_age old: accepted
+    assert isinstance(w.on_command(cmd(seq=3, stamp_ns=edge), 0, WALL0_NS), env.LimitedCommand)
+    # the previous command is exactly at the edge of the window: a lower seq is still a replay
+    replay = w.on_command(cmd(seq=2, stamp_ns=WALL0_NS), 0, WALL0_NS)
+    assert isinstance(replay, env.Refusal) and replay.reason == env.REPLAYED
+    assert "seq 2" in replay.detail and replay.supervisor_id == "s1"
+
+
+def test_setpoints_carry_what_was_applied() -> None:
+    w = wd(max_yaw_rate_rps=0.5)
+    w.on_caps(env.seal_caps(caps_fields(cap_mps=0.9), KEY), 0, WALL0_NS)
+    hover = w.tick(0)
+    assert hover.hover is True and hover.yaw_rate_rps == 0.0 and hover.limit_mps == 0.9
+    w.on_command(cmd(seq=4, yaw_rate_rps=0.5, velocity_mps=[0.1, 0.0, 0.0]), 0, WALL0_NS)
+    sp = w.tick(MS)
+    assert sp.hover is False and sp.seq == 4 and not sp.clamped  # yaw at its limit: as is
+    w.on_command(cmd(seq=5, yaw_rate_rps=-0.8, velocity_mps=[0.1, 0.0, 0.0]), MS, WALL0_NS)
+    sp = w.tick(2 * MS)
+    assert sp.clamped is True and sp.yaw_rate_rps == -0.5 and sp.velocity_mps == (0.1, 0.0, 0.0)
+    assert w.tick(10_000 * MS).yaw_rate_rps == 0.0  # hover after the TTL: no yaw either
+
+
+def test_equal_commands_from_two_supervisors_go_to_the_lower_id() -> None:
+    w = wd()
+    w.on_command(cmd(supervisor_id="s9"), 0, WALL0_NS)
+    w.on_command(cmd(supervisor_id="s1"), 0, WALL0_NS)
+    assert w.tick(MS).supervisor_id == "s1"
+
+
+def test_status_names_its_counters() -> None:
+    w = wd()
+    w.on_command(cmd(), 0, WALL0_NS)
+    w.on_caps(env.seal_caps(caps_fields(), KEY), 0, WALL0_NS)
+    for _ in range(2):
+        w.on_caps(env.seal_caps(caps_fields(seq=9), b"x" * 32), 0, WALL0_NS)
+    assert w.status() == {
+        "drone_id": "d1",
+        "accepted": 1,
+        "accepted_caps": 1,
+        "refusals": {},
+        "caps_refusals": {env.BAD_MAC: 2},
+        "authenticated": True,
+    }
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [{"ttl_ns": 0}, {"max_age_ns": 0}, {"max_future_ns": -1}, {"ttl_ns": -5, "max_age_ns": 0}],
+)
+def test_config_names_what_is_wrong(bad: dict[str, int]) -> None:
+    with pytest.raises(ValueError, match="ttl_ns and max_age_ns must be positive"):
+        WatchdogConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_config_accepts_its_smallest_values() -> None:
+    cfg = WatchdogConfig(ttl_ns=1, max_age_ns=1, max_future_ns=0)
+    assert (cfg.ttl_ns, cfg.max_age_ns, cfg.max_future_ns) == (1, 1, 0)
