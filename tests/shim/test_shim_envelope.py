@@ -181,3 +181,68 @@ def test_hostile_payloads_are_refused_not_exceptions(payload: bytes) -> None:
         # how deep json can nest depends on the stack left: malformed, or refused for its content
         assert isinstance(result, env.Refusal), result
         assert result.reason in (env.MALFORMED, env.WRONG_DRONE, env.BAD_MAC)
+
+
+# Found by mutation testing (docs/mutation.md): edges the tests above did not pin.
+
+
+def test_known_answer_mac_with_non_ascii_text() -> None:
+    """The MAC of a fixed message, UTF-8 and unescaped in its canonical form: what a drone's own
+    implementation of the documented definition must reproduce byte for byte."""
+    payload = env.seal(fields(reason="personne à 2 m ✓"), KEY)
+    assert "personne à 2 m ✓".encode() in payload  # not \\u-escaped
+    assert json.loads(payload)["mac"] == (
+        "6d89aaeaecdace185faf275c481a6a21965b2a5edcced5d09530b9a8b74e1d90"
+    )
+
+
+def test_sealing_a_limited_command_needs_its_own_members() -> None:
+    incomplete = fields()
+    del incomplete["velocity_mps"]
+    with pytest.raises(ValueError, match="lacks velocity_mps"):
+        env.seal(incomplete, KEY)
+
+
+def test_a_zero_cap_is_a_valid_stop_and_a_negative_one_is_malformed() -> None:
+    zero = env.open_caps(env.seal_caps(caps(cap_mps=0.0), KEY), KEY, "d1")
+    assert isinstance(zero, env.CapsMessage) and zero.cap_mps == 0.0
+    stop = env.open_envelope(env.seal(fields(cap_mps=0.0), KEY), KEY, "d1")
+    assert isinstance(stop, env.LimitedCommand) and stop.cap_mps == 0.0
+    bad = env.open_caps(env.seal_caps(caps(cap_mps=-0.1), KEY), KEY, "d1")
+    assert isinstance(bad, env.Refusal) and bad.reason == env.MALFORMED
+    assert bad.detail == "member cap_mps" and bad.supervisor_id == "s1"
+
+
+def test_malformed_members_are_named_and_attributed() -> None:
+    for velocity, member in (([True, 0.0, 0.0], "v"), ([1.0, 0.0], "velocity_mps")):
+        r = env.open_envelope(env.seal(fields(velocity_mps=velocity), KEY), KEY, "d1")
+        assert isinstance(r, env.Refusal) and r.reason == env.MALFORMED
+        assert r.detail == f"member {member}" and r.supervisor_id == "s1"
+    r = env.open_envelope(env.seal(fields(supervisor_id=5), KEY), KEY, "d1")
+    assert isinstance(r, env.Refusal) and r.supervisor_id is None
+
+
+def test_caps_text_members_are_optional_strings() -> None:
+    c = caps()
+    del c["binding"], c["reason"]
+    bare = env.open_caps(env.seal_caps(c, KEY), KEY, "d1")
+    assert isinstance(bare, env.CapsMessage) and (bare.binding, bare.reason) == ("", "")
+    odd = env.open_caps(env.seal_caps(caps(binding=3, reason=None), KEY), KEY, "d1")
+    assert isinstance(odd, env.CapsMessage) and (odd.binding, odd.reason) == ("3", "None")
+    full = env.open_caps(env.seal_caps(caps(), KEY), KEY, "d1")
+    assert isinstance(full, env.CapsMessage) and (full.binding, full.reason) == ("force", "test")
+    assert full.supervisor_id == "s1"
+
+
+def caps(**overrides: object) -> dict[str, object]:
+    base: dict[str, object] = {
+        "drone_id": "d1",
+        "supervisor_id": "s1",
+        "seq": 1,
+        "stamp_ns": 1_700_000_000_000_000_000,
+        "cap_mps": 1.0,
+        "binding": "force",
+        "reason": "test",
+    }
+    base.update(overrides)
+    return base
