@@ -112,3 +112,12 @@ def test_cap_is_finite_for_every_finite_distance(
     assert math.isfinite(v) and v >= 0.0
     if v > 0.0 and d <= MAX_DISTANCE_M:
         assert float(separation_distance_m(v, tq, a, c, vh)) <= d * (1 + 1e-9) + 1e-300
+
+
+def test_human_approach_speed_term_by_hand() -> None:
+    """Found by mutation testing: no test set v_h > 0 in S(v). By hand: v = 2 m/s, T_q = 0.1 s,
+    a = 4 m/s², C = 0.2 m, v_h = 1.6 m/s: 0.2 + 1.5 + 0.2 + 1.6 * (0.1 + 0.5) = 2.86 m."""
+    s = separation_distance_m(2.0, 0.1, 4.0, 0.2, human_speed_mps=1.6)
+    assert s == pytest.approx(2.86, abs=1e-12)
+    cap = separation_cap_mps(np.array([2.86]), 0.1, 4.0, 0.2, human_speed_mps=1.6)
+    assert cap[0] == pytest.approx(2.0, abs=1e-9)
