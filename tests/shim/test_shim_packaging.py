@@ -39,7 +39,9 @@ def test_shim_imports_nothing_heavy() -> None:
     loaded = json.loads(done.stdout)
     assert loaded["heavy"] == []
     outside = [m for m in loaded["fleetsafe"] if not m.startswith("supervisor.shim")]
-    assert outside == ["supervisor", "supervisor.cli"]
+    # supervisor.zenoh_session: the opener that marks the process as holding a zenoh session
+    # (no imports of its own until a session is opened)
+    assert outside == ["supervisor", "supervisor.cli", "supervisor.zenoh_session"]
 
 
 def test_key_file_formats_and_permissions(tmp_path: Path) -> None:

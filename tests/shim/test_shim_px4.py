@@ -150,10 +150,10 @@ def test_shim_process_streams_setpoints_at_the_tick_rate_and_hovers(tmp_path: Pa
         assert m.type_mask == TYPE_MASK_VELOCITY_YAW_RATE
         assert (m.vx, m.vy, m.vz, m.yaw_rate) == pytest.approx((0.5, 1.0, -0.25, -0.2))
     # the control: the longest interval between two setpoints while served, in this run; the
-    # last command arrived before the kill, so the TTL ran out at most 0.25 s after it and the
-    # zero went out on the next tick
-    tick_gap_s = max(b[0] - a[0] for a, b in itertools.pairwise(setpoints))
-    assert hover_t - t_kill <= 0.25 + max(1 / tick_hz, tick_gap_s), tick_gap_s
+    # last command arrived before the kill, so the TTL ran out at most 0.25 s after it, the zero
+    # went out on the next tick and reached this process within about one more such interval
+    tick_gap_s = max(1 / tick_hz, max(b[0] - a[0] for a, b in itertools.pairwise(setpoints)))
+    assert hover_t - t_kill <= 0.25 + 2 * tick_gap_s, tick_gap_s
     last = [m for _, m in after if m.get_type() == SETPOINT][-3:]
     assert all((m.vx, m.vy, m.vz, m.yaw_rate) == (0.0, 0.0, 0.0, 0.0) for m in last)
     assert json.loads(out)["mode"] == "hover"
