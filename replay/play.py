@@ -27,6 +27,7 @@ from google.protobuf.message import DecodeError
 from replay.decode import InputValue, SchemaDecoder, to_input
 from replay.evidence import refuse_or_report
 from replay.reader import LogReader
+from supervisor import zenoh_session
 from supervisor.arguments import endpoint, mcap_file, number_in
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
@@ -165,7 +166,7 @@ def open_session(mode: str, connect: list[str], listen: list[str]) -> Any:
     conf.insert_json5("connect/endpoints", json.dumps(connect))
     conf.insert_json5("listen/endpoints", json.dumps(listen))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(conf)
+    return zenoh_session.open_session(conf)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -32,6 +32,7 @@ from supervisor.demo.scenario import Scenario
 from supervisor.service.config import FleetConfig, load_config, parse_config
 from supervisor.service.process import SupervisorProcess, client_config, free_port
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 SOURCE_ID = "detector"
 
@@ -109,7 +110,7 @@ def external_config(args: argparse.Namespace) -> FleetConfig:
 def _open_client(endpoint_text: str, deadline: float) -> zenoh.Session | None:
     while True:
         try:
-            return zenoh.open(client_config(endpoint_text))
+            return open_session(client_config(endpoint_text))
         except zenoh.ZError:  # not listening yet: `fleetsafe run ... &` may still be starting
             if time.monotonic() > deadline:
                 return None

@@ -28,6 +28,7 @@ import zenoh
 
 from supervisor.service.process import client_config
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 HOVERS = ("pose_stale", "command_stale", "pose_invalid", "command_invalid", "input_nonfinite")
 
@@ -84,7 +85,7 @@ def main() -> int:
     def on_reply(sample: zenoh.Sample) -> None:  # the least work per sample: parsed later
         append((now(), sample))
 
-    with zenoh.open(client_config(args.connect)) as s:
+    with open_session(client_config(args.connect)) as s:
         sub = s.declare_subscriber(
             keys.ALL_LIMITED, zenoh.handlers.Callback(on_reply, indirect=False)
         )

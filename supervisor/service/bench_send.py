@@ -20,10 +20,10 @@ import sys
 import time
 
 import numpy as np
-import zenoh
 
 from supervisor.service.process import client_config
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 TICK_S = 0.002
 
@@ -45,7 +45,7 @@ def main() -> int:
     pose_every = max(1, round(args.rate / args.pose_rate))
     sent = sent_poses = sent_in_window = late = 0
     lateness_s: list[float] = []
-    with zenoh.open(client_config(args.connect)) as s:
+    with open_session(client_config(args.connect)) as s:
         put = s.put
         print("ready", flush=True)
         start_ns, seconds, window_start_ns = sys.stdin.readline().split()

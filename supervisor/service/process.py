@@ -22,6 +22,7 @@ import zenoh
 
 from supervisor.service.config import FleetConfig
 from supervisor.wire import keys
+from supervisor.zenoh_session import open_session
 
 
 def free_port() -> int:
@@ -86,7 +87,7 @@ class SupervisorProcess:
             if self.proc is not None and self.proc.poll() is not None:
                 raise RuntimeError(f"supervisor exited ({self.proc.returncode}):\n{self.log()}")
             try:
-                session = zenoh.open(client_config(self.endpoint))
+                session = open_session(client_config(self.endpoint))
                 break
             except zenoh.ZError:
                 if time.monotonic() > deadline:
@@ -114,7 +115,7 @@ class SupervisorProcess:
 
     def status(self, timeout_s: float = 5.0) -> dict[str, Any]:
         """The supervisor's status queryable's reply (an empty dict if it does not answer)."""
-        with zenoh.open(client_config(self.endpoint)) as session:
+        with open_session(client_config(self.endpoint)) as session:
             for reply in session.get(keys.status(self.config.supervisor_id), timeout=timeout_s):
                 if reply.ok is not None:
                     result: dict[str, Any] = json.loads(reply.ok.payload.to_bytes())

@@ -32,6 +32,7 @@ import zenoh
 
 from supervisor.service.config import ZenohConfig
 from supervisor.service.transport import Callback, Put
+from supervisor.zenoh_session import open_session
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR = zenoh.Encoding.APPLICATION_CDR
@@ -109,7 +110,7 @@ class ZenohTransport:
         if session is None:
             if cfg is None:
                 raise ValueError("ZenohTransport needs a config or a session")
-            session = zenoh.open(zenoh_config(cfg))
+            session = open_session(zenoh_config(cfg))
         self.session = session
         self._entities: list[Any] = []
         self._publishers: dict[str, zenoh.Publisher] = {}

@@ -39,7 +39,11 @@ def test_shim_imports_nothing_heavy() -> None:
     loaded = json.loads(done.stdout)
     assert loaded["heavy"] == []
     outside = [m for m in loaded["fleetsafe"] if not m.startswith("supervisor.shim")]
-    assert outside == ["supervisor", "supervisor.arguments", "supervisor.cli"]  # stdlib only
+    # supervisor.zenoh_session: the opener that marks the process as holding a zenoh session
+    # (no imports of its own until a session is opened); supervisor.arguments: stdlib only
+    assert outside == [
+        "supervisor", "supervisor.arguments", "supervisor.cli", "supervisor.zenoh_session"
+    ]  # fmt: skip
 
 
 def test_key_file_formats_and_permissions(tmp_path: Path) -> None:
