@@ -97,6 +97,6 @@ def test_killed_shard_log_is_recovered_and_its_losses_counted(tmp_path):
     # checkpoint, every recovered decision reproduced); the fleet record WARN; no output over cap
     victim_reasons = [r for r in report["reasons"] if r.startswith(f"{victim}: ")]
     assert killed["verdict"] == "WARN", victim_reasons
-    assert any("truncated" in r for r in victim_reasons), victim_reasons
+    assert any("cut at byte" in r for r in victim_reasons), victim_reasons
     assert report["verdict"] == "WARN", report["reasons"]
     assert not [r for r in report["reasons"] if "over cap" in r], report["reasons"]

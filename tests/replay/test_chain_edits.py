@@ -44,7 +44,7 @@ def _fails_through_the_chain_only(result: AuditResult) -> None:
     rep = result.report
     assert result.verdict == "FAIL", result.reasons
     assert not rep["hash_chain"]["ok"]
-    fails = [r for r in result.reasons if "hash chain broken" in r]
+    fails = [r for r in result.reasons if "the hash chain is broken" in r]
     assert fails, result.reasons
     # nothing else would have failed it: every output within its cap, every decision
     # reproduced, every stale episode answered conservatively, every record decodes
