@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from supervisor.wire.keys import ID_PATTERN, NAMESPACE_PATTERN
+from supervisor.wire.rmw_zenoh import MAX_DOMAIN_ID, Distro
 
 EMBEDDED = "fleet.toml"
 
@@ -30,15 +31,31 @@ class Frozen(BaseModel):
 class DroneConfig(Frozen):
     id: str = Field(pattern=ID_PATTERN)
     airframe: str = Field(default="cognifly-carbon", min_length=1, description="id or TOML path")
-    codec: Literal["json", "ros2"] = "json"
+    codec: Literal["json", "ros2", "rmw_zenoh"] = "json"
     ros_namespace: str | None = Field(default=None, pattern=NAMESPACE_PATTERN)
+    # rmw_zenoh only: ROS_DOMAIN_ID (default 0) and distribution (default jazzy; humble has no
+    # type hashes in its keys)
+    ros_domain_id: int | None = Field(default=None, ge=0, le=MAX_DOMAIN_ID)
+    ros_distro: Distro | None = None
     key_file: Path | None = Field(default=None, description="HMAC key: sign outputs when set")
 
     @model_validator(mode="after")
     def _namespace(self) -> DroneConfig:
-        if self.codec == "ros2" and self.ros_namespace is None:
-            raise ValueError("ros_namespace: required when codec = 'ros2'")
+        if self.codec in ("ros2", "rmw_zenoh") and self.ros_namespace is None:
+            raise ValueError(f"ros_namespace: required when codec = '{self.codec}'")
+        if self.codec != "rmw_zenoh":
+            for name in ("ros_domain_id", "ros_distro"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name}: only for codec = 'rmw_zenoh'")
         return self
+
+    @property
+    def domain_id(self) -> int:
+        return 0 if self.ros_domain_id is None else self.ros_domain_id
+
+    @property
+    def distro(self) -> Distro:
+        return self.ros_distro or "jazzy"
 
 
 class SourceConfig(Frozen):
@@ -102,7 +119,15 @@ class FleetConfig(Frozen):
         for name, ids in (
             ("drones", [d.id for d in self.drones]),
             ("sources", [s.id for s in self.sources]),
-            ("ros_namespace", [d.ros_namespace for d in self.drones if d.ros_namespace]),
+            # rmw_zenoh drones in different ROS domains may share a namespace
+            (
+                "ros_namespace",
+                [
+                    f"{d.codec}:{d.domain_id}:{d.ros_namespace}"
+                    for d in self.drones
+                    if d.ros_namespace
+                ],
+            ),
         ):
             dup = sorted({i for i in ids if ids.count(i) > 1}) if len(set(ids)) != len(ids) else []
             if dup:

@@ -19,7 +19,8 @@ from typing import Literal
 from supervisor.core.clock import Clock
 
 Kind = Literal["pose", "cmd_vel", "detections"]
-Item = tuple[Kind, str, bytes, int]  # kind, key, payload, recv_ns
+# kind, key, payload, recv_ns, and an rmw_zenoh sample's attachment (None for others)
+Item = tuple[Kind, str, bytes, int, bytes | None]
 
 
 class Inbox:
@@ -33,9 +34,17 @@ class Inbox:
         self.dropped = 0  # inputs on new keys refused because `max_keys` were pending
         self.received = {"pose": 0, "cmd_vel": 0, "detections": 0}
 
-    def push(self, kind: Kind, key: str, payload: bytes, wake: bool = True) -> None:
-        """Store the input; `wake=False` when the caller runs the next iteration itself."""
-        item = (kind, key, payload, self._clock.now_ns())
+    def push(
+        self,
+        kind: Kind,
+        key: str,
+        payload: bytes,
+        wake: bool = True,
+        attachment: bytes | None = None,
+    ) -> None:
+        """Store the input; `wake=False` when the caller runs the next iteration itself;
+        `attachment`: an rmw_zenoh sample's."""
+        item = (kind, key, payload, self._clock.now_ns(), attachment)
         with self._lock:
             self.received[kind] += 1
             pending = self._pending

@@ -1,6 +1,7 @@
 """Raw inputs → validated values → state arrays, in the decision loop's thread.
 
-Each item is decoded with its drone's codec (JSON or ROS 2 CDR). A refused payload is counted
+Each item is decoded with its drone's codec (JSON or ROS 2 CDR, bridged or on rmw_zenoh, whose
+attachment, when a sample has one, must be well formed). A refused payload is counted
 and logged by `Rejections`, marks the drone (or source) invalid, so that it is treated as stale
 until its next valid input, and is reported to the sink as `Rejected`. Nothing here raises.
 """
@@ -15,7 +16,7 @@ from supervisor.service.config import FleetConfig
 from supervisor.service.inbox import Item
 from supervisor.service.rejections import Rejections
 from supervisor.service.sink import DecisionSink
-from supervisor.wire import json_codec, keys, ros2
+from supervisor.wire import json_codec, keys, rmw_zenoh, ros2
 from supervisor.wire.errors import WireError
 
 # Sources not in the config are accepted (their persons count); this many at most, so that a
@@ -38,11 +39,21 @@ class Ingest:
         self.sink = sink
         self.max_future_ns = round(config.max_future_s * 1e9)
         self.json_drones = {d.id for d in config.drones if d.codec == "json"}
+        self.codecs = {d.id: d.codec for d in config.drones if d.codec != "json"}
         self.ros_routes: dict[str, str] = {}  # ROS key -> drone id
         for d in config.drones:
             if d.codec == "ros2" and d.ros_namespace:
                 self.ros_routes[keys.ros_odom(d.ros_namespace)] = d.id
                 self.ros_routes[keys.ros_cmd_vel(d.ros_namespace)] = d.id
+        self.rmw_keys: set[str] = set()  # the same CDR, with rmw_zenoh's attachments
+        for d in config.drones:
+            if d.codec == "rmw_zenoh" and d.ros_namespace:
+                for key in (
+                    keys.rmw_odom(d.domain_id, d.ros_namespace, d.distro),
+                    keys.rmw_cmd_vel(d.domain_id, d.ros_namespace, d.distro),
+                ):
+                    self.ros_routes[key] = d.id
+                    self.rmw_keys.add(key)
         # a configured JSON drone's keys -> its id, so an input needs no key parsing (ROS
         # routes keep precedence, as before)
         self.json_routes = {
@@ -58,12 +69,12 @@ class Ingest:
     def process(self, items: Sequence[Item]) -> list[int]:
         """Apply `items` in arrival order; the rows of drones that got a valid command."""
         served: list[int] = []
-        for kind, key, payload, recv_ns in items:
+        for kind, key, payload, recv_ns, attachment in items:
             try:
                 if kind == "detections":
                     self._detections(key, payload, recv_ns)
                     continue
-                i = self._drone_input(kind, key, payload, recv_ns)
+                i = self._drone_input(kind, key, payload, recv_ns, attachment)
             except Exception as exc:  # a codec bug must cost one input, never the iteration
                 self.errors += 1
                 self.rejections.record(kind, key, "internal", f"{type(exc).__name__}", recv_ns)
@@ -78,7 +89,9 @@ class Ingest:
         self.rejections.record(kind, key, e.field, str(e), now)
         self.sink.on_input("rejected", key, now, Rejected(key, drone, src, f"{kind}: {e}"))
 
-    def _drone_input(self, kind: str, key: str, payload: bytes, recv_ns: int) -> int | None:
+    def _drone_input(
+        self, kind: str, key: str, payload: bytes, recv_ns: int, attachment: bytes | None = None
+    ) -> int | None:
         ros_id = None
         drone_id = self.json_routes.get(key)
         if drone_id is None:
@@ -88,10 +101,14 @@ class Ingest:
             self._refuse(kind, key, drone_id, None, WireError("key", "unknown drone"), recv_ns)
             return None
         if ros_id is None and drone_id not in self.json_drones:
-            err = WireError("key", "this drone is configured for ROS 2 (codec = 'ros2')")
+            codec = self.codecs.get(drone_id, "ros2")
+            err = WireError("key", f"this drone is configured for ROS 2 (codec = '{codec}')")
             self._refuse(kind, key, drone_id, None, err, recv_ns)
             return None
         try:
+            if attachment is not None and key in self.rmw_keys:
+                # its source time is not read: PX4 writes µs since boot there, not epoch ns
+                rmw_zenoh.decode_attachment(attachment)
             if kind == "pose":
                 pose = (
                     ros2.decode_odometry_pose(payload, drone_id, recv_ns, self.max_future_ns)

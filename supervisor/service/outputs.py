@@ -12,6 +12,7 @@ Rows: `k` indexes the `DecisionBatch` (which may cover a subset of the fleet), `
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from json.encoder import encode_basestring  # what json.dumps(str, ensure_ascii=False) returns
 
@@ -22,10 +23,12 @@ from supervisor.core.reasons import Binding
 from supervisor.core.state import NEVER
 from supervisor.service.caps_body import caps_body
 from supervisor.service.config import FleetConfig
-from supervisor.service.transport import Put, Transport
+from supervisor.service.rmw_graph import RmwGraph
+from supervisor.service.transport import AttachedPut, Put, Transport
 from supervisor.shim import envelope
 from supervisor.shim.keys import load_key
 from supervisor.wire import keys, ros2
+from supervisor.wire.rmw_zenoh import AttachmentSource
 
 # binding code -> "a hover/zero": a lookup table (np.isin costs ~20 µs per call)
 IS_STOP = np.array([Binding(c).hovers for c in range(max(Binding) + 1)], dtype=bool)
@@ -49,8 +52,17 @@ def _unsigned_limited(
     ).encode()
 
 
+def _attaching(put: AttachedPut, source: AttachmentSource) -> Put:
+    """rmw_zenoh's attachment on every sample: the next sequence number, the wall clock at
+    publication (epoch ns, as rmw_zenoh's `source_timestamp`) and the publisher's GID."""
+    return lambda payload: put(payload, source.next(time.time_ns()))
+
+
 class Outputs:
-    def __init__(self, config: FleetConfig, transport: Transport) -> None:
+    def __init__(
+        self, config: FleetConfig, transport: Transport, rmw: RmwGraph | None = None
+    ) -> None:
+        """`rmw`: the GIDs of the rmw_zenoh drones' publishers (required if there are any)."""
         n = len(config.drones)
         self.supervisor_id = config.supervisor_id
         self._sid_json = json.dumps(config.supervisor_id)
@@ -62,6 +74,14 @@ class Outputs:
         self.limited: list[Put] = []
         self.ros: list[bool] = []
         for d in config.drones:
+            if d.codec == "rmw_zenoh" and d.ros_namespace is not None:
+                if rmw is None:
+                    raise ValueError(f"drone {d.id}: an rmw_zenoh drone needs the RmwGraph")
+                out = rmw.limited[d.id]
+                source = AttachmentSource(out.gid)
+                self.limited.append(_attaching(transport.attached_publisher(out.key), source))
+                self.ros.append(True)
+                continue
             ros = d.codec == "ros2" and d.ros_namespace is not None
             key = keys.ros_cmd_vel_limited(d.ros_namespace or "") if ros else None
             self.limited.append(transport.publisher(key or keys.cmd_vel_limited(d.id), cdr=ros))

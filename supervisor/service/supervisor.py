@@ -31,6 +31,7 @@ from supervisor.service.inbox import Inbox
 from supervisor.service.ingest import Ingest
 from supervisor.service.outputs import Outputs
 from supervisor.service.rejections import Rejections
+from supervisor.service.rmw_graph import RmwGraph
 from supervisor.service.sink import DecisionSink, NullSink
 from supervisor.service.status import LoopStats, status_json
 from supervisor.service.transport import Transport
@@ -65,7 +66,9 @@ class Supervisor:
         self.ingest = Ingest(config, self.fleet, self.detections, self.rejections, self.sink)
         # bounded by the keys that can matter: every drone's pose and command, every source
         self.inbox = Inbox(self.clock, max_keys=4 * len(config.drones) + 4096)
-        self.outputs = Outputs(config, transport)
+        has_rmw = any(d.codec == "rmw_zenoh" for d in config.drones)
+        self.rmw = RmwGraph(config, transport.session_id()) if has_rmw else None
+        self.outputs = Outputs(config, transport, self.rmw)
         self.stats = LoopStats()
         self.period_s = 1.0 / config.watchdog_hz
         self.started_ns = self.clock.now_ns()
@@ -92,6 +95,11 @@ class Supervisor:
             if d.codec == "ros2" and d.ros_namespace:
                 t.subscribe(keys.ros_odom(d.ros_namespace), lambda k, p: push("pose", k, p))
                 t.subscribe(keys.ros_cmd_vel(d.ros_namespace), self.on_command)
+        for e in self.rmw.endpoints if self.rmw else ():
+            if e.role == "pose":
+                t.subscribe_attached(e.key, lambda k, p, a: push("pose", k, p, attachment=a))
+            elif e.role == "cmd_vel":
+                t.subscribe_attached(e.key, self.on_command)
         sid = self.config.supervisor_id
         t.queryable(keys.status(sid), self.status)
         t.liveliness_token(keys.alive(sid))
@@ -101,11 +109,14 @@ class Supervisor:
         for d in self.config.drones:
             if d.codec == "ros2" and d.ros_namespace:
                 out += [keys.ros_odom(d.ros_namespace), keys.ros_cmd_vel(d.ros_namespace)]
+            elif d.codec == "rmw_zenoh" and d.ros_namespace:
+                ns, dom, distro = d.ros_namespace, d.domain_id, d.distro
+                out += [keys.rmw_odom(dom, ns, distro), keys.rmw_cmd_vel(dom, ns, distro)]
             else:
                 out += [keys.pose(d.id), keys.cmd_vel(d.id)]
         return out + [keys.detections(s.id) for s in self.config.sources]
 
-    def on_command(self, key: str, payload: bytes) -> None:
+    def on_command(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         """A command from the transport: served at once when the loop is idle (the direct
         lane), otherwise left in the inbox for the loop. Never waits, never raises."""
         if (
@@ -114,15 +125,15 @@ class Supervisor:
             or time.perf_counter_ns() < self._direct_after_ns
             or not self._lock.acquire(blocking=False)
         ):
-            self.inbox.push("cmd_vel", key, payload)
+            self.inbox.push("cmd_vel", key, payload, attachment=attachment)
             return
         if not self._direct:  # stop() began between the check above and the lock: stay out
             self._lock.release()
-            self.inbox.push("cmd_vel", key, payload)
+            self.inbox.push("cmd_vel", key, payload, attachment=attachment)
             return
         t0 = time.perf_counter_ns()
         try:
-            self.inbox.push("cmd_vel", key, payload, wake=False)
+            self.inbox.push("cmd_vel", key, payload, wake=False, attachment=attachment)
             self.step(False)
             self.stats.direct += 1
         except Exception:  # as in the loop: one bad iteration never stops the service

@@ -12,6 +12,9 @@ from typing import Protocol
 
 Callback = Callable[[str, bytes], None]
 Put = Callable[[bytes], None]
+# rmw_zenoh samples carry an attachment (sequence, source time, publisher GID)
+AttachedCallback = Callable[[str, bytes, bytes | None], None]  # key, payload, attachment
+AttachedPut = Callable[[bytes, bytes], None]  # payload, attachment
 
 
 class Transport(Protocol):
@@ -25,6 +28,18 @@ class Transport(Protocol):
     def publisher(self, key: str, cdr: bool = False) -> Put:
         """A function publishing on `key` (declared once, reused per message); `cdr` marks
         ROS 2 payloads (application/cdr) rather than JSON."""
+        ...
+
+    def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
+        """As `subscribe` with direct callbacks, each sample with its attachment (or None)."""
+        ...
+
+    def attached_publisher(self, key: str) -> AttachedPut:
+        """A CDR publisher on `key` whose every sample carries the attachment given with it."""
+        ...
+
+    def session_id(self) -> str:
+        """This session's zenoh id as rmw_zenoh writes it in liveliness tokens."""
         ...
 
     def expect(self, keys: Iterable[str]) -> None:
@@ -61,14 +76,18 @@ class Bus:
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.subs: list[tuple[str, Callback]] = []
+        self.attached_subs: list[tuple[str, AttachedCallback]] = []
         self.queryables: dict[str, Callable[[], bytes]] = {}
         self.tokens: set[str] = set()
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         with self.lock:
             subs = [cb for expr, cb in self.subs if key_matches(expr, key)]
+            attached = [cb for expr, cb in self.attached_subs if key_matches(expr, key)]
         for cb in subs:
             cb(key, payload)
+        for acb in attached:
+            acb(key, payload, attachment)
 
     def get(self, key: str) -> bytes | None:
         reply = self.queryables.get(key)
@@ -81,6 +100,7 @@ class InMemoryTransport:
     def __init__(self, bus: Bus | None = None) -> None:
         self.bus = bus or Bus()
         self._mine: list[tuple[str, Callback]] = []
+        self._mine_attached: list[tuple[str, AttachedCallback]] = []
         self._tokens: list[str] = []
         self._queryables: list[str] = []
 
@@ -89,9 +109,21 @@ class InMemoryTransport:
             self.bus.subs.append((key_expr, callback))
         self._mine.append((key_expr, callback))
 
+    def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
+        with self.bus.lock:
+            self.bus.attached_subs.append((key_expr, callback))
+        self._mine_attached.append((key_expr, callback))
+
     def publisher(self, key: str, cdr: bool = False) -> Put:
         bus = self.bus
         return lambda payload: bus.put(key, payload)
+
+    def attached_publisher(self, key: str) -> AttachedPut:
+        bus = self.bus
+        return lambda payload, attachment: bus.put(key, payload, attachment)
+
+    def session_id(self) -> str:
+        return f"{id(self):x}"
 
     def expect(self, keys: Iterable[str]) -> None:
         return None
@@ -107,8 +139,12 @@ class InMemoryTransport:
     def close(self) -> None:
         with self.bus.lock:
             self.bus.subs = [s for s in self.bus.subs if s not in self._mine]
+            self.bus.attached_subs = [
+                s for s in self.bus.attached_subs if s not in self._mine_attached
+            ]
         for k in self._tokens:
             self.bus.tokens.discard(k)
         for k in self._queryables:
             self.bus.queryables.pop(k, None)
         self._mine.clear()
+        self._mine_attached.clear()

@@ -31,7 +31,7 @@ from typing import Any
 import zenoh
 
 from supervisor.service.config import ZenohConfig
-from supervisor.service.transport import Callback, Put
+from supervisor.service.transport import AttachedCallback, AttachedPut, Callback, Put
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR = zenoh.Encoding.APPLICATION_CDR
@@ -138,6 +138,31 @@ class ZenohTransport:
         # ingested before it), and there is no thread hop. They only enqueue.
         handler = zenoh.handlers.Callback(on_sample, indirect=False)
         self._entities.append(self.session.declare_subscriber(key_expr, handler))
+
+    def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            att = sample.attachment
+            callback(
+                str(sample.key_expr),
+                sample.payload.to_bytes(),
+                None if att is None else att.to_bytes(),
+            )
+
+        handler = zenoh.handlers.Callback(on_sample, indirect=False)
+        self._entities.append(self.session.declare_subscriber(key_expr, handler))
+
+    def attached_publisher(self, key: str) -> AttachedPut:
+        """rmw_zenoh sets no encoding ("all keys are CDR"); fleetsafe says application/cdr."""
+        self.publisher(key, cdr=True)
+        pub = self._publishers[key]
+
+        def put_attached(payload: bytes, attachment: bytes) -> None:
+            pub.put(payload, attachment=attachment)
+
+        return put_attached
+
+    def session_id(self) -> str:
+        return str(self.session.info.zid())
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
         pub = self._publishers.get(key)

@@ -1,12 +1,17 @@
 """Every zenoh key expression of the wire contract, in one place.
 
 JSON drones and detectors use the `fleetsafe/...` space; ROS 2 drones bridged with
-zenoh-bridge-ros2dds use their namespace (`<ns>/cmd_vel`, `<ns>/odom`, `<ns>/cmd_vel_limited`).
+zenoh-bridge-ros2dds use their namespace (`<ns>/cmd_vel`, `<ns>/odom`, `<ns>/cmd_vel_limited`);
+ROS 2 drones on rmw_zenoh the same topics on rmw_zenoh's keys
+(`<domain>/<ns>/cmd_vel/geometry_msgs::msg::dds_::Twist_/<type hash>`, see rmw_zenoh.py).
 """
 
 from __future__ import annotations
 
 import re
+
+from supervisor.wire import rmw_zenoh
+from supervisor.wire.rmw_zenoh import Distro
 
 PREFIX = "fleetsafe"
 
@@ -88,3 +93,21 @@ def source_id_of(key: str) -> str | None:
     if len(parts) == 3 and parts[0] == PREFIX and parts[1] == "detections":
         return parts[2]
     return None
+
+
+# ROS 2 nodes on rmw_zenoh (no bridge): the same topics as the bridge's, on rmw_zenoh's keys
+def _rmw(domain_id: int, namespace: str, topic: str, dds_type: str, distro: Distro) -> str:
+    hash_chunk = rmw_zenoh.type_hash(dds_type, distro)
+    return rmw_zenoh.topic_key(domain_id, f"/{namespace}/{topic}", dds_type, hash_chunk)
+
+
+def rmw_odom(domain_id: int, namespace: str, distro: Distro) -> str:
+    return _rmw(domain_id, namespace, "odom", rmw_zenoh.ODOMETRY, distro)
+
+
+def rmw_cmd_vel(domain_id: int, namespace: str, distro: Distro) -> str:
+    return _rmw(domain_id, namespace, "cmd_vel", rmw_zenoh.TWIST, distro)
+
+
+def rmw_cmd_vel_limited(domain_id: int, namespace: str, distro: Distro) -> str:
+    return _rmw(domain_id, namespace, "cmd_vel_limited", rmw_zenoh.TWIST, distro)

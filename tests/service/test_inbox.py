@@ -11,7 +11,7 @@ def test_newest_per_key_in_first_arrival_order() -> None:
     inbox.push("cmd_vel", "k/a/cmd_vel", b"c1")
     inbox.push("pose", "k/a/pose", b"p2")
     items = inbox.drain()
-    assert [(k, p) for _, k, p, _ in items] == [("k/a/pose", b"p2"), ("k/a/cmd_vel", b"c1")]
+    assert [(k, p) for _, k, p, _, _ in items] == [("k/a/pose", b"p2"), ("k/a/cmd_vel", b"c1")]
     assert inbox.superseded == 1 and inbox.drain() == []
     assert inbox.received == {"pose": 2, "cmd_vel": 1, "detections": 0}
 
@@ -22,7 +22,7 @@ def test_bounded_by_keys() -> None:
         inbox.push("cmd_vel", f"k/{k}", b"x")
     inbox.push("cmd_vel", "k/0", b"y")  # an already pending key is still updated
     assert len(inbox) == 2 and inbox.dropped == 3
-    assert dict((k, p) for _, k, p, _ in inbox.drain()) == {"k/0": b"y", "k/1": b"x"}
+    assert dict((k, p) for _, k, p, _, _ in inbox.drain()) == {"k/0": b"y", "k/1": b"x"}
 
 
 def test_concurrent_pushes_are_never_lost() -> None:
@@ -37,8 +37,8 @@ def test_concurrent_pushes_are_never_lost() -> None:
     for th in threads:
         th.start()
     while any(th.is_alive() for th in threads):
-        got.update(k for _, k, _, _ in inbox.drain())
-    got.update(k for _, k, _, _ in inbox.drain())
+        got.update(k for _, k, _, _, _ in inbox.drain())
+    got.update(k for _, k, _, _, _ in inbox.drain())
     assert len(got) == 4000
 
 
