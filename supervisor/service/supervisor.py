@@ -81,7 +81,8 @@ class Supervisor:
 
     # ------------------------------------------------------------------ wiring
     def connect(self) -> None:
-        """Subscribe, declare the status queryable and the liveliness token."""
+        """Subscribe, declare the status queryable and the liveliness tokens (fleetsafe's, and
+        rmw_zenoh's of its ROS node and endpoints)."""
         push = self.inbox.push
         t = self.transport
         t.expect(self._input_keys())  # cached routes for every input key (zenoh_transport)
@@ -103,6 +104,8 @@ class Supervisor:
         sid = self.config.supervisor_id
         t.queryable(keys.status(sid), self.status)
         t.liveliness_token(keys.alive(sid))
+        for token in self.rmw.tokens() if self.rmw else ():  # what `ros2 topic list` reads
+            t.liveliness_token(token)
 
     def _input_keys(self) -> list[str]:
         out = []

@@ -13,12 +13,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import xxhash
 
 from supervisor.service.config import parse_config
 from supervisor.service.process import SupervisorProcess, free_port
 
 TALKER = Path(__file__).with_name("rmw_talker.py")
 COMMANDS = 20
+TWIST_HASH = "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
+ODOM_HASH = "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0"
 VX_MPS = 8.0
 
 
@@ -86,6 +89,42 @@ def test_rmw_node_gets_limited_twists(supervisor: SupervisorProcess) -> None:
     status = supervisor.status()
     assert status["rejected"]["total"] == 0, status  # attachments and CDR all accepted
     assert status["accepted"]["cmd_vel"] >= COMMANDS and status["accepted"]["pose"] >= COMMANDS
+
+
+def test_ros_graph_shows_fleetsafe_with_the_gid_of_its_samples(
+    supervisor: SupervisorProcess,
+) -> None:
+    """The tokens `ros2 node list` / `ros2 topic info -v` read (note §1.5), and the GID they
+    imply (XXH3-128 of the token, low 64 bits LE then high) equals the attachments' GID."""
+    result = talk(supervisor.endpoint, "--ns", "drone1", "--commands", "3")
+    mine = [t for t in result["tokens"] if "/fleetsafe_rmw_e2e" in t]
+    zid = mine[0].split("/")[2]
+    assert zid != result["zid"] and len(zid) >= 16
+    lv = f"@ros2_lv/0/{zid}/0"
+    twist = "geometry_msgs::msg::dds_::Twist_/" + TWIST_HASH
+    limited = f"{lv}/3/MP/%/%/fleetsafe_rmw_e2e/%drone1%cmd_vel_limited/{twist}/::,1:,:,:,,"
+    assert sorted(mine) == sorted(
+        [
+            f"{lv}/0/NN/%/%/fleetsafe_rmw_e2e",
+            f"{lv}/1/MS/%/%/fleetsafe_rmw_e2e/%drone1%odom/"
+            f"nav_msgs::msg::dds_::Odometry_/{ODOM_HASH}/2::,1:,:,:,,",
+            f"{lv}/2/MS/%/%/fleetsafe_rmw_e2e/%drone1%cmd_vel/{twist}/2::,1:,:,:,,",
+            limited,
+            # the Humble drone, also in domain 0: entity ids 7, 8, 9
+            f"{lv}/7/MS/%/%/fleetsafe_rmw_e2e/%fleet%h1%odom/"
+            "nav_msgs::msg::dds_::Odometry_/TypeHashNotSupported/2::,1:,:,:,,",
+            f"{lv}/8/MS/%/%/fleetsafe_rmw_e2e/%fleet%h1%cmd_vel/"
+            "geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported/2::,1:,:,:,,",
+            f"{lv}/9/MP/%/%/fleetsafe_rmw_e2e/%fleet%h1%cmd_vel_limited/"
+            "geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported/::,1:,:,:,,",
+        ]
+    )
+    digest = xxhash.xxh3_128_digest(limited.encode())
+    gid = digest[8:][::-1] + digest[:8][::-1]
+    assert {bytes.fromhex(m["attachment"])[17:] for m in result["limited"]} == {gid}
+    domain7 = talk(supervisor.endpoint, "--domain", "7", "--commands", "1")["tokens"]
+    assert f"@ros2_lv/7/{zid}/0/0/NN/%/%/fleetsafe_rmw_e2e" in domain7
+    assert any(f"/{zid}/0/6/MP/" in t and "%drone1%cmd_vel_limited" in t for t in domain7)
 
 
 def test_other_domain_and_humble_keys(supervisor: SupervisorProcess) -> None:

@@ -182,3 +182,12 @@ def test_one_namespace_in_two_domains_is_two_drones() -> None:
     assert [d.domain_id for d in cfg.drones] == [1, 2]
     with pytest.raises(ConfigError, match="ros_namespace: duplicate"):
         parse_config({"drones": [{"id": "a", **rmw}, {"id": "b", **rmw}]})
+
+
+def test_tokens_declared_with_the_service_and_removed_on_close() -> None:
+    rig = RmwRig()
+    graph = rig.sup.rmw
+    assert graph is not None and len(graph.tokens()) == 4  # node + 3 endpoints
+    assert set(graph.tokens()) <= rig.bus.tokens
+    rig.sup.transport.close()
+    assert not set(graph.tokens()) & rig.bus.tokens
