@@ -138,6 +138,9 @@ def principals(
     observers: Iterable[str] = (),
     routers: Iterable[str] = (),
 ) -> list[Principal]:
+    rmw = [d.id for d in config.drones if d.codec == "rmw_zenoh"]
+    if rmw:  # no grants for rmw_zenoh's keys and tokens yet: they would all be denied
+        raise ValueError(f"drones {rmw[:5]}: codec 'rmw_zenoh' is not supported by acl yet")
     out = [
         Principal("drone", d.id, d.ros_namespace if d.codec == "ros2" else None)
         for d in config.drones

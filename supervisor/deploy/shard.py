@@ -70,6 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def shard_config(args: argparse.Namespace) -> FleetConfig:
     config = load_config(args.config)
+    rmw = [d.id for d in config.drones if d.codec == "rmw_zenoh"]
+    if rmw:  # their keys are not filtered per shard yet: every shard would answer them
+        raise ValueError(f"drones {rmw[:5]}: codec 'rmw_zenoh' is not supported by shards yet")
     update: dict[str, object] = {
         "supervisor_id": args.supervisor_id,
         "zenoh": config.zenoh.model_copy(

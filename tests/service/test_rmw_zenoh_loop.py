@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+
 import pytest
 
 from supervisor.core.clock import ManualClock
+from supervisor.deploy import acl, shard
 from supervisor.service.config import ConfigError, parse_config
+from supervisor.service.process import write_config
 from supervisor.service.rmw_graph import RmwGraph
 from supervisor.service.supervisor import Supervisor
 from supervisor.service.transport import Bus, InMemoryTransport
@@ -191,3 +196,13 @@ def test_tokens_declared_with_the_service_and_removed_on_close() -> None:
     assert set(graph.tokens()) <= rig.bus.tokens
     rig.sup.transport.close()
     assert not set(graph.tokens()) & rig.bus.tokens
+
+
+def test_acl_and_shards_refuse_rmw_drones_they_cannot_serve(tmp_path: Path) -> None:
+    cfg = RmwRig().config
+    with pytest.raises(ValueError, match="'rmw_zenoh' is not supported by acl yet"):
+        acl.principals(cfg)
+    path = write_config(cfg, tmp_path / "fleet.toml")
+    args = argparse.Namespace(config=path, supervisor_id="s2", connect=[], record=None)
+    with pytest.raises(ValueError, match="'rmw_zenoh' is not supported by shards yet"):
+        shard.shard_config(args)
