@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -24,7 +25,9 @@ from typing import Any
 from google.protobuf.message import DecodeError
 
 from replay.decode import InputValue, SchemaDecoder, to_input
+from replay.evidence import refuse_or_report
 from replay.reader import LogReader
+from supervisor.arguments import endpoint, mcap_file, number_in
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
 from supervisor.wire import json_codec, keys
@@ -119,17 +122,34 @@ def play(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed-up over log time")
+    parser.add_argument(
+        "logs", nargs="+", type=mcap_file, metavar="LOG", help="MCAP files, in order"
+    )
+    parser.add_argument(
+        "--rate",
+        type=number_in(0.0, 1000.0, low_open=True),
+        default=1.0,
+        help="speed-up over log time",
+    )
     parser.add_argument(
         "--connect",
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="zenoh endpoint to connect to (e.g. tcp/127.0.0.1:7447)",
+        type=endpoint,
+        help="zenoh endpoint to connect to (e.g. tcp/127.0.0.1:7447); repeatable",
     )
-    parser.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
-    parser.add_argument("--mode", choices=["peer", "client"], default="peer")
+    parser.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        type=endpoint,
+        help="zenoh endpoint to listen on; repeatable",
+    )
+    parser.add_argument(
+        "--mode", choices=["peer", "client"], default="peer", help="zenoh session mode"
+    )
     parser.add_argument(
         "--keep-stamps",
         action="store_true",
@@ -151,6 +171,9 @@ def open_session(mode: str, connect: list[str], listen: list[str]) -> Any:
 def run(args: argparse.Namespace) -> int:
     import zenoh
 
+    logs = refuse_or_report(args.logs, "play", sys.stderr)
+    if logs is None:
+        return 2
     session = open_session(args.mode, args.connect, args.listen)
     pubs: dict[str, zenoh.Publisher] = {}
 
@@ -162,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         pub.put(payload)
 
     try:
-        stats = play(sorted(args.logs), put, args.rate, keep_stamps=args.keep_stamps)
+        stats = play(logs, put, args.rate, keep_stamps=args.keep_stamps)
     finally:
         for p in pubs.values():
             p.undeclare()

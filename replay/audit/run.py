@@ -10,33 +10,41 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from replay.audit.chain_check import ChainVerifier
+from replay.audit.chain_check import ChainVerifier, VerifyKeys
 from replay.audit.compliance import OUTPUT_TOLERANCE_MPS, CommandCompliance, StateCompliance
 from replay.audit.episodes import StaleEpisodes
 from replay.audit.exposure import Exposure
 from replay.audit.gaps import Feed, Gaps
 from replay.audit.pairing import MAX_BACKLOG_ROWS, TailPairing
+from replay.audit.refusals import Refusals
 from replay.audit.series import Series
 from replay.audit.tail_proc import TailJob
 from replay.audit.verdict import verdict as decide_verdict
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
 from replay.decode import InputValue, SchemaDecoder
+from replay.evidence import refuse_unread, screen
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Visitor
 from replay.split import Split, head_fraction
-from supervisor.core.inputs import Detections, Pose
+from supervisor.core.inputs import Detections, Pose, Rejected
 
 
 @dataclass(frozen=True)
 class AuditOptions:
-    key: bytes | None = None
+    key: bytes | None = None  # HMAC key (`--key-file`)
     response_time_s: float | None = None  # default: policy latency + v_max / a_max
     state_tolerance_mps: float = 0.05
     # a second (forked) process verifies the hash chain and re-decides the log's tail
     chain_process: bool = False
     # called after each chunk with (bytes read, bytes in all the files): for long audits
     progress: Callable[[int, int], None] | None = None
+    # raw Ed25519 public keys whose checkpoint signatures are trusted (`--trust`)
+    trusted: tuple[bytes, ...] = ()
+
+    @property
+    def keys(self) -> VerifyKeys:
+        return VerifyKeys(self.key, self.trusted)
 
 
 @dataclass
@@ -60,6 +68,7 @@ class _Auditor(Visitor):
     command: CommandCompliance = field(default_factory=CommandCompliance)
     episodes: StaleEpisodes = field(default_factory=StaleEpisodes)
     series: Series = field(default_factory=Series)
+    refusals: Refusals = field(default_factory=Refusals)
     state: StateCompliance | None = None
     exposure: Exposure | None = None
     gaps: Gaps | None = None
@@ -111,7 +120,9 @@ class _Auditor(Visitor):
                 r_s = m.policy.response_latency_s + m.max_speed_mps[af] / m.max_decel_mps2[af]
             resp[d] = round(r_s * 1e9)
         self.state = StateCompliance(resp, self.options.state_tolerance_mps)
-        self.exposure = Exposure(m, af_of, latest_pose=self.series.latest_pose)
+        self.exposure = Exposure(
+            m, af_of, self.options.state_tolerance_mps, latest_pose=self.series.latest_pose
+        )
         self.gaps = Gaps(
             {
                 "pose": t.pose_ns,
@@ -141,6 +152,8 @@ class _Auditor(Visitor):
         elif type(value) is Detections:
             self.gaps.feed(value.source_id, "detections", recv_ns)
             self.series.on_persons(value.persons)
+        elif type(value) is Rejected:
+            self.refusals.feed(kind, recv_ns, value)
         elif kind == "cmd_vel":
             self._command_gaps(getattr(value, "drone_id", "?"), recv_ns)
 
@@ -274,17 +287,22 @@ def _split_at_bytes(paths: list[Path]) -> int:
 
 
 def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditResult:
+    """Audit the logs among `paths` (files, or directories of *.mcap); the others are refused
+    and listed with their reason in the report's `evidence`."""
     options = options or AuditOptions()
+    given = [str(p) for p in paths]
+    scr = screen(paths)
+    paths = scr.readable
     job = None
     if options.chain_process and paths:
-        job = TailJob(list(paths), options.key, _split_at_bytes(list(paths)))
+        job = TailJob(list(paths), options.keys, _split_at_bytes(list(paths)))
         if not job.runs:
             job = None
     if job is not None:
         a: _Auditor = _Auditor(options, None, tail=job)
         a.pairing = TailPairing(a.command)
     else:
-        a = _ChainedAuditor(options, ChainVerifier(options.key))
+        a = _ChainedAuditor(options, ChainVerifier(options.keys))
     a.total_bytes = sum(Path(p).stat().st_size for p in paths)
     split = Split(job.split_at_bytes, "head") if job else None
     try:
@@ -301,8 +319,15 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
     chain = a.chain
     assert chain is not None
     s = a.session
+    unread = refuse_unread(a.files)
+    read = [f for f in a.files if f["messages"]]
     rep: dict[str, Any] = {
-        "files": a.files,
+        "evidence": {
+            "given": given,
+            "read": [f["file"] for f in read],
+            "refused": scr.refused + unread,
+        },
+        "files": read,
         "session": None
         if s is None
         else {
@@ -317,6 +342,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         "state_compliance": a.state.result() if a.state else {},
         "gaps": a.gaps.result() if a.gaps else {},
         "stale_inputs": a.episodes.result(),
+        "refused_inputs": a.refusals.result(),
         "exposure": a.exposure.result() if a.exposure else {},
         "hash_chain": chain.verdict(),
         "undecodable_records": {"count": a.undecodable, "examples": a.undecodable_examples},

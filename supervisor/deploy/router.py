@@ -23,6 +23,7 @@ from typing import Any
 
 import zenoh
 
+from supervisor.arguments import endpoint, input_file, number_in, output_file
 from supervisor.deploy import zenoh_documents as docs
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
@@ -30,38 +31,61 @@ DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--listen", action="append", metavar="ENDPOINT", help=f"default {DEFAULT_LISTEN}"
+        "--listen",
+        action="append",
+        type=endpoint,
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on; repeatable (default: {DEFAULT_LISTEN})",
     )
     parser.add_argument(
         "--connect",
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="another router to mesh with",
+        type=endpoint,
+        help="another router to mesh with; repeatable",
     )
-    parser.add_argument("--config", type=Path, help="a zenoh JSON5 config to start from")
-    parser.add_argument("--acl", type=Path, help="access control written by `fleetsafe acl`")
-    parser.add_argument("--tls-ca", type=Path, help="CA certificate (PEM) verifying peers")
-    parser.add_argument("--tls-cert", type=Path, help="the router's certificate (PEM)")
-    parser.add_argument("--tls-key", type=Path, help="the router's private key (PEM)")
+    parser.add_argument("--config", type=input_file, help="a zenoh JSON5 config to start from")
+    parser.add_argument("--acl", type=input_file, help="access control written by `fleetsafe acl`")
+    parser.add_argument("--tls-ca", type=input_file, help="CA certificate (PEM) verifying peers")
+    parser.add_argument("--tls-cert", type=input_file, help="the router's certificate (PEM)")
+    parser.add_argument("--tls-key", type=input_file, help="the router's private key (PEM)")
     parser.add_argument("--mtls", action="store_true", help="require client certificates")
     parser.add_argument(
         "--usrpwd-dictionary",
-        type=Path,
+        type=input_file,
         metavar="FILE",
         help="accepted `user:password` lines: clients must authenticate",
     )
     parser.add_argument("--user", help="the router's own user (for router-to-router links)")
-    parser.add_argument("--password-file", type=Path, help="the router's own password")
-    parser.add_argument("--lease-ms", type=int, default=docs.DEFAULT_LEASE_MS)
-    parser.add_argument("--keep-alive", type=int, default=docs.DEFAULT_KEEP_ALIVE)
+    parser.add_argument(
+        "--password-file",
+        type=input_file,
+        help="the router's own password (trailing newline ignored)",
+    )
+    parser.add_argument(
+        "--lease-ms",
+        type=number_in(100, 600_000, integer=True),
+        default=docs.DEFAULT_LEASE_MS,
+        help="zenoh lease: a silent client is dropped after this long",
+    )
+    parser.add_argument(
+        "--keep-alive",
+        type=number_in(1, 100, integer=True),
+        default=docs.DEFAULT_KEEP_ALIVE,
+        help="keep-alive messages per lease",
+    )
     parser.add_argument(
         "--write-config",
-        type=Path,
+        type=output_file,
         metavar="FILE",
         help="write the JSON5 config (for zenohd -c) and exit",
     )
-    parser.add_argument("--duration-s", type=float, help="stop after this long (tests)")
+    parser.add_argument(
+        "--duration-s",
+        type=number_in(0.0, low_open=True),
+        help="stop after this long (tests; default: until SIGINT/SIGTERM)",
+    )
 
 
 def load_access_control(path: Path) -> dict[str, Any]:
@@ -106,10 +130,18 @@ def warnings(doc: dict[str, Any]) -> list[str]:
     tls = doc["transport"]["link"].get("tls") or {}
     usrpwd = doc["transport"].get("auth", {}).get("usrpwd", {})
     out = []
-    if any("usernames" in s for s in subjects) and not usrpwd.get("dictionary_file"):
-        out.append("the ACL names users but there is no --usrpwd-dictionary: all are denied")
-    if any("cert_common_names" in s for s in subjects) and not tls.get("enable_mtls"):
-        out.append("the ACL names certificates but --mtls is off: all are denied")
+    # zenoh's parser gives every subject every member, null when the file omits it: test the
+    # values, not the keys
+    if any(s.get("usernames") for s in subjects) and not usrpwd.get("dictionary_file"):
+        out.append(
+            "the ACL names users but there is no --usrpwd-dictionary: no client has a user "
+            "name, so every subject that names users is denied"
+        )
+    if any(s.get("cert_common_names") for s in subjects) and not tls.get("enable_mtls"):
+        out.append(
+            "the ACL names certificates but --mtls is off: no client presents one, so every "
+            "subject that names certificates is denied"
+        )
     return out
 
 

@@ -112,9 +112,10 @@ class Recorder:
         self._proc: Any = None
         self._files: list[str] = []
         self._pending_flush: dict[int, _Flush] = {}
-        # the last accepted input per key: a restarted writer logs them first, so that its
-        # file re-derives like the rest (the state the core had is in them)
-        self._last_inputs: dict[str, transfer.Packed] = {}
+        # per key, the last accepted input and the last refusal, with the order they came in: a
+        # restarted writer starts its file with the state snapshot they make (writer_loop)
+        self._state: dict[str, tuple[int, transfer.Packed]] = {}
+        self._observed = 0
         self._writer_closed = False
         self._thread = threading.Thread(target=self._run, name="fleetsafe-recorder", daemon=True)
         self._thread.start()
@@ -257,15 +258,18 @@ class Recorder:
     def _pack(self, items: list[Any]) -> list[transfer.Packed]:
         out = []
         index, pack_in, pack_dec = self._fleet_index, transfer.pack_input, transfer.pack_decisions
-        last, ids = self._last_inputs, self._session.drone_ids
+        state, ids = self._state, self._session.drone_ids
         for item in items:
             if isinstance(item[0], DecisionBatch):
                 out.append(pack_dec(item[0], item[1], item[2], index, ids))
-            else:
-                packed = pack_in(*item)
-                out.append(packed)
-                if packed[0] != "R":
-                    last[packed[1]] = packed
+                continue
+            packed = pack_in(*item)
+            out.append(packed)
+            self._observed += 1
+            if packed[0] != "R":
+                state["A" + packed[1]] = (self._observed, packed)
+            elif packed[4] in index or packed[5] is not None:  # it concerns a drone or source
+                state["R" + packed[1]] = (self._observed, packed)
         return out
 
     def _send(self, message: Any, n_items: int = 0) -> bool:
@@ -302,15 +306,14 @@ class Recorder:
             return
         self._restarts += 1
         prev_file = Path(self._files[-1]).name if self._files else ""
+        state = [packed for _, packed in sorted(self._state.values(), key=lambda e: e[0])]
         resume = writer_loop.Resume(
-            self._session_start_ns, int(p[4]), bytes(p[3]), prev_file, lost, self._flush_ns, why
-        )
+            self._session_start_ns, int(p[4]), bytes(p[3]), prev_file, lost, self._flush_ns, why,
+            state,
+        )  # fmt: skip
         error = self._start_writer(resume)
         if error is not None:
             self._progress = (*p[:5], f"writer could not restart: {error}")
-            return
-        snapshot = list(self._last_inputs.values())
-        self._send(("I", self._clock.now_ns(), self._dropped_total(), snapshot))
 
     def _run(self) -> None:
         try:

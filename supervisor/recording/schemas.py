@@ -126,6 +126,10 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("dropped_total", "uint64", False),  # records the queue refused since start
         ("file_seq", "uint32", False),
         ("stamp_ns", "int64", False),
+        # Ed25519 (supervisor/recording/signing.py): the signature, who signed, their key
+        ("ed25519_signature", "bytes", False),
+        ("signer_fingerprint", "string", False),
+        ("signer_public_key", "bytes", False),  # raw 32 bytes; trusted only if given --trust
     ],
     "DroneSlot": [("id", "string", False), ("airframe_id", "string", False)],
     "SourceSpec": [
@@ -159,11 +163,28 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("prev_chain_sha256", "bytes", False),  # the previous file's final running hash
         ("start_ns", "int64", False),
         ("recorder_config_json", "string", False),
+        ("signing_scheme", "string", False),  # "ed25519", "hmac-sha256" or "" (unsigned)
+        ("signing_key_fingerprint", "string", False),  # Ed25519: of the key at file start
+    ],
+    # the first record after the Session in a rotated file: the records of the files before it
+    # that still determine the core's input state (supervisor/recording/snapshot.py), as written
+    "SnapshotEntry": [
+        ("topic", "string", False),
+        ("schema", "string", False),  # message name in this package, e.g. Pose
+        ("log_time_ns", "int64", False),
+        ("data", "bytes", False),  # the record's bytes, exactly as chained in its own file
+        ("file_seq", "uint32", False),  # where it was written: file and chain sequence
+        ("sequence", "uint32", False),
+    ],
+    "Snapshot": [
+        ("file_seq", "uint32", False),
+        ("stamp_ns", "int64", False),
+        ("entries", "SnapshotEntry", True),  # per source, then per drone, each in write order
     ],
     # The first record after a Session, when the writer process died and was restarted: the
     # items (inputs and decision batches) its loss took, counted since its last checkpoint.
-    # The last accepted input of every key follows it again (with its own recv_ns), so the
-    # file re-derives on its own.
+    # The file's Snapshot record (before it) holds the state the recorder had seen, so the
+    # file audits on its own like any rotated one.
     "RecorderGap": [
         ("stamp_ns", "int64", False),
         ("lost_records", "uint64", False),  # items: an input, or one decision batch
@@ -221,6 +242,7 @@ DecisionMsg = CLASSES["Decision"]
 CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
 RecorderGapMsg = CLASSES["RecorderGap"]
+SnapshotMsg = CLASSES["Snapshot"]
 
 
 def full_name(message: str) -> str:

@@ -52,6 +52,9 @@ class Resume:
     lost_items: int
     lost_since_ns: int
     reason: str
+    # the last accepted input and refusal of every key, in arrival order: the new file's
+    # Snapshot record is made of them, so it audits alone like any rotated file
+    state: list[Any]
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -90,6 +93,11 @@ def serve(
         writer = LogWriter(config, session, session_id, first_ns, config.load_signing_key())
         if resume is not None:
             writer.resume_after(resume.file_seq, resume.prev_hash, resume.prev_file)
+            for rank, item in enumerate(resume.state):
+                for topic, log_time_ns, message, data in transfer.unpack(item):
+                    writer.snapshot.observe(
+                        (topic, log_time_ns, message, data, resume.file_seq, rank)
+                    )
         first = writer.open_next(start_ns)
         if resume is not None:
             writer.write(_gap_record(resume, start_ns))

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from supervisor.arguments import Flatten, comma_list, number_in
 from supervisor.service.config import FleetConfig, parse_config
 from supervisor.service.proc_cpu import ProcessCpu
 from supervisor.service.process import SupervisorProcess, free_port
@@ -41,16 +42,19 @@ TARGET_CPU_RATIO = 2.0  # CPU per served command (decision process + writer) / r
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--drones", default="10,100,1000", help="fleet sizes, comma-separated (default 10,100,1000)"
-    )
+        "--drones", type=comma_list(number_in(1, 100_000, integer=True)), nargs="+",
+        action=Flatten, help="fleet sizes, comma-separated (default 10,100,1000)",
+    )  # fmt: skip
     parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
     parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
     parser.add_argument(
-        "--duration", type=float, default=5.0, help="measured seconds per run (default 5)"
-    )
+        "--duration-s", "--duration", dest="duration", type=float, default=5.0,
+        help="measured seconds per run (--duration: the old spelling)",
+    )  # fmt: skip
     parser.add_argument(
-        "--repeat", type=int, default=1, help="interleaved relay/supervisor runs per size (median)"
-    )
+        "--repeat", type=number_in(1, 100, integer=True), default=1,
+        help="interleaved relay/supervisor runs per size (median)",
+    )  # fmt: skip
     parser.add_argument(
         "--no-record", action="store_true", help="run the supervisor without its recorder"
     )
@@ -216,7 +220,7 @@ def _who_hovers(s: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    sizes = [int(x) for x in str(args.drones).split(",") if x.strip()]
+    sizes = [int(x) for x in args.drones or (10, 100, 1000)]
     print(
         f"fleetsafe bench e2e: {args.rate:g} Hz commands, {args.pose_rate:g} Hz poses, "
         f"{args.duration:g} s measured per run, recording {'off' if args.no_record else 'on'}, "

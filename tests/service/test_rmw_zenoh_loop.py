@@ -185,7 +185,7 @@ def test_one_namespace_in_two_domains_is_two_drones() -> None:
         {"drones": [{"id": "a", **rmw, "ros_domain_id": 1}, {"id": "b", **rmw, "ros_domain_id": 2}]}
     )
     assert [d.domain_id for d in cfg.drones] == [1, 2]
-    with pytest.raises(ConfigError, match="ros_namespace: duplicate"):
+    with pytest.raises(ConfigError, match=r"drones\[1\].ros_namespace: .* is also drones\[0\]"):
         parse_config({"drones": [{"id": "a", **rmw}, {"id": "b", **rmw}]})
 
 
