@@ -27,6 +27,7 @@ from pydantic import (
 
 from supervisor.arguments import endpoint_problem
 from supervisor.wire.keys import ID_PATTERN, NAMESPACE_PATTERN
+from supervisor.wire.rmw_zenoh import MAX_DOMAIN_ID, Distro
 
 EMBEDDED = "fleet.toml"
 
@@ -52,15 +53,31 @@ class Frozen(BaseModel):
 class DroneConfig(Frozen):
     id: str = Field(pattern=ID_PATTERN)
     airframe: str = Field(default="cognifly-carbon", min_length=1, description="id or TOML path")
-    codec: Literal["json", "ros2"] = "json"
+    codec: Literal["json", "ros2", "rmw_zenoh"] = "json"
     ros_namespace: str | None = Field(default=None, pattern=NAMESPACE_PATTERN)
+    # rmw_zenoh only: ROS_DOMAIN_ID (default 0) and distribution (default jazzy; humble has no
+    # type hashes in its keys)
+    ros_domain_id: int | None = Field(default=None, ge=0, le=MAX_DOMAIN_ID)
+    ros_distro: Distro | None = None
     key_file: Path | None = Field(default=None, description="HMAC key: sign outputs when set")
 
     @model_validator(mode="after")
     def _namespace(self) -> DroneConfig:
-        if self.codec == "ros2" and self.ros_namespace is None:
-            raise ValueError("ros_namespace: required when codec = 'ros2'")
+        if self.codec in ("ros2", "rmw_zenoh") and self.ros_namespace is None:
+            raise ValueError(f"ros_namespace: required when codec = '{self.codec}'")
+        if self.codec != "rmw_zenoh":
+            for name in ("ros_domain_id", "ros_distro"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name}: only for codec = 'rmw_zenoh'")
         return self
+
+    @property
+    def domain_id(self) -> int:
+        return 0 if self.ros_domain_id is None else self.ros_domain_id
+
+    @property
+    def distro(self) -> Distro:
+        return self.ros_distro or "jazzy"
 
 
 class SourceConfig(Frozen):
@@ -98,6 +115,13 @@ class RecordingConfig(BaseModel):
     directory: Path | None = None
 
 
+def _namespace_use(d: DroneConfig) -> str | None:
+    """What must be unique about a drone's ROS namespace: its keys."""
+    if d.ros_namespace is None or d.codec != "rmw_zenoh":
+        return d.ros_namespace
+    return f"{d.ros_namespace} (rmw_zenoh, ROS domain {d.domain_id})"
+
+
 class FleetConfig(Frozen):
     supervisor_id: str = Field(default="sup-1", pattern=ID_PATTERN)
     policy: str = Field(default="default", min_length=1, description="policy id or TOML path")
@@ -124,7 +148,8 @@ class FleetConfig(Frozen):
         for section, member, values in (
             ("drones", "id", [d.id for d in self.drones]),
             ("sources", "id", [s.id for s in self.sources]),
-            ("drones", "ros_namespace", [d.ros_namespace for d in self.drones]),
+            # rmw_zenoh drones in different ROS domains may share a namespace
+            ("drones", "ros_namespace", [_namespace_use(d) for d in self.drones]),
         ):
             first: dict[str, int] = {}
             for k, value in enumerate(values):
