@@ -41,9 +41,13 @@ log = logging.getLogger("fleetsafe.service")
 # The direct lane's share of the receive thread: after a direct iteration of d ns, the next
 # command goes direct only (1 / DIRECT_DUTY - 1) * d ns later.
 DIRECT_DUTY = 0.25
-# Input rings hold two samples per drone (source) and this many more: the newest of every key
-# fits even when inputs arrive unevenly; beyond it, under overload, the oldest are dropped.
+# Input rings hold two samples per drone (source) and this many more, and at least RING_MIN:
+# the newest of every key fits even when inputs arrive unevenly, and only a pump held off for
+# a long stretch (RING_MIN samples of arrivals: ~80 ms at 1,000 drones' 50,000 commands/s,
+# seconds at a few drones) loses any. Beyond it, under overload, the oldest are dropped with
+# no Python work, uncounted (zenoh does not count them); the inbox counts what it supersedes.
 RING_SLACK = 256
+RING_MIN = 4096
 
 
 class Supervisor:
@@ -87,10 +91,10 @@ class Supervisor:
         t = self.transport
         t.expect(self._input_keys())  # cached routes for every input key (zenoh_transport)
         # high-rate streams: rings that keep the newest samples (poses first: see _Pump)
-        ring = 2 * len(self.config.drones) + RING_SLACK
+        ring = max(RING_MIN, 2 * len(self.config.drones) + RING_SLACK)
         t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p), ring)
         t.subscribe(keys.ALL_COMMANDS, self.on_command, ring)
-        sources_ring = 4 * len(self.config.sources) + RING_SLACK
+        sources_ring = max(RING_MIN, 4 * len(self.config.sources) + RING_SLACK)
         t.subscribe(keys.ALL_DETECTIONS, lambda k, p: push("detections", k, p), sources_ring)
         for d in self.config.drones:
             if d.codec == "ros2" and d.ros_namespace:
