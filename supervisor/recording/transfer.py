@@ -15,7 +15,6 @@ Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "B" a decision b
 from __future__ import annotations
 
 import marshal
-from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -140,8 +139,3 @@ def dumps(message: Any) -> bytes:
 
 def loads(blob: bytes) -> Any:
     return marshal.loads(blob)
-
-
-def records(items: Iterable[Packed]) -> Iterator[Record]:
-    for item in items:
-        yield from unpack(item)

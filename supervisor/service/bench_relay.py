@@ -17,7 +17,7 @@ from collections import deque
 
 from supervisor.service.config import ZenohConfig
 from supervisor.service.signals import stop_event_on_signals
-from supervisor.service.supervisor import RING_MIN, RING_SLACK
+from supervisor.service.supervisor import ring_size
 from supervisor.service.transport import Put
 from supervisor.service.zenoh_transport import ZenohTransport
 from supervisor.wire import keys
@@ -61,7 +61,7 @@ def main() -> int:
                     if put is not None:
                         put(payload)
 
-        ring = max(RING_MIN, 2 * args.drones + RING_SLACK) if args.ring < 0 else args.ring
+        ring = ring_size(args.drones) if args.ring < 0 else args.ring
         transport.subscribe(keys.ALL_COMMANDS, on_cmd, ring)
         worker = threading.Thread(target=loop, daemon=True)
         worker.start()

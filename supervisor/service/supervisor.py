@@ -50,6 +50,11 @@ RING_SLACK = 256
 RING_MIN = 4096
 
 
+def ring_size(keys: int) -> int:
+    """The input ring for a stream over `keys` keys (see above)."""
+    return max(RING_MIN, 2 * keys + RING_SLACK)
+
+
 class Supervisor:
     def __init__(
         self,
@@ -91,10 +96,10 @@ class Supervisor:
         t = self.transport
         t.expect(self._input_keys())  # cached routes for every input key (zenoh_transport)
         # high-rate streams: rings that keep the newest samples (poses first: see _Pump)
-        ring = max(RING_MIN, 2 * len(self.config.drones) + RING_SLACK)
+        ring = ring_size(len(self.config.drones))
         t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p), ring)
         t.subscribe(keys.ALL_COMMANDS, self.on_command, ring)
-        sources_ring = max(RING_MIN, 4 * len(self.config.sources) + RING_SLACK)
+        sources_ring = ring_size(2 * len(self.config.sources))
         t.subscribe(keys.ALL_DETECTIONS, lambda k, p: push("detections", k, p), sources_ring)
         for d in self.config.drones:
             if d.codec == "ros2" and d.ros_namespace:

@@ -23,6 +23,7 @@ Other subscriptions (control, per-drone keys) keep direct callbacks.
 from __future__ import annotations
 
 import json
+import logging
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -47,6 +48,8 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     return conf
 
 
+log = logging.getLogger("fleetsafe.transport")
+
 # The pump sleeps this long after a pass that found nothing: the added latency of an input
 # that arrives while it sleeps, at ~2,000 idle passes a second (each a few µs per ring).
 PUMP_IDLE_S = 0.0005
@@ -63,8 +66,6 @@ class _Pump:
         self.rings: list[tuple[Any, Callback]] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.delivered = 0
-        self.errors = 0
 
     def add(self, subscriber: Any, callback: Callback) -> None:
         self.rings.append((subscriber, callback))
@@ -92,8 +93,7 @@ class _Pump:
                     try:
                         callback(str(sample.key_expr), sample.payload.to_bytes())
                     except Exception:  # a callback must never stop the pump
-                        self.errors += 1
-                self.delivered += len(samples)
+                        log.exception("input callback failed on %s", sample.key_expr)
 
     def stop(self) -> None:
         self._stop.set()
