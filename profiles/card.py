@@ -4,25 +4,18 @@ For every impact model (orientation) and body region: the force limit F*, the fo
 speed under the bench model (the policy's metric, and the other metric for comparison), the
 ISO/TS 15066 transient model and their minimum, with the binding one marked. Then the
 separation-limited speed against distance and the fused cap min(v_max, max(force, separation)).
+The command itself (its arguments and the card cache) is `profiles.caps_command`.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from profiles.loading import (
-    Loaded,
-    ProfileError,
-    load_airframe_with_hash,
-    load_body_regions_with_hash,
-    load_policy_with_hash,
-)
+from profiles.loading import Loaded
 from profiles.models import (
     AirframeProfile,
     BodyRegionTable,
@@ -48,25 +41,6 @@ LEGEND = (
     "below v_max (cap = v_max);\n       | F(v) jumps past F* where the E_r fit ends (cap = "
     "that end);  > the policy's fixed region"
 )
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="cognifly-carbon", help="airframe id or TOML path")
-    parser.add_argument("--policy", default="default", help="policy id or TOML path")
-    parser.add_argument("--regions", default=None, help="body-region TOML (default: shipped)")
-    parser.add_argument(
-        "--speed-table", action="store_true", help="also print predicted force against speed"
-    )
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        help="print the card as JSON (schema fleetsafe-caps/1, docs/caps.schema.json): every "
-        "number at full precision, with flags, fit ranges and the files' sha256",
-    )
-    parser.add_argument(
-        "--distance", type=float, action="append", default=None, metavar="M",
-        help="distance(s) for the separation table (repeatable)",
-    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -309,21 +283,3 @@ def render_card(
     if speed_table:
         parts += [_speed_table(m, airframe, policy) for m in airframe.impact_models]
     return "\n\n".join(parts) + "\n"
-
-
-def run(args: argparse.Namespace) -> int:
-    try:
-        reg = load_body_regions_with_hash(args.regions)
-        af = load_airframe_with_hash(args.profile)
-        pol = load_policy_with_hash(args.policy, reg.model)
-    except ProfileError as exc:
-        print(f"fleetsafe caps: {exc}", file=sys.stderr)
-        return 2
-    distances = args.distance if args.distance else DISTANCES_M
-    if args.json:
-        from profiles.card_json import card_json
-
-        sys.stdout.write(card_json(af, pol, reg, distances))
-    else:
-        sys.stdout.write(render_card(af, pol, reg, args.speed_table, distances))
-    return 0

@@ -2,7 +2,9 @@
 
 Times, over `--rounds` rounds (best and median wall time, and the CPU time the process used,
 user + sys, which a loaded host inflates far less than wall time), in fresh subprocesses:
-- `fleetsafe caps` itself (`python -m supervisor.cli caps --profile P --policy Q`);
+- `fleetsafe caps` computing its card (`python -m supervisor.cli caps --no-cache --profile P
+  --policy Q`), as before the card cache, and as a user sees it again for the same files
+  (`profiles.card_cache` hit, in a cache directory of the benchmark's own);
 - the baseline measured in the same run: the same interpreter importing the same modules
   and exiting (`python -c "import supervisor.cli, profiles.card"`), and a bare `python -c pass`.
 The card's own work is the difference from the import baseline. In-process, it also times
@@ -13,10 +15,12 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from contextlib import redirect_stdout
 
@@ -46,13 +50,17 @@ def _timed(cmd: list[str], rounds: int) -> tuple[float, float, float]:
 def run(args: argparse.Namespace) -> int:
     py = sys.executable
     caps = [py, "-m", "supervisor.cli", "caps", "--profile", args.profile, "--policy", args.policy]
-    imports = [py, "-c", "import supervisor.cli, profiles.card"]
+    imports = [py, "-c", "import supervisor.cli, profiles.card, profiles.loading"]
     bare = [py, "-c", "pass"]
-    rows = [
-        ("python -c pass", _timed(bare, args.rounds)),
-        ("import only (baseline)", _timed(imports, args.rounds)),
-        ("fleetsafe caps", _timed(caps, args.rounds)),
-    ]
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["FLEETSAFE_CACHE_DIR"] = cache  # the subprocesses' cache, and only theirs
+        subprocess.run(caps, check=True, stdout=subprocess.DEVNULL)  # fill it
+        rows = [
+            ("python -c pass", _timed(bare, args.rounds)),
+            ("import only (baseline)", _timed(imports, args.rounds)),
+            ("caps, computed", _timed([*caps, "--no-cache"], args.rounds)),
+            ("caps, cached card", _timed(caps, args.rounds)),
+        ]
     from profiles.card import render_card
     from profiles.loading import (
         load_airframe_with_hash,
@@ -77,9 +85,11 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"  {name:<24} wall best {best:6.3f} s  median {med:6.3f} s   CPU median {cpu:6.3f} s"
         )
-    start, base, card = rows[0][1][2], rows[1][1][2], rows[2][1][2]
-    print(f"  card's own CPU (caps - import baseline)   {card - base:6.3f} s")
-    print(f"  caps CPU / bare interpreter CPU           {card / start:6.1f} x")
+    start, base, card, hit = (r[1][2] for r in rows)
+    print(f"  card's own CPU (computed - import baseline)   {card - base:6.3f} s")
+    print(f"  computed CPU / bare interpreter CPU           {card / start:6.1f} x")
+    print(f"  cached CPU / bare interpreter CPU             {hit / start:6.1f} x")
+    print(f"  cached wall median / computed wall median     {rows[3][1][1] / rows[2][1][1]:6.2f}")
     print(
         f"  render_card in-process: wall best {min(walls):.4f} s, "
         f"CPU best {min(cpus):.4f} s per card"

@@ -1,7 +1,8 @@
 """Load airframe profiles, the body-region table and facility policies from TOML.
 
 A reference is either the id of a file shipped in `profiles/data/` (`"cognifly-carbon"`,
-`"default"`) or a path to a TOML file (anything with a path separator or a `.toml` suffix).
+`"default"`) or a path to a TOML file (anything with a path separator or a `.toml` suffix):
+`profiles.locate`.
 Every failure is a `ProfileError` that names the file, the field as a dotted path
 (`impact_models[1].restitution.coeffs`) and the allowed range or the reason. Each loaded file
 also carries the sha256 of its bytes, which the compliance recorder logs.
@@ -13,13 +14,13 @@ import hashlib
 import re
 import tomllib
 from dataclasses import dataclass
-from importlib import resources
-from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
+from profiles import locate
+from profiles.locate import BODY_REGIONS_ID, KINDS
 from profiles.models import (
     AirframeProfile,
     BodyRegionTable,
@@ -29,9 +30,6 @@ from profiles.models import (
 )
 
 M = TypeVar("M", bound=BaseModel)
-
-BODY_REGIONS_ID = "body_regions"
-_KINDS = {"airframe": "airframes", "policy": "policies"}
 
 
 class ProfileError(ValueError):
@@ -58,46 +56,22 @@ class Loaded(Generic[M]):
 # --------------------------------------------------------------------------- locating files
 
 
-def _data_root() -> Traversable:
-    return resources.files("profiles").joinpath("data")
-
-
-def _is_path(ref: str | Path) -> bool:
-    return isinstance(ref, Path) or "/" in ref or "\\" in ref or ref.endswith(".toml")
-
-
-def _shipped_ids(folder: str) -> list[str]:
-    d = _data_root().joinpath(folder)
-    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
-
-
 def list_airframes() -> list[str]:
     """Ids of the shipped airframe profiles."""
-    return _shipped_ids(_KINDS["airframe"])
+    return locate.shipped_ids(KINDS["airframe"])
 
 
 def list_policies() -> list[str]:
     """Ids of the shipped policies."""
-    return _shipped_ids(_KINDS["policy"])
+    return locate.shipped_ids(KINDS["policy"])
 
 
 def _read(ref: str | Path, folder: str | None) -> tuple[bytes, str, str | None]:
     """(bytes, source label, shipped id or None)."""
-    if _is_path(ref):
-        path = Path(ref)
-        try:
-            return path.read_bytes(), str(path), None
-        except OSError as exc:
-            raise ProfileError(str(path), None, f"cannot read file: {exc.strerror}") from exc
-    ref = str(ref)
-    rel = f"{folder}/{ref}.toml" if folder else f"{ref}.toml"
-    item = _data_root().joinpath(rel)
-    if not item.is_file():
-        known = _shipped_ids(folder) if folder else [BODY_REGIONS_ID]
-        raise ProfileError(
-            f"package:profiles/data/{rel}", None, f"no shipped file {ref!r}; shipped: {known}"
-        )
-    return item.read_bytes(), f"package:profiles/data/{rel}", ref
+    try:
+        return locate.read_ref(ref, folder)
+    except locate.NotReadableError as exc:
+        raise ProfileError(exc.source, None, exc.reason) from exc
 
 
 # --------------------------------------------------------------------------- parsing
@@ -182,7 +156,7 @@ def _load(cls: type[M], ref: str | Path, folder: str | None) -> Loaded[M]:
 
 
 def load_airframe_with_hash(ref: str | Path) -> Loaded[AirframeProfile]:
-    return _load(AirframeProfile, ref, _KINDS["airframe"])
+    return _load(AirframeProfile, ref, KINDS["airframe"])
 
 
 def load_body_regions_with_hash(ref: str | Path | None = None) -> Loaded[BodyRegionTable]:
@@ -213,7 +187,7 @@ def load_policy_with_hash(
     ref: str | Path, regions: BodyRegionTable | None = None
 ) -> Loaded[Policy]:
     """Load a policy; its region names are checked against `regions` (default: shipped)."""
-    loaded = _load(Policy, ref, _KINDS["policy"])
+    loaded = _load(Policy, ref, KINDS["policy"])
     check_policy_regions(loaded, regions or load_body_regions())
     return loaded
 

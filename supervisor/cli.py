@@ -20,7 +20,6 @@ import re
 import sys
 import traceback
 from collections.abc import Sequence
-from importlib import metadata
 from typing import Any, NoReturn
 
 from supervisor.arguments import UsageError
@@ -32,7 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "init": ("supervisor.starter", "write a commented starter fleet.toml (and shim/ACL files)"),
     "run": ("supervisor.service.main", "run the supervisor on a fleet config (embedded defaults)"),
     "demo": ("supervisor.demo.main", "the paper's validation scenario, simulated over zenoh"),
-    "caps": ("profiles.card", "print a safety card: force- and separation-limited speeds"),
+    "caps": ("profiles.caps_command", "print a safety card: force- and separation-limited speeds"),
     "profiles": ("profiles.listing", "list the shipped airframe profiles and policies"),
     "profile": ("profiles.trials.cli", "build a profile from impact trials, or synthesize trials"),
     "audit": ("replay.audit.cli", "certification audit of MCAP compliance logs"),
@@ -100,16 +99,29 @@ class Parser(argparse.ArgumentParser):
 
 
 def _version() -> str:
+    from importlib import metadata  # ~30 ms to import: only for --version
+
     try:
         return metadata.version("fleetsafe")
     except metadata.PackageNotFoundError:
         return "unknown (not installed)"
 
 
+class _VersionAction(argparse.Action):
+    """`--version`, looked up only when asked for (importlib.metadata costs ~30 ms)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> NoReturn:
+        sys.stdout.write(f"fleetsafe {_version()}\n")
+        parser.exit(0)
+
+
 def build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object | None]:
     head, _, _ = (__doc__ or "").partition("\n\nEach subcommand")
     parser = Parser(prog="fleetsafe", description=head)
-    parser.add_argument("--version", action="version", version=f"fleetsafe {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error, not just its line"
     )

@@ -21,3 +21,10 @@ settings.register_profile(
 )
 settings.register_profile("dev", max_examples=1000, deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+# `fleetsafe caps` caches cards (profiles.card_cache): the suite's subprocesses write theirs to a
+# directory of their own, never to the user's ~/.cache.
+if "FLEETSAFE_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["FLEETSAFE_CACHE_DIR"] = tempfile.mkdtemp(prefix="fleetsafe-test-cache-")
