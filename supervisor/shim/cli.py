@@ -8,6 +8,7 @@ zenoh session.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import signal
@@ -33,7 +34,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _add_arguments(parser)
 
 
-def _autopilot(settings: ShimSettings, session: zenoh.Session) -> Autopilot:
+def _autopilot(
+    settings: ShimSettings, session: zenoh.Session, vehicle: zenoh.Session | None
+) -> Autopilot:
+    if settings.autopilot == "px4-zenoh":
+        from supervisor.shim.px4_zenoh import Px4ZenohAdapter
+
+        assert vehicle is not None
+        return Px4ZenohAdapter(
+            settings.drone_id,
+            session,
+            vehicle,
+            domain_id=settings.px4_domain_id,
+            namespace=settings.px4_namespace,
+            world_yaw_rad=settings.world_yaw_rad,
+            fleet_loss_ms=settings.fleet_loss_ms,
+            discovery_s=settings.px4_discovery_s,
+            trust_type_hashes=settings.px4_trust_type_hashes,
+        )
     if settings.autopilot == "px4":
         from supervisor.shim.px4 import Px4Adapter
 
@@ -74,8 +92,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if keys is None:
         log.warning("authentication is OFF (--insecure-no-auth): unsealed commands are obeyed")
-    with open_session(settings.zenoh.config()) as session:
-        autopilot = _autopilot(settings, session)
+    # px4-zenoh: a second session, to the vehicle's own router (PX4's keys name no vehicle)
+    vehicle_session = (
+        open_session(settings.vehicle_zenoh.config())
+        if settings.autopilot == "px4-zenoh"
+        else contextlib.nullcontext(None)
+    )
+    with open_session(settings.zenoh.config()) as session, vehicle_session as vehicle:
+        autopilot = _autopilot(settings, session, vehicle)
         node = ShimNode(
             session,
             watchdog,

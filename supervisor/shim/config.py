@@ -11,17 +11,22 @@ the drone, never in the repository or in the config itself. Example shim file:
     tick_hz = 20
     max_age_ms = 500
     max_future_ms = 100
-    autopilot = "px4"                            # or "sim"
+    autopilot = "px4"                            # or "sim", or "px4-zenoh"
     mavlink = "udpin:0.0.0.0:14540"
     [shim.zenoh]
     mode = "client"
     connect = ["tcp/10.0.0.2:7447"]
+
+With `autopilot = "px4-zenoh"` the shim opens a second session, `[shim.vehicle_zenoh]` (default:
+client of the companion's own router on tcp/127.0.0.1:7447), and reads `px4_domain_id`,
+`px4_namespace`, `fleet_loss_ms`, `px4_discovery_s` and `px4_trust_type_hashes` (docs/shim.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -30,6 +35,15 @@ from typing import Any
 from supervisor.arguments import endpoint, input_file, number_in
 from supervisor.shim.node import ZenohSettings
 from supervisor.shim.watchdog import WatchdogConfig
+
+AUTOPILOTS = ("sim", "px4", "px4-zenoh")
+MAX_DOMAIN_ID = 232  # PX4's ZENOH_DOMAIN_ID and ROS_DOMAIN_ID range
+_NAMESPACE = re.compile(r"^([A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*)?$")
+
+
+def _vehicle_zenoh() -> ZenohSettings:
+    """The vehicle's own router on the companion computer, as PX4's client reaches it."""
+    return ZenohSettings(mode="client", connect=["tcp/127.0.0.1:7447"], multicast_scouting=False)
 
 
 @dataclass
@@ -53,6 +67,13 @@ class ShimSettings:
     status_period_s: float = 0.5
     duration_s: float | None = None
     zenoh: ZenohSettings = field(default_factory=ZenohSettings)
+    # px4-zenoh: PX4's own zenoh client, reached through the vehicle session
+    px4_domain_id: int = 0
+    px4_namespace: str = ""
+    fleet_loss_ms: float = 500.0
+    px4_discovery_s: float = 1.0
+    px4_trust_type_hashes: bool = False
+    vehicle_zenoh: ZenohSettings = field(default_factory=_vehicle_zenoh)
 
     def watchdog_config(self) -> WatchdogConfig:
         return WatchdogConfig(
@@ -73,25 +94,53 @@ class ShimSettings:
             raise ValueError("no drone id (--drone-id or drone_id in the config)")
         if not self.key_files and not self.insecure_no_auth:
             raise ValueError("no key file: give --key-file, or --insecure-no-auth for a bench")
-        if self.autopilot not in ("sim", "px4"):
-            raise ValueError(f"unknown autopilot {self.autopilot!r} (sim or px4)")
-        if self.zenoh.mode not in ("peer", "client"):
-            raise ValueError(f"zenoh mode {self.zenoh.mode!r}: peer or client")
+        if self.autopilot not in AUTOPILOTS:
+            raise ValueError(f"unknown autopilot {self.autopilot!r} (sim, px4 or px4-zenoh)")
+        for name, z in (("zenoh", self.zenoh), ("vehicle_zenoh", self.vehicle_zenoh)):
+            if z.mode not in ("peer", "client"):
+                raise ValueError(f"{name} mode {z.mode!r}: peer or client")
+        if self.autopilot == "px4-zenoh":
+            self._validate_px4_zenoh()
+
+    def _validate_px4_zenoh(self) -> None:
+        d = self.px4_domain_id
+        if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= MAX_DOMAIN_ID:
+            raise ValueError(f"px4_domain_id {d!r}: an integer in 0..{MAX_DOMAIN_ID}")
+        if not isinstance(self.px4_namespace, str) or not _NAMESPACE.match(
+            self.px4_namespace.strip("/")
+        ):
+            raise ValueError(f"px4_namespace {self.px4_namespace!r}: ROS name chunks a/b")
+        for name in ("fleet_loss_ms", "px4_discovery_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < 1e6:
+                raise ValueError(f"{name} {v!r}: a positive number")
+        if not self.vehicle_zenoh.connect and not self.vehicle_zenoh.config_file:
+            raise ValueError("vehicle_zenoh: no connect endpoint for the vehicle's router")
+        shared = set(self.vehicle_zenoh.connect) & set(self.zenoh.connect)
+        if shared:
+            raise ValueError(
+                f"vehicle_zenoh connects to the fleet's endpoint {sorted(shared)}: PX4's keys "
+                "carry no vehicle identity, so the vehicle session must reach the vehicle's "
+                "own router (or its own domain on an isolated one), not the fleet's"
+            )
 
 
-_SCALARS = {f.name for f in fields(ShimSettings)} - {"zenoh", "key_files"}
+_SCALARS = {f.name for f in fields(ShimSettings)} - {"zenoh", "vehicle_zenoh", "key_files"}
+
+
+def _apply_zenoh(z: ZenohSettings, value: dict[str, Any], base: Path) -> None:
+    z.mode = str(value.get("mode", z.mode))
+    z.connect = list(value.get("connect", z.connect))
+    z.listen = list(value.get("listen", z.listen))
+    z.multicast_scouting = bool(value.get("multicast_scouting", z.multicast_scouting))
+    if "config_file" in value:
+        z.config_file = str((base / str(value["config_file"])).expanduser())
 
 
 def _apply_table(settings: ShimSettings, table: dict[str, Any], base: Path) -> None:
     for name, value in table.items():
-        if name == "zenoh" and isinstance(value, dict):
-            z = settings.zenoh
-            z.mode = str(value.get("mode", z.mode))
-            z.connect = list(value.get("connect", z.connect))
-            z.listen = list(value.get("listen", z.listen))
-            z.multicast_scouting = bool(value.get("multicast_scouting", z.multicast_scouting))
-            if "config_file" in value:
-                z.config_file = str((base / str(value["config_file"])).expanduser())
+        if name in ("zenoh", "vehicle_zenoh") and isinstance(value, dict):
+            _apply_zenoh(getattr(settings, name), value, base)
         elif name in ("key_files", "key_file"):
             paths = [value] if isinstance(value, str) else list(value)
             settings.key_files = [str((base / p).expanduser()) for p in paths]
@@ -158,8 +207,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     a(
         "--autopilot",
-        choices=["sim", "px4"],
-        help="sim: publish fleetsafe/sim/<id>/setpoint; px4: MAVLink (default sim)",
+        choices=list(AUTOPILOTS),
+        help="sim: publish fleetsafe/sim/<id>/setpoint; px4: MAVLink; px4-zenoh: PX4's own "
+        "zenoh client through a second (vehicle) session (default sim)",
     )
     a("--mavlink", help="pymavlink connection (default udpin:0.0.0.0:14540)")
     a(
@@ -193,6 +243,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=lambda t: str(input_file(t)),
         help="zenoh JSON5 file to start from: TLS, user/password, lease (docs/shim.md)",
     )
+    a(
+        "--vehicle-connect",
+        action="append",
+        type=endpoint,
+        help="px4-zenoh: the vehicle's own router; repeatable (default tcp/127.0.0.1:7447)",
+    )
+    a("--vehicle-zenoh-mode", choices=["peer", "client"], help="px4-zenoh (default client)")
+    a(
+        "--vehicle-zenoh-config",
+        type=lambda t: str(input_file(t)),
+        help="px4-zenoh: zenoh JSON5 file the vehicle session starts from",
+    )
+    a(
+        "--px4-domain-id",
+        type=number_in(0, MAX_DOMAIN_ID, integer=True),
+        help="px4-zenoh: the vehicle's ZENOH_DOMAIN_ID (default 0)",
+    )
+    a("--px4-namespace", help="px4-zenoh: the vehicle's topic prefix, if any (default none)")
+    a(
+        "--fleet-loss-ms",
+        type=positive,
+        help="px4-zenoh: stop the offboard heartbeat after the fleet session has had no "
+        "router or peer this long (default 500)",
+    )
+    a(
+        "--px4-discovery-s",
+        type=positive,
+        help="px4-zenoh: wait this long for the vehicle's liveliness tokens (default 1)",
+    )
+    a(
+        "--px4-trust-type-hashes",
+        action="store_true",
+        default=None,
+        help="px4-zenoh: use a type hash from the vehicle's tokens even when it is not the "
+        "layout this shim encodes (default: refuse to stream)",
+    )
     a("-v", "--verbose", action="count", default=0, help="-v: info, -vv: debug (default: warnings)")
 
 
@@ -219,5 +305,12 @@ def from_args(args: argparse.Namespace) -> ShimSettings:
         z.multicast_scouting = False
     if getattr(args, "zenoh_config", None):
         z.config_file = args.zenoh_config
+    v = settings.vehicle_zenoh
+    if getattr(args, "vehicle_connect", None):
+        v.connect = list(args.vehicle_connect)
+    if getattr(args, "vehicle_zenoh_mode", None):
+        v.mode = args.vehicle_zenoh_mode
+    if getattr(args, "vehicle_zenoh_config", None):
+        v.config_file = args.vehicle_zenoh_config
     settings.validate()
     return settings

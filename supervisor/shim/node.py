@@ -140,6 +140,9 @@ class ShimNode:
                 None if self.ttl_hover_after_ns is None else self.ttl_hover_after_ns / 1e6
             ),
         )
+        autopilot_status = getattr(self.autopilot, "status", None)  # px4-zenoh's stream state
+        if autopilot_status is not None:
+            status["autopilot"] = autopilot_status()
         return status
 
     def publish_status(self) -> dict[str, object]:

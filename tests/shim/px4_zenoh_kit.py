@@ -1,0 +1,124 @@
+"""Helpers for the px4-zenoh tests: routers, the PX4 stand-in's events, raw-sample recorders."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from tests.shim.shim_testkit import spawn, wait_for
+
+HERE = Path(__file__).parent
+STANDIN = HERE / "px4_standin.py"
+ROUTER = HERE / "zenoh_router.py"
+SETPOINT = struct.Struct("<Q3f3f3f3fff")  # the note's TrajectorySetpoint, decoded here by hand
+MODE = struct.Struct("<Q7?")
+
+
+def router_config(port: int) -> zenoh.Config:
+    """A zenoh router on loopback (the vehicle's own router on the companion)."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    return conf
+
+
+def client_config(port: int) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    return conf
+
+
+class Proc:
+    """A child process whose stdout is JSON lines (or `ready`), read by a thread."""
+
+    def __init__(self, args: list[str], log_path: Path) -> None:
+        self.proc = spawn(args, log_path)
+        self.lock = threading.Lock()
+        self.lines: list[dict[str, Any]] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            text = line.strip()
+            item = {"event": "ready"} if text == "ready" else None
+            if item is None:
+                try:
+                    item = json.loads(text)
+                except ValueError:
+                    item = {"event": "text", "text": text}
+            with self.lock:
+                self.lines.append(item)
+
+    def events(self, name: str | None = None) -> list[dict[str, Any]]:
+        with self.lock:
+            return [e for e in self.lines if name is None or e.get("event") == name]
+
+    def wait(self, name: str, timeout_s: float, n: int = 1) -> dict[str, Any]:
+        if not wait_for(lambda: len(self.events(name)) >= n, timeout_s):
+            raise AssertionError(f"no {name!r} event within {timeout_s} s: {self.events()[-5:]}")
+        return self.events(name)[n - 1]
+
+    def terminate(self, timeout_s: float = 10.0) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._reader.join(timeout=5.0)
+
+    def status(self) -> dict[str, Any]:
+        """The shim's final status (the last JSON object it printed)."""
+        objects = [e for e in self.events() if "autopilot" in e]
+        return objects[-1] if objects else {}
+
+
+def standin_args(vehicle_port: int, *extra: str) -> list[str]:
+    return [str(STANDIN), "--connect", f"tcp/127.0.0.1:{vehicle_port}", *extra]
+
+
+def px4_zenoh_args(vehicle_port: int, *extra: str) -> list[str]:
+    return ["--autopilot", "px4-zenoh", "--vehicle-connect", f"tcp/127.0.0.1:{vehicle_port}",
+            *extra]  # fmt: skip
+
+
+class RawRecorder:
+    """(monotonic receive ns, key, payload bytes) for every sample, thread-safe."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.samples: list[tuple[int, str, bytes]] = []
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        item = (time.monotonic_ns(), str(sample.key_expr), sample.payload.to_bytes())
+        with self.lock:
+            self.samples.append(item)
+
+    def get(self, contains: str = "") -> list[tuple[int, str, bytes]]:
+        with self.lock:
+            return [s for s in self.samples if contains in s[1]]
+
+
+def setpoint_velocity(payload: bytes) -> tuple[tuple[float, float, float], float, bool]:
+    """(NED velocity, yawspeed, position all NaN) of a TrajectorySetpoint sample."""
+    v = SETPOINT.unpack_from(payload, 4)
+    return (v[4], v[5], v[6]), v[14], all(math.isnan(x) for x in v[1:4])
+
+
+def max_gap_s(times_ns: list[int]) -> float:
+    return max((b - a for a, b in itertools.pairwise(times_ns)), default=0) / 1e9
