@@ -57,6 +57,7 @@ NOT_STARTED = "not_started"
 FLEET_LINK_LOST = "fleet_link_lost"
 SHARED_VEHICLE_KEYS = "shared_vehicle_keys"
 SETPOINT_FAILED = "setpoint_failed"
+VEHICLE_SESSION_FAILED = "vehicle_session_failed"
 TYPE_HASH = "type_hash"
 # PX4 reads with RELIABLE, KEEP_LAST 7 (its tokens' QoS); the newest setpoint is all that matters
 _QOS = rmw.Qos(depth=1)
@@ -200,7 +201,10 @@ class Px4ZenohAdapter:
     def _hold_reason(self, now_ns: int) -> str | None:
         if not self._fleet_link_up(now_ns):
             return FLEET_LINK_LOST
-        reason = self._rekey()
+        try:
+            reason = self._rekey()
+        except zenoh.ZError as exc:
+            return f"{VEHICLE_SESSION_FAILED}: {exc}"
         if reason is not None:
             return reason
         readers = self.graph.vehicles("MS", self.topic(px4.TRAJECTORY_SETPOINT),
@@ -233,6 +237,10 @@ class Px4ZenohAdapter:
             )
         except (zenoh.ZError, KeyError) as exc:
             self._release(f"{SETPOINT_FAILED}: {exc}")
+            # declared afresh on the next tick; until a setpoint goes out, no heartbeat does
+            failed = self._publishers.pop(px4.TRAJECTORY_SETPOINT, None)
+            if failed is not None:
+                failed.undeclare()
             return
         self.setpoints_sent += 1
         # the heartbeat only ever follows a setpoint that went out in this same tick

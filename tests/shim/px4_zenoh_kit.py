@@ -81,6 +81,8 @@ class Proc:
             self.proc.kill()
             self.proc.wait()
         self._reader.join(timeout=5.0)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
 
     def status(self) -> dict[str, Any]:
         """The shim's final status (the last JSON object it printed)."""
@@ -98,20 +100,24 @@ def px4_zenoh_args(vehicle_port: int, *extra: str) -> list[str]:
 
 
 class RawRecorder:
-    """(monotonic receive ns, key, payload bytes) for every sample, thread-safe."""
+    """(monotonic receive ns, wall receive ns, key, payload bytes) per sample, thread-safe."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
-        self.samples: list[tuple[int, str, bytes]] = []
+        self.samples: list[tuple[int, int, str, bytes]] = []
 
     def __call__(self, sample: zenoh.Sample) -> None:
-        item = (time.monotonic_ns(), str(sample.key_expr), sample.payload.to_bytes())
+        item = (time.monotonic_ns(), time.time_ns(), str(sample.key_expr),
+                sample.payload.to_bytes())  # fmt: skip
         with self.lock:
             self.samples.append(item)
 
-    def get(self, contains: str = "") -> list[tuple[int, str, bytes]]:
+    def get(self, contains: str = "", after_ns: int = 0) -> list[tuple[int, int, str, bytes]]:
         with self.lock:
-            return [s for s in self.samples if contains in s[1]]
+            return [s for s in self.samples if contains in s[2] and s[0] >= after_ns]
+
+    def times(self, contains: str, after_ns: int = 0) -> list[int]:
+        return [s[0] for s in self.get(contains, after_ns)]
 
 
 def setpoint_velocity(payload: bytes) -> tuple[tuple[float, float, float], float, bool]:
