@@ -116,6 +116,13 @@ class ShimSettings:
                 raise ValueError(f"{name} {v!r}: a positive number")
         if not self.vehicle_zenoh.connect and not self.vehicle_zenoh.config_file:
             raise ValueError("vehicle_zenoh: no connect endpoint for the vehicle's router")
+        for name, z in (("zenoh", self.zenoh), ("vehicle_zenoh", self.vehicle_zenoh)):
+            if z.multicast_scouting:
+                raise ValueError(
+                    f"px4-zenoh: turn {name}'s multicast scouting off (--no-multicast-scouting "
+                    "or multicast_scouting = false): a scouting session can join another "
+                    "vehicle's router, and PX4's keys carry no vehicle identity"
+                )
         shared = set(self.vehicle_zenoh.connect) & set(self.zenoh.connect)
         if shared:
             raise ValueError(

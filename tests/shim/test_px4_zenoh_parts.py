@@ -132,6 +132,7 @@ def test_px4_zenoh_settings_from_file_and_flags(tmp_path) -> None:  # type: igno
     shim_toml.write_text(
         '[shim]\ndrone_id = "d7"\nkey_files = ["d7.key"]\nautopilot = "px4-zenoh"\n'
         'px4_domain_id = 7\nfleet_loss_ms = 300\n[shim.zenoh]\nmode = "client"\n'
+        "multicast_scouting = false\n"
         'connect = ["tcp/10.0.0.2:7447"]\n[shim.vehicle_zenoh]\nconnect = ["tcp/127.0.0.1:7448"]\n'
     )
     s = config.from_args(parse("--config", str(shim_toml), "--px4-namespace", "drone7"))
@@ -139,17 +140,44 @@ def test_px4_zenoh_settings_from_file_and_flags(tmp_path) -> None:  # type: igno
     assert s.px4_namespace == "drone7" and s.px4_trust_type_hashes is False
     assert s.vehicle_zenoh.mode == "client" and s.vehicle_zenoh.connect == ["tcp/127.0.0.1:7448"]
     assert not s.vehicle_zenoh.multicast_scouting
-    defaults = config.from_args(parse("--drone-id", "d1", "--insecure-no-auth",
-                                      "--autopilot", "px4-zenoh"))  # fmt: skip
+    plain = ("--drone-id", "d1", "--insecure-no-auth", "--autopilot", "px4-zenoh")
+    with pytest.raises(ValueError, match="turn zenoh's multicast scouting off"):
+        config.from_args(parse(*plain))
+    defaults = config.from_args(parse(*plain, "--no-multicast-scouting"))
     assert defaults.vehicle_zenoh.connect == ["tcp/127.0.0.1:7447"]
     with pytest.raises(ValueError, match="vehicle's own router"):
         config.from_args(
             parse("--config", str(shim_toml), "--vehicle-connect", "tcp/10.0.0.2:7447")
         )
     bad = tmp_path / "bad.toml"
+    bad.write_text('[shim]\ndrone_id = "x"\nautopilot = "px4-zenoh"\n[shim.zenoh]\n'
+                   "multicast_scouting = false\n")  # fmt: skip
+    config.from_args(parse("--config", str(bad), "--insecure-no-auth"))
     bad.write_text('[shim]\ndrone_id = "x"\nautopilot = "px4-zenoh"\npx4_domain_id = 300\n')
     with pytest.raises(ValueError, match=r"px4_domain_id 300: an integer in 0\.\.232"):
         config.from_args(parse("--config", str(bad), "--insecure-no-auth"))
     bad.write_text('[shim]\ndrone_id = "x"\nautopilot = "px4-zenoh"\npx4_namespace = "a b"\n')
     with pytest.raises(ValueError, match="px4_namespace"):
         config.from_args(parse("--config", str(bad), "--insecure-no-auth"))
+
+
+def test_the_adapter_loads_nothing_heavy() -> None:
+    """On the drone, px4-zenoh needs zenoh, xxhash (rmw_zenoh's GIDs) and fleetsafe's wire
+    codecs, nothing else (no numpy, pydantic, mcap ...)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from tests.shim.shim_testkit import REPO
+    from tests.shim.test_shim_packaging import FORBIDDEN
+
+    code = (
+        "import json, sys\nimport supervisor.shim.px4_zenoh\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r})))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=30)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == []
