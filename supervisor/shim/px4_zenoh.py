@@ -24,32 +24,28 @@ Then PX4's own offboard-loss failsafe (`COM_OF_LOSS_T`, then `COM_OBL_RC_ACT`) t
 TTL expiry the shim's tick is a hover: zero velocity and yaw rate, still streamed with the
 heartbeat, so PX4 stays in offboard and holds still while the fleet link is up.
 
-Time: PX4 stamps are µs since its boot (boot_clock.py maps them to epoch ns); the attachments
-sent here carry epoch ns as rmw_zenoh's do (PX4 ignores them). Frames: frames.py and px4.py.
+The pose: px4_pose.py. The attachments sent here carry epoch ns as rmw_zenoh's do (PX4 ignores
+them). Frames: px4.py (world -> NED) and frames.py.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import math
 import re
 import time
-from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
-from supervisor.shim.boot_clock import BootClock
-from supervisor.shim.frames import attitude_to_world, ned_to_world, rotate
 from supervisor.shim.px4 import world_to_ned
 from supervisor.shim.px4_graph import VehicleGraph
+from supervisor.shim.px4_pose import OdometryToPose
 from supervisor.wire import keys as wire_keys
 from supervisor.wire import px4_msgs as px4
 from supervisor.wire import rmw_zenoh as rmw
-from supervisor.wire.errors import WireError
 
 log = logging.getLogger("fleetsafe.shim.px4_zenoh")
 
@@ -62,7 +58,6 @@ TYPE_HASH = "type_hash"
 # PX4 reads with RELIABLE, KEEP_LAST 7 (its tokens' QoS); the newest setpoint is all that matters
 _QOS = rmw.Qos(depth=1)
 _ENTITY_IDS = {px4.TRAJECTORY_SETPOINT: 1, px4.OFFBOARD_CONTROL_MODE: 2, px4.VEHICLE_ODOMETRY: 3}
-VELOCITY_FRAME_BODY_FRD = 3
 
 
 def node_name(drone_id: str) -> str:
@@ -132,16 +127,14 @@ class Px4ZenohAdapter:
         self._publishers: dict[str, _Publisher] = {}
         self._odometry_sub: Any = None
         self._odometry_key: str | None = None
-        self._clock = BootClock()
+        self.pose = OdometryToPose(self._pose_pub.put, world_yaw_rad,
+                                   monotonic_ns=monotonic_ns, wall_ns=wall_ns)  # fmt: skip
         self._last_fleet_link_ns: int | None = None
         self.release_reason: str | None = NOT_STARTED
         self.releases = 0
         self.setpoints_sent = 0
         self.heartbeats_sent = 0
         self.heartbeat_failures = 0
-        self.odometry_received = 0
-        self.poses_published = 0
-        self.odometry_refused: Counter[str] = Counter()
         self.type_hash_sources: dict[str, str] = {}
         self._closed = False
         self._rekey()
@@ -183,7 +176,7 @@ class Px4ZenohAdapter:
                 self._odometry_sub.undeclare()
                 self._odometry_sub = None
             if wanted is not None:
-                self._odometry_sub = self._vehicle.declare_subscriber(wanted, self._on_odometry)
+                self._odometry_sub = self._vehicle.declare_subscriber(wanted, self.pose.on_sample)
             self._odometry_key = wanted
         return reason
 
@@ -207,11 +200,15 @@ class Px4ZenohAdapter:
             return f"{VEHICLE_SESSION_FAILED}: {exc}"
         if reason is not None:
             return reason
-        readers = self.graph.vehicles("MS", self.topic(px4.TRAJECTORY_SETPOINT),
-                                      px4.TRAJECTORY_SETPOINT)  # fmt: skip
+        readers = self._setpoint_readers()
         if len(readers) > 1:
             return f"{SHARED_VEHICLE_KEYS}: {len(readers)} PX4 nodes read the setpoints"
         return None
+
+    def _setpoint_readers(self) -> set[str]:
+        """The PX4 nodes whose tokens say they read this shim's setpoint topic."""
+        ts = px4.TRAJECTORY_SETPOINT
+        return self.graph.vehicles("MS", self.topic(ts), ts)
 
     def _release(self, reason: str) -> None:
         if self.release_reason != reason:
@@ -267,39 +264,6 @@ class Px4ZenohAdapter:
     def hover(self, now_ns: int) -> None:
         self._stream((0.0, 0.0, 0.0), 0.0, now_ns)
 
-    # ------------------------------------------------------------ odometry -> fleet pose
-
-    def _on_odometry(self, sample: zenoh.Sample) -> None:
-        arrival_wall, arrival_mono = self._wall_ns(), self._monotonic_ns()
-        self.odometry_received += 1
-        try:
-            odo = px4.decode_vehicle_odometry(sample.payload.to_bytes())
-            if odo.velocity_frame == VELOCITY_FRAME_BODY_FRD:
-                velocity_ned = rotate(odo.q_wxyz, odo.velocity_mps)
-            elif odo.velocity_frame in (px4.FRAME_NED, px4.FRAME_FRD):
-                velocity_ned = odo.velocity_mps
-            else:
-                raise WireError("vehicle_odometry.velocity_frame", f"{odo.velocity_frame} unknown")
-        except WireError as exc:
-            self.odometry_refused[exc.field] += 1
-            log.debug("odometry refused: %s", exc)
-            return
-        px4_us = odo.timestamp_us
-        if sample.attachment is not None:
-            # PX4's attachment is informative only; without a good one the message's stamp does
-            with contextlib.suppress(WireError):
-                px4_us = rmw.decode_attachment(sample.attachment.to_bytes()).source_time
-        self._clock.observe(px4_us, arrival_wall, arrival_mono)
-        stamp_ns = self._clock.to_epoch_ns(odo.timestamp_us)
-        pose = {
-            "stamp_ns": min(stamp_ns or arrival_wall, arrival_wall),
-            "position_m": list(ned_to_world(odo.position_m, self.world_yaw_rad)),
-            "orientation_wxyz": list(attitude_to_world(odo.q_wxyz, self.world_yaw_rad)),
-            "velocity_mps": list(ned_to_world(velocity_ned, self.world_yaw_rad)),
-        }
-        self._pose_pub.put(json.dumps(pose, separators=(",", ":")))
-        self.poses_published += 1
-
     # ------------------------------------------------------------ status and close
 
     def status(self) -> dict[str, object]:
@@ -314,10 +278,8 @@ class Px4ZenohAdapter:
             "setpoint_key": getattr(self._publishers.get(px4.TRAJECTORY_SETPOINT), "key", None),
             "odometry_key": self._odometry_key,
             "type_hash_sources": dict(self.type_hash_sources),
-            "odometry_received": self.odometry_received,
-            "poses_published": self.poses_published,
-            "odometry_refused": dict(self.odometry_refused),
-            "px4_reboots": self._clock.reboots,
+            "px4_nodes_reading_setpoints": len(self._setpoint_readers()),
+            **self.pose.status(),
         }
 
     def close(self) -> None:

@@ -4,8 +4,11 @@ and its settings."""
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import random
+import struct
+from types import SimpleNamespace
 
 import pytest
 
@@ -14,7 +17,9 @@ from supervisor.shim.boot_clock import BootClock
 from supervisor.shim.frames import attitude_to_world, ned_to_world, rotate
 from supervisor.shim.px4 import world_to_ned
 from supervisor.shim.px4_graph import VehicleGraph, parse_token
+from supervisor.shim.px4_pose import OdometryToPose
 from supervisor.wire import px4_msgs
+from supervisor.wire import rmw_zenoh as rmw
 
 SETPOINT_TOPIC = "/fmu/in/trajectory_setpoint"
 TS = px4_msgs.TRAJECTORY_SETPOINT
@@ -164,7 +169,6 @@ def test_px4_zenoh_settings_from_file_and_flags(tmp_path) -> None:  # type: igno
 def test_the_adapter_loads_nothing_heavy() -> None:
     """On the drone, px4-zenoh needs zenoh, xxhash (rmw_zenoh's GIDs) and fleetsafe's wire
     codecs, nothing else (no numpy, pydantic, mcap ...)."""
-    import json
     import os
     import subprocess
     import sys
@@ -181,3 +185,49 @@ def test_the_adapter_loads_nothing_heavy() -> None:
                           text=True, timeout=30)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout) == []
+
+
+ODOMETRY = struct.Struct("<QQB3x3f4fB3x3f3f3f3f3fBb")  # the note's §2.7 layout, by hand
+
+
+def odometry(t_us: int, velocity_frame: int = 1, position=(1.0, 2.0, -3.0),  # type: ignore[no-untyped-def]
+             q=(1.0, 0.0, 0.0, 0.0), velocity=(0.5, -0.25, 0.125)) -> bytes:  # fmt: skip
+    body = ODOMETRY.pack(t_us, t_us, 1, *position, *q, velocity_frame, *velocity,
+                         *([0.0] * 12), 0, 0)  # fmt: skip
+    return b"\x00\x01\x00\x00" + body
+
+
+def test_odometry_to_pose_frames_time_and_refusals() -> None:
+    published: list[str] = []
+    conv = OdometryToPose(published.append)
+    epoch_at_boot = 1_800_000_000_000_000_000
+    t_us = 3_600_000_000
+    arrival = epoch_at_boot + t_us * 1000 + 2_000_000  # 2 ms in transit
+    attachment = rmw.encode_attachment(1, t_us, bytes(16))  # PX4's: µs since boot
+    pose = conv.pose(odometry(t_us), attachment, arrival, 0)
+    assert pose["stamp_ns"] == arrival - 2_000_000 + 2_000_000  # the one sample's offset
+    assert pose["position_m"] == pytest.approx([2.0, 1.0, 3.0])  # NED (n, e, d) -> (e, n, -d)
+    assert pose["velocity_mps"] == pytest.approx([-0.25, 0.5, -0.125])
+    h = math.sqrt(0.5)
+    assert pose["orientation_wxyz"] == pytest.approx([h, 0.0, 0.0, h])
+    # a later sample arriving faster sets the offset; stamps never pass their arrival
+    later = conv.pose(odometry(t_us + 20_000), None, arrival + 20_000_000 - 1_500_000, 10)
+    assert later["stamp_ns"] == arrival + 20_000_000 - 1_500_000
+    # body FRD velocity of a vehicle yawed 90° (nose east): forward is east, world x
+    q_east = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))
+    body = conv.pose(odometry(t_us + 40_000, 3, q=q_east, velocity=(1.0, 0.0, 0.0)), None,
+                     arrival + 40_000_000, 20)  # fmt: skip
+    assert body["velocity_mps"] == pytest.approx([1.0, 0.0, 0.0], abs=1e-6)  # float32 q
+    # refused, by field: an unknown velocity frame, an invalid (NaN) estimate, a short payload
+
+    class Sample:
+        def __init__(self, payload: bytes) -> None:
+            self.payload = SimpleNamespace(to_bytes=lambda: payload)
+            self.attachment = None
+
+    for payload in (odometry(t_us, 0), odometry(t_us, position=(math.nan, 0.0, 0.0)),
+                    odometry(t_us)[:60], odometry(t_us + 60_000)):  # fmt: skip
+        conv.on_sample(Sample(payload))
+    assert conv.refused == {"vehicle_odometry.velocity_frame": 1,
+                            "vehicle_odometry.position": 1, "vehicle_odometry": 1}  # fmt: skip
+    assert conv.status()["poses_published"] == 1 and json.loads(published[0])["stamp_ns"] > 0

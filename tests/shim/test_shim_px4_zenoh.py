@@ -12,6 +12,7 @@ same run, never a wall-clock constant.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -98,6 +99,8 @@ def test_streams_ned_with_the_heartbeat_publishes_pose_and_hovers_on_supervisor_
         try:
             standin.wait("offboard", 30.0)
             assert wait_for(lambda: moving(rec, NED), 10.0)
+            assert wait_for(lambda: NED in [tuple(e["velocity_ned"])
+                                            for e in standin.events("setpoint")], 10.0)  # fmt: skip
             t0 = time.monotonic_ns()
             time.sleep(1.5)
             t1 = time.monotonic_ns()
@@ -134,10 +137,14 @@ def test_streams_ned_with_the_heartbeat_publishes_pose_and_hovers_on_supervisor_
     assert not [e for e in events if e["event"] == "stale_setpoint_held"]
     assert {tuple(e["velocity_ned"]) for e in standin.events("setpoint")} <= {NED, HOVER}
     # the fleet pose from the stand-in's odometry: world frame, epoch ns
-    poses = [(t, w, json.loads(p)) for t, w, _, p in fleet.get("pose") if t0 <= t < t1]
-    assert poses
-    lags_ms = [(w - pose["stamp_ns"]) / 1e6 for _, w, pose in poses]
+    window_poses = [(t, w, json.loads(p)) for t, w, _, p in fleet.get("pose") if t0 <= t < t1]
+    lags_ms = [(w - pose["stamp_ns"]) / 1e6 for _, w, pose in window_poses]
     assert all(0.0 <= lag < 1000.0 for lag in lags_ms)  # stamped in epoch ns, never ahead
+    # from the first odometry flown at the commanded velocity on (the stand-in may receive the
+    # setpoint a little after this process's subscriber did), every pose shows it
+    first = next(k for k, (*_, pose) in enumerate(window_poses) if any(pose["velocity_mps"]))
+    poses = window_poses[first:]
+    assert len(poses) >= len(window_poses) // 2
     for _, _, pose in poses:
         assert pose["velocity_mps"] == pytest.approx(WORLD, abs=1e-6)
         assert pose["orientation_wxyz"] == pytest.approx([0.5**0.5, 0.0, 0.0, 0.5**0.5])
@@ -260,55 +267,60 @@ def test_a_stalled_shim_stops_setpoints_and_heartbeat_together(tmp_path: Path) -
     assert not standin.events("stale_setpoint_held")
 
 
-def test_two_vehicles_in_their_own_domains_never_see_each_others_setpoints(
-    tmp_path: Path,
-) -> None:
-    """One router, vehicles in ZENOH_DOMAIN_ID 1 and 2; vehicle 2 declares no liveliness
-    tokens (ZENOH_RMW_LIVELINESS=n), so its shim uses the computed hashes."""
-    fport, vport = free_port(), free_port()
-    keys = {d: make_key(tmp_path, d) for d in ("d1", "d2")}
+@pytest.mark.parametrize("isolation", ["domain", "router"])
+def test_two_vehicles_never_see_each_others_setpoints(tmp_path: Path, isolation: str) -> None:
+    """`domain`: one router, the vehicles in ZENOH_DOMAIN_ID 1 and 2. `router`: each vehicle its
+    own router, both in domain 0, so with identical keys. Vehicle 2 declares no liveliness
+    tokens (ZENOH_RMW_LIVELINESS=n): its shim uses the computed hashes."""
+    fport = free_port()
+    shared = free_port()
+    vports = {1: free_port(), 2: free_port()} if isolation == "router" else {1: shared, 2: shared}
+    domains = {1: 1, 2: 2} if isolation == "domain" else {1: 0, 2: 0}
+    keys = {n: make_key(tmp_path, f"d{n}") for n in (1, 2)}
     want = {1: (0.0, 1.0, 0.0), 2: (1.0, 0.0, 0.0)}  # NED of: d1 east, d2 north
-    world = {"d1": (1.0, 0.0, 0.0), "d2": (0.0, 1.0, 0.0)}
-    rec = RawRecorder()
+    world = {1: (1.0, 0.0, 0.0), 2: (0.0, 1.0, 0.0)}
+    recs = {n: RawRecorder() for n in (1, 2)}  # everything on vehicle n's router
     procs: list[Proc] = []
     sups = []
-    with open_session(hub_config(fport)), open_session(router_config(vport)) as router:
-        router.declare_subscriber("**", rec)
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(open_session(hub_config(fport)))
+        routers = {p: stack.enter_context(open_session(router_config(p)))
+                   for p in set(vports.values())}  # fmt: skip
+        for n in (1, 2):
+            routers[vports[n]].declare_subscriber("**", recs[n])
         try:
-            standins = {
-                1: Proc(standin_args(vport, "--domain", "1", "--guid", "11" * 16),
-                        tmp_path / "standin1.log"),
-                2: Proc(standin_args(vport, "--domain", "2", "--guid", "22" * 16,
-                                     "--no-liveliness"), tmp_path / "standin2.log"),
-            }  # fmt: skip
-            procs += standins.values()
+            standins = {}
+            for n in (1, 2):
+                extra = ["--domain", str(domains[n]), "--guid", f"{n}{n}" * 16]
+                extra += ["--no-liveliness"] if n == 2 else []
+                standins[n] = Proc(standin_args(vports[n], *extra), tmp_path / f"standin{n}.log")
+                procs.append(standins[n])
             for s in standins.values():
                 s.wait("ready", 20.0)
-            for n, d in ((1, "d1"), (2, "d2")):
-                procs.append(shim(d, keys[d], fport, vport, tmp_path / f"shim-{d}.log",
-                                  "--px4-domain-id", str(n)))  # fmt: skip
-                velocity = ["--velocity", *map(str, world[d]), "--supervisor-id", f"s{n}"]
-                sups.append(spawn(supervisor_args(fport, {d: keys[d]}, *velocity),
-                                  tmp_path / f"sup-{d}.log"))  # fmt: skip
+            for n in (1, 2):
+                procs.append(shim(f"d{n}", keys[n], fport, vports[n], tmp_path / f"shim{n}.log",
+                                  "--px4-domain-id", str(domains[n])))  # fmt: skip
+                velocity = ["--velocity", *map(str, world[n]), "--supervisor-id", f"s{n}"]
+                sups.append(spawn(supervisor_args(fport, {f"d{n}": keys[n]}, *velocity),
+                                  tmp_path / f"sup{n}.log"))  # fmt: skip
             for n, s in standins.items():
                 s.wait("offboard", 30.0)
-                assert wait_for(lambda n=n: moving(rec, want[n], n), 10.0)  # type: ignore[misc]
+                assert wait_for(lambda n=n: moving(recs[n], want[n], domains[n]), 10.0)  # type: ignore[misc]
             time.sleep(1.0)
         finally:
             for p in sups:
                 reap(p)
             for proc in reversed(procs):
                 proc.terminate()
-    keys_seen = {k for _, _, k, _ in rec.get(SP)}
-    assert keys_seen == {
-        f"{n}/{SP}/px4_msgs::msg::dds_::TrajectorySetpoint_/RIHS01_"
-        "9a7deb0cb7db5e52b441169a284b90188c4efdf06b302d55cb1db33ca0358c1a"
-        for n in (1, 2)
-    }
+    hash_chunk = "RIHS01_9a7deb0cb7db5e52b441169a284b90188c4efdf06b302d55cb1db33ca0358c1a"
     for n, s in standins.items():
-        seen = velocities(rec, f"{n}/{SP}")
+        on_router = {d for m, d in domains.items() if vports[m] == vports[n]}
+        assert {k for *_, k, _ in recs[n].get(SP)} == {
+            f"{d}/{SP}/{SP_TYPE}/{hash_chunk}" for d in on_router
+        }
+        seen = velocities(recs[n], f"{domains[n]}/{SP}")
         received = {tuple(e["velocity_ned"]) for e in s.events("setpoint")}
-        print(f"\nvehicle in domain {n}: setpoints on the router {sorted(seen)}, "
+        print(f"\n{isolation} isolation, vehicle {n}: setpoints on its key {sorted(seen)}, "
               f"received by its stand-in {sorted(received)}")  # fmt: skip
         assert seen == {want[n], HOVER} and received <= {want[n], HOVER}
         assert any(e["velocity_ned"] == list(want[n]) for e in s.events("setpoint"))
