@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import socket
 import struct
 import subprocess
 import threading
@@ -21,6 +22,18 @@ STANDIN = HERE / "px4_standin.py"
 ROUTER = HERE / "zenoh_router.py"
 SETPOINT = struct.Struct("<Q3f3f3f3fff")  # the note's TrajectorySetpoint, decoded here by hand
 MODE = struct.Struct("<Q7?")
+
+
+def free_ports(n: int) -> list[int]:
+    """`n` distinct free loopback ports (each held until all are chosen, so none repeats)."""
+    sockets = [socket.socket(socket.AF_INET, socket.SOCK_STREAM) for _ in range(n)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [int(s.getsockname()[1]) for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
 
 
 def router_config(port: int) -> zenoh.Config:

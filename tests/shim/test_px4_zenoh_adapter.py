@@ -20,8 +20,14 @@ from supervisor.shim.px4_zenoh import (
 )
 from supervisor.wire import px4_msgs
 from supervisor.zenoh_session import open_session
-from tests.shim.px4_zenoh_kit import RawRecorder, client_config, router_config, setpoint_velocity
-from tests.shim.shim_testkit import free_port, hub_config, wait_for
+from tests.shim.px4_zenoh_kit import (
+    RawRecorder,
+    client_config,
+    free_ports,
+    router_config,
+    setpoint_velocity,
+)
+from tests.shim.shim_testkit import hub_config, wait_for
 
 TS, OCM = px4_msgs.TRAJECTORY_SETPOINT, px4_msgs.OFFBOARD_CONTROL_MODE
 SETPOINT_KEY, MODE_KEY = "fmu/in/trajectory_setpoint", "fmu/in/offboard_control_mode"
@@ -33,7 +39,7 @@ def vehicle_token(node: str, dds_type: str, topic: str, hash_chunk: str, zid: st
 
 
 def test_heartbeat_only_follows_a_sent_setpoint_and_stops_when_it_cannot_be_sent() -> None:
-    vport, fport = free_port(), free_port()
+    vport, fport = free_ports(2)
     rec = RawRecorder()
     fleet_conf = client_config(fport)
     fleet_conf.insert_json5("mode", '"peer"')
