@@ -85,7 +85,7 @@ class Proc:
             raise AssertionError(f"no {name!r} event within {timeout_s} s: {self.events()[-5:]}")
         return self.events(name)[n - 1]
 
-    def terminate(self, timeout_s: float = 10.0) -> None:
+    def terminate(self, timeout_s: float = 20.0) -> None:
         if self.proc.poll() is None:
             self.proc.terminate()
         try:
@@ -93,7 +93,7 @@ class Proc:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
-        self._reader.join(timeout=5.0)
+        self._reader.join(timeout=20.0)  # the pipe is at its end once the process is gone
         if self.proc.stdout is not None:
             self.proc.stdout.close()
 

@@ -62,8 +62,16 @@ def test_heartbeat_only_follows_a_sent_setpoint_and_stops_when_it_cannot_be_sent
                 adapter.hover(now)
             else:
                 adapter.send_velocity(velocity, 0.1, now)
-            time.sleep(0.05)
-            return len(rec.get(SETPOINT_KEY)), len(rec.get(MODE_KEY))
+            sent = (adapter.setpoints_sent, adapter.heartbeats_sent)
+
+            def seen() -> tuple[int, int]:
+                return len(rec.get(SETPOINT_KEY)), len(rec.get(MODE_KEY))
+
+            # the router has seen exactly what the adapter says it put, however slow the box
+            assert wait_for(lambda: seen() == sent, 10.0), (seen(), sent)
+            time.sleep(0.02)
+            assert seen() == sent, (seen(), sent)
+            return sent
 
         def released(prefix: str | None) -> bool:
             """Tick once; whether the adapter is now released for `prefix` (None: streaming)."""
@@ -149,6 +157,7 @@ def test_heartbeat_only_follows_a_sent_setpoint_and_stops_when_it_cannot_be_sent
             assert adapter.release_reason == FLEET_LINK_LOST
             time.sleep(0.2)
             assert len(rec.get(MODE_KEY)) == last[1] and last[1] <= sent[1] + 6
+            assert tick() == last  # released: nothing more
             status = adapter.status()
             assert status["streaming"] is False and status["releases"] >= 5
         finally:

@@ -295,8 +295,10 @@ def test_two_vehicles_never_see_each_others_setpoints(tmp_path: Path, isolation:
     recs = {n: RawRecorder() for n in (1, 2)}  # everything on vehicle n's router
     procs: list[Proc] = []
     sups = []
+    statuses = RawRecorder()  # the shims' status, published every 0.5 s on the fleet
     with contextlib.ExitStack() as stack:
-        stack.enter_context(open_session(hub_config(fport)))
+        hub = stack.enter_context(open_session(hub_config(fport)))
+        hub.declare_subscriber("fleetsafe/shim/*/status", statuses)
         routers = {p: stack.enter_context(open_session(router_config(p)))
                    for p in set(vports.values())}  # fmt: skip
         for n in (1, 2):
@@ -337,8 +339,9 @@ def test_two_vehicles_never_see_each_others_setpoints(tmp_path: Path, isolation:
               f"received by its stand-in {sorted(received)}")  # fmt: skip
         assert seen == {want[n], HOVER} and received <= {want[n], HOVER}
         assert any(e["velocity_ned"] == list(want[n]) for e in s.events("setpoint"))
-    statuses = [p.status()["autopilot"] for p in procs if p.status()]
-    assert [a["type_hash_sources"][SP_TYPE] for a in statuses] == ["discovered", "computed"]
+    sources = [json.loads(statuses.get(f"shim/d{n}/")[-1][3])["autopilot"]["type_hash_sources"]
+               for n in (1, 2)]  # fmt: skip
+    assert [a[SP_TYPE] for a in sources] == ["discovered", "computed"]
 
 
 SP_TYPE = "px4_msgs::msg::dds_::TrajectorySetpoint_"
