@@ -114,6 +114,8 @@ class DecisionBatch:
     region_ids: tuple[str, ...]
     zone_ids: tuple[str, ...]
     invalid_reason: tuple[str | None, ...]
+    # the stop binding a row whose binding is STOP or STOP_LAND (core/stopped.py), else None
+    stop_label: tuple[str | None, ...] = ()
 
     def __len__(self) -> int:
         return len(self.drone_ids)
@@ -126,6 +128,9 @@ class DecisionBatch:
         if b == Binding.ZONE:
             z = self.zone_ids[int(self.zone_index[i])]
             return f"zone {z} limit {cap:.2f} m/s" + (" (no-fly)" if cap == 0.0 else "")
+        if b in (Binding.STOP, Binding.STOP_LAND):
+            what = "land" if b == Binding.STOP_LAND else "hold"
+            return f"stop {self.stop_label[i]}: {what}"
         region = self.region_ids[int(self.region_index[i])]
         if b in (Binding.FORCE, Binding.SEPARATION):
             who = self._who(i)

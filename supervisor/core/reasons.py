@@ -20,6 +20,8 @@ class Binding(IntEnum):
     COMMAND_STALE = 6  # no fresh command: zero is sent instead of forwarding an old one
     COMMAND_INVALID = 7  # command malformed or non-finite: zero
     INPUT_NONFINITE = 8  # a non-finite value reached the core (person, pose): hover
+    STOP = 9  # an operator or interlock stop (hold): hover until released
+    STOP_LAND = 10  # an operator or interlock stop (land): descend at the land speed
 
     @property
     def label(self) -> str:
@@ -27,7 +29,8 @@ class Binding(IntEnum):
 
     @property
     def hovers(self) -> bool:
-        return self >= Binding.POSE_STALE
+        """A hover or zero (or a stop's landing), repeated by the watchdog while it lasts."""
+        return Binding.POSE_STALE <= self <= Binding.STOP_LAND
 
 
 class Flag(IntFlag):
@@ -62,6 +65,8 @@ B_POSE_INVALID = int(Binding.POSE_INVALID)
 B_COMMAND_STALE = int(Binding.COMMAND_STALE)
 B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
 B_INPUT_NONFINITE = int(Binding.INPUT_NONFINITE)
+B_STOP = int(Binding.STOP)
+B_STOP_LAND = int(Binding.STOP_LAND)
 F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
 F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
 F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)

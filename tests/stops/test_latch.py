@@ -1,0 +1,119 @@
+"""The stop latch: scopes, latching, releases of the same scope only, most restrictive wins."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from supervisor.stops.latch import (
+    DRONE,
+    FLEET,
+    HOLD,
+    LAND,
+    LAND_SPEED_MPS,
+    ZONE,
+    Release,
+    Scope,
+    Stop,
+    StopLatch,
+    land_velocity_mps,
+)
+
+SQUARE = ((0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0))
+ZONE_A = Scope(ZONE, "bay-a", SQUARE, (0.0, 3.0))
+
+
+def stop(sid: str, scope: Scope, action: str = HOLD, stamp: int = 100) -> Stop:
+    return Stop(sid, scope, action, "test", "op1", stamp)
+
+
+def release(scope: Scope, stamp: int = 200) -> Release:
+    return Release(scope, "clear", "op1", stamp)
+
+
+def test_scopes_cover_their_drones() -> None:
+    assert Scope(FLEET).covers("d1", (9.0, 9.0, 9.0))
+    assert Scope(DRONE, "d1").covers("d1", None)
+    assert not Scope(DRONE, "d1").covers("d2", (1.0, 1.0, 1.0))
+    assert ZONE_A.covers("d1", (1.0, 1.0, 1.0))
+    assert not ZONE_A.covers("d1", (5.0, 1.0, 1.0))
+    assert not ZONE_A.covers("d1", (1.0, 1.0, 3.5))  # above the zone's height band
+    # an unknown position is inside every stopped zone
+    assert ZONE_A.covers("d1", None)
+    assert ZONE_A.covers("d1", (math.nan, 1.0, 1.0))
+
+
+def test_bad_scopes_and_actions_are_refused() -> None:
+    with pytest.raises(ValueError, match="scope kind"):
+        Scope("room", "x")
+    with pytest.raises(ValueError, match="target"):
+        Scope(FLEET, "x")
+    with pytest.raises(ValueError, match="target"):
+        Scope(DRONE, "")
+    with pytest.raises(ValueError, match="3 vertices"):
+        Scope(ZONE, "z", ((0.0, 0.0), (1.0, 1.0)))
+    with pytest.raises(ValueError, match="action"):
+        Stop("s", Scope(FLEET), "pause", "", "op", 0)
+
+
+def test_a_stop_is_latched_until_a_release_of_the_same_scope() -> None:
+    latch = StopLatch()
+    assert latch.apply(stop("s1", Scope(FLEET)))
+    assert not latch.apply(stop("s1", Scope(FLEET)))  # the same stop twice: one
+    assert latch.binding("d1", (1.0, 1.0, 1.0)) is not None
+    # a release of another scope, or of a narrower one, releases nothing
+    assert latch.release(release(ZONE_A)) == []
+    assert latch.release(release(Scope(DRONE, "d1"))) == []
+    assert latch.binding("d1", (1.0, 1.0, 1.0)) is not None
+    # the same scope releases it
+    assert [s.stop_id for s in latch.release(release(Scope(FLEET)))] == ["s1"]
+    assert latch.binding("d1", (1.0, 1.0, 1.0)) is None
+
+
+def test_a_release_does_not_release_a_wider_scope_either() -> None:
+    latch = StopLatch()
+    latch.apply(stop("drone", Scope(DRONE, "d1")))
+    latch.apply(stop("zone", ZONE_A))
+    latch.release(release(Scope(FLEET)))
+    b = latch.binding("d1", (1.0, 1.0, 1.0))
+    assert b is not None and {s.stop_id for s in b.stops} == {"drone", "zone"}
+    latch.release(release(ZONE_A))
+    b = latch.binding("d1", (1.0, 1.0, 1.0))
+    assert b is not None and [s.stop_id for s in b.stops] == ["drone"]
+
+
+def test_a_release_only_releases_stops_issued_before_it() -> None:
+    latch = StopLatch()
+    latch.apply(stop("old", Scope(FLEET), stamp=100))
+    latch.apply(stop("new", Scope(FLEET), stamp=300))
+    gone = latch.release(release(Scope(FLEET), stamp=200))
+    assert [s.stop_id for s in gone] == ["old"]
+    assert [s.stop_id for s in latch.active()] == ["new"]
+    # the released stop, seen again (a replay, or read back from another holder), stays dead
+    assert not latch.apply(stop("old", Scope(FLEET), stamp=100))
+    assert [s.stop_id for s in latch.active()] == ["new"]
+
+
+def test_the_most_restrictive_stop_wins() -> None:
+    latch = StopLatch()
+    latch.apply(stop("hold-fleet", Scope(FLEET), HOLD, stamp=100))
+    latch.apply(stop("land-zone", ZONE_A, LAND, stamp=200))
+    inside = latch.binding("d1", (1.0, 1.0, 1.0))
+    outside = latch.binding("d2", (9.0, 1.0, 1.0))
+    assert inside is not None and inside.action == LAND and inside.winner.stop_id == "land-zone"
+    assert outside is not None and outside.action == HOLD
+    assert outside.winner.stop_id == "hold-fleet"
+
+
+def test_zone_membership_is_evaluated_at_each_call() -> None:
+    latch = StopLatch()
+    latch.apply(stop("z", ZONE_A))
+    assert latch.binding("d1", (6.0, 2.0, 1.0)) is None  # outside: flies
+    assert latch.binding("d1", (3.9, 2.0, 1.0)) is not None  # entered: holds
+
+
+def test_land_descends_at_the_land_speed_to_the_floor() -> None:
+    assert land_velocity_mps(1.0) == (0.0, 0.0, -LAND_SPEED_MPS)
+    assert land_velocity_mps(None) == (0.0, 0.0, -LAND_SPEED_MPS)  # unknown: keep descending
+    assert land_velocity_mps(0.01) == (0.0, 0.0, 0.0)
