@@ -218,3 +218,21 @@ def endpoint(text: str) -> str:
     if problem:
         raise argparse.ArgumentTypeError(f"{text!r}: {problem}")
     return text
+
+
+_ID_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.")
+
+
+def identifier(text: str) -> str:
+    """An id usable as one zenoh key chunk (drone, zone, operator): [A-Za-z0-9_.-]{1,64}."""
+    if not 1 <= len(text) <= 64 or not set(text) <= _ID_CHARS:
+        raise argparse.ArgumentTypeError(f"{text!r}: an id is 1-64 of A-Z a-z 0-9 _ - .")
+    return text
+
+
+def principal_key(text: str) -> tuple[str, str]:
+    """`ID=PATH`: a principal's id and its readable key file."""
+    op_id, sep, path = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected ID=PATH (for example alice=op.key)")
+    return identifier(op_id), str(input_file(path))

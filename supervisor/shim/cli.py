@@ -23,7 +23,11 @@ from supervisor.shim.autopilot import Autopilot, SimAdapter, sim_setpoint_key
 from supervisor.shim.config import ShimSettings, from_args
 from supervisor.shim.config import add_arguments as _add_arguments
 from supervisor.shim.node import ShimNode
+from supervisor.shim.stop_obey import ShimStops
 from supervisor.shim.watchdog import Watchdog
+from supervisor.stops import envelope as stop_env
+from supervisor.stops.guard import InterlockConfig, StopGuard
+from supervisor.stops.latch import DRONE, FLEET, Scope
 from supervisor.zenoh_session import open_session
 
 log = logging.getLogger("fleetsafe.shim")
@@ -45,6 +49,33 @@ def _autopilot(settings: ShimSettings, session: zenoh.Session) -> Autopilot:
         )
     publisher = session.declare_publisher(sim_setpoint_key(settings.drone_id))
     return SimAdapter(settings.drone_id, publisher.put, time.time_ns)
+
+
+def _stops(settings: ShimSettings, drone_keys: list[bytes] | None) -> ShimStops | None:
+    """The shim's own stop guard, when operator keys are configured (None otherwise)."""
+    if not settings.operators:
+        return None
+    principals: dict[str, stop_env.Principal] = {}
+    for op_id, path, release in settings.operators:
+        key = keyfiles.load_key(path, allow_open_permissions=settings.allow_open_key_permissions)
+        if drone_keys and key in drone_keys:
+            raise ValueError(f"operator {op_id}: {path} holds a drone key; keep them apart")
+        prev = principals.get(op_id)
+        keys = (prev.keys if prev else ()) + (key,)
+        principals[op_id] = stop_env.Principal(
+            op_id, keys, release and (prev is None or prev.may_release)
+        )
+    interlocks = []
+    for il in settings.interlocks:
+        if il["id"] not in principals:
+            raise ValueError(f"interlock {il['id']}: no key (add it to operators, release=false)")
+        kind = il.get("scope", FLEET)
+        scope = Scope(FLEET) if kind == FLEET else Scope(DRONE, settings.drone_id)
+        timeout_ns = round(float(il.get("timeout_ms", 500)) * 1e6)
+        interlocks.append(InterlockConfig(il["id"], scope, il.get("action", "hold"), timeout_ns))
+    verifier = stop_env.Verifier(principals, max_age_ns=round(settings.release_max_age_ms * 1e6))
+    guard = StopGuard(verifier, interlocks, now_ns=time.monotonic_ns())
+    return ShimStops(settings.drone_id, guard, land_speed_mps=settings.land_speed_mps)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,11 +100,14 @@ def run(args: argparse.Namespace) -> int:
             else None
         )
         watchdog = Watchdog(settings.drone_id, keys, settings.watchdog_config())
+        stops = _stops(settings, keys)
     except (ValueError, OSError) as exc:
         print(f"fleetsafe shim: {exc}", file=sys.stderr)
         return 2
     if keys is None:
         log.warning("authentication is OFF (--insecure-no-auth): unsealed commands are obeyed")
+    if stops is None:
+        log.warning("no operator keys: this shim obeys no operator stop of its own")
     with open_session(settings.zenoh.config()) as session:
         autopilot = _autopilot(settings, session)
         node = ShimNode(
@@ -82,10 +116,11 @@ def run(args: argparse.Namespace) -> int:
             autopilot,
             tick_hz=settings.tick_hz,
             status_period_s=settings.status_period_s,
+            stops=stops,
         )
 
         def _stop(signum: int, frame: FrameType | None) -> None:
-            node.stop.set()
+            node.request_stop()
 
         signal.signal(signal.SIGINT, _stop)
         signal.signal(signal.SIGTERM, _stop)

@@ -16,6 +16,18 @@ the drone, never in the repository or in the config itself. Example shim file:
     [shim.zenoh]
     mode = "client"
     connect = ["tcp/10.0.0.2:7447"]
+    [[shim.operators]]                           # who may stop (and release) this drone
+    id = "alice"
+    key_file = "/etc/fleetsafe/keys/operator-alice.key"
+    [[shim.operators]]
+    id = "door-1"                                # an interlock: may stop, not release
+    key_file = "/etc/fleetsafe/keys/interlock-door-1.key"
+    release = false
+    [[shim.interlocks]]                          # watched from start: silence stops the drone
+    id = "door-1"
+    scope = "fleet"                              # or "drone" (this drone); zone: learned
+    action = "hold"
+    timeout_ms = 500
 """
 
 from __future__ import annotations
@@ -27,7 +39,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from supervisor.arguments import endpoint, input_file, number_in
+from supervisor.arguments import endpoint, input_file, number_in, principal_key
 from supervisor.shim.node import ZenohSettings
 from supervisor.shim.watchdog import WatchdogConfig
 
@@ -53,6 +65,11 @@ class ShimSettings:
     status_period_s: float = 0.5
     duration_s: float | None = None
     zenoh: ZenohSettings = field(default_factory=ZenohSettings)
+    # operator stops (docs: README "Stopping the fleet"): principals as (id, key file, release)
+    operators: list[tuple[str, str, bool]] = field(default_factory=list)
+    interlocks: list[dict[str, Any]] = field(default_factory=list)
+    land_speed_mps: float = 0.3
+    release_max_age_ms: float = 2000.0
 
     def watchdog_config(self) -> WatchdogConfig:
         return WatchdogConfig(
@@ -79,7 +96,45 @@ class ShimSettings:
             raise ValueError(f"zenoh mode {self.zenoh.mode!r}: peer or client")
 
 
-_SCALARS = {f.name for f in fields(ShimSettings)} - {"zenoh", "key_files"}
+_SCALARS = {f.name for f in fields(ShimSettings)} - {
+    "zenoh", "key_files", "operators", "interlocks"
+}  # fmt: skip
+
+
+def _operators(value: Any, base: Path) -> list[tuple[str, str, bool]]:
+    if not isinstance(value, list):
+        raise ValueError("shim.operators: a list of tables (id, key_file, release)")
+    out = []
+    for i, op in enumerate(value):
+        if not isinstance(op, dict) or set(op) - {"id", "key_file", "release"}:
+            raise ValueError(f"shim.operators[{i}]: id, key_file and release only")
+        if not isinstance(op.get("id"), str) or not isinstance(op.get("key_file"), str):
+            raise ValueError(f"shim.operators[{i}]: id and key_file are required strings")
+        release = op.get("release", True)
+        if not isinstance(release, bool):
+            raise ValueError(f"shim.operators[{i}].release: true or false")
+        out.append((op["id"], str((base / op["key_file"]).expanduser()), release))
+    return out
+
+
+def _interlocks(value: Any) -> list[dict[str, Any]]:
+    if not isinstance(value, list):
+        raise ValueError("shim.interlocks: a list of tables (id, scope, action, timeout_ms)")
+    out = []
+    for i, il in enumerate(value):
+        if not isinstance(il, dict) or set(il) - {"id", "scope", "action", "timeout_ms"}:
+            raise ValueError(f"shim.interlocks[{i}]: id, scope, action and timeout_ms only")
+        if not isinstance(il.get("id"), str):
+            raise ValueError(f"shim.interlocks[{i}].id: a string is required")
+        if il.get("scope", "fleet") not in ("fleet", "drone"):
+            raise ValueError(f"shim.interlocks[{i}].scope: fleet or drone")
+        if il.get("action", "hold") not in ("hold", "land"):
+            raise ValueError(f"shim.interlocks[{i}].action: hold or land")
+        t = il.get("timeout_ms", 500)
+        if isinstance(t, bool) or not isinstance(t, int | float) or not 0 < t <= 60_000:
+            raise ValueError(f"shim.interlocks[{i}].timeout_ms: in (0, 60000]")
+        out.append(il)
+    return out
 
 
 def _apply_table(settings: ShimSettings, table: dict[str, Any], base: Path) -> None:
@@ -92,6 +147,10 @@ def _apply_table(settings: ShimSettings, table: dict[str, Any], base: Path) -> N
             z.multicast_scouting = bool(value.get("multicast_scouting", z.multicast_scouting))
             if "config_file" in value:
                 z.config_file = str((base / str(value["config_file"])).expanduser())
+        elif name == "operators":
+            settings.operators = _operators(value, base)
+        elif name == "interlocks":
+            settings.interlocks = _interlocks(value)
         elif name in ("key_files", "key_file"):
             paths = [value] if isinstance(value, str) else list(value)
             settings.key_files = [str((base / p).expanduser()) for p in paths]
@@ -193,6 +252,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=lambda t: str(input_file(t)),
         help="zenoh JSON5 file to start from: TLS, user/password, lease (docs/shim.md)",
     )
+    a(
+        "--operator-key",
+        action="append",
+        dest="operator_keys",
+        type=principal_key,
+        metavar="ID=PATH",
+        help="an operator's key: obey its stops and releases; repeatable",
+    )
+    a(
+        "--stop-only-key",
+        action="append",
+        dest="stop_only_keys",
+        type=principal_key,
+        metavar="ID=PATH",
+        help="an interlock's key: obey its stops and heartbeats, never its releases; repeatable",
+    )
+    a("--land-speed-mps", type=number_in(0.05, 2.0), help="descent speed of a land stop (0.3)")
     a("-v", "--verbose", action="count", default=0, help="-v: info, -vv: debug (default: warnings)")
 
 
@@ -208,6 +284,9 @@ def from_args(args: argparse.Namespace) -> ShimSettings:
             setattr(settings, name, value)
     if args.key_files:
         settings.key_files = list(args.key_files)
+    for name, release in (("operator_keys", True), ("stop_only_keys", False)):
+        for op_id, path in getattr(args, name, None) or []:
+            settings.operators.append((op_id, path, release))
     z = settings.zenoh
     if args.zenoh_mode:
         z.mode = args.zenoh_mode

@@ -57,11 +57,12 @@ class Setpoint:
     velocity_mps: tuple[float, float, float]
     yaw_rate_rps: float
     hover: bool
-    reason: str  # COMMAND, HOVER_TTL or HOVER_NO_COMMAND
+    reason: str  # COMMAND, HOVER_TTL or HOVER_NO_COMMAND; "stop"/"stop_land" (stop_obey.py)
     supervisor_id: str | None = None
     seq: int | None = None
     limit_mps: float | None = None  # the clamp that was applied
     clamped: bool = False
+    stop_id: str | None = None  # the operator stop that this setpoint obeys
 
     @property
     def speed_mps(self) -> float:

@@ -16,7 +16,9 @@ from supervisor.shim.keys import KeyFileError, load_key, parse_key, write_key_fi
 from tests.shim.shim_testkit import REPO
 
 FORBIDDEN = ("numpy", "pydantic", "scipy", "mcap", "google.protobuf", "rerun", "pymavlink")
-SHIM_MODULES = ("envelope", "keys", "watchdog", "autopilot", "px4", "node", "config", "cli")
+SHIM_MODULES = (
+    "envelope", "keys", "watchdog", "autopilot", "px4", "node", "config", "cli", "stop_obey"
+)  # fmt: skip
 
 
 def test_shim_imports_nothing_heavy() -> None:
@@ -40,9 +42,12 @@ def test_shim_imports_nothing_heavy() -> None:
     assert loaded["heavy"] == []
     outside = [m for m in loaded["fleetsafe"] if not m.startswith("supervisor.shim")]
     # supervisor.zenoh_session: the opener that marks the process as holding a zenoh session
-    # (no imports of its own until a session is opened); supervisor.arguments: stdlib only
+    # (no imports of its own until a session is opened); supervisor.arguments: stdlib only;
+    # supervisor.stops: the operator-stop latch and envelopes, stdlib only
     assert outside == [
-        "supervisor", "supervisor.arguments", "supervisor.cli", "supervisor.zenoh_session"
+        "supervisor", "supervisor.arguments", "supervisor.cli", "supervisor.stops",
+        "supervisor.stops.envelope", "supervisor.stops.guard", "supervisor.stops.latch",
+        "supervisor.zenoh_session",
     ]  # fmt: skip
 
 
