@@ -20,6 +20,7 @@ from supervisor.core.inputs import (
     VelocityCommand,
     rejection_effect,
 )
+from supervisor.stops.record import StopRecord
 
 
 def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
@@ -32,6 +33,8 @@ def apply_input(core: Core, kind: str, recv_ns: int, value: InputValue) -> None:
         _apply_detections(core, recv_ns, value)
     elif isinstance(value, Rejected):
         _reject(core, value)
+    elif isinstance(value, StopRecord):
+        value.apply_to(core.stops)
 
 
 def _apply_pose(core: Core, recv_ns: int, value: Any) -> None:
@@ -52,12 +55,17 @@ def _apply_rejected(core: Core, recv_ns: int, value: Any) -> None:
     _reject(core, value)
 
 
+def _apply_stop(core: Core, recv_ns: int, value: Any) -> None:
+    value.apply_to(core.stops)
+
+
 # apply_input for each input schema's values (their decoders give one kind and type each)
 BY_SCHEMA: dict[str, Callable[[Core, int, Any], None]] = {
     "Pose": _apply_pose,
     "VelocityCommand": _apply_command,
     "Detections": _apply_detections,
     "Rejected": _apply_rejected,
+    "StopEvent": _apply_stop,
 }
 
 

@@ -14,8 +14,10 @@ from typing import Any
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
+from supervisor.stops.latch import ZONE, Scope
+from supervisor.stops.record import StopRecord
 
-InputValue = Pose | VelocityCommand | Detections | Rejected
+InputValue = Pose | VelocityCommand | Detections | Rejected | StopRecord
 
 
 class SchemaDecoder:
@@ -107,12 +109,34 @@ def _rejected(m: Any) -> Decoded:
     return m.kind, m.recv_ns, rej
 
 
+def stop_record(m: Any) -> StopRecord:
+    """A StopEvent message as the supervisor's `StopRecord`."""
+    scope = None
+    if m.scope_kind:
+        xy = list(m.zone_polygon_xy_m)
+        poly = tuple((xy[i], xy[i + 1]) for i in range(0, len(xy) - 1, 2))
+        z = tuple(m.zone_z_m) if len(m.zone_z_m) == 2 else (-math.inf, math.inf)
+        if m.scope_kind == ZONE:
+            scope = Scope(ZONE, m.scope_target, poly, (z[0], z[1]))
+        else:
+            scope = Scope(m.scope_kind, m.scope_target)
+    return StopRecord(
+        m.event, m.stop_id, scope, m.action, m.operator_id, m.reason, m.stamp_ns,
+        tuple(m.released_stop_ids), m.refusal, m.message, bytes(m.payload),
+    )  # fmt: skip
+
+
+def _stop_event(m: Any) -> Decoded:
+    return "stop", m.recv_ns, stop_record(m)
+
+
 # input schemas (short names) -> (kind, recv_ns, value) of a decoded message
 INPUT_DECODERS: dict[str, Callable[[Any], Decoded]] = {
     "Pose": _pose,
     "VelocityCommand": _command,
     "Detections": _detections,
     "Rejected": _rejected,
+    "StopEvent": _stop_event,
 }
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from mcap.records import Attachment
@@ -18,6 +18,7 @@ from mcap.records import Attachment
 from profiles.models import AirframeProfile, BodyRegionTable, Policy
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.state import DetectionState, FleetState, Source
+from supervisor.stops.latch import LAND_SPEED_MPS, StopLatch
 
 
 class SessionError(ValueError):
@@ -40,6 +41,9 @@ class Core:
     detections: DetectionState
     timeouts: Timeouts
     session: Any  # the Session message
+    # the operator-stop latch, rebuilt from the log's StopEvent records (replay/apply.py)
+    stops: StopLatch = field(default_factory=StopLatch)
+    land_speed_mps: float = LAND_SPEED_MPS  # the config's [stops] land_speed_mps
 
 
 def verify_artifacts(session: Any, attachments: dict[str, Attachment]) -> list[str]:
@@ -101,4 +105,15 @@ def build_core(session: Any, attachments: dict[str, Attachment]) -> Core:
     timeouts = Timeouts(
         session.pose_timeout_ns, session.command_timeout_ns, session.detection_timeout_ns
     )
-    return Core(model, fleet, detections, timeouts, session)
+    core = Core(model, fleet, detections, timeouts, session)
+    core.land_speed_mps = _land_speed_mps(session.config_json)
+    return core
+
+
+def _land_speed_mps(config_json: str) -> float:
+    """The land speed the supervisor used (its config's `[stops]`), else the default."""
+    try:
+        speed = json.loads(config_json).get("stops", {}).get("land_speed_mps", LAND_SPEED_MPS)
+    except (ValueError, AttributeError):
+        return LAND_SPEED_MPS
+    return float(speed) if isinstance(speed, int | float) else LAND_SPEED_MPS

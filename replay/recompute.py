@@ -23,8 +23,10 @@ from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.split import Split
+from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.instants import Instant, decide_stacked
+from supervisor.core.stopped import apply_stops
 
 __all__ = [
     "FIELDS",
@@ -36,6 +38,14 @@ __all__ = [
     "apply_input",
     "decision_diff",
 ]
+
+
+def _stopped(core: Core, batch: DecisionBatch, subset: list[int] | None) -> DecisionBatch:
+    """The batch with the log's active operator stops laid over it, as the service did."""
+    if not core.stops.stops:
+        return batch
+    pos = core.fleet.position_m if subset is None else core.fleet.position_m[subset]
+    return apply_stops(batch, pos, core.stops.active(), core.land_speed_mps)
 
 
 class Visitor:
@@ -217,7 +227,7 @@ class LogReplay:
                                 subset = (
                                     list(m.subset_rows) or None
                                 )  # a batch for part of the fleet
-                                if self.stack > 1:
+                                if self.stack > 1 and not core.stops.stops:
                                     if core is not pending_core:
                                         flush()
                                         pending_core = core
@@ -228,6 +238,7 @@ class LogReplay:
                                     if len(pending) >= self.stack:
                                         flush()
                                 else:
+                                    flush()  # the batches before this one come first
                                     batch = decide(
                                         core.model,
                                         core.fleet,
@@ -236,7 +247,7 @@ class LogReplay:
                                         core.timeouts,
                                         subset,
                                     )
-                                    rec = Recomputed(batch)
+                                    rec = Recomputed(_stopped(core, batch, subset))
                             on_decision(m, rec if core is not None else None, core)
                         elif code == _CHECKPOINT:
                             visitor.on_checkpoint(m)

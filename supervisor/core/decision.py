@@ -48,6 +48,7 @@ class Decision:
     zone_id: str | None
     stale_source_id: str | None
     flags: tuple[str, ...]
+    stop: str | None = None  # the operator stop that binds, when binding is stop/stop_land
 
     def caps_mps(self) -> dict[str, float]:
         return {
@@ -78,6 +79,7 @@ class Decision:
             "zone": self.zone_id,
             "stale_source": self.stale_source_id,
             "flags": list(self.flags),
+            "stop": self.stop,
         }
 
 
@@ -187,7 +189,14 @@ class DecisionBatch:
             zone_id=self.zone_ids[z] if z >= 0 else None,
             stale_source_id=self.source_ids[s] if s >= 0 else None,
             flags=flag_labels(int(self.flags[i])),
+            stop=self.stop_of(i),
         )
+
+    def stop_of(self, i: int) -> str | None:
+        """The stop binding row `i` (its label), or None."""
+        if int(self.binding[i]) in (Binding.STOP, Binding.STOP_LAND):
+            return self.stop_label[i]
+        return None
 
     def rows(self) -> list[Decision]:
         return [self.row(i) for i in range(len(self))]

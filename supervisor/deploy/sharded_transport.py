@@ -101,6 +101,9 @@ class ShardedTransport:
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.inner.queryable(key, reply)
 
+    def query(self, selector: str, callback: Callback, timeout_s: float = 2.0) -> None:
+        self.inner.query(selector, callback, timeout_s)
+
     def liveliness_token(self, key: str) -> None:
         self.inner.liveliness_token(key)
 

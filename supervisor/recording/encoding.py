@@ -13,6 +13,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
 from supervisor.core.reasons import Binding, flag_labels
 from supervisor.recording import schemas
+from supervisor.stops.record import STOP_TOPIC, StopRecord
 
 CHECKPOINT_TOPIC = "/fleetsafe/checkpoint"
 SESSION_TOPIC = "/fleetsafe/session"
@@ -93,6 +94,21 @@ def encode_rejected(kind: str, r: Rejected, recv_ns: int) -> Record:
         has_source_id=r.source_id is not None,
     )
     return REJECTED_TOPIC, recv_ns, "Rejected", m.SerializeToString()
+
+
+def encode_stop_event(r: StopRecord, recv_ns: int) -> Record:
+    m = schemas.StopEventMsg(
+        recv_ns=recv_ns, event=r.event, stop_id=r.stop_id, action=r.action,
+        operator_id=r.operator_id, reason=r.reason, stamp_ns=r.stamp_ns, refusal=r.refusal,
+        message=r.message, payload=r.payload,
+    )  # fmt: skip
+    if r.scope is not None:
+        m.scope_kind, m.scope_target = r.scope.kind, r.scope.target
+        m.zone_polygon_xy_m.extend(c for xy in r.scope.polygon for c in xy)
+        if r.scope.polygon:
+            m.zone_z_m.extend(r.scope.z_m)
+    m.released_stop_ids.extend(r.released)
+    return STOP_TOPIC, recv_ns, "StopEvent", m.SerializeToString()
 
 
 _BINDING_LABELS = {int(b): b.label for b in Binding}

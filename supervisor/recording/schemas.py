@@ -192,6 +192,25 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("previous_file", "string", False),
         ("reason", "string", False),
     ],
+    # An operator or interlock stop, a release, or a refused stop message, as the supervisor's
+    # latch met it (supervisor/stops/record.py), on /fleetsafe/stops
+    "StopEvent": [
+        ("recv_ns", "int64", False),
+        ("event", "string", False),  # stop | release | refused
+        ("stop_id", "string", False),
+        ("scope_kind", "string", False),  # fleet | zone | drone ("" for a refusal)
+        ("scope_target", "string", False),  # the zone or drone id
+        ("zone_polygon_xy_m", "double", True),  # x0, y0, x1, y1, ... (a zone stop)
+        ("zone_z_m", "double", True),  # [lo, hi] (a zone stop)
+        ("action", "string", False),  # hold | land
+        ("operator_id", "string", False),
+        ("reason", "string", False),
+        ("stamp_ns", "int64", False),  # the message's own stamp
+        ("released_stop_ids", "string", True),
+        ("refusal", "string", False),
+        ("message", "string", False),  # a refusal: stop | release | heartbeat
+        ("payload", "bytes", False),  # a stop: the signed message, verifiable with its key
+    ],
 }
 
 
@@ -243,6 +262,7 @@ CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
 RecorderGapMsg = CLASSES["RecorderGap"]
 SnapshotMsg = CLASSES["Snapshot"]
+StopEventMsg = CLASSES["StopEvent"]
 
 
 def full_name(message: str) -> str:

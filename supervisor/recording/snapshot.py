@@ -9,7 +9,9 @@ watches every record `LogWriter` writes and keeps the few that still determine t
 - per drone: the last accepted pose and command, the last refusal of each after it, and the
   refusal whose reason the drone's invalid reason still is;
 - per source (in the order sources were first met, which fixes the order of unconfigured
-  ones): the last accepted frame and the last refusal after it.
+  ones): the last accepted frame and the last refusal after it;
+- every stop and release (`StopEvent`, refusals left out): the operator-stop latch is a
+  function of them all, in order, and they are a few human acts.
 
 `entries()` gives them in write order per drone and per source; applied in that order to a
 freshly built state they give the same state as the whole log before them (the drones' and
@@ -53,11 +55,17 @@ class _Source:
         return [e for e in (self.frame, self.refused) if e is not None]
 
 
+def _latches(e: Entry) -> bool:
+    """A StopEvent that changed the latch (a stop or a release; not a refusal)."""
+    return bool(schemas.StopEventMsg.FromString(e[3]).event in ("stop", "release"))
+
+
 @dataclass
 class StateSnapshot:
     drones: dict[str, _Drone] = field(default_factory=dict)
     sources: dict[str, _Source] = field(default_factory=dict)  # in first-met order
     _topics: dict[str, tuple[str, str]] = field(default_factory=dict)  # topic -> (kind, id)
+    stops: list[Entry] = field(default_factory=list)  # StopEvent stops and releases, in order
 
     def _where(self, topic: str) -> tuple[str, str]:
         hit = self._topics.get(topic)
@@ -91,6 +99,8 @@ class StateSnapshot:
             s.frame, s.refused = e, None
         elif message == "Rejected":
             self._refused(e)
+        elif message == "StopEvent" and _latches(e):
+            self.stops.append(e)
 
     def _source(self, source_id: str) -> _Source:
         s = self.sources.get(source_id)
@@ -126,6 +136,7 @@ class StateSnapshot:
             out.extend(s.entries())
         for d in self.drones.values():
             out.extend(d.entries())
+        out.extend(self.stops)
         return out
 
     def message(self, file_seq: int, stamp_ns: int) -> bytes:

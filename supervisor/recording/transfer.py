@@ -9,7 +9,8 @@ and numbers; several times cheaper than pickling the frozen dataclasses and arra
 from). Spelling decisions out (reasons, labels, per-field lists) is the writer's work: it
 costs ~20 µs a row, and the decision process pays ~1.5 µs per array per batch instead.
 
-Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "B" a decision batch.
+Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "S" a stop event (its
+StopEvent record, encoded here: rare and small), "B" a decision batch.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
 from supervisor.recording import encoding
 from supervisor.recording.encoding import Record
+from supervisor.stops.record import STOP_TOPIC, StopRecord
 
 Packed = tuple[Any, ...]
 
@@ -44,6 +46,8 @@ def pack_input(kind: str, key: str, recv_ns: int, value: Any) -> Packed:
         return ("D", key, recv_ns, value.source_id, value.stamp_ns, persons)
     if isinstance(value, Rejected):
         return ("R", key, recv_ns, kind, value.drone_id, value.source_id, value.reason)
+    if isinstance(value, StopRecord):
+        return ("S", key, recv_ns, encoding.encode_stop_event(value, recv_ns)[3])
     raise TypeError(f"cannot record {type(value).__name__}")
 
 
@@ -132,6 +136,8 @@ def unpack(item: Packed) -> list[Record]:
     if tag == "R":
         rej = Rejected(key, item[4], item[5], item[6])
         return [encoding.encode_rejected(item[3], rej, recv_ns)]
+    if tag == "S":
+        return [(STOP_TOPIC, recv_ns, "StopEvent", item[3])]
     raise ValueError(f"unknown item tag {tag!r}")
 
 

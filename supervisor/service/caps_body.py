@@ -52,4 +52,5 @@ def caps_body(batch: DecisionBatch, k: int, supervisor_id: str, seq: int) -> dic
         "zone": batch.zone_ids[z] if z >= 0 else None,
         "stale_source": batch.source_ids[s] if s >= 0 else None,
         "flags": list(flag_labels(int(batch.flags[k]))),
+        "stop": batch.stop_of(k),
     }

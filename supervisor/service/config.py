@@ -105,6 +105,47 @@ class ZenohConfig(Frozen):
     config_file: Path | None = None
 
 
+class OperatorConfig(Frozen):
+    """A principal allowed to stop the fleet: an operator, or an interlock (`release = false`)."""
+
+    id: str = Field(pattern=ID_PATTERN)
+    key_file: Path = Field(description="HMAC key (hex or raw, mode 600), apart from drone keys")
+    release: bool = Field(default=True, description="may release stops (operators), or not")
+
+
+class InterlockConfig(Frozen):
+    """A facility interlock (`fleetsafe estop`) whose heartbeat guards a stop."""
+
+    id: str = Field(pattern=ID_PATTERN, description="an operator id holding the interlock key")
+    scope: Literal["fleet", "zone", "drone"] = "fleet"
+    target: str | None = Field(default=None, pattern=ID_PATTERN, description="zone or drone id")
+    action: Literal["hold", "land"] = "hold"
+    timeout_s: Seconds = Field(default=0.5, description="heartbeat silence that applies it")
+
+    @model_validator(mode="after")
+    def _target(self) -> InterlockConfig:
+        if (self.scope == "fleet") != (self.target is None):
+            raise ValueError("target: a zone or drone id for scope zone or drone, none for fleet")
+        return self
+
+
+class StopsConfig(Frozen):
+    """Operator and interlock stops (README "Stopping the fleet")."""
+
+    operators: tuple[OperatorConfig, ...] = ()
+    interlocks: tuple[InterlockConfig, ...] = ()
+    land_speed_mps: Annotated[float, Field(ge=0.05, le=2.0)] = 0.3
+    release_max_age_s: Seconds = Field(default=2.0, description="older releases are refused")
+
+    @model_validator(mode="after")
+    def _known(self) -> StopsConfig:
+        ids = [o.id for o in self.operators]
+        for k, il in enumerate(self.interlocks):
+            if il.id not in ids:
+                raise ValueError(f"interlocks[{k}].id: {il.id!r} is not in stops.operators")
+        return self
+
+
 class RecordingConfig(BaseModel):
     """The `[recording]` section. `directory` unset records nothing. Every other member
     belongs to the recorder (supervisor.recording.config.RecorderConfig: chunk size, rotation,
@@ -142,6 +183,7 @@ class FleetConfig(Frozen):
     )
     zenoh: ZenohConfig = ZenohConfig()
     recording: RecordingConfig = RecordingConfig()
+    stops: StopsConfig = StopsConfig()
 
     @model_validator(mode="after")
     def _unique(self) -> FleetConfig:

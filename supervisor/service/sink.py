@@ -17,9 +17,10 @@ from typing import Literal, Protocol
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Pose, Rejected, VelocityCommand
+from supervisor.stops.record import StopRecord
 
-InputKind = Literal["pose", "cmd_vel", "detections", "rejected"]
-InputValue = Pose | VelocityCommand | Detections | Rejected
+InputKind = Literal["pose", "cmd_vel", "detections", "rejected", "stop"]
+InputValue = Pose | VelocityCommand | Detections | Rejected | StopRecord
 
 
 class DecisionSink(Protocol):

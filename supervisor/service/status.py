@@ -58,6 +58,7 @@ def status_json(sup: Supervisor) -> bytes:
         "recording": sup.sink.health(),
         # drones whose last limited command was a fail-safe hover or zero, and why
         "hovering": sup.outputs.hovering(),
+        "stops": sup.stops.status(),
         "pose_age_ms": {
             "median": ages[len(ages) // 2] if ages else None,
             "max": ages[-1] if ages else None,

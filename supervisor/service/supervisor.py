@@ -25,6 +25,7 @@ import time
 
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.engine import decide
+from supervisor.core.stopped import apply_stops
 from supervisor.service import setup
 from supervisor.service.config import FleetConfig
 from supervisor.service.inbox import Inbox
@@ -34,7 +35,10 @@ from supervisor.service.rejections import Rejections
 from supervisor.service.rmw_graph import RmwGraph
 from supervisor.service.sink import DecisionSink, NullSink
 from supervisor.service.status import LoopStats, status_json
+from supervisor.service.stops import ServiceStops
 from supervisor.service.transport import Transport
+from supervisor.stops.latch import Stop
+from supervisor.stops.record import STOP_TOPIC, StopRecord
 from supervisor.wire import keys
 
 log = logging.getLogger("fleetsafe.service")
@@ -78,6 +82,8 @@ class Supervisor:
         has_rmw = any(d.codec == "rmw_zenoh" for d in config.drones)
         self.rmw = RmwGraph(config, transport.session_id()) if has_rmw else None
         self.outputs = Outputs(config, transport, self.rmw)
+        self.stops = ServiceStops(config, self.loaded.model, wall_ns=self.clock.now_ns)
+        self._stop_tick = False  # a stop or release arrived: decide the whole fleet now
         self.stats = LoopStats()
         self.period_s = 1.0 / config.watchdog_hz
         self.started_ns = self.clock.now_ns()
@@ -110,6 +116,7 @@ class Supervisor:
                 t.subscribe_attached(e.key, lambda k, p, a: push("pose", k, p, attachment=a))
             elif e.role == "cmd_vel":
                 t.subscribe_attached(e.key, self.on_command)
+        self.stops.connect(t, self._on_stop_change)
         sid = self.config.supervisor_id
         t.queryable(keys.status(sid), self.status)
         t.liveliness_token(keys.alive(sid))
@@ -156,6 +163,11 @@ class Supervisor:
             self._direct_after_ns = t1 + round((t1 - t0) * (1.0 / DIRECT_DUTY - 1.0))
             self._lock.release()
 
+    def _on_stop_change(self) -> None:
+        """A stop latched or released (receive thread): a whole-fleet tick at once."""
+        self._stop_tick = True
+        self.inbox.wake()
+
     def start(self) -> None:
         self.connect()
         self._direct = self.config.direct_commands
@@ -187,8 +199,9 @@ class Supervisor:
             self.inbox.wait(max(0.0, self._next_tick - time.monotonic()))
             if self._stop.is_set():
                 break
-            tick = time.monotonic() >= self._next_tick
+            tick = time.monotonic() >= self._next_tick or self._stop_tick
             if tick:
+                self._stop_tick = False
                 self._next_tick += self.period_s
                 if self._next_tick < time.monotonic():  # fell behind: do not burst ticks
                     self._next_tick = time.monotonic() + self.period_s
@@ -208,10 +221,13 @@ class Supervisor:
             return []
         t0 = time.perf_counter_ns()
         now = self.clock.now_ns()
+        stops = self._stops(now)
         persons = self.detections.snapshot(now)
         model, timeouts = self.loaded.model, self.loaded.timeouts
         if tick:  # the whole fleet: the watchdog looks at every drone
             batch = decide(model, self.fleet, persons, now, timeouts)
+            if stops:
+                batch = apply_stops(batch, self.fleet.position_m, stops, self.stops.land_speed_mps)
             t1 = time.perf_counter_ns()
             self.outputs.serve(batch, served, served)
             published = served + self.outputs.watchdog(batch, served)
@@ -219,6 +235,9 @@ class Supervisor:
             self.stats.ticks += 1
         else:  # only the drones whose command arrived
             batch = decide(model, self.fleet, persons, now, timeouts, rows=served)
+            if stops:
+                pos = self.fleet.position_m[served]
+                batch = apply_stops(batch, pos, stops, self.stops.land_speed_mps)
             t1 = time.perf_counter_ns()
             published = list(range(len(served)))
             self.outputs.serve(batch, published, served)
@@ -226,6 +245,14 @@ class Supervisor:
         self.sink.on_decisions(batch, published)
         self.stats.record(len(items), len(served), t1 - t0, time.perf_counter_ns() - t1)
         return fleet_rows
+
+    def _stops(self, now_ns: int) -> list[Stop]:
+        """The active stops; every stop event since the last iteration goes to the sink first
+        (so the log holds it before the first decision it binds)."""
+        active = self.stops.active()
+        for event in self.stops.drain_events():
+            self.sink.on_input("stop", STOP_TOPIC, now_ns, StopRecord.of(event))
+        return active
 
     # ------------------------------------------------------------------ status
     def status(self) -> bytes:

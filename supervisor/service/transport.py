@@ -49,6 +49,11 @@ class Transport(Protocol):
 
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None: ...
 
+    def query(self, selector: str, callback: Callback, timeout_s: float = 2.0) -> None:
+        """Ask every queryable matching `selector`; `callback(key, payload)` per reply, later,
+        on the transport's thread (never blocks the caller)."""
+        ...
+
     def liveliness_token(self, key: str) -> None: ...
 
     def close(self) -> None: ...
@@ -131,6 +136,11 @@ class InMemoryTransport:
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.bus.queryables[key] = reply
         self._queryables.append(key)
+
+    def query(self, selector: str, callback: Callback, timeout_s: float = 2.0) -> None:
+        replies = [(k, r) for k, r in list(self.bus.queryables.items()) if key_matches(selector, k)]
+        for key, reply in replies:
+            callback(key, reply())
 
     def liveliness_token(self, key: str) -> None:
         self.bus.tokens.add(key)

@@ -182,6 +182,13 @@ class ZenohTransport:
 
         self._entities.append(self.session.declare_queryable(key, on_query))
 
+    def query(self, selector: str, callback: Callback, timeout_s: float = 2.0) -> None:
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                callback(str(reply.ok.key_expr), reply.ok.payload.to_bytes())
+
+        self.session.get(selector, on_reply, timeout=timeout_s)
+
     def liveliness_token(self, key: str) -> None:
         self._entities.append(self.session.liveliness().declare_token(key))
 
