@@ -18,6 +18,7 @@ from replay.audit.gaps import Feed, Gaps
 from replay.audit.pairing import MAX_BACKLOG_ROWS, TailPairing
 from replay.audit.refusals import Refusals
 from replay.audit.series import Series
+from replay.audit.stops import StopCompliance
 from replay.audit.tail_proc import TailJob
 from replay.audit.verdict import verdict as decide_verdict
 from replay.compare import LOGGED_FIELDS, Recomputed, row_check
@@ -28,6 +29,7 @@ from replay.reader import LogMessage, LogReader, ReadReport
 from replay.recompute import STACK_BATCHES, LogReplay, Visitor
 from replay.split import Split, head_fraction
 from supervisor.core.inputs import Detections, Pose, Rejected
+from supervisor.stops.record import StopRecord
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,7 @@ class _Auditor(Visitor):
     series: Series = field(default_factory=Series)
     refusals: Refusals = field(default_factory=Refusals)
     state: StateCompliance | None = None
+    stops: StopCompliance | None = None
     exposure: Exposure | None = None
     gaps: Gaps | None = None
     core: Core | None = None
@@ -120,6 +123,7 @@ class _Auditor(Visitor):
                 r_s = m.policy.response_latency_s + m.max_speed_mps[af] / m.max_decel_mps2[af]
             resp[d] = round(r_s * 1e9)
         self.state = StateCompliance(resp, self.options.state_tolerance_mps)
+        self.stops = StopCompliance(resp, self.options.state_tolerance_mps, core.land_speed_mps)
         self.exposure = Exposure(
             m, af_of, self.options.state_tolerance_mps, latest_pose=self.series.latest_pose
         )
@@ -148,12 +152,19 @@ class _Auditor(Visitor):
             self._pose_gaps(d, recv_ns)
             self.state.on_pose(d, recv_ns, speed)
             p = value.position_m
+            if self.stops is not None and self.stops.episodes:
+                self.stops.on_pose(d, recv_ns, p, value.velocity_mps)
+            elif self.stops is not None:
+                self.stops.positions[d] = p
             self.series.latest_pose[d] = (p[0], p[1], speed)
         elif type(value) is Detections:
             self.gaps.feed(value.source_id, "detections", recv_ns)
             self.series.on_persons(value.persons)
         elif type(value) is Rejected:
             self.refusals.feed(kind, recv_ns, value)
+        elif type(value) is StopRecord:
+            if self.stops is not None:
+                self.stops.on_stop_event(recv_ns, value)
         elif kind == "cmd_vel":
             self._command_gaps(getattr(value, "drone_id", "?"), recv_ns)
 
@@ -205,6 +216,8 @@ class _Auditor(Visitor):
         """Every check of a logged decision that does not need its recomputation."""
         t_ns, binding = logged.stamp_ns, logged.binding
         self.episodes.feed_row(logged, drone, binding)
+        if self.stops is not None and self.stops.episodes:
+            self.stops.on_decision(drone, t_ns, binding)
         self.series.on_row(drone, t_ns, cap, out, dist)
         if self.state is not None and self.exposure is not None and self.gaps is not None:
             self.state.on_cap(drone, t_ns, cap)
@@ -344,6 +357,7 @@ def audit_logs(paths: list[Path], options: AuditOptions | None = None) -> AuditR
         "stale_inputs": a.episodes.result(),
         "refused_inputs": a.refusals.result(),
         "exposure": a.exposure.result() if a.exposure else {},
+        "stops": a.stops.result() if a.stops else {},
         "hash_chain": chain.verdict(),
         "undecodable_records": {"count": a.undecodable, "examples": a.undecodable_examples},
         "errors": a.errors,

@@ -109,6 +109,28 @@ def summary(rep: dict[str, Any]) -> str:
                 f"[{mark}]; at measured speed - {r['measured_speed_tolerance_mps']:g} m/s "
                 f"{r['measured_force_n']:.1f} N"
             )
+    sp = rep.get("stops") or {}
+    if sp.get("count") or sp.get("refused_messages"):
+        out.append(
+            f"  operator stops: {sp['count']}; refused stop messages: {sp['refused_messages']}"
+        )
+        for stop in sp["stops"][:10]:
+            full = stop["time_to_full_obedience_s"]
+            obeyed = "NOT all obeyed" if full is None else f"all obeyed after {full:.2f} s"
+            rel = _s(stop["released_ns"], t0) if stop["released_ns"] else "not released"
+            out.append(
+                f"    {stop['stop_id']} ({stop['action']} {stop['scope']}, by "
+                f"{stop['operator_id']}) at {_s(stop['start_ns'], t0)}: "
+                f"{len(stop['drones_at_stop'])} drones in scope, {obeyed}; released {rel}"
+            )
+            if stop.get("late"):
+                out.append(f"      later than the response time: {', '.join(stop['late'])}")
+        _cut(out, min(10, sp["count"]), sp["count"], sp["count"], "stops.stops")
+        for m in sp["moved_against"][:8]:
+            out.append(
+                f"    ! {m['drone_id']} moved against {m['stop_id']}: {m['poses']} poses, "
+                f"up to {m['worst_speed_mps']:.2f} m/s, from {_s(m['first_ns'], t0)}"
+            )
     h = rep["hash_chain"]
     broken = any(f["broken_at_record"] is not None for f in h["files"])
     state = "no file to verify" if not h["files"] else "BROKEN" if broken else "VERIFIED"

@@ -11,7 +11,9 @@ FAIL (exit 1):
 - a stale-input episode not answered conservatively;
 - the force limit not met: a predicted contact force at the output speed above its region's
   limit while the force cap binds (`replay/audit/exposure.py`, the demo's same rule);
-- a session that cannot be rebuilt.
+- a session that cannot be rebuilt;
+- a drone measured moving against an operator stop: moving again, while in its scope, after
+  it had obeyed (`replay/audit/stops.py`).
 NO-EVIDENCE (exit 3) when nothing FAILs but there is nothing to judge: no path given is a
 readable MCAP log, or the logs hold no decision.
 WARN (exit 0):
@@ -20,7 +22,9 @@ WARN (exit 0):
   last checkpoint (what a killed writer leaves; not evidence of editing);
 - gaps; records dropped by the recorder; state compliance below 100 %;
 - a predicted force at the *measured* speed above the limit once the cap has held for the
-  response time (the drone's own tracking, which state compliance also reports).
+  response time (the drone's own tracking, which state compliance also reports);
+- an operator stop that not every drone in its scope was seen to obey before the log ends
+  or the stop is released, or that a drone obeyed later than its response time.
 PASS otherwise.
 """
 
@@ -108,6 +112,15 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
         elif not r["measured_within_limit"]:
             f, lim = r["measured_force_n"], r["measured_limit_n"]
             warn.append(f"{rid}: force at measured speed {f:.1f} N > limit {lim:.1f} N")
+    st = rep.get("stops") or {}
+    if st.get("moved_against_count"):
+        fail.append(f"{st['moved_against_count']} drones moved against an operator stop")
+    for stop in st.get("stops", []):
+        if stop["time_to_full_obedience_s"] is None:
+            warn.append(f"stop {stop['stop_id']}: not every drone in scope was seen to obey")
+        if stop.get("late"):
+            late = ", ".join(stop["late"])
+            warn.append(f"stop {stop['stop_id']}: obeyed later than the response time by {late}")
     if dropped:
         warn.append(f"{dropped} records dropped by the recorder (queue full)")
     if rep["gaps"].get("count"):

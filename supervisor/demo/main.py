@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -23,18 +25,28 @@ from pathlib import Path
 import zenoh
 
 from profiles import loading
-from supervisor.arguments import UsageError, endpoint, input_file, number_in, output_dir
+from supervisor.arguments import (
+    UsageError,
+    endpoint,
+    input_file,
+    number_in,
+    output_dir,
+    principal_key,
+)
 from supervisor.core.capmodel import CapModel
-from supervisor.demo.fleet import Progress, ZenohFleet, direct, fly
+from supervisor.demo.fleet import Actuate, Progress, ZenohFleet, direct, fly
 from supervisor.demo.metrics import Evaluator, Summary
 from supervisor.demo.mission import ForceField
 from supervisor.demo.scenario import Scenario
+from supervisor.demo.stop_inject import StopInjector
 from supervisor.service.config import FleetConfig, load_config, parse_config
 from supervisor.service.process import SupervisorProcess, client_config, free_port
+from supervisor.shim.keys import load_key, write_key_file
 from supervisor.wire import keys
 from supervisor.zenoh_session import open_session
 
 SOURCE_ID = "detector"
+DEMO_OPERATOR = "demo-operator"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -78,10 +90,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=input_file,
         help="with --connect: the fleet config that supervisor runs (default: the embedded one)",
     )
+    parser.add_argument(
+        "--stop-at-s",
+        type=number_in(0.0),
+        metavar="T",
+        help="inject a signed fleet stop T s into the governed run; report how long until "
+        "every drone held",
+    )
+    parser.add_argument(
+        "--stop-action", choices=["hold", "land"], default="hold", help="of the injected stop"
+    )
+    parser.add_argument(
+        "--release-after-s",
+        type=number_in(0.0, low_open=True),
+        metavar="T",
+        help="release the injected stop T s after it (default: held to the end)",
+    )
+    parser.add_argument(
+        "--operator-key",
+        type=principal_key,
+        metavar="ID=PATH",
+        help="with --connect and --stop-at-s: an operator key that supervisor trusts",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
-def fleet_config(args: argparse.Namespace, port: int) -> FleetConfig:
+def fleet_config(
+    args: argparse.Namespace, port: int, operator_key: Path | None = None
+) -> FleetConfig:
     data: dict[str, object] = {
         "supervisor_id": "demo",
         "policy": str(args.policy),
@@ -91,7 +127,29 @@ def fleet_config(args: argparse.Namespace, port: int) -> FleetConfig:
     }
     if args.record is not None:
         data["recording"] = {"directory": str(args.record)}
+    if operator_key is not None:
+        data["stops"] = {"operators": [{"id": DEMO_OPERATOR, "key_file": str(operator_key)}]}
     return parse_config(data, "<demo>")
+
+
+def _operator(
+    args: argparse.Namespace, stack: contextlib.ExitStack
+) -> tuple[tuple[str, bytes] | None, Path | None]:
+    """The operator that signs the injected stop: --operator-key, or a key made for this run."""
+    if args.stop_at_s is None:
+        if args.operator_key or args.release_after_s is not None:
+            raise UsageError("--operator-key and --release-after-s go with --stop-at-s")
+        return None, None
+    if args.operator_key is not None:
+        op_id, path = args.operator_key
+        return (op_id, load_key(path)), None
+    if args.connect:
+        raise UsageError("--stop-at-s with --connect: give --operator-key ID=PATH that the "
+                         "supervisor trusts (its [stops] operators)")  # fmt: skip
+    path = Path(stack.enter_context(tempfile.TemporaryDirectory())) / "demo-operator.key"
+    key = os.urandom(32)
+    write_key_file(path, key)
+    return (DEMO_OPERATOR, key), path
 
 
 def external_config(args: argparse.Namespace) -> FleetConfig:
@@ -247,7 +305,9 @@ def run(args: argparse.Namespace) -> int:
     policy = loading.load_policy(args.policy, regions)
     model = CapModel([airframe], regions, policy)
     port = free_port()
-    config = external or fleet_config(args, port)
+    keys_stack = contextlib.ExitStack()
+    operator, operator_path = _operator(args, keys_stack)
+    config = external or fleet_config(args, port, operator_path)
     source_id = config.sources[0].id if external is not None else SOURCE_ID
     print(
         f"fleetsafe demo: {s.n_drones} × {airframe.id} (a = {airframe.max_decel_mps2:g} m/s², "
@@ -257,7 +317,8 @@ def run(args: argparse.Namespace) -> int:
     )
     governed = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
     t0 = time.monotonic()
-    with contextlib.ExitStack() as stack:
+    injector: StopInjector | None = None
+    with keys_stack, contextlib.ExitStack() as stack:
         if external is not None:
             session = stack.enter_context(external_session(args.connect, external))
             where = f"{args.connect} ({config.supervisor_id})"
@@ -267,11 +328,16 @@ def run(args: argparse.Namespace) -> int:
             where = f"tcp/127.0.0.1:{port}"
         print(f"  supervisor up on {where} after {time.monotonic() - t0:.1f} s", flush=True)
         zf = ZenohFleet(session, s, [d.id for d in config.drones], source_id)
+        actuate: Actuate = zf.actuate
+        if operator is not None:
+            injector = StopInjector(session, zf.actuate, operator, args.stop_at_s,
+                                    args.stop_action, args.release_after_s)  # fmt: skip
+            actuate = injector
         try:
             g_mission = fly(
                 s,
                 args.duration,
-                zf.actuate,
+                actuate,
                 governed,
                 airframe.max_decel_mps2,
                 airframe.max_speed_mps,
@@ -294,6 +360,8 @@ def run(args: argparse.Namespace) -> int:
     )
     ungoverned.summary.crossings = int(u_mission.crossings.sum())
     print(f"  limited commands received: {sum(bindings.values())}, by binding: {bindings}")
+    if injector is not None:
+        print(injector.describe())
     print(
         report(
             governed.summary,
