@@ -45,6 +45,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "shard": ("supervisor.deploy.shard", "run the supervisor as one shard of a fleet"),
     "router": ("supervisor.deploy.router", "run a zenoh router in-process"),
     "acl": ("supervisor.deploy.acl", "generate zenoh access control from a fleet config"),
+    "stop": ("supervisor.stops.console", "stop the fleet, a zone or a drone (latched, signed)"),
+    "release": ("supervisor.stops.console", "release the stops of exactly one scope (signed)"),
+    "stops": ("supervisor.stops.console", "list the active stops every holder reports"),
+    "estop": ("supervisor.stops.interlock", "a facility interlock: input to signed stops"),
     "bench": ("supervisor.benchmarks", "benchmarks that print figures (core, e2e, ...)"),
 }
 

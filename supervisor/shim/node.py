@@ -113,7 +113,7 @@ class ShimNode:
                 session.declare_subscriber(stop_env.ALL_HEARTBEATS, self._on_heartbeat),
                 session.declare_subscriber(f"fleetsafe/drone/{drone_id}/pose", self._on_pose),
             ]
-            latched = stop_env.latched_key(f"shim-{drone_id}")
+            latched = self._latched_key = stop_env.latched_key(f"shim-{drone_id}")
             self._queryables.append(session.declare_queryable(latched, self._on_latched_query))
             session.get(stop_env.ALL_LATCHED, self._on_latched_reply, timeout=2.0)
 
@@ -178,7 +178,7 @@ class ShimNode:
         assert self.stops is not None
         with self._lock:
             payloads = [s.payload.decode() for s in self.stops.guard.latch.active() if s.payload]
-        query.reply(query.key_expr, json.dumps(payloads))
+        query.reply(self._latched_key, json.dumps(payloads))
 
     def _on_latched_reply(self, reply: zenoh.Reply) -> None:
         assert self.stops is not None

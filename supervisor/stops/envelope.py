@@ -100,11 +100,11 @@ def _mac(key: bytes, key_expr: str, body: Mapping[str, Any]) -> str:
     return hmac.new(key, data, hashlib.sha256).hexdigest()
 
 
-def scope_json(scope: Scope) -> dict[str, Any]:
+def scope_json(scope: Scope, geometry: bool = True) -> dict[str, Any]:
     out: dict[str, Any] = {"kind": scope.kind}
     if scope.kind != FLEET:
         out["target"] = scope.target
-    if scope.kind == ZONE:
+    if scope.kind == ZONE and geometry:
         out["polygon"] = [[x, y] for x, y in scope.polygon]
         lo, hi = scope.z_m
         out["z_m"] = [lo if math.isfinite(lo) else None, hi if math.isfinite(hi) else None]
@@ -134,7 +134,7 @@ def stop_body(stop: Stop, seq: int) -> dict[str, Any]:
 def release_body(release: Release, seq: int) -> dict[str, Any]:
     return {
         "type": "release",
-        "scope": scope_json(release.scope),
+        "scope": scope_json(release.scope, geometry=False),
         "reason": release.reason,
         "operator_id": release.operator_id,
         "seq": seq,
@@ -192,7 +192,8 @@ class Verifier:
         if not self.principals[op].may_release:
             return Refused(UNAUTHORIZED, f"{op} may stop but not release", op)
         try:
-            release = Release(parse_scope(obj["scope"]), _str(obj, "reason"), op, 0)
+            scope = parse_scope(obj["scope"], geometry=False)
+            release = Release(scope, _str(obj, "reason"), op, 0)
             stamp = self._fresh(obj, "release", wall_ns)
         except (KeyError, TypeError, ValueError) as exc:
             return Refused(MALFORMED, _what(exc), op)
@@ -276,7 +277,8 @@ class Verifier:
         return stamp
 
 
-def parse_scope(obj: Any) -> Scope:
+def parse_scope(obj: Any, geometry: bool = True) -> Scope:
+    """A scope from its JSON; `geometry`: a zone must carry its polygon (stops, heartbeats)."""
     if not isinstance(obj, dict):
         raise TypeError("scope")
     kind = obj.get("kind")
@@ -287,6 +289,8 @@ def parse_scope(obj: Any) -> Scope:
         raise TypeError("scope.target")
     if kind != ZONE:
         return Scope(str(kind), target)
+    if not geometry:
+        return Scope(ZONE, target)
     poly = obj.get("polygon")
     if not isinstance(poly, list):
         raise TypeError("scope.polygon")

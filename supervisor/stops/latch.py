@@ -38,7 +38,8 @@ XY = tuple[float, float]
 @dataclass(frozen=True, slots=True)
 class Scope:
     """What a stop covers. A zone scope carries its polygon and height band (the stop message
-    does, so that a shim needs no facility map of its own); equality is by kind and target."""
+    does, so that a shim needs no facility map of its own); equality is by kind and target. A
+    zone without a polygon only names the zone (a release's scope); it covers every drone."""
 
     kind: str  # FLEET, ZONE or DRONE
     target: str = ""  # "" for the fleet, the zone id, or the drone id
@@ -50,7 +51,7 @@ class Scope:
             raise ValueError(f"scope kind {self.kind!r}: one of {', '.join(SCOPE_KINDS)}")
         if (self.kind == FLEET) != (self.target == ""):
             raise ValueError(f"scope {self.kind}: target {self.target!r}")
-        if self.kind == ZONE and len(self.polygon) < 3:
+        if self.kind == ZONE and 0 < len(self.polygon) < 3:
             raise ValueError(f"zone {self.target!r}: a polygon needs at least 3 vertices")
 
     @property
@@ -67,7 +68,7 @@ class Scope:
             return True
         if self.kind == DRONE:
             return drone_id == self.target
-        if position_m is None:
+        if position_m is None or not self.polygon:
             return True
         x, y, z = float(position_m[0]), float(position_m[1]), float(position_m[2])
         if not (x == x and y == y and z == z):  # NaN: unknown
