@@ -12,7 +12,14 @@ Grants (everything not listed is denied by the router, in both directions):
 - supervisor: subscribe to all inputs; the only publisher of limited commands and caps; its own
   liveliness token and status queryable, and the other supervisors' tokens (sharding);
 - observer: read-only (subscribe to `fleetsafe/**`, query status, see liveliness);
-- router: everything (router-to-router links of a mesh).
+- router: everything (router-to-router links of a mesh);
+- operator o (`[stops] operators` with the release right): put stops and releases, and ask
+  every holder what it latched (`fleetsafe stop/release/stops`);
+- interlock i (`[stops] operators` without it, `fleetsafe estop`): put stops and its own
+  heartbeat only;
+- drones' shims and supervisors receive the stops, releases and heartbeats, answer the latched
+  query on their own key and ask the others' (a restart reads the latch back). Nobody else may
+  put a stop or a release: the envelope's MAC is checked by every holder as well.
 
 The rules are checked where a message enters the router (ingress) and where it leaves it toward
 a client (egress), so a message reaches a subscriber only if both faces allow it. Subscription
@@ -34,9 +41,10 @@ from typing import Any, Literal
 
 from supervisor.arguments import input_file, output_dir, output_file
 from supervisor.service.config import ConfigError, FleetConfig, load_config
+from supervisor.stops import envelope as stop_env
 from supervisor.wire import keys
 
-Role = Literal["drone", "detector", "supervisor", "observer", "router"]
+Role = Literal["drone", "detector", "supervisor", "observer", "router", "operator", "interlock"]
 Auth = Literal["usrpwd", "tls", "both"]
 INGRESS, EGRESS = "ingress", "egress"
 PUT, SUB, QUERYABLE, QUERY, REPLY = (
@@ -56,6 +64,7 @@ ALL_ALIVE = f"{keys.PREFIX}/supervisor/*/alive"
 ALL_STATUS = f"{keys.PREFIX}/supervisor/*/status"
 ALL_CAPS = f"{keys.PREFIX}/drone/*/{keys.CAPS}"
 ALL_SHIM_STATUS = f"{keys.PREFIX}/shim/*/status"
+STOP_INPUTS = [stop_env.STOP_KEY, stop_env.RELEASE_KEY, stop_env.ALL_HEARTBEATS]
 
 
 @dataclass(frozen=True)
@@ -79,7 +88,36 @@ def _drone(p: Principal) -> list[Grant]:
     if p.ros_namespace:
         pub += [keys.ros_odom(p.ros_namespace), keys.ros_cmd_vel(p.ros_namespace)]
         recv.append(keys.ros_cmd_vel_limited(p.ros_namespace))
-    return [(INGRESS, [PUT], pub), (INGRESS, [SUB], recv), (EGRESS, [PUT], recv)]
+    return [
+        (INGRESS, [PUT], pub),
+        (INGRESS, [SUB], recv),
+        (EGRESS, [PUT], recv),
+        *_stop_holder(f"shim-{d}"),
+    ]
+
+
+def _stop_holder(holder: str) -> list[Grant]:
+    """A shim or supervisor: receives stops, answers for its latch, reads the others' back."""
+    own = stop_env.latched_key(holder)
+    return [
+        (INGRESS, [SUB], STOP_INPUTS),
+        (EGRESS, [PUT], STOP_INPUTS),
+        (INGRESS, [QUERYABLE, REPLY], [own]),
+        # asked with the wildcard (`fleetsafe stops`, a restart): the query's key expression
+        # must fall within the rule's; it may still reply only on its own key
+        (INGRESS, [QUERY], [stop_env.ALL_LATCHED]),
+        (EGRESS, [QUERY, REPLY], [stop_env.ALL_LATCHED]),
+    ]
+
+
+def _operator(p: Principal) -> list[Grant]:
+    if p.role == "interlock":
+        return [(INGRESS, [PUT], [stop_env.STOP_KEY, stop_env.heartbeat_key(p.id)])]
+    return [
+        (INGRESS, [PUT], [stop_env.STOP_KEY, stop_env.RELEASE_KEY]),
+        (INGRESS, [QUERY], [stop_env.ALL_LATCHED]),
+        (EGRESS, [REPLY], [stop_env.ALL_LATCHED]),
+    ]
 
 
 def _supervisor(p: Principal, ros: Sequence[str]) -> list[Grant]:
@@ -96,6 +134,7 @@ def _supervisor(p: Principal, ros: Sequence[str]) -> list[Grant]:
         (INGRESS, [TOKEN], [own_alive]),
         (INGRESS, [LIVE_SUB, LIVE_QUERY], [ALL_ALIVE]),
         (EGRESS, [TOKEN, REPLY], [ALL_ALIVE]),
+        *_stop_holder(f"supervisor-{p.id}"),
     ]
 
 
@@ -128,6 +167,8 @@ def grants(p: Principal, ros_namespaces: Sequence[str] = ()) -> list[Grant]:
         own = [(INGRESS, [PUT], [keys.detections(p.id)])]
     elif p.role == "supervisor":
         own = _supervisor(p, ros_namespaces)
+    elif p.role in ("operator", "interlock"):
+        own = _operator(p)
     else:
         own = _observer()
     return [*own, _declarations(p, ros_namespaces)]
@@ -148,6 +189,10 @@ def principals(
     ]
     out += [Principal("detector", s.id) for s in config.sources]
     out += [Principal("supervisor", s) for s in (list(supervisors) or [config.supervisor_id])]
+    out += [
+        Principal("operator" if op.release else "interlock", op.id)
+        for op in dict((op.id, op) for op in config.stops.operators).values()
+    ]
     out += [Principal("observer", o) for o in observers]
     out += [Principal("router", r) for r in routers]
     for p in out:

@@ -135,9 +135,17 @@ def test_generated_document_shape():
     }
     assert all(s["usernames"] == s["cert_common_names"] == [s["id"]] for s in block["subjects"])
     drone_rules = [r for r in block["rules"] if r["id"].startswith("drone-d1/")]
-    for r in drone_rules:  # its own keys only, but for being told of subscriptions
+    for r in drone_rules:  # its own keys only, but for being told of subscriptions and stops
         if r["messages"] != ["declare_subscriber"] or r["flows"] != ["egress"]:
-            assert all("/d1/" in k for k in r["key_exprs"]), r
+            assert all("/d1/" in k or k.startswith("fleetsafe/stops/") for k in r["key_exprs"]), r
+    # only operators and interlocks may put stops; only operators releases
+    stop_putters = {
+        r["id"].split("/")[0]
+        for r in block["rules"]
+        if "put" in r["messages"] and r["flows"] == ["ingress"]
+        and any(k.startswith("fleetsafe/stops/") for k in r["key_exprs"])
+    }  # fmt: skip
+    assert stop_putters == set()  # this config names no operator
     # only supervisors may put limited commands
     putters = {
         r["id"].split("/")[0]
