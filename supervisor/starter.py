@@ -2,7 +2,8 @@
 shim files with their keys and the router's access control with its credentials.
 
     fleetsafe init site/                       # site/fleet.toml
-    fleetsafe init site/ --drones 6 --shim     # + site/keys/<id>.key, site/shim-<id>.toml
+    fleetsafe init site/ --drones 6 --shim     # + site/keys/<id>.key, site/shim-<id>.toml,
+                                               #   site/keys/operator-admin.key (stops)
     fleetsafe init site/ --acl                 # + site/acl.json5, site/credentials/
 
 Nothing is overwritten unless `--force`. The fleet.toml written is validated by the same loader
@@ -59,6 +60,14 @@ airframe = "cognifly-carbon"  # a shipped airframe id (`fleetsafe profiles`), or
 codec = "json"                # json, or ros2 (then ros_namespace = "robots/{id}")
 {key}"""
 
+STOPS = """
+# Who may stop the fleet, a zone or a drone (`fleetsafe stop`), and release (README "Stopping
+# the fleet"). Each operator has its own key, apart from the drone keys; an interlock
+# (`fleetsafe estop`) is an operator with release = false.
+[stops]
+{operators}# interlocks = [{{ id = "door-1", scope = "fleet", timeout_s = 0.5 }}]
+"""
+
 FLEET_TAIL = """
 [recording]
 # directory = "logs"          # set (or `fleetsafe run --record DIR`) to write MCAP logs
@@ -80,7 +89,14 @@ autopilot = "sim"             # sim, or px4 (pip install -e '.[px4]')
 [shim.zenoh]
 mode = "peer"
 connect = ["{connect}"]
+[[shim.operators]]            # obey this operator's stops and releases, supervisor or not
+id = "{operator}"
+key_file = "{operator_key}"
 """
+
+
+OPERATOR = "admin"
+OPERATOR_KEY = f"operator-{OPERATOR}.key"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -123,7 +139,12 @@ def fleet_text(path: Path, n_drones: int, source: str, listen: str, keys: Path |
         )
         drones.append(DRONE.format(id=drone_id, key=key))
     head = FLEET_HEAD.format(path=path, listen=listen, source=source)
-    return head + "".join(drones) + FLEET_TAIL
+    operators = (
+        f'operators = [{{ id = "{OPERATOR}", key_file = "{keys / OPERATOR_KEY}" }}]\n'
+        if keys
+        else f'# operators = [{{ id = "{OPERATOR}", key_file = "keys/{OPERATOR_KEY}" }}]\n'
+    )
+    return head + "".join(drones) + STOPS.format(operators=operators) + FLEET_TAIL
 
 
 def _write(path: Path, text: str, written: list[Path]) -> None:
@@ -148,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
     if args.shim:
         planned += [directory / f"shim-{d.id}.toml" for d in config.drones]
         planned += [directory / "keys" / f"{d.id}.key" for d in config.drones]
+        planned += [directory / "keys" / OPERATOR_KEY]
     if args.acl:
         planned += [directory / "acl.json5"]
     clash = [p for p in planned if p.exists()]
@@ -156,12 +178,14 @@ def run(args: argparse.Namespace) -> int:
     written: list[Path] = []
     if keys_dir is not None:
         keys_dir.mkdir(exist_ok=True)
+        _write_key(keys_dir / OPERATOR_KEY, written)
         for d in config.drones:
             _write_key(keys_dir / f"{d.id}.key", written)
             shim = directory / f"shim-{d.id}.toml"
             body = SHIM.format(
-                id=d.id, path=shim, key=keys_dir / f"{d.id}.key", connect=args.listen
-            )
+                id=d.id, path=shim, key=keys_dir / f"{d.id}.key", connect=args.listen,
+                operator=OPERATOR, operator_key=keys_dir / OPERATOR_KEY,
+            )  # fmt: skip
             _write(shim, body, written)
     _write(fleet, text, written)
     if args.acl:
@@ -180,4 +204,7 @@ def run(args: argparse.Namespace) -> int:
     for path in written:
         print(f"fleetsafe init: wrote {path}")
     print(f"next: fleetsafe run --config {fleet}")
+    if keys_dir is not None:
+        print(f"      fleetsafe stop --fleet --reason test --operator-key "
+              f"{OPERATOR}={keys_dir / OPERATOR_KEY}")  # fmt: skip
     return 0

@@ -72,15 +72,25 @@ def open_sink(config: FleetConfig, loaded: setup.Loaded) -> DecisionSink:
 
 
 def check_key_files(config: FleetConfig, origin: str) -> None:
-    """Every drone's signing key loads (exists, mode 600, long enough) before anything starts."""
+    """Every drone's signing key and every operator's key loads (exists, mode 600, long
+    enough), and no operator key is a drone's, before anything starts."""
     from supervisor.shim.keys import KeyFileError, load_key
 
+    drone_keys = set()
     for k, drone in enumerate(config.drones):
         if drone.key_file is not None:
             try:
-                load_key(drone.key_file)
+                drone_keys.add(load_key(drone.key_file))
             except KeyFileError as exc:
                 raise ConfigError(f"{origin}: drones[{k}].key_file: {exc}") from None
+    for k, op in enumerate(config.stops.operators):
+        where = f"{origin}: stops.operators[{k}].key_file"
+        try:
+            key = load_key(op.key_file)
+        except KeyFileError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        if key in drone_keys:
+            raise ConfigError(f"{where}: {op.key_file} holds a drone key; keep them apart")
 
 
 def _overrides(config: FleetConfig, args: argparse.Namespace) -> FleetConfig:

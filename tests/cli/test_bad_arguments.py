@@ -40,6 +40,9 @@ ROWS: list[tuple[str, str, str]] = [
     ("run --config {key_missing}", "drones[0].key_file", ""),
     ("run --config {key_open}", "mode 644", ""),
     ("run --config {key_short}", "at least 16", ""),
+    ("run --config {op_key_open}", "stops.operators[0].key_file", ""),
+    ("run --config {op_key_drone}", "holds a drone key", ""),
+    ("run --config {interlock_unknown}", "stops.interlocks[0].id", ""),
     ("run --record /proc/nope", "/proc/nope", ""),
     ("run --record random.mcap", "random.mcap", ""),
     ("run --listen 127.0.0.1:7447", "--listen", ""),
@@ -195,6 +198,14 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         ("short", d / "short.key"),
     ):
         (d / f"key_{name}.toml").write_text(f'[[drones]]\nid = "d1"\nkey_file = "{key}"\n')
+    (d / "op_key_open.toml").write_text(
+        f'[stops]\noperators = [{{ id = "a", key_file = "{d / "open.key"}" }}]\n'
+    )
+    (d / "op_key_drone.toml").write_text(
+        f'[[drones]]\nid = "d1"\nkey_file = "{d / "good.key"}"\n'
+        f'[stops]\noperators = [{{ id = "a", key_file = "{d / "good.key"}" }}]\n'
+    )
+    (d / "interlock_unknown.toml").write_text('[stops]\ninterlocks = [{ id = "door" }]\n')
     done = fleetsafe(["profile", "synth", str(d / "campaign"), "--trials", "1"], str(d))
     assert done.returncode == 0, done.stderr
     manifest = (d / "campaign" / "manifest.toml").read_text("utf-8")
@@ -221,6 +232,9 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         "key_short": "key_short.toml",
         "open_key": "open.key",
         "good_key": "good.key",
+        "op_key_open": "op_key_open.toml",
+        "op_key_drone": "op_key_drone.toml",
+        "interlock_unknown": "interlock_unknown.toml",
         "short_key": "short.key",
         "bad_manifest": "campaign/bad.toml",
         "bad_toml": "bad_toml.toml",
