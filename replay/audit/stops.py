@@ -60,8 +60,8 @@ class StopCompliance:
             self.refused += 1
         elif r.event == "stop" and r.scope is not None:
             ep = _Episode(r, recv_ns, set())
-            for d in self.response_ns:
-                if r.scope.covers(d, self.positions.get(d)):
+            for d in self.response_ns:  # the drones heard from; the others join on their pose
+                if d in self.positions and r.scope.covers(d, self.positions[d]):
                     ep.at_stop.add(d)
                     ep.drones[d] = _Drone(recv_ns)
             if not ep.at_stop:  # nobody in scope: obeyed at once
