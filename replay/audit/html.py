@@ -58,6 +58,24 @@ def _table(head: list[str], rows: list[list[Any]]) -> str:
     return f"<table><tr>{h}</tr>{body}</table>"
 
 
+def _stops_table(sp: dict[str, Any], t0: int) -> str:
+    """Each stop: scope, who, when, the drones in scope, the time until all obeyed."""
+    against = Counter(m["stop_id"] for m in sp["moved_against"])
+    rows = []
+    for x in sp["stops"]:
+        full = x["time_to_full_obedience_s"]
+        rows.append([
+            x["stop_id"], f"{x['action']} {x['scope']}", x["operator_id"], x["reason"],
+            f"{(x['start_ns'] - t0) / 1e9:.2f}",
+            "-" if x["released_ns"] is None else f"{(x['released_ns'] - t0) / 1e9:.2f}",
+            len(x["drones_in_scope"]), "NOT all" if full is None else f"{full:.2f}",
+            ", ".join(x.get("late", [])) or "-", against[x["stop_id"]],
+        ])  # fmt: skip
+    head = ["stop", "scope", "operator", "reason", "at (s)", "released (s)", "drones",
+            "all obeyed after (s)", "late", "moved against"]  # fmt: skip
+    return _table(head, rows)
+
+
 def render(result: AuditResult) -> str:
     rep = result.report
     core = result.core
@@ -234,6 +252,10 @@ def render(result: AuditResult) -> str:
                 ],
             )
         )
+    sp = rep.get("stops") or {}
+    if sp.get("count"):
+        out.append(f"<h2>Operator stops ({sp['count']})</h2>")
+        out.append(_stops_table(sp, t0))
     h = rep["hash_chain"]
     broken = any(f["broken_at_record"] is not None for f in h["files"])
     state = "no file" if not h["files"] else "BROKEN" if broken else "verified"

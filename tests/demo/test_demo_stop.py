@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from replay.audit.html import render
 from replay.audit.run import AuditOptions, audit_logs
 from replay.rerun_core import replay_logs
 from supervisor.cli import main as cli
@@ -32,6 +33,7 @@ def test_demo_stop_injection_is_obeyed_recorded_and_audited(tmp_path: Path, caps
     assert stop["scope"] == "fleet" and stop["drones_at_stop"] == ["d1", "d2", "d3"]
     assert stop["time_to_full_obedience_s"] is not None and stop["released_ns"] is not None
     assert result.verdict != "FAIL", result.reasons
+    assert "<h2>Operator stops (1)</h2>" in render(result)
     replayed = replay_logs(files)
     assert replayed.n_diff == 0 and not replayed.errors
     assert any(b in ("stop",) for b in _bindings(files))
