@@ -116,8 +116,10 @@ class DecisionBatch:
     region_ids: tuple[str, ...]
     zone_ids: tuple[str, ...]
     invalid_reason: tuple[str | None, ...]
-    # the stop binding a row whose binding is STOP or STOP_LAND (core/stopped.py), else None
-    stop_label: tuple[str | None, ...] = ()
+    # rows bound by an operator stop (binding STOP or STOP_LAND, core/stopped.py): the index of
+    # that stop in `stop_labels`; None when no stop binds any row
+    stop_index: I64 | None = None
+    stop_labels: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.drone_ids)
@@ -132,7 +134,7 @@ class DecisionBatch:
             return f"zone {z} limit {cap:.2f} m/s" + (" (no-fly)" if cap == 0.0 else "")
         if b in (Binding.STOP, Binding.STOP_LAND):
             what = "land" if b == Binding.STOP_LAND else "hold"
-            return f"stop {self.stop_label[i]}: {what}"
+            return f"stop {self.stop_of(i)}: {what}"
         region = self.region_ids[int(self.region_index[i])]
         if b in (Binding.FORCE, Binding.SEPARATION):
             who = self._who(i)
@@ -194,9 +196,9 @@ class DecisionBatch:
 
     def stop_of(self, i: int) -> str | None:
         """The stop binding row `i` (its label), or None."""
-        if int(self.binding[i]) in (Binding.STOP, Binding.STOP_LAND):
-            return self.stop_label[i]
-        return None
+        if self.stop_index is None or int(self.stop_index[i]) < 0:
+            return None
+        return self.stop_labels[int(self.stop_index[i])]
 
     def rows(self) -> list[Decision]:
         return [self.row(i) for i in range(len(self))]

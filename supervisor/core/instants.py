@@ -31,6 +31,7 @@ _ROW_FIELDS = tuple(
     not in {
         "now_ns", "drone_ids", "nearest_person", "stale_source", "person_ids",
         "person_sources", "source_ids", "region_ids", "zone_ids", "invalid_reason",
+        "stop_index", "stop_labels",  # operator stops are laid over a batch after deciding it
     }
 )  # fmt: skip
 

@@ -5,7 +5,7 @@ A stop is the most restrictive rule there is, so it applies after every cap of `
 drone's cap is the land speed and its command straight down at that speed until it is at the
 floor. Which stops cover which drone is `stops.latch` (zone membership from the drone's
 position; an unknown position counts as inside every stopped zone). The winning stop (most
-restrictive, then oldest) is named in `DecisionBatch.stop_label`.
+restrictive, then oldest) is named by `DecisionBatch.stop_index` into `stop_labels`.
 """
 
 from __future__ import annotations
@@ -31,14 +31,17 @@ F64 = npt.NDArray[np.float64]
 Bool = npt.NDArray[np.bool_]
 
 
-def covered(stop: Stop, drone_ids: Sequence[str], position_m: F64, known: Bool) -> Bool:
+def covered(stop: Stop, drone_ids: tuple[str, ...], position_m: F64, known: Bool) -> Bool:
     """Which rows `stop` covers (the vectorized `Scope.covers`)."""
     n = len(drone_ids)
     scope = stop.scope
     if scope.kind == FLEET:
         return np.ones(n, dtype=bool)
     if scope.kind == DRONE:
-        return np.array([d == scope.target for d in drone_ids], dtype=bool)
+        out = np.zeros(n, dtype=bool)
+        if scope.target in drone_ids:  # ids are unique in a batch
+            out[drone_ids.index(scope.target)] = True
+        return out
     poly = np.asarray(scope.polygon, dtype=np.float64)
     pos = np.where(known[:, None], position_m, 0.0)
     z_lo, z_hi = scope.z_m
@@ -61,18 +64,16 @@ def apply_stops(
         return batch
     pose_bad = np.isin(batch.binding, (B_POSE_STALE, B_POSE_INVALID, B_INPUT_NONFINITE))
     known = np.isfinite(position_m).all(axis=1) & ~pose_bad
-    label: list[str | None] = [None] * n
+    winner = np.full(n, -1, dtype=np.int64)
     land = np.zeros(n, dtype=bool)
-    hit = np.zeros(n, dtype=bool)
     # most restrictive first, then oldest: the first stop to cover a row names it
     order = sorted(stops, key=lambda s: (s.action != LAND, s.stamp_ns, s.stop_id))
-    for stop in order:
+    for k, stop in enumerate(order):
         cov = covered(stop, batch.drone_ids, position_m, known)
-        for i in np.flatnonzero(cov & ~hit).tolist():
-            label[i] = stop.label
-        hit |= cov
+        winner[cov & (winner < 0)] = k
         if stop.action == LAND:
             land |= cov
+    hit = winner >= 0
     if not hit.any():
         return batch
     z = np.where(known, position_m[:, 2], np.inf)
@@ -85,5 +86,6 @@ def apply_stops(
         cap_mps=np.where(hit, np.where(land, land_speed_mps, 0.0), batch.cap_mps),
         limited_velocity_mps=limited,
         limited_yaw_rate_rps=np.where(hit, 0.0, batch.limited_yaw_rate_rps),
-        stop_label=tuple(label),
+        stop_index=winner,
+        stop_labels=tuple(stop.label for stop in order),
     )

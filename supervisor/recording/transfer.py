@@ -83,23 +83,24 @@ def pack_decisions(
         columns = [np.ascontiguousarray(getattr(batch, name), dtype).tobytes()
                    for name, dtype, _ in _ARRAYS]  # fmt: skip
         sel_ids, invalid = list(ids), list(batch.invalid_reason)
-        stop_label = list(batch.stop_label)
+        stop_index = None if batch.stop_index is None else batch.stop_index.tobytes()
     else:
         idx = np.asarray(rows, dtype=np.int64)
         columns = [np.ascontiguousarray(getattr(batch, name)[idx], dtype).tobytes()
                    for name, dtype, _ in _ARRAYS]  # fmt: skip
         sel_ids = [ids[i] for i in rows]
         invalid = [batch.invalid_reason[i] for i in rows]
-        stop_label = [batch.stop_label[i] for i in rows] if batch.stop_label else []
+        si = batch.stop_index
+        stop_index = None if si is None else np.ascontiguousarray(si[idx], "<i8").tobytes()
     names = (list(batch.person_ids), list(batch.person_sources), list(batch.source_ids),
              list(batch.region_ids), list(batch.zone_ids))  # fmt: skip
     return ("B", batch.now_ns, batch_seq, n, subset, list(rows), fleet_rows, sel_ids, invalid,
-            columns, names, stop_label)  # fmt: skip
+            columns, names, stop_index, list(batch.stop_labels))  # fmt: skip
 
 
 def _batch_of(item: Packed) -> DecisionBatch:
     """The logged rows of a packed batch, as a DecisionBatch of their own."""
-    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, stop_label = item
+    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, stop_index, stop_labels = item
     k = len(rows)
     arrays = {
         name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
@@ -110,7 +111,8 @@ def _batch_of(item: Packed) -> DecisionBatch:
         now_ns=now_ns, drone_ids=tuple(sel_ids), person_ids=tuple(person_ids),
         person_sources=tuple(person_sources), source_ids=tuple(source_ids),
         region_ids=tuple(region_ids), zone_ids=tuple(zone_ids), invalid_reason=tuple(invalid),
-        stop_label=tuple(stop_label), **arrays,
+        stop_index=None if stop_index is None else np.frombuffer(stop_index, "<i8"),
+        stop_labels=tuple(stop_labels), **arrays,
     )  # fmt: skip
 
 

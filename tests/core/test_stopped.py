@@ -76,5 +76,7 @@ def test_both_core_paths_give_the_same_stopped_batch() -> None:
     )
     for name in ("binding", "cap_mps", "limited_velocity_mps", "limited_yaw_rate_rps"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name))
-    assert fast.stop_label == ref.stop_label
+    assert fast.stop_index is not None and ref.stop_index is not None
+    np.testing.assert_array_equal(fast.stop_index, ref.stop_index)
+    assert fast.stop_labels == ref.stop_labels
     assert [fast.reason(i) for i in range(4)] == [ref.reason(i) for i in range(4)]
