@@ -1,7 +1,8 @@
 """The shim's settings: defaults, then a TOML file, then command-line flags.
 
 The file is either a shim file with a `[shim]` table, or the fleet config: its `[[drones]]`
-entry whose `id` is this drone may name `key_file` (or `key_files`). Keys live in those files on
+entry whose `id` is this drone may name `key_file` (or `key_files`), and its `[stops]`
+operators (and fleet- or this-drone interlocks) are the shim's. Keys live in those files on
 the drone, never in the repository or in the config itself. Example shim file:
 
     [shim]
@@ -173,6 +174,20 @@ def load_file(settings: ShimSettings, path: str) -> None:
             keys = drone.get("key_files", drone.get("key_file"))
             if keys is not None and not settings.key_files:
                 _apply_table(settings, {"key_files": keys}, base)
+    stops = doc.get("stops")
+    if isinstance(stops, dict) and "shim" not in doc and not settings.operators:
+        # the fleet config's operators, and its fleet- and drone-wide interlocks (a zone
+        # interlock is learned from its first heartbeat, which carries the polygon)
+        settings.operators = _operators(stops.get("operators", []), base)
+        for il in stops.get("interlocks", []):
+            if not isinstance(il, dict):
+                continue
+            scope, target = il.get("scope", "fleet"), il.get("target")
+            if scope == "fleet" or (scope == "drone" and target == settings.drone_id):
+                timeout_ms = float(il.get("timeout_s", 0.5)) * 1e3
+                entry = {"id": il.get("id"), "scope": scope, "action": il.get("action", "hold"),
+                         "timeout_ms": timeout_ms}  # fmt: skip
+                settings.interlocks += _interlocks([entry])
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -116,3 +116,31 @@ def test_operator_key_arguments() -> None:
     config.add_arguments(parser)
     with pytest.raises(SystemExit):
         parser.parse_args(["--operator-key", "alice"])
+
+
+def test_the_fleet_config_s_operators_and_interlocks_are_the_shim_s(tmp_path: Path) -> None:
+    write_key_file(tmp_path / "a.key", KEY)
+    p = tmp_path / "fleet.toml"
+    p.write_text("""
+[[drones]]
+id = "d1"
+[stops]
+operators = [
+  { id = "alice", key_file = "a.key" },
+  { id = "door", key_file = "a.key", release = false },
+]
+interlocks = [
+  { id = "door", scope = "fleet", timeout_s = 0.25 },
+  { id = "door", scope = "drone", target = "d2" },
+  { id = "door", scope = "zone", target = "bay" },
+]
+""")
+    settings = config.ShimSettings(drone_id="d1")
+    config.load_file(settings, str(p))
+    assert settings.operators == [
+        ("alice", str(tmp_path / "a.key"), True),
+        ("door", str(tmp_path / "a.key"), False),
+    ]
+    assert settings.interlocks == [
+        {"id": "door", "scope": "fleet", "action": "hold", "timeout_ms": 250.0}
+    ]
