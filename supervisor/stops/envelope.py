@@ -20,10 +20,11 @@ Release: `type="release", scope, reason, operator_id, seq, stamp_ns`. Heartbeat:
 stamp_ns`. `scope` is `{"kind": "fleet"}`, `{"kind": "drone", "target": id}` or
 `{"kind": "zone", "target": id, "polygon": [[x, y], ...], "z_m": [lo, hi]}`.
 
-Freshness. A stop is accepted at any age (applying one is always safe, and a latched stop read
-back after a restart is old by nature) but not from the future; a release and a heartbeat must
-be fresh (within `max_age_ns` of the receiver's wall clock) and carry a `seq` above the last
-one accepted from that principal, so a recorded release cannot be replayed.
+Freshness. A stop is accepted at any age and from any clock (applying one is always safe, a
+latched stop read back after a restart is old by nature, and an operator's clock ahead of the
+receiver's must not cost a stop: the guard orders it at its arrival); a release and a
+heartbeat must be fresh (within `max_age_ns` of the receiver's wall clock) and carry a `seq`
+above the last one accepted from that principal, so a recorded release cannot be replayed.
 
 Pure: no clock, no zenoh, standard library only.
 """
@@ -170,8 +171,6 @@ class Verifier:
             return obj
         try:
             stamp = _int(obj, "stamp_ns")
-            if stamp > wall_ns + self.max_future_ns:
-                return Refused(FUTURE, f"stamp_ns {stamp}", obj["operator_id"])
             return Stop(
                 stop_id=_str(obj, "stop_id"),
                 scope=parse_scope(obj["scope"]),

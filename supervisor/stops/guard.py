@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from supervisor.stops.envelope import Heartbeat, Refused, Verifier
 from supervisor.stops.latch import Release, Scope, Stop, StopLatch
@@ -72,9 +72,13 @@ class StopGuard:
 
     # ------------------------------------------------------------------ messages
     def on_stop(self, payload: bytes, wall_ns: int) -> Stop | Refused:
+        """Verify and latch a stop. One stamped ahead of this clock is ordered at its arrival
+        (`wall_ns`), so that a release issued after it here releases it."""
         stop = self.verifier.open_stop(payload, wall_ns)
         if isinstance(stop, Refused):
             return self._refuse("stop", stop, wall_ns)
+        if stop.stamp_ns > wall_ns:
+            stop = replace(stop, stamp_ns=wall_ns)
         self._latch(stop, wall_ns)
         return stop
 

@@ -16,6 +16,7 @@ parameters: `stamp_ns` values are the signer's wall clock (Unix ns).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -33,6 +34,7 @@ LAND_SPEED_MPS = 0.3
 TOUCHDOWN_M = 0.05
 
 XY = tuple[float, float]
+MAX_RELEASED = 10_000  # released stop ids remembered (a replay of an older one latches again)
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,20 +131,21 @@ class Binding:
 
 
 class StopLatch:
-    """The active stops, with each scope's latest release (so a replayed old stop stays dead)."""
+    """The active stops, and the ids of those released (so a replayed stop stays dead).
+
+    A stop is never dropped for its stamp: an operator's clock behind another's must not make
+    a new stop look old. Only a stop whose own id was released is refused again."""
 
     def __init__(self) -> None:
         self.stops: dict[str, Stop] = {}
-        self.released_ns: dict[tuple[str, str], int] = {}
+        self.released: OrderedDict[str, None] = OrderedDict()  # the newest MAX_RELEASED ids
 
     def __len__(self) -> int:
         return len(self.stops)
 
     def apply(self, stop: Stop) -> bool:
         """Latch `stop`; False if it is already latched or was released before."""
-        if stop.stop_id in self.stops:
-            return False
-        if stop.stamp_ns <= self.released_ns.get(stop.scope.key, -1):
+        if stop.stop_id in self.stops or stop.stop_id in self.released:
             return False
         self.stops[stop.stop_id] = stop
         return True
@@ -150,12 +153,14 @@ class StopLatch:
     def release(self, release: Release) -> list[Stop]:
         """Release every stop of exactly `release.scope` stamped at or before it."""
         key = release.scope.key
-        self.released_ns[key] = max(self.released_ns.get(key, -1), release.stamp_ns)
         gone = [
             s for s in self.stops.values() if s.scope.key == key and s.stamp_ns <= release.stamp_ns
         ]
         for s in gone:
             del self.stops[s.stop_id]
+            self.released[s.stop_id] = None
+        while len(self.released) > MAX_RELEASED:
+            self.released.popitem(last=False)
         return gone
 
     def active(self) -> list[Stop]:

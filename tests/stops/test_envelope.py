@@ -46,11 +46,12 @@ def test_a_sealed_stop_opens_with_its_zone_geometry() -> None:
     assert stop.reason == "person on the floor" and stop.operator_id == "alice"
 
 
-def test_old_stops_are_accepted_but_not_future_ones() -> None:
+def test_stops_are_accepted_whatever_their_stamp() -> None:
+    """Applying a stop is always safe: an old one (read back after a restart) and one from a
+    clock ahead of ours are both accepted (the guard orders the latter at its arrival)."""
     v = verifier()
     assert isinstance(v.open_stop(sealed_stop(stamp=NOW - 3600 * 10**9), NOW), Stop)
-    refused = v.open_stop(sealed_stop(stamp=NOW + 10**9), NOW)
-    assert isinstance(refused, env.Refused) and refused.reason == env.FUTURE
+    assert isinstance(v.open_stop(sealed_stop(stamp=NOW + 10**9), NOW), Stop)
 
 
 def test_forged_and_tampered_messages_are_refused() -> None:

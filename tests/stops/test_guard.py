@@ -91,3 +91,12 @@ def test_a_silent_learned_interlock_is_forgotten_once_its_scope_is_released() ->
     g.poll(301 * MS, NOW + 301 * MS)
     g.on_release(release(1, NOW + 400 * MS), 400 * MS, NOW + 400 * MS)
     assert g.poll(500 * MS, NOW + 500 * MS) == [] and "door" not in g.watches
+
+
+def test_a_stop_from_a_clock_ahead_is_ordered_at_its_arrival() -> None:
+    g = guard()
+    ahead = Stop("ahead", Scope(FLEET), HOLD, "skewed clock", "alice", NOW + 5 * 10**9)
+    latched = g.on_stop(env.seal(env.stop_body(ahead, 1), KEY, env.STOP_KEY), NOW)
+    assert isinstance(latched, Stop) and latched.stamp_ns == NOW
+    g.on_release(release(1, NOW + 1), 0, NOW + 1)  # issued after it arrived: releases it
+    assert len(g.latch) == 0

@@ -95,6 +95,14 @@ def test_a_release_only_releases_stops_issued_before_it() -> None:
     assert [s.stop_id for s in latch.active()] == ["new"]
 
 
+def test_a_new_stop_from_a_clock_behind_is_never_dropped() -> None:
+    latch = StopLatch()
+    latch.apply(stop("first", Scope(FLEET), stamp=100))
+    latch.release(release(Scope(FLEET), stamp=500))  # a releasing operator's clock ahead
+    assert latch.apply(stop("second", Scope(FLEET), stamp=300))  # issued later, stamped earlier
+    assert [s.stop_id for s in latch.active()] == ["second"]
+
+
 def test_the_most_restrictive_stop_wins() -> None:
     latch = StopLatch()
     latch.apply(stop("hold-fleet", Scope(FLEET), HOLD, stamp=100))
