@@ -70,19 +70,19 @@ def load_key(path: str) -> bytes:
 
 
 def _zone(args: argparse.Namespace) -> Scope:
+    """The policy's zone `--zone` (of `--policy`, or of `--config`'s policy), with its polygon."""
     from profiles import loading
-    from supervisor.core.capmodel import CapModel
     from supervisor.service.config import load_config
-    from supervisor.service.stops import zone_scope
 
     policy_id = args.policy or load_config(args.config).policy
-    regions = loading.load_body_regions()
-    policy = loading.load_policy(policy_id, regions)
-    if not any(z.id == args.zone for z in policy.zones):
+    policy = loading.load_policy(policy_id, loading.load_body_regions())
+    zone = next((z for z in policy.zones if z.id == args.zone), None)
+    if zone is None:
         known = ", ".join(z.id for z in policy.zones) or "none"
         raise UsageError(f"--zone {args.zone}: not a zone of policy {policy.id} ({known})")
-    model = CapModel([loading.load_airframe("cognifly-carbon")], regions, policy)
-    return zone_scope(model, args.zone)
+    poly = tuple((float(x), float(y)) for x, y in zone.polygon_xy_m)
+    lo, hi = (float(v) for v in zone.z_range_m)
+    return Scope(ZONE, zone.id, poly, (lo, hi))
 
 
 def _scope(args: argparse.Namespace, geometry: bool) -> Scope:

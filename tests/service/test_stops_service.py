@@ -121,3 +121,21 @@ def test_bad_stops_config_names_the_field(tmp_path: Path) -> None:
             "stops": {"operators": [{"id": "a", "key_file": str(tmp_path / "k")}]}}  # fmt: skip
     with pytest.raises(ValueError, match="holds a drone key"):
         Rig(parse_config(data))
+
+
+def test_the_console_s_zone_is_the_supervisor_s() -> None:
+    """`fleetsafe stop --zone` sends the polygon and height band the supervisor's policy has."""
+    import argparse
+
+    from profiles import loading
+    from supervisor.core.capmodel import CapModel
+    from supervisor.service.stops import zone_scope
+    from supervisor.stops.console import _zone
+
+    regions = loading.load_body_regions()
+    policy = loading.load_policy("warehouse-altitude", regions)
+    model = CapModel([loading.load_airframe("cognifly-carbon")], regions, policy)
+    for zone in ("packing-station", "main-aisle"):
+        sent = _zone(argparse.Namespace(policy="warehouse-altitude", config=None, zone=zone))
+        held = zone_scope(model, zone)
+        assert sent == held and sent.polygon == held.polygon and sent.z_m == held.z_m
