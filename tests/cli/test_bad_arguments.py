@@ -165,6 +165,7 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench fanout --modes nosuch", "nosuch", ""),
     ("bench view --seconds x", "--seconds", ""),
     ("bench caps --rounds x", "--rounds", ""),
+    ("bench stops --drones 0", "--drones", ""),
     ("bench nosuch", "nosuch", ""),
     # keys
     ("keys new /proc/nope/k", "/proc/nope/k", ""),
