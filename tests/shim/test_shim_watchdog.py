@@ -267,3 +267,42 @@ def test_config_names_what_is_wrong(bad: dict[str, int]) -> None:
 def test_config_accepts_its_smallest_values() -> None:
     cfg = WatchdogConfig(ttl_ns=1, max_age_ns=1, max_future_ns=0)
     assert (cfg.ttl_ns, cfg.max_age_ns, cfg.max_future_ns) == (1, 1, 0)
+
+
+# Found by mutation testing (docs/mutation.md, the watchdog's remaining survivors): each test
+# kills a mutant the tests above let through.
+
+MONO0_NS = 7_300_000_000_000  # a realistic monotonic clock: hours since boot, not 0
+
+
+def test_lowest_fresh_cap_on_a_realistic_monotonic_clock() -> None:
+    """`now_ns - t` → `now_ns + t` in caps_limit_mps: with receive times near 0 it survived."""
+    w = wd(caps_hold_ns=100 * MS)
+    t0 = MONO0_NS
+    w.on_caps(env.seal_caps(caps_fields(supervisor_id="s1", cap_mps=0.3), KEY), t0, WALL0_NS)
+    w.on_caps(env.seal_caps(caps_fields(supervisor_id="s2", cap_mps=1.0), KEY), t0 + MS, WALL0_NS)
+    assert w.caps_limit_mps(t0 + 2 * MS) == 0.3  # both fresh: the lowest, not the last received
+    assert w.caps_limit_mps(t0 + 100 * MS + 1) == 1.0  # s1's past its hold, s2's still fresh
+    assert w.caps_limit_mps(t0 + 500 * MS) == 1.0  # none fresh: the last received
+
+
+def test_an_expired_supervisor_listed_first_does_not_hide_a_fresh_one() -> None:
+    """`continue` → `break` in tick: the first supervisor's expired command ended the search,
+    and the drone hovered although another supervisor's command was fresh."""
+    w = wd()
+    t0 = MONO0_NS
+    w.on_command(cmd(supervisor_id="s-old"), t0, WALL0_NS)
+    later = WALL0_NS + 400 * MS
+    w.on_command(cmd(supervisor_id="s-new", stamp_ns=later), t0 + 400 * MS, later)
+    sp = w.tick(t0 + 401 * MS)  # s-old's command is 401 ms old (TTL 250 ms), s-new's 1 ms
+    assert not sp.hover and sp.supervisor_id == "s-new"
+
+
+def test_equal_commands_go_to_the_lower_id_in_either_arrival_order() -> None:
+    """The supervisor-id tie-break mutated on one side only (`or ""` → `and ""`, or a
+    placeholder id) picks by arrival order instead: the lower id must win both ways."""
+    for first, second in (("s1", "s9"), ("s9", "s1")):
+        w = wd()
+        w.on_command(cmd(supervisor_id=first), MONO0_NS, WALL0_NS)
+        w.on_command(cmd(supervisor_id=second), MONO0_NS, WALL0_NS)
+        assert w.tick(MONO0_NS + MS).supervisor_id == "s1", (first, second)
