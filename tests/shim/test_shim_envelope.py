@@ -246,3 +246,65 @@ def caps(**overrides: object) -> dict[str, object]:
     }
     base.update(overrides)
     return base
+
+
+# Found by reading `_authenticate`'s mutation survivors (docs/mutation.md).
+
+
+def test_every_key_of_a_rotation_is_tried_whatever_its_place() -> None:
+    """`ok |= compare_digest(...)` → `ok = ...`: only the last key would count."""
+    other = b"\x01" * 32
+    for sealer in (KEY, other):
+        payload = env.seal(fields(), sealer)
+        for keys in ([KEY, other], [other, KEY]):
+            assert isinstance(env.open_envelope(payload, keys, "d1"), env.LimitedCommand)
+    assert isinstance(env.open_envelope(env.seal(fields(), KEY), [other, other], "d1"), env.Refusal)
+
+
+def test_a_mac_in_upper_case_hex_is_the_same_mac() -> None:
+    obj = json.loads(env.seal(fields(), KEY))
+    obj["mac"] = obj["mac"].upper()
+    assert obj["mac"] != obj["mac"].lower()
+    opened = env.open_envelope(json.dumps(obj).encode(), KEY, "d1")
+    assert opened == env.open_envelope(env.seal(fields(), KEY), KEY, "d1")
+
+
+def test_a_payload_of_exactly_the_size_limit_is_read() -> None:
+    payload = env.seal(fields(), KEY)
+    padded = payload + b" " * (env.MAX_PAYLOAD_BYTES - len(payload))  # JSON allows trailing space
+    assert len(padded) == env.MAX_PAYLOAD_BYTES
+    assert isinstance(env.open_envelope(padded, KEY, "d1"), env.LimitedCommand)
+    refused = env.open_envelope(padded + b" ", KEY, "d1")
+    assert isinstance(refused, env.Refusal) and refused.reason == env.MALFORMED
+    assert refused.detail == f"{env.MAX_PAYLOAD_BYTES + 1} bytes, over {env.MAX_PAYLOAD_BYTES}"
+
+
+@pytest.mark.parametrize(
+    ("mac", "reason", "detail"),
+    [
+        (None, env.MISSING_MAC, ""),
+        ("ab" * 31, env.BAD_MAC, "mac is not 64 hex digits"),
+        (int("1" * 64), env.BAD_MAC, "mac is not 64 hex digits"),
+        ("0" * 64, env.BAD_MAC, ""),
+    ],
+)
+def test_mac_refusals_are_told_apart_and_name_the_supervisor(
+    mac: object, reason: str, detail: str
+) -> None:
+    obj = json.loads(env.seal(fields(), KEY))
+    obj["mac"] = mac
+    refused = env.open_envelope(json.dumps(obj).encode(), KEY, "d1")
+    assert refused == env.Refusal(reason, detail, "s1")
+
+
+def test_a_refusal_names_a_supervisor_id_only_when_it_is_a_string() -> None:
+    for sid, named in (("s7", "s7"), (7, None), (None, None)):
+        obj = json.loads(env.seal(fields(), KEY))
+        obj["supervisor_id"] = sid  # the MAC no longer matches either
+        refused = env.open_envelope(json.dumps(obj).encode(), KEY, "d1")
+        assert isinstance(refused, env.Refusal) and refused.reason == env.BAD_MAC
+        assert refused.supervisor_id == named, sid
+    # without keys, another drone's command is refused by its drone_id (with keys its MAC,
+    # bound to the drone, already fails), attributed to its supervisor
+    wrong = env.open_envelope(env.seal(fields(drone_id="d2"), KEY), None, "d1")
+    assert wrong == env.Refusal(env.WRONG_DRONE, "drone_id 'd2'", "s1")
