@@ -157,6 +157,9 @@ class LogReplay:
                 last_skipped: LogMessage | None = None  # the tail's last undecoded decision
                 rec: Recomputed | None = None
                 fresh = False  # the core was built from this file's Session (audited alone)
+                # the file before this one was cut (its writer died): the inputs lost with it
+                # are missing from the state carried over, and this file's Snapshot holds them
+                after_cut = bool(self.reports) and not self.reports[-1].complete
                 kinds: dict[str, _Kind] = {}  # schema name -> how to handle it, this file
                 decode = self._decoding(kinds, reader)
                 for msgs in reader.chunks():
@@ -241,9 +244,14 @@ class LogReplay:
                         elif code == _CHECKPOINT:
                             visitor.on_checkpoint(m)
                         elif code == _SNAPSHOT:
-                            # a rotated file's input state: needed only when the files before
-                            # it were not replayed (the state then already holds it)
-                            if fresh and core is not None and (phase < 2 or not head):
+                            # a rotated file's input state: needed when the files before it
+                            # were not replayed, or were cut by a writer that died (the state
+                            # then lacks what was lost with it); otherwise the state holds it
+                            if (
+                                (fresh or after_cut)
+                                and core is not None
+                                and (phase < 2 or not head)
+                            ):
                                 self._apply_snapshot(core, m, msg.schema, reader)
                             fresh = False
                         elif code == _SESSION:

@@ -89,7 +89,11 @@ def test_a_killed_writer_is_restarted_and_its_loss_recorded(tmp_path: Path) -> N
     assert alone.report["hash_chain"]["ok"], alone.report["hash_chain"]
     # the dead writer's file is cut, never mistaken for a complete one
     both = audit_logs([first, second])
-    assert both.verdict != "PASS"
+    assert both.verdict == "WARN", both.reasons  # cut and dropped: warnings, no FAIL
+    assert any("cut at byte" in r for r in both.reasons), both.reasons
+    # the restarted file continues from the dead writer's last flushed checkpoint: its link is
+    # not checked against the cut file's unverified tail
+    assert both.report["hash_chain"]["files"][1]["broken_at_record"] is None
     assert both.report["hash_chain"]["files"][1]["dropped_by_recorder"] == stats.dropped
 
 

@@ -18,7 +18,9 @@ def rewrite(
     edit: Edit,
     swap: tuple[int, int] | None = None,
     attachment: Callable[[str, bytes], bytes] | None = None,
+    duplicate: int | None = None,
 ) -> None:
+    """`duplicate`: write that record twice (same sequence number), as a replayed copy."""
     with open(src, "rb") as f:
         reader = make_reader(f)
         records = list(reader.iter_messages(log_time_order=False))
@@ -27,6 +29,8 @@ def rewrite(
     if swap is not None:
         a, b = swap
         records[a], records[b] = records[b], records[a]
+    if duplicate is not None:
+        records.insert(duplicate + 1, records[duplicate])
     with open(dst, "wb") as out:
         w = Writer(out, chunk_size=64 * 1024)
         w.start(profile="fleetsafe", library="tamper")
