@@ -184,14 +184,21 @@ def run(args: argparse.Namespace) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with open_session(conf) as session:
-            print(f"fleetsafe router: ready zid {session.info.zid()} ({describe(doc)})", flush=True)
-            stop.wait(args.duration_s)
-        print("fleetsafe router: stopped", flush=True)
+        session = open_session(conf)
     except zenoh.ZError as exc:
         print(f"fleetsafe router: {exc}", file=sys.stderr)
         return 2
+    try:
+        print(f"fleetsafe router: ready zid {session.info.zid()} ({describe(doc)})", flush=True)
+        stop.wait(args.duration_s)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        try:
+            session.close()
+            print("fleetsafe router: stopped", flush=True)
+        except zenoh.ZError as exc:
+            # zenoh gives up closing a link after its own timeout (~10 s, e.g. on a loaded host
+            # or a lossy link): a router keeps no state, so the stop is still a clean one
+            print(f"fleetsafe router: stopped ({exc})", flush=True)
     return 0

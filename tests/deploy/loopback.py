@@ -92,8 +92,10 @@ class Proc:
         if self.popen.poll() is None:
             self.popen.send_signal(sig)
 
-    def stop(self, timeout_s: float = 10.0) -> int:
-        """SIGTERM (SIGCONT first, in case it is stopped), wait, kill if it hangs."""
+    def stop(self, timeout_s: float = 20.0) -> int:
+        """SIGTERM (SIGCONT first, in case it is stopped), wait, kill if it hangs. The wait
+        allows for zenoh's own close timeout (~10 s: a link that does not answer its close on
+        a loaded host, eclipse-zenoh/zenoh#2675) and as much again."""
         self.signal(signal.SIGCONT)
         self.signal(signal.SIGTERM)
         try:
