@@ -146,6 +146,11 @@ class AirframeProfile(Frozen):
     mass_kg: Annotated[float, Field(gt=0.0, le=25.0, allow_inf_nan=False)]
     max_speed_mps: Annotated[float, Field(gt=0.0, le=40.0, allow_inf_nan=False)]
     max_decel_mps2: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)]
+    max_accel_mps2: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)] | None = Field(
+        default=None,
+        description="the most the drone's velocity can change per second in any direction "
+        "(thrust, not braking); the closing-speed separation model needs it (docs/closing.md)",
+    )
     radius_m: Annotated[float, Field(ge=0.0, le=2.0)] = Field(
         default=0.0, description="half the airframe's span; reduces the distance to a person"
     )
@@ -293,6 +298,17 @@ class Policy(Frozen):
     response_latency_s: Annotated[float, Field(ge=0.0, le=5.0)] = 0.1
     margin_m: Annotated[float, Field(ge=0.0, le=20.0)] = 1.2
     human_speed_mps: Annotated[float, Field(ge=0.0, le=5.0)] = 0.0
+    separation: Literal["speed", "closing"] = Field(
+        default="speed",
+        description="'speed': the separation cap limits the drone's whole speed (the paper's "
+        "S(v)); 'closing': in the separation band it limits the velocity component towards each "
+        "person, the tangential part stays free (docs/closing.md)",
+    )
+    decision_period_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
+        default=0.02,
+        description="P, the longest time between two limited commands reaching a drone (the "
+        "command rate or the shim's watchdog period); the closing model's reach window is T_q + P",
+    )
     region_selection: RegionSelection = Field(default_factory=FixedRegion)
     extrapolation: Literal["elastic", "hold"] = Field(
         default="elastic",

@@ -48,6 +48,12 @@ class Decision:
     zone_id: str | None
     stale_source_id: str | None
     flags: tuple[str, ...]
+    # The closing-speed model (policy separation = "closing"): the person whose closing
+    # component bound the command, and the closing-speed cap towards them (None: none bound).
+    separation_model: str = "speed"
+    closing_person_id: str | None = None
+    closing_source_id: str | None = None
+    closing_cap_mps: float | None = None
 
     def caps_mps(self) -> dict[str, float]:
         return {
@@ -78,6 +84,14 @@ class Decision:
             "zone": self.zone_id,
             "stale_source": self.stale_source_id,
             "flags": list(self.flags),
+            "separation_model": self.separation_model,
+            "closing": None
+            if self.closing_person_id is None
+            else {
+                "source": self.closing_source_id,
+                "id": self.closing_person_id,
+                "cap_mps": self.closing_cap_mps,
+            },
         }
 
 
@@ -114,6 +128,12 @@ class DecisionBatch:
     region_ids: tuple[str, ...]
     zone_ids: tuple[str, ...]
     invalid_reason: tuple[str | None, ...]
+    # The closing-speed model only (None under "speed"): per row, the person whose closing
+    # component bound the command (index into person_ids, -1 for none) and the closing-speed
+    # cap towards them (m/s, inf for none).
+    separation_model: str = "speed"
+    closing_person: I64 | None = None
+    closing_cap_mps: F64 | None = None
 
     def __len__(self) -> int:
         return len(self.drone_ids)
@@ -127,6 +147,8 @@ class DecisionBatch:
             z = self.zone_ids[int(self.zone_index[i])]
             return f"zone {z} limit {cap:.2f} m/s" + (" (no-fly)" if cap == 0.0 else "")
         region = self.region_ids[int(self.region_index[i])]
+        if b == Binding.CLOSING:
+            return self._closing_reason(i)
         if b in (Binding.FORCE, Binding.SEPARATION):
             who = self._who(i)
             kind = "contact-force cap" if b == Binding.FORCE else "separation cap"
@@ -139,6 +161,21 @@ class DecisionBatch:
         if b == Binding.COMMAND_STALE:
             return "command stale: zero sent"
         return f"{b.label}: {detail or 'non-finite input'}: hover"
+
+    def closing_of(self, i: int) -> tuple[int, float]:
+        """(person index, closing cap) of the person whose closing component bound row i, or
+        (-1, inf)."""
+        if self.closing_person is None or self.closing_cap_mps is None:
+            return -1, float("inf")
+        return int(self.closing_person[i]), float(self.closing_cap_mps[i])
+
+    def _closing_reason(self, i: int) -> str:
+        p, c = self.closing_of(i)
+        who = f"{self.person_sources[p]}/{self.person_ids[p]}" if p >= 0 else "a person"
+        return (
+            f"closing-speed cap {c:.2f} m/s towards person {who}: the command's component "
+            f"towards them limited, the rest kept (speed cap {float(self.cap_mps[i]):.2f} m/s)"
+        )
 
     def _who(self, i: int) -> str:
         s = int(self.stale_source[i])
@@ -158,6 +195,7 @@ class DecisionBatch:
         p = int(self.nearest_person[i])
         z = int(self.zone_index[i])
         s = int(self.stale_source[i])
+        cp, cc = self.closing_of(i)
         return Decision(
             drone_id=self.drone_ids[i],
             now_ns=self.now_ns,
@@ -182,6 +220,10 @@ class DecisionBatch:
             zone_id=self.zone_ids[z] if z >= 0 else None,
             stale_source_id=self.source_ids[s] if s >= 0 else None,
             flags=flag_labels(int(self.flags[i])),
+            separation_model=self.separation_model,
+            closing_person_id=self.person_ids[cp] if cp >= 0 else None,
+            closing_source_id=self.person_sources[cp] if cp >= 0 else None,
+            closing_cap_mps=cc if cp >= 0 else None,
         )
 
     def rows(self) -> list[Decision]:

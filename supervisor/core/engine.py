@@ -16,12 +16,14 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from supervisor.core import closing
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.decision import SAFETY_SHRINK, DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
 from supervisor.core.groups import Groups
 from supervisor.core.proximity import person_distances_m
 from supervisor.core.reasons import (
+    B_CLOSING,
     B_COMMAND_INVALID,
     B_COMMAND_STALE,
     B_FORCE,
@@ -31,6 +33,7 @@ from supervisor.core.reasons import (
     B_POSE_STALE,
     B_SEPARATION,
     B_ZONE,
+    F_CLOSING_OUTSIDE,
     F_NO_SOURCES,
     F_NON_MONOTONIC_FIT,
     F_ORIENTATION_EXTRAPOLATED,
@@ -183,6 +186,11 @@ def decide_vectorized(
 
     # ---- force and separation caps per variant; the most restrictive applicable one wins
     kmask, orient_extrap = impact_model_mask(model, af, tilt_safe)
+    geo = None
+    if model.closing:
+        geo = closing.ClosingInputs(
+            model, fleet, pose_ok, pos, persons, groups, stale_source, no_sources
+        )
     best = np.full(n, np.inf)
     force = np.full(n, np.inf)
     sep = np.full(n, np.inf)
@@ -203,6 +211,8 @@ def decide_vectorized(
         s_v = separation_cap_mps(
             d_near, p.response_latency_s, model.max_decel_mps2[af], p.margin_m, p.human_speed_mps
         )
+        if geo is not None:
+            s_v = np.where(geo.anywhere, s_v, geo.whole_cap(var.policy, f_v))
         fused_v = np.maximum(f_v, s_v)
         take = applicable[:, vi] & (fused_v < best)
         best = np.where(take, fused_v, best)
@@ -248,6 +258,11 @@ def decide_vectorized(
     cap = np.where(pose_bad, 0.0, cap)
 
     cmd = np.where(np.isfinite(fleet.cmd_velocity_mps), fleet.cmd_velocity_mps, 0.0)
+    closing_person = closing_cap = None
+    if geo is not None:
+        cmd, closing_person, closing_cap, outside = geo.limit(cmd, cap, force, vbest, stops)
+        binding = np.where(closing_person >= 0, B_CLOSING, binding)
+        flags[outside] |= F_CLOSING_OUTSIDE
     speed = norms(cmd)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(speed > cap, cap / speed * SAFETY_SHRINK, 1.0)
@@ -284,6 +299,9 @@ def decide_vectorized(
         region_ids=model.region_ids,
         zone_ids=model.zone_ids,
         invalid_reason=tuple(fleet.invalid_reason),
+        separation_model=model.policy.separation,
+        closing_person=closing_person,
+        closing_cap_mps=closing_cap,
     )
 
 

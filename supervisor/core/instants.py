@@ -31,6 +31,7 @@ _ROW_FIELDS = tuple(
     not in {
         "now_ns", "drone_ids", "nearest_person", "stale_source", "person_ids",
         "person_sources", "source_ids", "region_ids", "zone_ids", "invalid_reason",
+        "separation_model", "closing_person", "closing_cap_mps",
     }
 )  # fmt: skip
 
@@ -105,6 +106,11 @@ class Stacked:
             region_ids=big.region_ids,
             zone_ids=big.zone_ids,
             invalid_reason=big.invalid_reason[rows],
+            separation_model=big.separation_model,
+            closing_person=None
+            if big.closing_person is None
+            else np.where(big.closing_person[rows] >= 0, big.closing_person[rows] - p0, -1),
+            closing_cap_mps=None if big.closing_cap_mps is None else big.closing_cap_mps[rows],
             **{name: getattr(big, name)[rows] for name in _ROW_FIELDS},
         )
 

@@ -25,7 +25,7 @@ def person_distances_m(
         return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
     if groups is not None:
         return _grouped(model, fleet, persons, groups)
-    h, walk = _height_and_walk_m(model, persons)
+    h, walk = height_and_walk_m(model, persons)
     p = fleet.position_m
     dxy = p[:, None, :2] - persons.position_m[None, :, :2]
     z = p[:, 2:3]
@@ -55,7 +55,7 @@ def _grouped(
         out[g_of, slot] = values
         return out[groups.row_group]
 
-    h, walk = _height_and_walk_m(model, persons)
+    h, walk = height_and_walk_m(model, persons)
     p = fleet.position_m
     where_p = laid_out(persons.position_m, 0.0)  # (N, width, 3)
     dxy = p[:, None, :2] - where_p[:, :, :2]
@@ -73,7 +73,7 @@ def _grouped(
     return near, np.where(has, first[groups.row_group] + j, -1).astype(np.int64)
 
 
-def _height_and_walk_m(model: CapModel, persons: PersonSnapshot) -> tuple[F64, F64]:
+def height_and_walk_m(model: CapModel, persons: PersonSnapshot) -> tuple[F64, F64]:
     """Each person's height (the reference where unknown) and how far they may have walked
     since their frame (reported speed, else the policy's human speed, times the age)."""
     ref_h = model.regions.reference_height_m

@@ -20,6 +20,8 @@ class Binding(IntEnum):
     COMMAND_STALE = 6  # no fresh command: zero is sent instead of forwarding an old one
     COMMAND_INVALID = 7  # command malformed or non-finite: zero
     INPUT_NONFINITE = 8  # a non-finite value reached the core (person, pose): hover
+    # 9 and 10 are reserved for operator stops (issue 15)
+    CLOSING = 11  # the closing-speed cap: the command's component towards a person was limited
 
     @property
     def label(self) -> str:
@@ -27,7 +29,7 @@ class Binding(IntEnum):
 
     @property
     def hovers(self) -> bool:
-        return self >= Binding.POSE_STALE
+        return self >= Binding.POSE_STALE and self is not Binding.CLOSING
 
 
 class Flag(IntFlag):
@@ -40,6 +42,9 @@ class Flag(IntFlag):
     REGION_NEAREST_BAND = 32  # altitude outside every body band: the nearest band used
     PERSON_HEIGHT_SCALED = 64  # bands scaled by the nearest person's reported height
     ZONE_OVERRIDE = 128  # a zone's policy override applied
+    # the drone already closes on a person faster than the closing model admits (outside its
+    # invariant): the command's closing component is removed and its speed held to the cap
+    CLOSING_OUTSIDE = 256
 
     def labels(self) -> list[str]:
         return [f.name.lower() for f in Flag if f and f in self and f.name]
@@ -62,6 +67,7 @@ B_POSE_INVALID = int(Binding.POSE_INVALID)
 B_COMMAND_STALE = int(Binding.COMMAND_STALE)
 B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
 B_INPUT_NONFINITE = int(Binding.INPUT_NONFINITE)
+B_CLOSING = int(Binding.CLOSING)
 F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
 F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
 F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
@@ -70,3 +76,4 @@ F_NO_SOURCES = int(Flag.NO_SOURCES)
 F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
 F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
 F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)
+F_CLOSING_OUTSIDE = int(Flag.CLOSING_OUTSIDE)

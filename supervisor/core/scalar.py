@@ -66,7 +66,10 @@ def decide_scalar(
     timeouts: Timeouts,
     rows: Sequence[int],
 ) -> DecisionBatch | None:
-    """The vectorized core's batch for fleet `rows`, or None where it must decide instead."""
+    """The vectorized core's batch for fleet `rows`, or None where it must decide instead
+    (always under the closing-speed separation model: only the vectorized core has it)."""
+    if model.closing:
+        return None
     t = tables_of(model)
     if not t.usable:
         return None

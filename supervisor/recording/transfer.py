@@ -95,7 +95,7 @@ def _batch_of(item: Packed) -> DecisionBatch:
     """The logged rows of a packed batch, as a DecisionBatch of their own."""
     _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names = item
     k = len(rows)
-    arrays = {
+    arrays: dict[str, Any] = {
         name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
         for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
     }

@@ -52,4 +52,13 @@ def caps_body(batch: DecisionBatch, k: int, supervisor_id: str, seq: int) -> dic
         "zone": batch.zone_ids[z] if z >= 0 else None,
         "stale_source": batch.source_ids[s] if s >= 0 else None,
         "flags": list(flag_labels(int(batch.flags[k]))),
+        "separation_model": batch.separation_model,
+        "closing": _closing(batch, k),
     }
+
+
+def _closing(batch: DecisionBatch, k: int) -> dict[str, Any] | None:
+    p, cap = batch.closing_of(k)
+    if p < 0:
+        return None
+    return {"source": batch.person_sources[p], "id": batch.person_ids[p], "cap_mps": _f(cap)}

@@ -31,7 +31,11 @@ from supervisor.wire import keys, ros2
 from supervisor.wire.rmw_zenoh import AttachmentSource
 
 # binding code -> "a hover/zero": a lookup table (np.isin costs ~20 µs per call)
-IS_STOP = np.array([Binding(c).hovers for c in range(max(Binding) + 1)], dtype=bool)
+# (codes are not contiguous: a code no member has is not a stop)
+IS_STOP = np.array(
+    [c in Binding.__members__.values() and Binding(c).hovers for c in range(max(Binding) + 1)],
+    dtype=bool,
+)
 _LABELS = {int(b): b.label for b in Binding}
 CAPS_CHANGE = 0.02  # a cap change worth a caps message before the keepalive: 2 % ...
 CAPS_CHANGE_MIN_MPS = 0.01  # ... and at least 1 cm/s
