@@ -146,6 +146,7 @@ def fly(
             delay = t_wall0 + (k + 1) * dt - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+        evaluator.check_reach(drones.position_m, drones.velocity_mps, v_fly, persons)
         drones.step(v_fly, dt)
         evaluator.observe(t, dt, drones.position_m, drones.velocity_mps, people.positions_m(t + dt))
         if progress is not None and t + dt >= next_progress:

@@ -16,13 +16,16 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
+import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+import tomli_w
 import zenoh
 
 from profiles import loading
+from profiles.models import AirframeProfile, Policy
 from supervisor.arguments import UsageError, endpoint, input_file, number_in, output_dir
 from supervisor.core.capmodel import CapModel
 from supervisor.demo.fleet import Progress, ZenohFleet, direct, fly
@@ -78,19 +81,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=input_file,
         help="with --connect: the fleet config that supervisor runs (default: the embedded one)",
     )
+    parser.add_argument(
+        "--separation",
+        choices=("both", "speed", "closing"),
+        default="both",
+        help="the separation model(s) to govern with, each in its own governed run beside the "
+        "one ungoverned run (default both; with --connect, the supervisor's policy decides)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
-def fleet_config(args: argparse.Namespace, port: int) -> FleetConfig:
+def fleet_config(
+    args: argparse.Namespace, port: int, policy: str | None = None, record: Path | None = None
+) -> FleetConfig:
     data: dict[str, object] = {
         "supervisor_id": "demo",
-        "policy": str(args.policy),
+        "policy": policy or str(args.policy),
         "drones": [{"id": f"d{k + 1}", "airframe": str(args.airframe)} for k in range(args.drones)],
         "sources": [{"id": SOURCE_ID, "timeout_s": 0.5}],
         "zenoh": {"mode": "peer", "listen": [f"tcp/127.0.0.1:{port}"]},
     }
-    if args.record is not None:
-        data["recording"] = {"directory": str(args.record)}
+    record = record or args.record
+    if record is not None:
+        data["recording"] = {"directory": str(record)}
     return parse_config(data, "<demo>")
 
 
@@ -155,56 +168,72 @@ def _progress(label: str, quiet: bool) -> Progress:
     return show
 
 
-def _line(name: str, g: str, u: str) -> str:
-    return f"  {name:<44} {g:>14} {u:>14}"
+def _line(name: str, *cells: str) -> str:
+    return f"  {name:<46}" + "".join(f" {c:>14}" for c in cells)
 
 
-def report(g: Summary, u: Summary, collab_m: float, margin_m: float, recorded: str) -> str:
-    ratio = f"{g.crossings_per_min / u.crossings_per_min:.2f}" if u.crossings_per_min > 0 else "n/a"
+def report(
+    runs: Sequence[tuple[str, Summary]],
+    u: Summary,
+    collab_m: float,
+    margin_m: float,
+    recorded: Sequence[str],
+) -> str:
+    """The demo's table: one column per governed run (by separation model), then ungoverned."""
+    cols = [*runs, ("ungoverned", u)]
 
-    def force(s: Summary) -> str:
-        if s.worst_ratio == 0.0:
+    def row(name: str, cell: Callable[[Summary], str]) -> str:
+        return _line(name, *(cell(x) for _, x in cols))
+
+    def ratio(g: Summary) -> str:
+        if u.crossings_per_min <= 0:
+            return "n/a"
+        return f"{g.crossings_per_min / u.crossings_per_min:.2f}"
+
+    def force(x: Summary) -> str:
+        if x.worst_ratio == 0.0:
             return "none possible"
-        return f"{s.worst_force_n:.0f}/{s.worst_force_limit_n:.0f} N"
+        return f"{x.worst_force_n:.0f}/{x.worst_force_limit_n:.0f} N"
 
     lines = [
         "",
-        _line("", "governed", "ungoverned"),
-        _line("crossings per minute", f"{g.crossings_per_min:.1f}", f"{u.crossings_per_min:.1f}"),
-        _line("worst predicted contact force / limit", force(g), force(u)),
-        _line(
+        _line("", *(f"{name}" if name == "ungoverned" else f"{name} model" for name, _ in cols)),
+        row("crossings per minute", lambda x: f"{x.crossings_per_min:.1f}"),
+        row("throughput / ungoverned", ratio),
+        row(
+            "reachable contact above the force cap, drone-steps",
+            lambda x: f"{x.reach_over} of {x.reach_checked}",
+        ),
+        row(
+            "  worst reachable contact speed over the cap, m/s",
+            lambda x: f"{x.reach_excess_mps:.2f}",
+        ),
+        row("  worst reachable contact force / limit", lambda x: f"{x.reach_worst_ratio:.2f}"),
+        row("straight at the person: worst force / limit", force),
+        row(
             "  (impact speed, body region)",
-            f"{g.worst_force_speed_mps:.2f} m/s {g.worst_force_region}",
-            f"{u.worst_force_speed_mps:.2f} m/s {u.worst_force_region}",
+            lambda x: f"{x.worst_force_speed_mps:.2f} m/s {x.worst_force_region}",
         ),
-        _line(
-            "  worst force as a fraction of the limit",
-            f"{g.worst_ratio:.2f}",
-            f"{u.worst_ratio:.2f}",
-        ),
-        _line(
+        row("  worst force as a fraction of the limit", lambda x: f"{x.worst_ratio:.2f}"),
+        row(
             f"time inside collaborative radii ({collab_m:.1f} m), drone-s",
-            f"{g.collab_time_s:.1f}",
-            f"{u.collab_time_s:.1f}",
+            lambda x: f"{x.collab_time_s:.1f}",
         ),
-        _line(
+        row(
             f"within reach ({margin_m:g} m): worst force / limit, drone-s",
-            f"{g.reach_ratio:.2f} ({g.reach_time_s:.1f} s)",
-            f"{u.reach_ratio:.2f} ({u.reach_time_s:.1f} s)",
+            lambda x: f"{x.reach_ratio:.2f} ({x.reach_time_s:.1f} s)",
         ),
-        _line(
-            "time contact was possible, drone-s",
-            f"{g.contact_possible_s:.2f}",
-            f"{u.contact_possible_s:.2f}",
+        row(
+            "  straight at: time contact was possible, drone-s",
+            lambda x: f"{x.contact_possible_s:.2f}",
         ),
-        _line(
-            "closest approach to a person, m", f"{g.min_distance_m:.2f}", f"{u.min_distance_m:.2f}"
-        ),
+        row("closest approach to a person, m", lambda x: f"{x.min_distance_m:.2f}"),
         "",
-        f"  throughput governed / ungoverned: {ratio}",
-        f"  governed: {g.force_check.describe()}",
+        "  throughput governed / ungoverned: "
+        + ", ".join(f"{name} model {ratio(g)}" for name, g in runs),
+        *(f"  governed ({name} model): {g.force_check.describe()}" for name, g in runs),
         f"  ungoverned: worst force {max(u.worst_ratio, u.reach_ratio):.2f} of the limit",
-        f"  recorded: {recorded}",
+        *(f"  recorded: {r}" for r in recorded),
     ]
     return "\n".join(lines)
 
@@ -231,6 +260,64 @@ def _audit_line(directory: Path) -> str:
     return f"  audit of the recorded log: {result.verdict}; {check.describe()}"
 
 
+def _policy_file(policy: Policy, directory: Path) -> Path:
+    """The policy as a TOML file for the supervisor process to load."""
+    path = directory / f"{policy.id}.toml"
+    path.write_text(tomli_w.dumps(policy.model_dump(mode="json", exclude_none=True)))
+    return path
+
+
+def _with_separation(policy: Policy, separation: str) -> Policy:
+    if policy.separation == separation:
+        return policy
+    data = {**policy.model_dump(mode="json", exclude_none=True), "separation": separation}
+    data["id"] = f"{policy.id}-{separation}"
+    return Policy.model_validate(data)
+
+
+def _governed(
+    args: argparse.Namespace,
+    s: Scenario,
+    airframe: AirframeProfile,
+    model: CapModel,
+    config: FleetConfig,
+    external: FleetConfig | None,
+    label: str,
+) -> tuple[Evaluator, dict[str, int]]:
+    """One governed run through a supervisor (started here, or the one at --connect)."""
+    source_id = config.sources[0].id if external is not None else SOURCE_ID
+    governed = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
+    t0 = time.monotonic()
+    with contextlib.ExitStack() as stack:
+        if external is not None:
+            session = stack.enter_context(external_session(args.connect, external))
+            where = f"{args.connect} ({config.supervisor_id})"
+        else:
+            sp = stack.enter_context(SupervisorProcess(config))
+            session = stack.enter_context(sp.open_client())
+            where = f"tcp/127.0.0.1:{sp.config.zenoh.listen[0].split(':')[-1]}"
+        print(
+            f"  [{label}] supervisor up on {where} after {time.monotonic() - t0:.1f} s", flush=True
+        )
+        zf = ZenohFleet(session, s, [d.id for d in config.drones], source_id)
+        try:
+            g_mission = fly(
+                s,
+                args.duration,
+                zf.actuate,
+                governed,
+                airframe.max_decel_mps2,
+                airframe.max_speed_mps,
+                realtime=True,
+                progress=_progress(label, args.quiet),
+            )
+        finally:
+            zf.close()
+        bindings = dict(zf.bindings.most_common())
+    governed.summary.crossings = int(g_mission.crossings.sum())
+    return governed, bindings
+
+
 def run(args: argparse.Namespace) -> int:
     external = external_config(args) if args.connect else None
     if external is not None:
@@ -245,44 +332,49 @@ def run(args: argparse.Namespace) -> int:
         )
     regions = loading.load_body_regions()
     policy = loading.load_policy(args.policy, regions)
-    model = CapModel([airframe], regions, policy)
-    port = free_port()
-    config = external or fleet_config(args, port)
-    source_id = config.sources[0].id if external is not None else SOURCE_ID
+    if external is not None:
+        models = [policy.separation]
+    else:
+        models = ["speed", "closing"] if args.separation == "both" else [args.separation]
     print(
         f"fleetsafe demo: {s.n_drones} × {airframe.id} (a = {airframe.max_decel_mps2:g} m/s², "
         f"cruise {s.cruise_mps:g} m/s), {s.n_people} people, detector {s.detector_hz:g} Hz, "
-        f"policy {policy.id}; {args.duration:g} s governed + {args.duration:g} s ungoverned",
+        f"policy {policy.id}, separation {' and '.join(models)}; {args.duration:g} s governed "
+        f"per model + {args.duration:g} s ungoverned",
         flush=True,
     )
-    governed = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
-    t0 = time.monotonic()
-    with contextlib.ExitStack() as stack:
-        if external is not None:
-            session = stack.enter_context(external_session(args.connect, external))
-            where = f"{args.connect} ({config.supervisor_id})"
-        else:
-            sp = stack.enter_context(SupervisorProcess(config))
-            session = stack.enter_context(sp.open_client())
-            where = f"tcp/127.0.0.1:{port}"
-        print(f"  supervisor up on {where} after {time.monotonic() - t0:.1f} s", flush=True)
-        zf = ZenohFleet(session, s, [d.id for d in config.drones], source_id)
-        try:
-            g_mission = fly(
-                s,
-                args.duration,
-                zf.actuate,
-                governed,
-                airframe.max_decel_mps2,
-                airframe.max_speed_mps,
-                realtime=True,
-                progress=_progress("governed", args.quiet),
+    runs: list[tuple[str, Summary]] = []
+    recorded: list[str] = []
+    audits: list[str] = []
+    failed = False
+    with tempfile.TemporaryDirectory(prefix="fleetsafe-demo-") as tmp:
+        for sep in models:
+            pol = _with_separation(policy, sep)
+            try:
+                model = CapModel([airframe], regions, pol)
+            except ValueError as exc:
+                raise UsageError(f"--separation {sep}: {exc}") from None
+            record = args.record
+            if record is not None and len(models) > 1:
+                record = record / sep
+            config = external or fleet_config(
+                args, free_port(), str(_policy_file(pol, Path(tmp))), record
             )
-        finally:
-            zf.close()
-        bindings = dict(zf.bindings.most_common())
-    governed.summary.crossings = int(g_mission.crossings.sum())
-    ungoverned = Evaluator(model, s.n_drones, s.cruise_mps, s.person_height_m)
+            governed, bindings = _governed(args, s, airframe, model, config, external, sep)
+            print(
+                f"  [{sep}] limited commands received: {sum(bindings.values())}, "
+                f"by binding: {bindings}"
+            )
+            failed |= sum(bindings.values()) == 0
+            runs.append((sep, governed.summary))
+            if external is not None:
+                recorded.append(f"by the supervisor at {args.connect}, if it runs with --record")
+            else:
+                recorded.append(f"{sep} model: {_recorded(record)}")
+            if record is not None:
+                audits.append(f"{_audit_line(record)} ({sep} model)")
+        last_model = model
+    ungoverned = Evaluator(last_model, s.n_drones, s.cruise_mps, s.person_height_m)
     u_mission = fly(
         s,
         args.duration,
@@ -293,21 +385,11 @@ def run(args: argparse.Namespace) -> int:
         realtime=False,
     )
     ungoverned.summary.crossings = int(u_mission.crossings.sum())
-    print(f"  limited commands received: {sum(bindings.values())}, by binding: {bindings}")
-    print(
-        report(
-            governed.summary,
-            ungoverned.summary,
-            governed.collab_radius_m,
-            policy.margin_m,
-            f"by the supervisor at {args.connect}, if it runs with --record"
-            if external is not None
-            else _recorded(args.record),
-        )
-    )
-    if args.record is not None:
-        print(_audit_line(args.record))
-    if sum(bindings.values()) == 0:
+    collab = Evaluator(last_model, 1, s.cruise_mps, s.person_height_m).collab_radius_m
+    print(report(runs, ungoverned.summary, collab, policy.margin_m, recorded))
+    for line in audits:
+        print(line)
+    if failed:
         print("fleetsafe demo: no limited command came back from the supervisor", file=sys.stderr)
         return 1
     return 0

@@ -13,6 +13,11 @@ contact was possible at all (v_i > 0). Separately, within the policy's reach mar
 person (where a person reaching out could touch the drone), the force at the drone's actual
 speed: the contact-force cap's own check.
 
+The *reachability check* (supervisor/core/reachability.py) takes each drone's state, the command
+it is about to fly and every person, on ground truth, and asks whether a contact above the force
+cap is reachable under the separation models' stated assumptions (docs/closing.md): drone-steps
+where one is, and the worst reachable contact force / limit, are reported for every run.
+
 "Force limit met" is the audit's definition (supervisor/core/force_limit.py), applied to the
 evaluator's own decisions on ground truth: while the force cap binds, the force at the output
 speed, and at the measured speed less the tracking tolerance once the cap has held for the
@@ -38,6 +43,7 @@ from supervisor.core.force_limit import (
     predicted_force_n,
 )
 from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
+from supervisor.core.reachability import case_of, reach
 from supervisor.core.reasons import Binding
 from supervisor.core.separation import separation_distance_m
 from supervisor.core.state import DetectionState, FleetState, Source
@@ -65,6 +71,10 @@ class Summary:
     max_speed_mps: float = 0.0
     limited_steps: int = 0
     bindings: dict[str, int] = field(default_factory=dict)
+    reach_checked: int = 0  # drone-steps checked for a reachable over-limit contact
+    reach_over: int = 0  # ... where one was reachable
+    reach_worst_ratio: float = 0.0  # worst reachable contact force / limit
+    reach_excess_mps: float = 0.0  # worst reachable contact speed above the force cap
     force_check: ForceLimitCheck = field(default_factory=ForceLimitCheck)
 
     @property
@@ -97,6 +107,41 @@ class Evaluator:
         a = self.airframe
         self.response_ns = round((p.response_latency_s + a.max_speed_mps / a.max_decel_mps2) * 1e9)
         self._caps: list[deque[tuple[int, float]]] = [deque() for _ in range(n_drones)]
+        self._last: DecisionBatch | None = None
+
+    def check_reach(
+        self, position_m: F64, velocity_mps: F64, flown_mps: F64, persons_m: F64
+    ) -> None:
+        """Before a step: from each drone's state, flying `flown_mps`, is a contact above its
+        force cap reachable with any person (ground truth; force caps from the last step)?"""
+        b = self._last
+        if b is None:
+            return
+        p, a = self.model.policy, self.airframe
+        accel = a.max_accel_mps2 if a.max_accel_mps2 is not None else a.max_decel_mps2
+        window_s = p.response_latency_s + p.decision_period_s
+        s = self.summary
+        for i in range(len(position_m)):
+            f = float(b.force_cap_mps[i])
+            worst = 0.0
+            for q in persons_m:
+                c = case_of(
+                    _t(position_m[i]), _t(velocity_mps[i]), _t(flown_mps[i]), _t(q),
+                    self.person_height_m, a.radius_m, p.margin_m, p.human_speed_mps, accel,
+                    a.max_decel_mps2, window_s, f,
+                )  # fmt: skip
+                worst = max(worst, reach(c).contact_speed_mps)
+            s.reach_checked += 1
+            if worst > f * (1.0 + 1e-9):
+                s.reach_over += 1
+                s.reach_excess_mps = max(s.reach_excess_mps, worst - f)
+            if worst > 0.0:
+                force = bench_force_n(
+                    self.impact, a.mass_kg, worst, p.force_metric, p.extrapolation
+                )
+                s.reach_worst_ratio = max(
+                    s.reach_worst_ratio, force / self.limits_n[int(b.region_index[i])]
+                )
 
     def observe(
         self, t_s: float, dt_s: float, position_m: F64, velocity_mps: F64, persons_m: F64
@@ -115,6 +160,7 @@ class Evaluator:
         )
         self.detections.apply(Detections("truth", now, people), now)
         b = decide(self.model, f, self.detections.snapshot(now), now, Timeouts())
+        self._last = b
         s = self.summary
         s.duration_s += dt_s
         speed = np.linalg.norm(velocity_mps, axis=1)
@@ -185,3 +231,7 @@ class Evaluator:
                 v = measured_speed_for_force(float(speed[j]), SPEED_TOLERANCE_MPS)
                 f_meas = predicted_force_n(self.model, 0, k, region, pol, v)
             check.feed(f_out, f_meas, self.limits_n[r])
+
+
+def _t(v: F64) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))

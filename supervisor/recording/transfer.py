@@ -87,13 +87,19 @@ def pack_decisions(
         invalid = [batch.invalid_reason[i] for i in rows]
     names = (list(batch.person_ids), list(batch.person_sources), list(batch.source_ids),
              list(batch.region_ids), list(batch.zone_ids))  # fmt: skip
+    closing = None  # the closing-speed model's columns, where it decided (its reason names them)
+    if batch.closing_person is not None and batch.closing_cap_mps is not None:
+        sel = np.asarray(rows, dtype=np.int64)
+        closing = (batch.separation_model,
+                   np.ascontiguousarray(batch.closing_person[sel], "<i8").tobytes(),
+                   np.ascontiguousarray(batch.closing_cap_mps[sel], "<f8").tobytes())  # fmt: skip
     return ("B", batch.now_ns, batch_seq, n, subset, list(rows), fleet_rows, sel_ids, invalid,
-            columns, names)  # fmt: skip
+            columns, names, closing)  # fmt: skip
 
 
 def _batch_of(item: Packed) -> DecisionBatch:
     """The logged rows of a packed batch, as a DecisionBatch of their own."""
-    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names = item
+    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item
     k = len(rows)
     arrays: dict[str, Any] = {
         name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
@@ -104,8 +110,19 @@ def _batch_of(item: Packed) -> DecisionBatch:
         now_ns=now_ns, drone_ids=tuple(sel_ids), person_ids=tuple(person_ids),
         person_sources=tuple(person_sources), source_ids=tuple(source_ids),
         region_ids=tuple(region_ids), zone_ids=tuple(zone_ids), invalid_reason=tuple(invalid),
-        **arrays,
+        **arrays, **_closing_of(closing),
     )  # fmt: skip
+
+
+def _closing_of(closing: tuple[str, bytes, bytes] | None) -> dict[str, Any]:
+    if closing is None:
+        return {}
+    model, person, cap = closing
+    return {
+        "separation_model": model,
+        "closing_person": np.frombuffer(person, "<i8"),
+        "closing_cap_mps": np.frombuffer(cap, "<f8"),
+    }
 
 
 def unpack(item: Packed) -> list[Record]:
