@@ -1,0 +1,162 @@
+"""The closing-speed separation model (policy separation = "closing"), decision by decision."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from profiles.models import Policy
+from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.engine import decide, decide_vectorized
+from supervisor.core.instants import Instant, decide_instants
+from supervisor.core.reasons import Binding, Flag
+from supervisor.core.scalar import decide_scalar
+from supervisor.core.state import Source
+from supervisor.service.caps_body import caps_body
+from tests.core.fleet_builders import NOW_NS, Scene, airframe, model, regions
+
+FRAME = airframe().model_copy(update={"max_accel_mps2": 15.0})
+
+
+def _model(separation: str) -> CapModel:
+    return model(Policy(id="t", separation=separation, human_speed_mps=1.6), [FRAME])  # type: ignore[arg-type]
+
+
+SPEED, CLOSING = _model("speed"), _model("closing")
+
+
+def _one(m: CapModel, pos, cmd, persons, velocity=(0.0, 0.0, 0.0)):
+    s = Scene(m, 1)
+    s.pose(0, pos)
+    s.fleet.velocity_mps[0] = velocity
+    s.command(0, cmd)
+    s.persons(persons)
+    return s.decide()
+
+
+def test_a_tangential_pass_keeps_its_speed_under_closing_only() -> None:
+    """A drone passing a person 4 m away at 8 m/s: the speed model slows it as if it flew at
+    them; the closing model lets it pass, since nothing of its velocity closes on them."""
+    args = ((0.0, -4.0, 1.3), (8.0, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    by_speed, by_closing = _one(SPEED, *args), _one(CLOSING, *args)
+    assert by_speed.binding[0] == Binding.SEPARATION and by_speed.cap_mps[0] < 5.0
+    assert by_closing.binding[0] == Binding.PLATFORM
+    assert by_closing.limited_velocity_mps[0].tolist() == [8.0, 0.0, 0.0]
+
+
+def test_the_closing_component_is_cut_and_the_rest_kept() -> None:
+    b = _one(CLOSING, (-5.0, 0.0, 1.3), (6.0, 4.0, 0.0), [(0.0, 0.0, 0.0)])
+    v = b.limited_velocity_mps[0]
+    cap = float(b.closing_cap_mps[0])  # type: ignore[index]
+    assert b.binding[0] == Binding.CLOSING and int(b.closing_person[0]) == 0  # type: ignore[index]
+    assert 0.0 < cap < 6.0
+    assert v[0] == pytest.approx(cap, rel=1e-9)  # towards the person: at the cap
+    assert v[1] == 4.0 and v[2] == 0.0  # across: kept exactly
+    row = b.row(0)
+    assert row.closing_person_id == "p0" and row.closing_cap_mps == pytest.approx(cap)
+    assert "closing-speed cap" in row.reason and "cam/p0" in row.reason
+    body = caps_body(b, 0, "sup", 1)
+    assert body["binding"] == "closing" and body["separation_model"] == "closing"
+    assert body["closing"] == {"source": "cam", "id": "p0", "cap_mps": cap}
+
+
+def test_every_person_counts_not_only_the_nearest() -> None:
+    """The nearest person is beside the lane; the command flies at a farther one."""
+    persons = [(0.0, 3.0, 0.0), (7.0, 0.0, 0.0)]
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (8.0, 0.0, 0.0), persons)
+    assert int(b.nearest_person[0]) == 0
+    assert b.binding[0] == Binding.CLOSING and int(b.closing_person[0]) == 1  # type: ignore[index]
+    assert b.limited_velocity_mps[0][0] < 8.0
+
+
+def test_several_persons_each_within_their_cap() -> None:
+    persons = [(6.0, 2.0, 0.0), (6.0, -2.0, 0.0), (-4.0, 0.0, 0.0)]
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (8.0, 0.5, 0.0), persons)
+    v = b.limited_velocity_mps[0]
+    s = Scene(CLOSING, 1)
+    s.pose(0, (0.0, 0.0, 1.3))
+    s.command(0, (float(v[0]), float(v[1]), float(v[2])))
+    s.persons(persons)
+    again = s.decide()  # the limited command is itself admitted: a fixed point
+    assert np.allclose(again.limited_velocity_mps[0], v, rtol=1e-9, atol=1e-12)
+
+
+def test_near_a_person_the_whole_speed_is_limited_as_today() -> None:
+    """Within reach the force cap binds the whole speed, whatever the direction."""
+    args = ((0.0, -1.3, 1.3), (5.0, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    by_speed, by_closing = _one(SPEED, *args), _one(CLOSING, *args)
+    assert by_speed.binding[0] == by_closing.binding[0] == Binding.FORCE
+    assert by_closing.cap_mps[0] == by_speed.cap_mps[0] == by_speed.force_cap_mps[0]
+    assert np.array_equal(by_closing.limited_velocity_mps, by_speed.limited_velocity_mps)
+
+
+def test_a_fast_tangential_drone_is_slowed_before_a_person_can_reach_it() -> None:
+    """Passing 2.5 m from a person at 8 m/s: closing nothing, but the person could walk into
+    it before it is down to the force cap, so its whole speed is limited (separation)."""
+    b = _one(CLOSING, (0.0, -2.5, 1.3), (8.0, 0.0, 0.0), [(0.0, 0.0, 0.0)], (8.0, 0.0, 0.0))
+    assert b.binding[0] == Binding.SEPARATION
+    assert b.force_cap_mps[0] < b.cap_mps[0] < 8.0
+
+
+def test_closing_faster_than_admitted_is_flagged_and_removed() -> None:
+    b = _one(CLOSING, (-3.0, 0.0, 1.3), (8.0, 0.0, 0.0), [(0.0, 0.0, 0.0)], (8.0, 0.0, 0.0))
+    assert b.flags[0] & Flag.CLOSING_OUTSIDE
+    assert b.limited_velocity_mps[0][0] == 0.0  # nothing more towards the person
+    assert "closing_outside" in b.row(0).flags
+
+
+def test_a_stale_source_gives_the_force_cap_as_under_the_speed_model() -> None:
+    for m in (SPEED, CLOSING):
+        s = Scene(m, 1, sources=[Source("cam", 500_000_000), Source("quiet", 500_000_000)])
+        s.pose(0, (0.0, -6.0, 1.3))
+        s.command(0, (8.0, 0.0, 0.0))
+        s.persons([(0.0, 0.0, 0.0)])
+        b = s.decide()
+        assert b.binding[0] == Binding.FORCE and b.cap_mps[0] == b.force_cap_mps[0]
+        assert b.stale_source[0] == 1
+
+
+def test_the_fast_path_leaves_closing_to_the_vectorized_core() -> None:
+    s = Scene(CLOSING, 2)
+    for i in range(2):
+        s.pose(i, (-5.0 + i, 0.5 * i, 1.3))
+        s.command(i, (6.0, 1.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    snap = s.det.snapshot(NOW_NS)
+    assert decide_scalar(CLOSING, s.fleet, snap, NOW_NS, s.timeouts, [0, 1]) is None
+    a = decide(CLOSING, s.fleet, snap, NOW_NS, s.timeouts)
+    b = decide_vectorized(CLOSING, s.fleet, snap, NOW_NS, s.timeouts)
+    assert np.array_equal(a.limited_velocity_mps, b.limited_velocity_mps)
+
+
+def test_stacked_instants_decide_as_one_call_each() -> None:
+    """Replay stacks instants: each drone sees only its own instant's persons."""
+    instants = []
+    for k, person in enumerate([(0.0, 0.0, 0.0), (-4.5, 2.0, 0.0)]):
+        s = Scene(CLOSING, 2)
+        for i in range(2):
+            s.pose(i, (-5.0 + i, 0.5 * i, 1.3), stamp_ns=NOW_NS + k)
+            s.command(i, (6.0, 1.0, 0.0), stamp_ns=NOW_NS + k)
+        s.persons([person, (3.0, 1.0, 0.0)][: k + 1], stamp_ns=NOW_NS + k)
+        instants.append(Instant(s.fleet.copy(), s.det.snapshot(NOW_NS + k), NOW_NS + k))
+    stacked = decide_instants(CLOSING, instants, Timeouts())
+    for inst, got in zip(instants, stacked, strict=True):
+        alone = decide_vectorized(CLOSING, inst.fleet, inst.persons, inst.now_ns, Timeouts())
+        assert np.array_equal(got.limited_velocity_mps, alone.limited_velocity_mps)
+        assert np.array_equal(got.binding, alone.binding)
+        assert np.array_equal(got.closing_person, alone.closing_person)  # type: ignore[arg-type]
+        assert [r.reason for r in got.rows()] == [r.reason for r in alone.rows()]
+
+
+def test_the_closing_model_needs_the_airframes_acceleration() -> None:
+    with pytest.raises(ValueError, match=r"max_accel_mps2.*testframe"):
+        CapModel([airframe()], regions(), Policy(id="t", separation="closing"))
+
+
+def test_the_speed_model_batch_has_no_closing_columns() -> None:
+    b = _one(SPEED, (0.0, -4.0, 1.3), (8.0, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    assert b.closing_person is None and b.separation_model == "speed"
+    assert b.row(0).to_dict()["closing"] is None
+    assert math.isinf(b.closing_of(0)[1])
