@@ -266,6 +266,8 @@ class PolicyOverrides(Frozen):
     response_latency_s: Annotated[float, Field(ge=0.0, le=5.0)] | None = None
     margin_m: Annotated[float, Field(ge=0.0, le=20.0)] | None = None
     human_speed_mps: Annotated[float, Field(ge=0.0, le=5.0)] | None = None
+    separation: Literal["speed", "closing"] | None = None
+    decision_period_s: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] | None = None
     region_selection: RegionSelection | None = None
     extrapolation: Literal["elastic", "hold"] | None = None
 

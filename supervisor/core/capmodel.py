@@ -102,6 +102,16 @@ class CapModel:
             if z.overrides is not None:
                 variants.append(self._variant(policy.with_overrides(z.overrides), zi))
         self.variants = tuple(variants)
+        # the closing-speed separation model, in the base policy or in a zone's overrides
+        self.closing_variants = np.array([v.policy.separation == "closing" for v in variants])
+        self.closing = bool(self.closing_variants.any())
+        if self.closing:
+            missing = [a.id for a in self.airframes if a.max_accel_mps2 is None]
+            if missing:
+                raise ValueError(
+                    f'policy {policy.id!r}: separation = "closing" needs max_accel_mps2 in '
+                    f"every airframe profile; missing in {missing} (docs/closing.md)"
+                )
         self.variant_zone_index = np.array([v.zone_index for v in variants], dtype=np.int64)
         # zone index -> variant index (or -1 when the zone only limits speed)
         self.zone_variant = np.full(len(policy.zones), -1, dtype=np.int64)

@@ -189,7 +189,7 @@ class ClosingInputs:
         end_speed = np.maximum(self.speed_mps, np.minimum(norms(cmd), cap))
         for vi, var in enumerate(self.model.variants):
             rows = vbest == vi
-            if not rows.any():
+            if var.policy.separation != "closing" or not rows.any():
                 continue
             gap, approach, window_s = self._terms(var.policy)
             c_v = closing_caps_mps(gap, approach, end_speed, force, self.decel, window_s)

@@ -128,10 +128,11 @@ class DecisionBatch:
     region_ids: tuple[str, ...]
     zone_ids: tuple[str, ...]
     invalid_reason: tuple[str | None, ...]
-    # The closing-speed model only (None under "speed"): per row, the person whose closing
-    # component bound the command (index into person_ids, -1 for none) and the closing-speed
-    # cap towards them (m/s, inf for none).
-    separation_model: str = "speed"
+    # The separation model each row was decided under: one for all rows, or per row where a
+    # zone's overrides choose another. The closing-speed model only (None under "speed"): per
+    # row, the person whose closing component bound the command (index into person_ids, -1
+    # for none) and the closing-speed cap towards them (m/s, inf for none).
+    separation_model: str | tuple[str, ...] = "speed"
     closing_person: I64 | None = None
     closing_cap_mps: F64 | None = None
 
@@ -161,6 +162,10 @@ class DecisionBatch:
         if b == Binding.COMMAND_STALE:
             return "command stale: zero sent"
         return f"{b.label}: {detail or 'non-finite input'}: hover"
+
+    def separation_of(self, i: int) -> str:
+        m = self.separation_model
+        return m if isinstance(m, str) else m[i]
 
     def closing_of(self, i: int) -> tuple[int, float]:
         """(person index, closing cap) of the person whose closing component bound row i, or
@@ -220,7 +225,7 @@ class DecisionBatch:
             zone_id=self.zone_ids[z] if z >= 0 else None,
             stale_source_id=self.source_ids[s] if s >= 0 else None,
             flags=flag_labels(int(self.flags[i])),
-            separation_model=self.separation_model,
+            separation_model=self.separation_of(i),
             closing_person_id=self.person_ids[cp] if cp >= 0 else None,
             closing_source_id=self.person_sources[cp] if cp >= 0 else None,
             closing_cap_mps=cc if cp >= 0 else None,

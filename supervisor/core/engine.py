@@ -211,7 +211,7 @@ def decide_vectorized(
         s_v = separation_cap_mps(
             d_near, p.response_latency_s, model.max_decel_mps2[af], p.margin_m, p.human_speed_mps
         )
-        if geo is not None:
+        if geo is not None and var.policy.separation == "closing":
             s_v = np.where(geo.anywhere, s_v, geo.whole_cap(var.policy, f_v))
         fused_v = np.maximum(f_v, s_v)
         take = applicable[:, vi] & (fused_v < best)
@@ -299,7 +299,9 @@ def decide_vectorized(
         region_ids=model.region_ids,
         zone_ids=model.zone_ids,
         invalid_reason=tuple(fleet.invalid_reason),
-        separation_model=model.policy.separation,
+        separation_model=model.policy.separation
+        if geo is None or model.closing_variants.all()
+        else tuple(np.where(model.closing_variants[vbest], "closing", "speed").tolist()),
         closing_person=closing_person,
         closing_cap_mps=closing_cap,
     )

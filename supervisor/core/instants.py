@@ -106,7 +106,9 @@ class Stacked:
             region_ids=big.region_ids,
             zone_ids=big.zone_ids,
             invalid_reason=big.invalid_reason[rows],
-            separation_model=big.separation_model,
+            separation_model=big.separation_model
+            if isinstance(big.separation_model, str)
+            else big.separation_model[rows],
             closing_person=None
             if big.closing_person is None
             else np.where(big.closing_person[rows] >= 0, big.closing_person[rows] - p0, -1),

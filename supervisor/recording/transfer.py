@@ -90,7 +90,8 @@ def pack_decisions(
     closing = None  # the closing-speed model's columns, where it decided (its reason names them)
     if batch.closing_person is not None and batch.closing_cap_mps is not None:
         sel = np.asarray(rows, dtype=np.int64)
-        closing = (batch.separation_model,
+        model = batch.separation_model
+        closing = (model if isinstance(model, str) else tuple(model[i] for i in rows),
                    np.ascontiguousarray(batch.closing_person[sel], "<i8").tobytes(),
                    np.ascontiguousarray(batch.closing_cap_mps[sel], "<f8").tobytes())  # fmt: skip
     return ("B", batch.now_ns, batch_seq, n, subset, list(rows), fleet_rows, sel_ids, invalid,
@@ -114,7 +115,7 @@ def _batch_of(item: Packed) -> DecisionBatch:
     )  # fmt: skip
 
 
-def _closing_of(closing: tuple[str, bytes, bytes] | None) -> dict[str, Any]:
+def _closing_of(closing: tuple[str | tuple[str, ...], bytes, bytes] | None) -> dict[str, Any]:
     if closing is None:
         return {}
     model, person, cap = closing

@@ -52,7 +52,7 @@ def caps_body(batch: DecisionBatch, k: int, supervisor_id: str, seq: int) -> dic
         "zone": batch.zone_ids[z] if z >= 0 else None,
         "stale_source": batch.source_ids[s] if s >= 0 else None,
         "flags": list(flag_labels(int(batch.flags[k]))),
-        "separation_model": batch.separation_model,
+        "separation_model": batch.separation_of(k),
         "closing": _closing(batch, k),
     }
 

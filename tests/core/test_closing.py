@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from profiles.models import Policy
+from profiles.models import Policy, PolicyOverrides, Zone
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.engine import decide, decide_vectorized
 from supervisor.core.instants import Instant, decide_instants
@@ -160,3 +160,23 @@ def test_the_speed_model_batch_has_no_closing_columns() -> None:
     assert b.closing_person is None and b.separation_model == "speed"
     assert b.row(0).to_dict()["closing"] is None
     assert math.isinf(b.closing_of(0)[1])
+
+
+def test_a_zone_can_choose_the_closing_model() -> None:
+    hall = Zone(
+        id="hall",
+        polygon_xy_m=((-20.0, -20.0), (20.0, -20.0), (20.0, 0.0), (-20.0, 0.0)),
+        overrides=PolicyOverrides(separation="closing"),
+    )
+    m = model(Policy(id="z", human_speed_mps=1.6, zones=(hall,)), [FRAME])
+    s = Scene(m, 2)
+    s.pose(0, (0.0, -4.0, 1.3))  # in the hall: closing
+    s.pose(1, (0.0, 4.0, 1.3))  # outside: speed
+    for i in range(2):
+        s.command(i, (8.0, 0.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert [b.separation_of(i) for i in range(2)] == ["closing", "speed"]
+    assert b.limited_velocity_mps[0].tolist() == [8.0, 0.0, 0.0]
+    assert b.binding[1] == Binding.SEPARATION and b.limited_velocity_mps[1][0] < 5.0
+    assert caps_body(b, 1, "s", 1)["separation_model"] == "speed"
