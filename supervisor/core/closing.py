@@ -196,6 +196,9 @@ class ClosingInputs:
             c_allow = np.where(rows[:, None], c_v, c_allow)
         skip = self.anywhere | stops
         c_allow = np.where(skip[:, None], np.inf, c_allow)
-        outside = (self.c0_mps > c_allow).any(axis=1) if m else np.zeros(n, dtype=bool)
+        # outside the invariant: not even a command closing at 0 is admitted
+        outside = (
+            (np.maximum(self.c0_mps, 0.0) > c_allow).any(axis=1) if m else np.zeros(n, dtype=bool)
+        )
         limited, who, c_cap = limit_closing(cmd, self.unit, c_allow)
         return limited, who, c_cap, outside

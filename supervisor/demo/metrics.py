@@ -75,6 +75,7 @@ class Summary:
     reach_over: int = 0  # ... where one was reachable
     reach_worst_ratio: float = 0.0  # worst reachable contact force / limit
     reach_excess_mps: float = 0.0  # worst reachable contact speed above the force cap
+    reach_excess_case: object = None  # (t_s, drone, Case) of that worst excess
     force_check: ForceLimitCheck = field(default_factory=ForceLimitCheck)
 
     @property
@@ -124,17 +125,22 @@ class Evaluator:
         for i in range(len(position_m)):
             f = float(b.force_cap_mps[i])
             worst = 0.0
+            worst_case = None
             for q in persons_m:
                 c = case_of(
                     _t(position_m[i]), _t(velocity_mps[i]), _t(flown_mps[i]), _t(q),
                     self.person_height_m, a.radius_m, p.margin_m, p.human_speed_mps, accel,
                     a.max_decel_mps2, window_s, f,
                 )  # fmt: skip
-                worst = max(worst, reach(c).contact_speed_mps)
+                r = reach(c)
+                if r.contact_speed_mps > worst:
+                    worst, worst_case = r.contact_speed_mps, c
             s.reach_checked += 1
             if worst > f * (1.0 + 1e-9):
                 s.reach_over += 1
-                s.reach_excess_mps = max(s.reach_excess_mps, worst - f)
+                if worst - f > s.reach_excess_mps:
+                    s.reach_excess_mps = worst - f
+                    s.reach_excess_case = (s.duration_s, i, worst_case)
             if worst > 0.0:
                 force = bench_force_n(
                     self.impact, a.mass_kg, worst, p.force_metric, p.extrapolation
