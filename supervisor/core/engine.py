@@ -261,9 +261,12 @@ def decide_vectorized(
     closing_person = closing_cap = None
     if geo is not None:
         cmd, closing_person, closing_cap, outside = geo.limit(cmd, cap, force, vbest, stops)
-        binding = np.where(closing_person >= 0, B_CLOSING, binding)
         flags[outside] |= F_CLOSING_OUTSIDE
     speed = norms(cmd)
+    if closing_person is not None:
+        # the closing cap bound the output unless the speed cap then cut it further (a no-fly
+        # zone is the answer there, not a person; the person is still named)
+        binding = np.where((closing_person >= 0) & ~(speed > cap), B_CLOSING, binding)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(speed > cap, cap / speed * SAFETY_SHRINK, 1.0)
     limited = np.where(stops[:, None], 0.0, cmd * scale[:, None])

@@ -180,3 +180,15 @@ def test_a_zone_can_choose_the_closing_model() -> None:
     assert b.limited_velocity_mps[0].tolist() == [8.0, 0.0, 0.0]
     assert b.binding[1] == Binding.SEPARATION and b.limited_velocity_mps[1][0] < 5.0
     assert caps_body(b, 1, "s", 1)["separation_model"] == "speed"
+
+
+def test_a_zone_limit_that_cuts_further_stays_the_binding() -> None:
+    """A fast drone passing a person, commanded at them, inside a no-fly zone: the closing
+    component is cut (the person is named), then the zone's 0 m/s binds the output."""
+    nofly = Zone(
+        id="nofly", polygon_xy_m=((-9.0, -9.0), (9.0, -9.0), (9.0, 9.0)), speed_limit_mps=0.0
+    )
+    m = model(Policy(id="z", separation="closing", human_speed_mps=1.6, zones=(nofly,)), [FRAME])
+    b = _one(m, (0.0, -4.0, 1.3), (0.0, 6.0, 0.0), [(0.0, 0.0, 0.0)], (8.0, 0.0, 0.0))
+    assert b.binding[0] == Binding.ZONE and b.limited_velocity_mps[0].tolist() == [0.0, 0.0, 0.0]
+    assert int(b.closing_person[0]) == 0  # type: ignore[index]
