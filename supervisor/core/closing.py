@@ -131,13 +131,14 @@ def limit_closing(command_mps: F64, unit: F64, cap_mps: F64) -> tuple[F64, I64, 
         more = excess > worst
         worst = np.where(more, excess, worst)
         who = np.where(more, j, who)
-    if m:
+    if m > 1:  # (one person: the cut above is exact, within SAFETY_SHRINK)
         c = np.einsum("ijk,ik->ij", unit, u)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ratio = np.where(c > lim, lim / c, 1.0)
-        scale = ratio.min(axis=1)
-        u = u * scale[:, None]
-        who = np.where((who < 0) & (scale < 1.0), np.argmin(ratio, axis=1), who)
+        if (c > lim).any():
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                ratio = np.where(c > lim, lim / c, 1.0)
+            scale = ratio.min(axis=1)
+            u = u * scale[:, None]
+            who = np.where((who < 0) & (scale < 1.0), np.argmin(ratio, axis=1), who)
     rows = np.arange(n)
     cap = np.where(who >= 0, lim[rows, np.maximum(who, 0)] if m else np.inf, np.inf)
     return u, who, cap
@@ -170,23 +171,27 @@ class ClosingInputs:
         # a person may be anywhere (a stale source covers the drone, or none is configured):
         # no direction to limit, so the speed model's cap at distance 0 applies
         self.anywhere = (stale_source >= 0) | no_sources
+        self._memo: dict[int, tuple[F64, F64, float]] = {}
 
     def _terms(self, p: Policy) -> tuple[F64, F64, float]:
-        window_s = p.response_latency_s + p.decision_period_s
-        v_h = person_speed_mps(self.persons, p.human_speed_mps)
-        approach = v_h[None, :] + growth_mps(self.accel, window_s)[:, None]
-        return self.d_m - p.margin_m, approach, window_s
+        """(d - C, v_h + a_acc·T_r, T_r) per drone and person under policy p (memoized)."""
+        got = self._memo.get(id(p))
+        if got is None:
+            window_s = p.response_latency_s + p.decision_period_s
+            v_h = person_speed_mps(self.persons, p.human_speed_mps)
+            approach = v_h[None, :] + growth_mps(self.accel, window_s)[:, None]
+            got = (self.d_m - p.margin_m, approach, window_s)
+            self._memo[id(p)] = got
+        return got
 
     def whole_cap(self, p: Policy, force_mps: F64) -> F64:
         gap, approach, window_s = self._terms(p)
         return whole_cap_mps(gap, self.c0_mps, approach, force_mps, self.decel, window_s)
 
-    def limit(
-        self, cmd: F64, cap: F64, force: F64, vbest: I64, stops: Bool
-    ) -> tuple[F64, I64, F64, Bool]:
+    def caps(self, end_speed: F64, force: F64, vbest: I64, skip: Bool) -> F64:
+        """c_allow per drone and person for a speed at the end of the window of `end_speed`."""
         n, m = self.d_m.shape
         c_allow = np.full((n, m), np.inf)
-        end_speed = np.maximum(self.speed_mps, np.minimum(norms(cmd), cap))
         for vi, var in enumerate(self.model.variants):
             rows = vbest == vi
             if var.policy.separation != "closing" or not rows.any():
@@ -194,11 +199,59 @@ class ClosingInputs:
             gap, approach, window_s = self._terms(var.policy)
             c_v = closing_caps_mps(gap, approach, end_speed, force, self.decel, window_s)
             c_allow = np.where(rows[:, None], c_v, c_allow)
+        return np.where(skip[:, None], np.inf, c_allow)
+
+    def limit(
+        self, cmd: F64, cap: F64, force: F64, vbest: I64, stops: Bool
+    ) -> tuple[F64, I64, F64, Bool]:
+        """The command limited under every person's closing cap. c_allow depends on the speed
+        v_w the drone may have at the end of the window: at first max(|v0|, |command|) within
+        the cap. Where a cap bound, that overstates v_w (the cut command is slower), so one
+        refined v_w is tried: the fixed point of c = c_allow(t + c) towards the binding person
+        (t: the command's speed across that person's line; t + c bounds the cut command's
+        speed). It is kept only if the command limited under the caps at that v_w is still no
+        faster than it, so every kept answer is admitted at a v_w its own speed stays within."""
+        n, m = self.d_m.shape
         skip = self.anywhere | stops
-        c_allow = np.where(skip[:, None], np.inf, c_allow)
+        v_w = np.maximum(self.speed_mps, np.minimum(norms(cmd), cap))
+        c_allow = self.caps(v_w, force, vbest, skip)
+        limited, who, c_cap = limit_closing(cmd, self.unit, c_allow)
+        active = who >= 0
+        if active.any():
+            v_fix = self._fixed_point(cmd, who, force, vbest)
+            v_try = np.where(active, np.maximum(self.speed_mps, np.minimum(v_fix, cap)), v_w)
+            c_try = self.caps(v_try, force, vbest, skip)
+            u_try, who_try, cap_try = limit_closing(cmd, self.unit, c_try)
+            ok = active & (v_try < v_w) & (np.minimum(norms(u_try), cap) <= v_try)
+            limited = np.where(ok[:, None], u_try, limited)
+            who, c_cap = np.where(ok, who_try, who), np.where(ok, cap_try, c_cap)
+            c_allow = np.where(ok[:, None], c_try, c_allow)
         # outside the invariant: not even a command closing at 0 is admitted
         outside = (
             (np.maximum(self.c0_mps, 0.0) > c_allow).any(axis=1) if m else np.zeros(n, dtype=bool)
         )
-        limited, who, c_cap = limit_closing(cmd, self.unit, c_allow)
         return limited, who, c_cap, outside
+
+    def _fixed_point(self, cmd: F64, who: I64, force: F64, vbest: I64) -> F64:
+        """t + c where (c + k)·(T_r + (t + c - f)/a_dec) = d - C towards person `who` (the
+        positive root of that quadratic in c); +inf where no row has one."""
+        rows = np.arange(len(who))
+        j = np.maximum(who, 0)
+        e = self.unit[rows, j]
+        across = cmd - np.einsum("ij,ij->i", cmd, e)[:, None] * e
+        t = norms(across)
+        out = np.full(len(who), np.inf)
+        for vi, var in enumerate(self.model.variants):
+            if var.policy.separation != "closing":
+                continue
+            gap, approach, window_s = self._terms(var.policy)
+            g, k = gap[rows, j], approach[rows, j]
+            a = self.decel
+            # c² + c·(k + a·T_r + t - f) + k·(a·T_r + t - f) - a·g = 0
+            b = k + a * window_s + t - force
+            q = k * (a * window_s + t - force) - a * g
+            with np.errstate(invalid="ignore", over="ignore"):
+                c = 0.5 * (-b + np.sqrt(b * b - 4.0 * q))
+            fix = np.where(np.isfinite(c) & (c >= 0.0), t + c, np.inf)
+            out = np.where((vbest == vi) & (who >= 0), fix, out)
+        return out
