@@ -65,3 +65,18 @@ def test_ungoverned_mission_flies_and_is_scored(model: CapModel) -> None:
     assert mission.crossings.sum() >= 1
     assert ev.summary.max_speed_mps == pytest.approx(8.0, abs=0.01)
     assert ev.summary.collab_time_s > 0.0
+
+
+def test_reach_check_counts_a_drone_flying_at_a_person_not_one_passing(model: CapModel) -> None:
+    """The demo's per-step reachability check: 6 m/s straight at a person 3 m away can touch
+    them above the force cap; the same speed passing 4 m to the side cannot."""
+    ev = Evaluator(model, 2, 8.0, 1.75)
+    person = np.array([[0.0, 0.0, 0.0]])
+    pos = np.array([[-3.0, 0.0, 1.3], [0.0, -4.0, 1.3]])
+    vel = np.array([[6.0, 0.0, 0.0], [6.0, 0.0, 0.0]])
+    ev.observe(0.0, 0.02, pos, vel, person)  # the force caps the check compares with
+    ev.check_reach(pos, vel, vel, person)
+    s = ev.summary
+    assert s.reach_checked == 2 and s.reach_over == 1
+    assert s.reach_excess_case[1] == 0  # type: ignore[index]  # the drone flying at them
+    assert s.reach_worst_ratio > 1.0
