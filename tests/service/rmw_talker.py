@@ -127,10 +127,10 @@ def main() -> int:
         deadline = time.monotonic() + a.timeout
         sent = 0
         while time.monotonic() < deadline:
-            with lock:
-                if len(got) >= a.commands:
+            with lock:  # answered: a reply that moves (a zero is a hover/zero answer)
+                if sum(1 for m in got if any(m["twist"])) >= a.commands:  # type: ignore[arg-type]
                     break
-            if sent < a.commands:
+            if sent < 3 * a.commands:  # a command answered with a zero is sent again
                 pubs["odom"].put(odometry(time.time_ns(), 0.0))
                 pubs["cmd_vel"].put(twist((a.vx, 0.0, 0.0), (0.0, 0.0, 0.3)))
                 sent += 1

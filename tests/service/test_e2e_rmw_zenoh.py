@@ -85,7 +85,15 @@ def check_limited(result: dict[str, Any], expect_min: int) -> None:
 def test_rmw_node_gets_limited_twists(supervisor: SupervisorProcess) -> None:
     result = talk(supervisor.endpoint, "--ns", "drone1", "--commands", str(COMMANDS))
     check_limited(result, COMMANDS)
-    assert [m["twist"][5] for m in result["limited"][:COMMANDS]] == [0.3] * COMMANDS  # yaw rate
+    # Every reply is the command limited (its yaw rate kept) or an all-zero Twist: the zero the
+    # service sends while the drone's command is stale (its pose can arrive, and be decided on
+    # a watchdog tick, before its first command) or its pose is (a loaded host delays it).
+    moving = [m["twist"] for m in result["limited"] if any(m["twist"])]
+    zeros = len(result["limited"]) - len(moving)
+    print(f"\n{len(moving)} limited replies, {zeros} zero replies, {result['sent']} commands sent")
+    assert len(moving) >= COMMANDS
+    assert all(t[5] == 0.3 for t in moving), moving  # the yaw rate passes unchanged
+    assert zeros <= result["sent"] - COMMANDS + 1, result  # at most one zero per extra command
     status = supervisor.status()
     assert status["rejected"]["total"] == 0, status  # attachments and CDR all accepted
     assert status["accepted"]["cmd_vel"] >= COMMANDS and status["accepted"]["pose"] >= COMMANDS
@@ -136,4 +144,4 @@ def test_other_domain_and_humble_keys(supervisor: SupervisorProcess) -> None:
 
 def test_unconfigured_namespace_gets_nothing(supervisor: SupervisorProcess) -> None:
     result = talk(supervisor.endpoint, "--ns", "drone9", "--commands", "3", "--timeout", "1.5")
-    assert result["sent"] == 3 and result["limited"] == []
+    assert result["sent"] >= 3 and result["limited"] == []  # nothing back, however many sent
