@@ -22,6 +22,7 @@ class Binding(IntEnum):
     INPUT_NONFINITE = 8  # a non-finite value reached the core (person, pose): hover
     STOP = 9  # an operator or interlock stop (hold): hover until released
     STOP_LAND = 10  # an operator or interlock stop (land): descend at the land speed
+    CLOSING = 11  # the closing-speed cap: the command's component towards a person was limited
 
     @property
     def label(self) -> str:
@@ -43,6 +44,9 @@ class Flag(IntFlag):
     REGION_NEAREST_BAND = 32  # altitude outside every body band: the nearest band used
     PERSON_HEIGHT_SCALED = 64  # bands scaled by the nearest person's reported height
     ZONE_OVERRIDE = 128  # a zone's policy override applied
+    # the drone already closes on a person faster than the closing model admits (outside its
+    # invariant): the command's closing component is removed and its speed held to the cap
+    CLOSING_OUTSIDE = 256
 
     def labels(self) -> list[str]:
         return [f.name.lower() for f in Flag if f and f in self and f.name]
@@ -67,6 +71,7 @@ B_COMMAND_INVALID = int(Binding.COMMAND_INVALID)
 B_INPUT_NONFINITE = int(Binding.INPUT_NONFINITE)
 B_STOP = int(Binding.STOP)
 B_STOP_LAND = int(Binding.STOP_LAND)
+B_CLOSING = int(Binding.CLOSING)
 F_ORIENTATION_EXTRAPOLATED = int(Flag.ORIENTATION_EXTRAPOLATED)
 F_SPEED_EXTRAPOLATED = int(Flag.SPEED_EXTRAPOLATED)
 F_NON_MONOTONIC_FIT = int(Flag.NON_MONOTONIC_FIT)
@@ -75,3 +80,4 @@ F_NO_SOURCES = int(Flag.NO_SOURCES)
 F_REGION_NEAREST_BAND = int(Flag.REGION_NEAREST_BAND)
 F_PERSON_HEIGHT_SCALED = int(Flag.PERSON_HEIGHT_SCALED)
 F_ZONE_OVERRIDE = int(Flag.ZONE_OVERRIDE)
+F_CLOSING_OUTSIDE = int(Flag.CLOSING_OUTSIDE)

@@ -15,6 +15,7 @@ from supervisor.cli import main as cli
 def test_demo_stop_injection_is_obeyed_recorded_and_audited(tmp_path: Path, capsys: object) -> None:
     logs = tmp_path / "logs"
     code = cli(["demo", "--duration-s", "4", "--drones", "3", "--quiet", "--record", str(logs),
+                "--separation", "speed",
                 "--stop-at-s", "1.5", "--release-after-s", "1.5"])  # fmt: skip
     out = capsys.readouterr().out  # type: ignore[attr-defined]
     assert code == 0, out
