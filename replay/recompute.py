@@ -23,8 +23,10 @@ from replay.decode import INPUT_DECODERS, Decoded, InputValue, SchemaDecoder
 from replay.logsession import Core, build_core
 from replay.reader import LogMessage, LogReader, ReadReport
 from replay.split import Split
+from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.instants import Instant, decide_stacked
+from supervisor.core.stopped import apply_stops
 
 __all__ = [
     "FIELDS",
@@ -36,6 +38,14 @@ __all__ = [
     "apply_input",
     "decision_diff",
 ]
+
+
+def _stopped(core: Core, batch: DecisionBatch, subset: list[int] | None) -> DecisionBatch:
+    """The batch with the log's active operator stops laid over it, as the service did."""
+    if not core.stops.stops:
+        return batch
+    pos = core.fleet.position_m if subset is None else core.fleet.position_m[subset]
+    return apply_stops(batch, pos, core.stops.active(), core.land_speed_mps)
 
 
 class Visitor:
@@ -157,6 +167,9 @@ class LogReplay:
                 last_skipped: LogMessage | None = None  # the tail's last undecoded decision
                 rec: Recomputed | None = None
                 fresh = False  # the core was built from this file's Session (audited alone)
+                # the file before this one was cut (its writer died): the inputs lost with it
+                # are missing from the state carried over, and this file's Snapshot holds them
+                after_cut = bool(self.reports) and not self.reports[-1].complete
                 kinds: dict[str, _Kind] = {}  # schema name -> how to handle it, this file
                 decode = self._decoding(kinds, reader)
                 for msgs in reader.chunks():
@@ -217,7 +230,7 @@ class LogReplay:
                                 subset = (
                                     list(m.subset_rows) or None
                                 )  # a batch for part of the fleet
-                                if self.stack > 1:
+                                if self.stack > 1 and not core.stops.stops:
                                     if core is not pending_core:
                                         flush()
                                         pending_core = core
@@ -228,6 +241,7 @@ class LogReplay:
                                     if len(pending) >= self.stack:
                                         flush()
                                 else:
+                                    flush()  # the batches before this one come first
                                     batch = decide(
                                         core.model,
                                         core.fleet,
@@ -236,14 +250,19 @@ class LogReplay:
                                         core.timeouts,
                                         subset,
                                     )
-                                    rec = Recomputed(batch)
+                                    rec = Recomputed(_stopped(core, batch, subset))
                             on_decision(m, rec if core is not None else None, core)
                         elif code == _CHECKPOINT:
                             visitor.on_checkpoint(m)
                         elif code == _SNAPSHOT:
-                            # a rotated file's input state: needed only when the files before
-                            # it were not replayed (the state then already holds it)
-                            if fresh and core is not None and (phase < 2 or not head):
+                            # a rotated file's input state: needed when the files before it
+                            # were not replayed, or were cut by a writer that died (the state
+                            # then lacks what was lost with it); otherwise the state holds it
+                            if (
+                                (fresh or after_cut)
+                                and core is not None
+                                and (phase < 2 or not head)
+                            ):
                                 self._apply_snapshot(core, m, msg.schema, reader)
                             fresh = False
                         elif code == _SESSION:

@@ -48,6 +48,13 @@ class Decision:
     zone_id: str | None
     stale_source_id: str | None
     flags: tuple[str, ...]
+    stop: str | None = None  # the operator stop that binds, when binding is stop/stop_land
+    # The closing-speed model (policy separation = "closing"): the person whose closing
+    # component bound the command, and the closing-speed cap towards them (None: none bound).
+    separation_model: str = "speed"
+    closing_person_id: str | None = None
+    closing_source_id: str | None = None
+    closing_cap_mps: float | None = None
 
     def caps_mps(self) -> dict[str, float]:
         return {
@@ -78,6 +85,15 @@ class Decision:
             "zone": self.zone_id,
             "stale_source": self.stale_source_id,
             "flags": list(self.flags),
+            "stop": self.stop,
+            "separation_model": self.separation_model,
+            "closing": None
+            if self.closing_person_id is None
+            else {
+                "source": self.closing_source_id,
+                "id": self.closing_person_id,
+                "cap_mps": self.closing_cap_mps,
+            },
         }
 
 
@@ -114,6 +130,17 @@ class DecisionBatch:
     region_ids: tuple[str, ...]
     zone_ids: tuple[str, ...]
     invalid_reason: tuple[str | None, ...]
+    # rows bound by an operator stop (binding STOP or STOP_LAND, core/stopped.py): the index of
+    # that stop in `stop_labels`; None when no stop binds any row
+    stop_index: I64 | None = None
+    stop_labels: tuple[str, ...] = ()
+    # The separation model each row was decided under: one for all rows, or per row where a
+    # zone's overrides choose another. The closing-speed model only (None under "speed"): per
+    # row, the person whose closing component bound the command (index into person_ids, -1
+    # for none) and the closing-speed cap towards them (m/s, inf for none).
+    separation_model: str | tuple[str, ...] = "speed"
+    closing_person: I64 | None = None
+    closing_cap_mps: F64 | None = None
 
     def __len__(self) -> int:
         return len(self.drone_ids)
@@ -126,7 +153,12 @@ class DecisionBatch:
         if b == Binding.ZONE:
             z = self.zone_ids[int(self.zone_index[i])]
             return f"zone {z} limit {cap:.2f} m/s" + (" (no-fly)" if cap == 0.0 else "")
+        if b in (Binding.STOP, Binding.STOP_LAND):
+            what = "land" if b == Binding.STOP_LAND else "hold"
+            return f"stop {self.stop_of(i)}: {what}"
         region = self.region_ids[int(self.region_index[i])]
+        if b == Binding.CLOSING:
+            return self._closing_reason(i)
         if b in (Binding.FORCE, Binding.SEPARATION):
             who = self._who(i)
             kind = "contact-force cap" if b == Binding.FORCE else "separation cap"
@@ -139,6 +171,25 @@ class DecisionBatch:
         if b == Binding.COMMAND_STALE:
             return "command stale: zero sent"
         return f"{b.label}: {detail or 'non-finite input'}: hover"
+
+    def separation_of(self, i: int) -> str:
+        m = self.separation_model
+        return m if isinstance(m, str) else m[i]
+
+    def closing_of(self, i: int) -> tuple[int, float]:
+        """(person index, closing cap) of the person whose closing component bound row i, or
+        (-1, inf)."""
+        if self.closing_person is None or self.closing_cap_mps is None:
+            return -1, float("inf")
+        return int(self.closing_person[i]), float(self.closing_cap_mps[i])
+
+    def _closing_reason(self, i: int) -> str:
+        p, c = self.closing_of(i)
+        who = f"{self.person_sources[p]}/{self.person_ids[p]}" if p >= 0 else "a person"
+        return (
+            f"closing-speed cap {c:.2f} m/s towards person {who}: the command's component "
+            f"towards them limited, the rest kept (speed cap {float(self.cap_mps[i]):.2f} m/s)"
+        )
 
     def _who(self, i: int) -> str:
         s = int(self.stale_source[i])
@@ -158,6 +209,7 @@ class DecisionBatch:
         p = int(self.nearest_person[i])
         z = int(self.zone_index[i])
         s = int(self.stale_source[i])
+        cp, cc = self.closing_of(i)
         return Decision(
             drone_id=self.drone_ids[i],
             now_ns=self.now_ns,
@@ -182,7 +234,18 @@ class DecisionBatch:
             zone_id=self.zone_ids[z] if z >= 0 else None,
             stale_source_id=self.source_ids[s] if s >= 0 else None,
             flags=flag_labels(int(self.flags[i])),
+            stop=self.stop_of(i),
+            separation_model=self.separation_of(i),
+            closing_person_id=self.person_ids[cp] if cp >= 0 else None,
+            closing_source_id=self.person_sources[cp] if cp >= 0 else None,
+            closing_cap_mps=cc if cp >= 0 else None,
         )
+
+    def stop_of(self, i: int) -> str | None:
+        """The stop binding row `i` (its label), or None."""
+        if self.stop_index is None or int(self.stop_index[i]) < 0:
+            return None
+        return self.stop_labels[int(self.stop_index[i])]
 
     def rows(self) -> list[Decision]:
         return [self.row(i) for i in range(len(self))]

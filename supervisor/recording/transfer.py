@@ -9,7 +9,8 @@ and numbers; several times cheaper than pickling the frozen dataclasses and arra
 from). Spelling decisions out (reasons, labels, per-field lists) is the writer's work: it
 costs ~20 µs a row, and the decision process pays ~1.5 µs per array per batch instead.
 
-Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "B" a decision batch.
+Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "S" a stop event (its
+StopEvent record, encoded here: rare and small), "B" a decision batch.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
 from supervisor.recording import encoding
 from supervisor.recording.encoding import Record
+from supervisor.stops.record import STOP_TOPIC, StopRecord
 
 Packed = tuple[Any, ...]
 
@@ -44,6 +46,8 @@ def pack_input(kind: str, key: str, recv_ns: int, value: Any) -> Packed:
         return ("D", key, recv_ns, value.source_id, value.stamp_ns, persons)
     if isinstance(value, Rejected):
         return ("R", key, recv_ns, kind, value.drone_id, value.source_id, value.reason)
+    if isinstance(value, StopRecord):
+        return ("S", key, recv_ns, encoding.encode_stop_event(value, recv_ns)[3])
     raise TypeError(f"cannot record {type(value).__name__}")
 
 
@@ -79,23 +83,34 @@ def pack_decisions(
         columns = [np.ascontiguousarray(getattr(batch, name), dtype).tobytes()
                    for name, dtype, _ in _ARRAYS]  # fmt: skip
         sel_ids, invalid = list(ids), list(batch.invalid_reason)
+        stop_index = None if batch.stop_index is None else batch.stop_index.tobytes()
     else:
         idx = np.asarray(rows, dtype=np.int64)
         columns = [np.ascontiguousarray(getattr(batch, name)[idx], dtype).tobytes()
                    for name, dtype, _ in _ARRAYS]  # fmt: skip
         sel_ids = [ids[i] for i in rows]
         invalid = [batch.invalid_reason[i] for i in rows]
+        si = batch.stop_index
+        stop_index = None if si is None else np.ascontiguousarray(si[idx], "<i8").tobytes()
     names = (list(batch.person_ids), list(batch.person_sources), list(batch.source_ids),
              list(batch.region_ids), list(batch.zone_ids))  # fmt: skip
+    closing = None  # the closing-speed model's columns, where it decided (its reason names them)
+    if batch.closing_person is not None and batch.closing_cap_mps is not None:
+        sel = np.asarray(rows, dtype=np.int64)
+        model = batch.separation_model
+        closing = (model if isinstance(model, str) else tuple(model[i] for i in rows),
+                   np.ascontiguousarray(batch.closing_person[sel], "<i8").tobytes(),
+                   np.ascontiguousarray(batch.closing_cap_mps[sel], "<f8").tobytes())  # fmt: skip
     return ("B", batch.now_ns, batch_seq, n, subset, list(rows), fleet_rows, sel_ids, invalid,
-            columns, names)  # fmt: skip
+            columns, names, closing, stop_index, list(batch.stop_labels))  # fmt: skip
 
 
 def _batch_of(item: Packed) -> DecisionBatch:
     """The logged rows of a packed batch, as a DecisionBatch of their own."""
-    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names = item
+    _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item[:12]
+    stop_index, stop_labels = item[12:]
     k = len(rows)
-    arrays = {
+    arrays: dict[str, Any] = {
         name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
         for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
     }
@@ -104,8 +119,20 @@ def _batch_of(item: Packed) -> DecisionBatch:
         now_ns=now_ns, drone_ids=tuple(sel_ids), person_ids=tuple(person_ids),
         person_sources=tuple(person_sources), source_ids=tuple(source_ids),
         region_ids=tuple(region_ids), zone_ids=tuple(zone_ids), invalid_reason=tuple(invalid),
-        **arrays,
+        stop_index=None if stop_index is None else np.frombuffer(stop_index, "<i8"),
+        stop_labels=tuple(stop_labels), **arrays, **_closing_of(closing),
     )  # fmt: skip
+
+
+def _closing_of(closing: tuple[str | tuple[str, ...], bytes, bytes] | None) -> dict[str, Any]:
+    if closing is None:
+        return {}
+    model, person, cap = closing
+    return {
+        "separation_model": model,
+        "closing_person": np.frombuffer(person, "<i8"),
+        "closing_cap_mps": np.frombuffer(cap, "<f8"),
+    }
 
 
 def unpack(item: Packed) -> list[Record]:
@@ -130,6 +157,8 @@ def unpack(item: Packed) -> list[Record]:
     if tag == "R":
         rej = Rejected(key, item[4], item[5], item[6])
         return [encoding.encode_rejected(item[3], rej, recv_ns)]
+    if tag == "S":
+        return [(STOP_TOPIC, recv_ns, "StopEvent", item[3])]
     raise ValueError(f"unknown item tag {tag!r}")
 
 

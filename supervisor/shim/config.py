@@ -1,7 +1,8 @@
 """The shim's settings: defaults, then a TOML file, then command-line flags.
 
 The file is either a shim file with a `[shim]` table, or the fleet config: its `[[drones]]`
-entry whose `id` is this drone may name `key_file` (or `key_files`). Keys live in those files on
+entry whose `id` is this drone may name `key_file` (or `key_files`), and its `[stops]`
+operators (and fleet- or this-drone interlocks) are the shim's. Keys live in those files on
 the drone, never in the repository or in the config itself. Example shim file:
 
     [shim]
@@ -16,6 +17,18 @@ the drone, never in the repository or in the config itself. Example shim file:
     [shim.zenoh]
     mode = "client"
     connect = ["tcp/10.0.0.2:7447"]
+    [[shim.operators]]                           # who may stop (and release) this drone
+    id = "alice"
+    key_file = "/etc/fleetsafe/keys/operator-alice.key"
+    [[shim.operators]]
+    id = "door-1"                                # an interlock: may stop, not release
+    key_file = "/etc/fleetsafe/keys/interlock-door-1.key"
+    release = false
+    [[shim.interlocks]]                          # watched from start: silence stops the drone
+    id = "door-1"
+    scope = "fleet"                              # or "drone" (this drone); zone: learned
+    action = "hold"
+    timeout_ms = 500
 
 With `autopilot = "px4-zenoh"` the shim opens a second session, `[shim.vehicle_zenoh]` (default:
 client of the companion's own router on tcp/127.0.0.1:7447), and reads `px4_domain_id`,
@@ -32,7 +45,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from supervisor.arguments import endpoint, input_file, number_in
+from supervisor.arguments import endpoint, input_file, number_in, principal_key
 from supervisor.shim.node import ZenohSettings
 from supervisor.shim.watchdog import WatchdogConfig
 
@@ -74,6 +87,11 @@ class ShimSettings:
     px4_discovery_s: float = 1.0
     px4_trust_type_hashes: bool = False
     vehicle_zenoh: ZenohSettings = field(default_factory=_vehicle_zenoh)
+    # operator stops (docs: README "Stopping the fleet"): principals as (id, key file, release)
+    operators: list[tuple[str, str, bool]] = field(default_factory=list)
+    interlocks: list[dict[str, Any]] = field(default_factory=list)
+    land_speed_mps: float = 0.3
+    release_max_age_ms: float = 2000.0
 
     def watchdog_config(self) -> WatchdogConfig:
         return WatchdogConfig(
@@ -132,7 +150,9 @@ class ShimSettings:
             )
 
 
-_SCALARS = {f.name for f in fields(ShimSettings)} - {"zenoh", "vehicle_zenoh", "key_files"}
+_SCALARS = {f.name for f in fields(ShimSettings)} - {
+    "zenoh", "vehicle_zenoh", "key_files", "operators", "interlocks"
+}  # fmt: skip
 
 
 def _apply_zenoh(z: ZenohSettings, value: dict[str, Any], base: Path) -> None:
@@ -144,10 +164,50 @@ def _apply_zenoh(z: ZenohSettings, value: dict[str, Any], base: Path) -> None:
         z.config_file = str((base / str(value["config_file"])).expanduser())
 
 
+def _operators(value: Any, base: Path) -> list[tuple[str, str, bool]]:
+    if not isinstance(value, list):
+        raise ValueError("shim.operators: a list of tables (id, key_file, release)")
+    out = []
+    for i, op in enumerate(value):
+        if not isinstance(op, dict) or set(op) - {"id", "key_file", "release"}:
+            raise ValueError(f"shim.operators[{i}]: id, key_file and release only")
+        if not isinstance(op.get("id"), str) or not isinstance(op.get("key_file"), str):
+            raise ValueError(f"shim.operators[{i}]: id and key_file are required strings")
+        release = op.get("release", True)
+        if not isinstance(release, bool):
+            raise ValueError(f"shim.operators[{i}].release: true or false")
+        out.append((op["id"], str((base / op["key_file"]).expanduser()), release))
+    return out
+
+
+def _interlocks(value: Any) -> list[dict[str, Any]]:
+    if not isinstance(value, list):
+        raise ValueError("shim.interlocks: a list of tables (id, scope, action, timeout_ms)")
+    out = []
+    for i, il in enumerate(value):
+        if not isinstance(il, dict) or set(il) - {"id", "scope", "action", "timeout_ms"}:
+            raise ValueError(f"shim.interlocks[{i}]: id, scope, action and timeout_ms only")
+        if not isinstance(il.get("id"), str):
+            raise ValueError(f"shim.interlocks[{i}].id: a string is required")
+        if il.get("scope", "fleet") not in ("fleet", "drone"):
+            raise ValueError(f"shim.interlocks[{i}].scope: fleet or drone")
+        if il.get("action", "hold") not in ("hold", "land"):
+            raise ValueError(f"shim.interlocks[{i}].action: hold or land")
+        t = il.get("timeout_ms", 500)
+        if isinstance(t, bool) or not isinstance(t, int | float) or not 0 < t <= 60_000:
+            raise ValueError(f"shim.interlocks[{i}].timeout_ms: in (0, 60000]")
+        out.append(il)
+    return out
+
+
 def _apply_table(settings: ShimSettings, table: dict[str, Any], base: Path) -> None:
     for name, value in table.items():
         if name in ("zenoh", "vehicle_zenoh") and isinstance(value, dict):
             _apply_zenoh(getattr(settings, name), value, base)
+        elif name == "operators":
+            settings.operators = _operators(value, base)
+        elif name == "interlocks":
+            settings.interlocks = _interlocks(value)
         elif name in ("key_files", "key_file"):
             paths = [value] if isinstance(value, str) else list(value)
             settings.key_files = [str((base / p).expanduser()) for p in paths]
@@ -170,6 +230,20 @@ def load_file(settings: ShimSettings, path: str) -> None:
             keys = drone.get("key_files", drone.get("key_file"))
             if keys is not None and not settings.key_files:
                 _apply_table(settings, {"key_files": keys}, base)
+    stops = doc.get("stops")
+    if isinstance(stops, dict) and "shim" not in doc and not settings.operators:
+        # the fleet config's operators, and its fleet- and drone-wide interlocks (a zone
+        # interlock is learned from its first heartbeat, which carries the polygon)
+        settings.operators = _operators(stops.get("operators", []), base)
+        for il in stops.get("interlocks", []):
+            if not isinstance(il, dict):
+                continue
+            scope, target = il.get("scope", "fleet"), il.get("target")
+            if scope == "fleet" or (scope == "drone" and target == settings.drone_id):
+                timeout_ms = float(il.get("timeout_s", 0.5)) * 1e3
+                entry = {"id": il.get("id"), "scope": scope, "action": il.get("action", "hold"),
+                         "timeout_ms": timeout_ms}  # fmt: skip
+                settings.interlocks += _interlocks([entry])
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -286,6 +360,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="px4-zenoh: use a type hash from the vehicle's tokens even when it is not the "
         "layout this shim encodes (default: refuse to stream)",
     )
+    a(
+        "--operator-key",
+        action="append",
+        dest="operator_keys",
+        type=principal_key,
+        metavar="ID=PATH",
+        help="an operator's key: obey its stops and releases; repeatable",
+    )
+    a(
+        "--stop-only-key",
+        action="append",
+        dest="stop_only_keys",
+        type=principal_key,
+        metavar="ID=PATH",
+        help="an interlock's key: obey its stops and heartbeats, never its releases; repeatable",
+    )
+    a("--land-speed-mps", type=number_in(0.05, 2.0), help="descent speed of a land stop (0.3)")
     a("-v", "--verbose", action="count", default=0, help="-v: info, -vv: debug (default: warnings)")
 
 
@@ -301,6 +392,9 @@ def from_args(args: argparse.Namespace) -> ShimSettings:
             setattr(settings, name, value)
     if args.key_files:
         settings.key_files = list(args.key_files)
+    for name, release in (("operator_keys", True), ("stop_only_keys", False)):
+        for op_id, path in getattr(args, name, None) or []:
+            settings.operators.append((op_id, path, release))
     z = settings.zenoh
     if args.zenoh_mode:
         z.mode = args.zenoh_mode

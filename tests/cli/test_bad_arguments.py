@@ -40,6 +40,9 @@ ROWS: list[tuple[str, str, str]] = [
     ("run --config {key_missing}", "drones[0].key_file", ""),
     ("run --config {key_open}", "mode 644", ""),
     ("run --config {key_short}", "at least 16", ""),
+    ("run --config {op_key_open}", "stops.operators[0].key_file", ""),
+    ("run --config {op_key_drone}", "holds a drone key", ""),
+    ("run --config {interlock_unknown}", "stops.interlocks[0].id", ""),
     ("run --record /proc/nope", "/proc/nope", ""),
     ("run --record random.mcap", "random.mcap", ""),
     ("run --listen 127.0.0.1:7447", "--listen", ""),
@@ -113,6 +116,41 @@ ROWS: list[tuple[str, str, str]] = [
     ("acl {fleet} -o /nonexistent/a.json5", "/nonexistent", ""),
     ("acl {fleet} --auth bogus", "--auth", ""),
     ("acl {dup_ids}", "drones[2].id", ""),
+    # stop, release, stops, estop
+    ("stop --reason x --operator-key a={good_key}", "--fleet", ""),
+    ("stop --fleet --zone z --reason x --operator-key a={good_key}", "--zone", ""),
+    ("stop --fleet --operator-key a={good_key}", "--reason", ""),
+    ("stop --fleet --reason x", "--operator-key", ""),
+    ("stop --fleet --reason x --operator-key alice", "expected ID=PATH", ""),
+    ("stop --fleet --reason x --operator-key a=/nonexistent.key", "/nonexistent.key", ""),
+    ("stop --fleet --reason x --operator-key a={open_key}", "mode 644", ""),
+    ("stop --fleet --reason x --operator-key b@d={good_key}", "an id is", ""),
+    ("stop --drone d/1 --reason x --operator-key a={good_key}", "'d/1'", ""),
+    ("stop --zone z --reason x --operator-key a={good_key}", "--config", ""),
+    (
+        "stop --zone nosuch --policy warehouse-altitude --reason x --operator-key a={good_key}",
+        "packing-station",
+        "",
+    ),
+    ("stop --fleet --reason x --operator-key a={good_key} --connect bogus", "bogus", ""),
+    ("stop --fleet --reason x --operator-key a={good_key} --wait-s 0", "--wait-s", ""),
+    ("release --reason x --operator-key a={good_key}", "--fleet", ""),
+    ("release --fleet --reason x --operator-key a={short_key}", "at least 16", ""),
+    ("release --fleet --reason x --operator-key a={good_key} --land", "--land", ""),
+    ("stops --connect bogus", "bogus", ""),
+    ("stops --operator-key a=/nonexistent.key", "/nonexistent.key", ""),
+    ("estop --id p --key-file {good_key} --input file:x", "--fleet", ""),
+    ("estop --id p --key-file {good_key} --fleet", "--input", ""),
+    ("estop --id p --key-file {good_key} --fleet --input gpio:17", "file:PATH or tcp", ""),
+    ("estop --id p --key-file {good_key} --fleet --input tcp:localhost:99999", "port 1-65535", ""),
+    (
+        "estop --id p --key-file {good_key} --fleet --input file:x --timeout-ms 1",
+        "--timeout-ms",
+        "",
+    ),
+    ("estop --id p --key-file /nonexistent.key --fleet --trigger", "/nonexistent.key", ""),
+    ("estop --id p --key-file {open_key} --fleet --trigger", "mode 644", ""),
+    ("estop --id p --key-file {good_key} --zone z --trigger", "--config", ""),
     # bench
     ("bench core --profile nosuch", "cognifly-carbon", ""),
     ("bench core --drones 0", "--drones", ""),
@@ -127,6 +165,7 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench fanout --modes nosuch", "nosuch", ""),
     ("bench view --seconds x", "--seconds", ""),
     ("bench caps --rounds x", "--rounds", ""),
+    ("bench stops --drones 0", "--drones", ""),
     ("bench nosuch", "nosuch", ""),
     # keys
     ("keys new /proc/nope/k", "/proc/nope/k", ""),
@@ -160,6 +199,14 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         ("short", d / "short.key"),
     ):
         (d / f"key_{name}.toml").write_text(f'[[drones]]\nid = "d1"\nkey_file = "{key}"\n')
+    (d / "op_key_open.toml").write_text(
+        f'[stops]\noperators = [{{ id = "a", key_file = "{d / "open.key"}" }}]\n'
+    )
+    (d / "op_key_drone.toml").write_text(
+        f'[[drones]]\nid = "d1"\nkey_file = "{d / "good.key"}"\n'
+        f'[stops]\noperators = [{{ id = "a", key_file = "{d / "good.key"}" }}]\n'
+    )
+    (d / "interlock_unknown.toml").write_text('[stops]\ninterlocks = [{ id = "door" }]\n')
     done = fleetsafe(["profile", "synth", str(d / "campaign"), "--trials", "1"], str(d))
     assert done.returncode == 0, done.stderr
     manifest = (d / "campaign" / "manifest.toml").read_text("utf-8")
@@ -185,6 +232,10 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         "key_open": "key_open.toml",
         "key_short": "key_short.toml",
         "open_key": "open.key",
+        "good_key": "good.key",
+        "op_key_open": "op_key_open.toml",
+        "op_key_drone": "op_key_drone.toml",
+        "interlock_unknown": "interlock_unknown.toml",
         "short_key": "short.key",
         "bad_manifest": "campaign/bad.toml",
         "bad_toml": "bad_toml.toml",
