@@ -38,6 +38,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "audit": ("replay.audit.cli", "certification audit of MCAP compliance logs"),
     "fleet-audit": ("supervisor.deploy.fleet_audit", "audit several shards' logs as one fleet"),
     "replay": ("replay.rerun_core", "re-run a log's inputs through the core and diff decisions"),
+    "test": ("replay.scenarios.cli", "run scenario files (*.scenario.toml) and judge them"),
     "play": ("replay.play", "republish a log's inputs onto zenoh"),
     "view": ("replay.view", "write or serve a rerun recording of a log"),
     "keys": ("supervisor.recording.signing", "make an Ed25519 key pair for signing logs"),
@@ -130,6 +131,7 @@ def ordinary_errors() -> tuple[type[BaseException], ...]:
     for mod_name, attr in (
         ("supervisor.service.config", "ConfigError"),
         ("profiles.loading", "ProfileError"),
+        ("replay.scenarios.loading", "ScenarioError"),
         ("zenoh", "ZError"),
     ):
         module = sys.modules.get(mod_name)  # only what the command imported can have raised

@@ -76,6 +76,13 @@ ROWS: list[tuple[str, str, str]] = [
     ("audit {scenario} --tolerance-mps -1", "--tolerance-mps", ""),
     # fleet-audit
     ("fleet-audit {scenario} --json /nonexistent/f.json", "/nonexistent", ""),
+    # test (scenario files)
+    ("test /nonexistent.scenario.toml", "/nonexistent.scenario.toml", ""),
+    ("test random.mcap", "not a scenario file", ""),
+    ("test empty", "no *.scenario.toml file", ""),
+    ("test", "no scenario given", ""),
+    ("test --builtin --junit /nonexistent/j.xml", "/nonexistent", ""),
+    ("test --builtin --record random.mcap", "random.mcap", ""),
     # replay, play, view
     ("replay {scenario} --show -1", "--show", ""),
     ("play /nonexistent.mcap", "/nonexistent.mcap", ""),
@@ -127,6 +134,8 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench fanout --modes nosuch", "nosuch", ""),
     ("bench view --seconds x", "--seconds", ""),
     ("bench caps --rounds x", "--rounds", ""),
+    ("bench scenario --drones 0", "--drones", ""),
+    ("bench scenario --rate-hz 0", "--rate-hz", ""),
     ("bench nosuch", "nosuch", ""),
     # keys
     ("keys new /proc/nope/k", "/proc/nope/k", ""),

@@ -1,0 +1,361 @@
+"""A generated scenario, run in-process: a simulated fleet and its people through the core.
+
+Deterministic from the scenario and its seed: log time only (a `ManualClock`), detection noise
+from `numpy.random.default_rng(seed)`, no zenoh, no threads but the recorder's. Each tick (at
+the scenario's `rate_hz`) every drone sends its pose (unless in a pose dropout) and its
+mission's velocity command, detector frames arrive when their latency has passed, each
+supervisor decides for its drones, and the drones follow their limited command with a 0.1 s
+lag. With `record_dir`, every supervisor also writes the compliance log `fleetsafe run` would
+have written (the same `Recorder`, with the same records), so `audit` and `replay` read it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from profiles.models import Policy
+from replay.scenarios.loading import Resolved, ScenarioError
+from replay.scenarios.model import PersonSpec, Scenario, SourceSpec
+from replay.scenarios.series import DecisionSeries, SeriesBuilder
+from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.clock import ManualClock
+from supervisor.core.engine import decide
+from supervisor.core.geometry import points_in_polygon
+from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
+from supervisor.core.state import NEVER, DetectionState, FleetState, Source
+from supervisor.recording.config import RecorderConfig
+from supervisor.recording.recorder import Recorder
+from supervisor.recording.session import JSON, Artifact, SessionInfo
+
+F64 = npt.NDArray[np.float64]
+SEC = 1_000_000_000
+LAG_S = 0.1  # the drones' velocity response (first order)
+ARRIVE_M = 0.25  # a waypoint within this is reached
+POSE_AGE_NS = 2_000_000  # a pose is 2 ms old on arrival, a command 1 ms
+CMD_AGE_NS = 1_000_000
+FLUSH_S = 0.5  # the recorder checkpoints every 0.5 s of log time
+
+
+@dataclass
+class RunOutput:
+    series: DecisionSeries
+    logs: list[Path] = field(default_factory=list)  # one per supervisor, when recorded
+
+
+def _ns(s: float) -> int:
+    return round(s * SEC)
+
+
+# --------------------------------------------------------------------------- the cap model
+
+
+def cap_model(res: Resolved) -> tuple[CapModel, list[Artifact], list[int]]:
+    """The model in force, the artifacts a log attaches, and each drone's airframe index."""
+    from profiles.loading import load_body_regions_with_hash, load_policy_with_hash
+
+    sc = res.scenario
+    regions = res.regions or load_body_regions_with_hash()
+    base = res.policy if res.policy is not None else load_policy_with_hash("default")
+    policy = base if isinstance(base, Policy) else base.model
+    inline = isinstance(base, Policy) or bool(sc.zones)
+    if sc.zones:
+        try:
+            doc = policy.model_dump()
+            doc["zones"] = [*doc["zones"], *(z.model_dump() for z in sc.zones)]
+            policy = Policy.model_validate(doc)
+        except ValueError as exc:
+            raise ScenarioError(f"{res.origin}: zones: {exc}") from None
+    order: list[str] = []  # airframe refs, in first-use order
+    for d in sc.drones:
+        if d.airframe not in order:
+            order.append(d.airframe)
+    frames = [res.airframes[r] for r in order]
+    ids = [f.model.id for f in frames]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError(f"{res.origin}: drones: two airframe files share an id: {ids}")
+    model = CapModel([f.model for f in frames], regions.model, policy)
+    arts = [Artifact.from_loaded("airframe", f.model.id, f) for f in frames]
+    arts.append(Artifact.from_loaded("body_regions", "body_regions", regions))
+    if inline or isinstance(base, Policy):
+        data = policy.model_dump_json().encode()
+        arts.append(Artifact("policy", policy.id, JSON, data, f"{res.origin}: policy"))
+    else:
+        arts.append(Artifact.from_loaded("policy", policy.id, base))
+    index = []
+    for d in sc.drones:
+        index.extend([order.index(d.airframe)] * d.count)
+    return model, arts, index
+
+
+# --------------------------------------------------------------------------- the world
+
+
+class Walker:
+    """A person walking a polyline back and forth (stationary on a one-point path)."""
+
+    def __init__(self, spec: PersonSpec) -> None:
+        self.spec = spec
+        self.points = np.array(spec.path_m, dtype=np.float64)
+        seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        self.cum = np.concatenate([[0.0], np.cumsum(seg)])
+        self.length = float(self.cum[-1])
+
+    def present(self, t_s: float) -> bool:
+        s = self.spec
+        return t_s >= s.appear_s and (s.leave_s is None or t_s < s.leave_s)
+
+    def xy(self, t_s: float) -> tuple[float, float]:
+        if self.length <= 0.0:
+            return float(self.points[0, 0]), float(self.points[0, 1])
+        d = (self.spec.speed_mps * max(0.0, t_s - self.spec.appear_s)) % (2 * self.length)
+        d = d if d <= self.length else 2 * self.length - d
+        k = int(np.clip(np.searchsorted(self.cum, d, side="right") - 1, 0, len(self.cum) - 2))
+        span = self.cum[k + 1] - self.cum[k]
+        f = 0.0 if span <= 0 else (d - self.cum[k]) / span
+        p = self.points[k] + f * (self.points[k + 1] - self.points[k])
+        return float(p[0]), float(p[1])
+
+
+def detector_frames(
+    spec: SourceSpec, walkers: list[Walker], duration_s: float, start_ns: int, seed: int
+) -> list[tuple[int, Detections]]:
+    """(arrival ns, frame) of a source over the run, by arrival: what it saw at each capture,
+    with its noise, coverage and faults."""
+    rng = np.random.default_rng([seed, sum(spec.id.encode())])
+    cov = None if spec.coverage_xy_m is None else np.array(spec.coverage_xy_m)
+    out: list[tuple[int, Detections]] = []
+    last: Detections | None = None
+    n = int(np.floor(duration_s * spec.rate_hz)) + 1
+    for j in range(n):
+        t_s = j / spec.rate_hz
+        faults = [f for f in spec.faults if f.start_s <= t_s < f.end_s]
+        noise = rng.normal(0.0, 1.0, (len(walkers), 2)) * spec.position_sigma_m
+        if any(f.kind == "dropout" for f in faults):
+            continue
+        delay_s = sum(f.delay_s for f in faults if f.kind == "delay")
+        arrival = start_ns + _ns(t_s + spec.latency_s + delay_s)
+        if any(f.kind == "freeze" for f in faults):
+            if last is not None:
+                out.append((arrival, last))  # re-sent unchanged: its stamp ages
+            continue
+        people = []
+        for w, (dx, dy) in zip(walkers, noise, strict=True):
+            if not w.present(t_s):
+                continue
+            x, y = w.xy(t_s)
+            if cov is not None and not points_in_polygon(np.array([[x, y]]), cov)[0]:
+                continue
+            h = w.spec.height_m if w.spec.height_reported else None
+            people.append(
+                Person(
+                    w.spec.id, (float(x + dx), float(y + dy), 0.0), None, h, spec.position_sigma_m
+                )
+            )
+        last = Detections(spec.id, start_ns + _ns(t_s), tuple(people))
+        out.append((arrival, last))
+    out.sort(key=lambda e: e[0])
+    return out
+
+
+class Missions:
+    """Every drone's waypoints, flown in order and back (or held at the last)."""
+
+    def __init__(self, sc: Scenario) -> None:
+        routes, loop, cruise = [], [], []
+        for d in sc.drones:
+            for k in range(d.count):
+                off = np.array(d.spacing_m) * k
+                start = np.array(d.start_m) + off
+                routes.append([start, *(np.array(w) + off for w in d.waypoints_m)])
+                loop.extend([d.loop])
+                cruise.append(d.cruise_mps)
+        n = len(routes)
+        self.length = np.array([len(r) for r in routes], dtype=np.int64)
+        self.points = np.zeros((n, int(self.length.max()), 3))
+        for i, r in enumerate(routes):
+            self.points[i, : len(r)] = r
+        self.start_m = self.points[:, 0].copy()
+        self.loop = np.array(loop, dtype=bool)
+        self.cruise_mps = np.array(cruise)[:, None]
+        self.target = np.minimum(1, self.length - 1)  # index into the route; 0 is the start
+        self.step = np.ones(n, dtype=np.int64)
+        self._rows = np.arange(n)
+
+    def commands(self, pos: F64) -> F64:
+        goal = self.points[self._rows, self.target]
+        arrived = np.flatnonzero(
+            (np.linalg.norm(goal - pos, axis=1) < ARRIVE_M) & (self.length > 1)
+        )
+        for i in arrived.tolist():  # the next waypoint, or turn round, or hold
+            nxt = self.target[i] + self.step[i]
+            if 0 <= nxt < self.length[i]:
+                self.target[i] = nxt
+            elif self.loop[i]:
+                self.step[i] = -self.step[i]
+                self.target[i] += self.step[i]
+            goal[i] = self.points[i, self.target[i]]
+        to = goal - pos
+        dist = np.sqrt(np.einsum("ij,ij->i", to, to))[:, None]
+        speed = np.minimum(self.cruise_mps, 1.5 * dist)
+        return np.where(dist > 1e-9, to / np.maximum(dist, 1e-9) * speed, 0.0)
+
+
+# --------------------------------------------------------------------------- the run
+
+
+@dataclass
+class _Supervisor:
+    id: str
+    rows: npt.NDArray[np.int64]  # scenario drone indices it decides for
+    fleet: FleetState
+    detections: DetectionState
+    recorder: Recorder | None = None
+
+
+def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
+    sc = res.scenario
+    model, artifacts, airframe_index = cap_model(res)
+    ids = sc.drone_ids()
+    n = len(ids)
+    owner: list[str] = []
+    for d in sc.drones:
+        owner.extend(
+            [d.supervisor or (sc.supervisors[0].id if sc.supervisors else "sim")] * d.count
+        )
+    sup_ids = [s.id for s in sc.supervisors] or ["sim"]
+    sources = tuple(Source(s.id, _ns(s.timeout_s), s.coverage_xy_m, s.required) for s in sc.sources)
+    t = sc.timeouts
+    timeouts = Timeouts(_ns(t.pose_s), _ns(t.command_s), _ns(t.detection_s))
+    clock = ManualClock(sc.start_ns)
+    sups: list[_Supervisor] = []
+    for sid in sup_ids:
+        rows = np.array([i for i in range(n) if owner[i] == sid], dtype=np.int64)
+        if len(rows) == 0:
+            continue
+        fleet = FleetState([ids[i] for i in rows], [airframe_index[i] for i in rows])
+        sups.append(_Supervisor(sid, rows, fleet, DetectionState(sources, timeouts.detection_ns)))
+    if record_dir is not None:
+        for s in sups:
+            out = record_dir if len(sups) == 1 else record_dir / s.id
+            out.mkdir(parents=True, exist_ok=True)
+            info = SessionInfo.from_core(
+                s.id,
+                model,
+                s.fleet,
+                s.detections,
+                timeouts,
+                artifacts,
+                {"scenario": sc.name, "seed": sc.seed, "rate_hz": sc.rate_hz},
+            )
+            config = RecorderConfig(
+                directory=out,
+                file_prefix=sc.name.replace(".", "_"),
+                flush_interval_s=10.0,
+                queue_max_records=2**31 - 1,  # a generated run waits for its writer
+                writer="thread",
+            )
+            s.recorder = Recorder(config, info, clock=clock, session_id=f"{sc.name}-{s.id}")
+    walkers = [Walker(p) for p in sc.people]
+    events: list[tuple[int, Detections]] = []
+    for spec in sc.sources:
+        events.extend(detector_frames(spec, walkers, sc.duration_s, sc.start_ns, sc.seed))
+    events.sort(key=lambda e: e[0])
+    missions = Missions(sc)
+    pos = missions.start_m.copy()
+    vel = np.zeros((n, 3))
+    dropouts = [(ids.index(p.drone), _ns(p.start_s), _ns(p.end_s)) for p in sc.pose_dropouts]
+    keep = any(e.check == "identical_to_golden" for e in sc.expect)
+    builder = SeriesBuilder(
+        model, timeouts, sources, tuple(ids), sc.start_ns, sc.watchdog_hz, keep_fields=keep
+    )
+    fresh = {s.id: int(NEVER) for s in sources}
+    period_ns = round(SEC / sc.rate_hz)
+    ticks = round(sc.duration_s * sc.rate_hz)
+    dt_s = period_ns / SEC
+    alpha = min(1.0, dt_s / LAG_S)
+    flush_every = max(1, round(FLUSH_S * sc.rate_hz))
+    ev = 0
+    try:
+        for k in range(ticks):
+            now = sc.start_ns + k * period_ns
+            clock.set(now)
+            rel = now - sc.start_ns
+            cmds = missions.commands(pos)
+            out_vel = np.zeros((n, 3))
+            while ev < len(events) and events[ev][0] <= now:
+                frame = events[ev][1]
+                ev += 1
+                fresh[frame.source_id] = max(fresh[frame.source_id], min(frame.stamp_ns, now))
+                for s in sups:
+                    s.detections.apply(frame, now)
+                    if s.recorder is not None:
+                        key = f"fleetsafe/detections/{frame.source_id}"
+                        s.recorder.on_input("detections", key, now, frame)
+            builder.instant(now, fresh)
+            for s in sups:
+                _ingest(s, ids, pos, vel, cmds, now, rel, dropouts)
+                batch = decide(model, s.fleet, s.detections.snapshot(now), now, timeouts)
+                if s.recorder is not None:
+                    s.recorder.on_decisions(batch, range(len(s.rows)))
+                builder.add_batch(batch, s.fleet.airframe_index, s.fleet.position_m)
+                out_vel[s.rows] = batch.limited_velocity_mps
+            vel += (out_vel - vel) * alpha
+            pos += vel * dt_s
+            if k % flush_every == flush_every - 1:
+                for s in sups:
+                    if s.recorder is not None:
+                        s.recorder.flush()
+    finally:
+        for s in sups:
+            if s.recorder is not None:
+                s.recorder.close()
+    logs: list[Path] = []
+    for s in sups:
+        if s.recorder is not None:
+            stats = s.recorder.stats()
+            if stats.error is not None or stats.dropped:
+                raise ScenarioError(
+                    f"{res.origin}: the log of supervisor {s.id} is incomplete: "
+                    f"{stats.error or f'{stats.dropped} records dropped'}"
+                )
+            logs.extend(stats.files)
+    return RunOutput(builder.finish(), logs)
+
+
+def _ingest(
+    s: _Supervisor,
+    ids: list[str],
+    pos: F64,
+    vel: F64,
+    cmds: F64,
+    now: int,
+    rel: int,
+    dropouts: list[tuple[int, int, int]],
+) -> None:
+    """Each of the supervisor's drones sends its pose (unless it is in a dropout) and its
+    command, received now, applied as the service applies them."""
+    rec = s.recorder
+    for i in s.rows.tolist():
+        d = ids[i]
+        if not any(j == i and a <= rel < b for j, a, b in dropouts):
+            p = pos[i]
+            v = vel[i]
+            pose = Pose(
+                d,
+                now - POSE_AGE_NS,
+                (float(p[0]), float(p[1]), float(p[2])),
+                (1.0, 0.0, 0.0, 0.0),
+                (float(v[0]), float(v[1]), float(v[2])),
+            )
+            s.fleet.apply_pose(pose, now)
+            if rec is not None:
+                rec.on_input("pose", f"fleetsafe/drone/{d}/pose", now, pose)
+        c = cmds[i]
+        cmd = VelocityCommand(d, now - CMD_AGE_NS, (float(c[0]), float(c[1]), float(c[2])))
+        s.fleet.apply_command(cmd, now)
+        if rec is not None:
+            rec.on_input("cmd_vel", f"fleetsafe/drone/{d}/cmd_vel", now, cmd)
