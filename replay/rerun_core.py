@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from replay import whatif_cli
 from replay.evidence import EXIT_NO_EVIDENCE, Screen, refuse_unread, screen
 from replay.logsession import Core
 from replay.reader import LogMessage, ReadReport
@@ -107,9 +108,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--show", type=number_in(0, integer=True), default=10, help="differences to print"
     )
+    whatif_cli.add_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    if whatif_cli.wanted(args):  # overrides or --against: the what-if replay and its report
+        return whatif_cli.run(args)
     result = replay_logs(list(args.logs), keep=args.show)
     for line in result.screen.lines():
         print(line)
