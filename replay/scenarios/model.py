@@ -11,7 +11,7 @@ Field meanings and an example: README.md ("Replay-driven tests") and docs/scenar
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -307,6 +307,12 @@ class Scenario(Frozen):
                     f"expect[{k}].source: no source {e.source!r}; sources: {sorted(source_ids)}"
                 )
         return self
+
+    @classmethod
+    def build(cls, **fields: Any) -> Scenario:
+        """A scenario from keyword arguments (as in the file; `format` filled in), validated:
+        `Scenario.build(name="aisle", drones=[{"id": "d", "start_m": [8, 2, 1.3]}])`."""
+        return cls.model_validate({"format": FORMAT, **fields})
 
     def drone_ids(self) -> list[str]:
         """Every drone's id, `count` drones expanded."""

@@ -17,7 +17,7 @@ from replay.recompute import LogReplay
 from replay.scenarios import model as m
 from replay.scenarios.expectations import Context, Outcome, evaluate
 from replay.scenarios.loading import Resolved, ScenarioError, load_resolved, resolve
-from replay.scenarios.series import DecisionSeries, SeriesBuilder
+from replay.scenarios.series import DecisionSeries, DroneSeries, SeriesBuilder, drone_series
 from replay.scenarios.simulate import run_generated
 from replay.whatif import Overrides, Row, WhatIfPass
 
@@ -34,6 +34,17 @@ class ScenarioResult:
     @property
     def passed(self) -> bool:
         return all(o.passed for o in self.outcomes)
+
+    def drone(self, drone_id: str) -> DroneSeries:
+        """One drone's decision series (times, caps, outputs, bindings, positions)."""
+        return drone_series(self.series, drone_id)
+
+    def assert_passed(self) -> None:
+        """Raise AssertionError naming every failed check (which drone, when, value against
+        threshold)."""
+        failed = [o.message for o in self.outcomes if not o.passed]
+        if failed:
+            raise AssertionError(f"scenario {self.name}: " + "; ".join(failed))
 
 
 def _overrides(res: Resolved) -> Overrides:

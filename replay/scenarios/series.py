@@ -120,6 +120,40 @@ class DecisionSeries:
         return f"{self.drone_ids[int(self.drone[i])]} at t={self.time_s(i):.3f} s"
 
 
+@dataclass(frozen=True)
+class DroneSeries:
+    """One drone's decisions in time order: for asserting on the decision series in code."""
+
+    drone_id: str
+    t_s: F64  # since the scenario's start
+    cap_mps: F64
+    output_mps: F64  # |limited velocity|
+    command_mps: F64
+    force_cap_mps: F64
+    binding: tuple[str, ...]  # labels: platform, zone, force, separation, pose_stale, ...
+    position_m: F64  # (n, 3), as the supervisor knew it
+
+    def at(self, t_s: float) -> int:
+        """The index of the last decision at or before `t_s`."""
+        return max(0, int(np.searchsorted(self.t_s, t_s, side="right")) - 1)
+
+
+def drone_series(s: DecisionSeries, drone_id: str) -> DroneSeries:
+    if drone_id not in s.drone_ids:
+        raise KeyError(f"no drone {drone_id!r}; drones: {list(s.drone_ids)}")
+    idx = np.flatnonzero(s.drone == s.drone_ids.index(drone_id))
+    return DroneSeries(
+        drone_id,
+        (s.t_ns[idx] - s.start_ns) / 1e9,
+        s.cap_mps[idx],
+        s.limited_mps[idx],
+        s.command_mps[idx],
+        s.force_cap_mps[idx],
+        tuple(Binding(int(b)).label for b in s.binding[idx]),
+        s.position_m[idx],
+    )
+
+
 class SeriesBuilder:
     """Collects rows; `finish()` makes the columns."""
 
