@@ -209,7 +209,7 @@ class SeriesBuilder:
         c = self._cols
         c["t_ns"].append(np.full(n, batch.now_ns, dtype=np.int64))
         c["drone"].append(np.array([self._drone(d) for d in batch.drone_ids], dtype=np.int64))
-        c["airframe"].append(np.asarray(airframe, dtype=np.int64))
+        c["airframe"].append(np.array(airframe, dtype=np.int64))
         c["cap_mps"].append(batch.cap_mps)
         c["binding"].append(batch.binding)
         c["force_cap_mps"].append(batch.force_cap_mps)
@@ -218,7 +218,8 @@ class SeriesBuilder:
         c["pose_stamp_ns"].append(batch.pose_stamp_ns)
         c["nearest_distance_m"].append(batch.nearest_distance_m)
         c["model_index"].append(batch.model_index)
-        self._pos.append(np.asarray(position_m, dtype=np.float64).reshape(n, 3))
+        # a copy: the fleet's arrays are the live state, written again at the next instant
+        self._pos.append(np.array(position_m, dtype=np.float64).reshape(n, 3))
         c["region_index"].append(batch.region_index)
         c["zone_index"].append(batch.zone_index)
         table = self._tables.get(batch.source_ids)
