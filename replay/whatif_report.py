@@ -237,7 +237,7 @@ def text_lines(rep: dict[str, Any], start_ns: int = 0) -> list[str]:
             row += f" {t['before']:>7.1f}/{t['after']:<7.1f}"
         d = s["distance_m"]
         row += f" {_ratio(d, 'before'):>7}/{_ratio(d, 'after'):<7}"
-        lines.append(row)
+        lines.append(row.rstrip())
     f = rep["fleet"]
     lines.append("worst predicted contact force while the force cap binds, by region:")
     for region, e in sorted(f["contact_force_by_region"].items()):
