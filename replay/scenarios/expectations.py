@@ -197,7 +197,7 @@ def force_cap_after_source_silent(s: DecisionSeries, e: m.ForceCapAfterSourceSil
             k += 1
             continue
         j = k
-        while j < len(inst) and silent[j] and fresh[j] == fresh[k]:
+        while j < len(inst) and silent[j]:  # late frames do not end a silence
             j += 1
         episodes += 1
         t0 = int(fresh[k])  # the freshest frame's stamp: silent since
@@ -224,7 +224,8 @@ def force_cap_after_source_silent(s: DecisionSeries, e: m.ForceCapAfterSourceSil
             f"{episodes} silences of {e.source}",
             threshold,
             False,
-            f"expected at least {e.min_episodes} silence(s) of {e.source} seen by a covered drone",
+            f"expected at least {e.min_episodes} silence(s) of {e.source}"
+            + (" with a drone inside its coverage" if episodes else ""),
         )
     delay, row, why = worst
     ok = delay <= allowed_ns and why == "held"

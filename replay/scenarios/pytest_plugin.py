@@ -11,13 +11,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
-from replay.scenarios.expectations import Outcome
-from replay.scenarios.loading import SUFFIX, ScenarioError, load_resolved
-from replay.scenarios.runner import ScenarioResult, run_resolved
+from replay.scenarios.loading import SUFFIX
+
+if TYPE_CHECKING:  # the runner (core, recorder, audit) loads only when a scenario is collected
+    from replay.scenarios.expectations import Outcome
+    from replay.scenarios.runner import ScenarioResult
 
 
 class ScenarioCheckError(AssertionError):
@@ -42,6 +44,8 @@ def pytest_collect_file(parent: pytest.Collector, file_path: Path) -> pytest.Col
 
 class ScenarioFile(pytest.File):
     def collect(self) -> Iterator[pytest.Item]:
+        from replay.scenarios.loading import ScenarioError, load_resolved
+
         try:
             res = load_resolved(self.path)
         except ScenarioError as exc:
@@ -59,6 +63,9 @@ class ScenarioFile(pytest.File):
             yield ScenarioItem.from_parent(self, name=name, index=k, error=None)
 
     def result(self) -> ScenarioResult:
+        from replay.scenarios.loading import ScenarioError
+        from replay.scenarios.runner import run_resolved
+
         if self._result is None and self._error is None:
             record = self.config.getoption("--scenario-record")
             out = Path(record) / self._resolved.scenario.name if record else None

@@ -141,3 +141,54 @@ def test_log_source_expectations_match_the_generated_run(tmp_path: Path) -> None
     again = _run(doc)
     assert [o.value for o in again.outcomes] == [o.value for o in gen.outcomes]
     assert all(o.passed for o in again.outcomes)
+
+
+def test_extra_zone_limits_and_its_log_audits(tmp_path: Path) -> None:
+    """A zone added by the scenario limits speed there, and the log (its policy attached as
+    JSON, the one in force) audits PASS."""
+    zone = {
+        "id": "slow-bay",
+        "polygon_xy_m": [[14.0, 0.0], [20.0, 0.0], [20.0, 16.0], [14.0, 16.0]],
+        "speed_limit_mps": 0.5,
+    }
+    doc = expect(
+        scenario(zones=[zone], pose_dropouts=[], sources=[{"id": "cam"}], people=[]),
+        {"check": "zone_speed", "zone": "slow-bay", "max_mps": 0.5, "min_rows": 50},
+        {"check": "zone_speed", "zone": "slow-bay", "max_mps": 0.4},
+        {"check": "audit_verdict"},
+    )
+    ok, tight, audit = _run(doc).outcomes
+    assert ok.passed, ok.message
+    assert not tight.passed and "0.500 m/s" in tight.value
+    assert audit.passed, audit.message
+
+
+def test_delayed_and_uncovered_sources() -> None:
+    """Frames delayed past the timeout make the source stale; a drone outside a source's
+    coverage is not held by its silence (only covered drones are judged)."""
+    delayed = {
+        "id": "cam",
+        "faults": [{"kind": "delay", "start_s": 3.0, "end_s": 5.0, "delay_s": 1.0}],
+    }
+    o = _one(
+        expect(
+            scenario(sources=[delayed], pose_dropouts=[]),
+            {"check": "force_cap_after_source_silent", "source": "cam"},
+        )
+    )
+    assert o.passed and "1 silence" in o.detail, o.message
+    corner = {
+        "id": "corner",
+        "coverage_xy_m": [[0.0, 8.0], [40.0, 8.0], [40.0, 16.0], [0.0, 16.0]],
+        "faults": [{"kind": "dropout", "start_s": 3.0, "end_s": 5.0}],
+    }
+    res = _run(
+        expect(
+            scenario(sources=[corner], pose_dropouts=[]),
+            {"check": "force_cap_after_source_silent", "source": "corner"},
+        )
+    )
+    (o,) = res.outcomes
+    assert o.passed, o.message
+    held = {res.series.drone_ids[int(d)] for d in res.series.drone[res.series.stale_index >= 0]}
+    assert "d-00" not in held and "d-02" in held  # y 1.5 outside, y 9.5 inside
