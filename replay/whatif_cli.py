@@ -74,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         action=Flatten,
         metavar="MPS",
-        help="report time spent limited below these speeds (default: 0.5,1,2)",
+        help="comma-separated speeds: report time spent limited below each (default: 0.5,1,2)",
     )
 
 

@@ -51,12 +51,24 @@ def bench_scenario(drones: int, duration_s: float, rate_hz: float) -> Scenario:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", type=number_in(1, 10_000, integer=True), default=20)
-    parser.add_argument("--duration-s", type=number_in(0.1, 3600.0), default=60.0)
+    parser.add_argument(
+        "--drones",
+        type=number_in(1, 10_000, integer=True),
+        default=20,
+        help="drones in the hall, in lanes across it",
+    )
+    parser.add_argument(
+        "--duration-s", type=number_in(0.1, 3600.0), default=60.0, help="simulated seconds"
+    )
     parser.add_argument(
         "--rate-hz", type=number_in(1.0, 1000.0), default=50.0, help="decisions per second"
     )
-    parser.add_argument("--repeat", type=number_in(1, 100, integer=True), default=3)
+    parser.add_argument(
+        "--repeat",
+        type=number_in(1, 100, integer=True),
+        default=3,
+        help="runs; the best ratio is reported",
+    )
     parser.add_argument("--record", action="store_true", help="also write the MCAP log")
 
 
