@@ -9,7 +9,6 @@ episode or row: an expectation never passes for want of evidence.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,6 @@ from typing import Any
 import numpy as np
 
 from profiles.physics import force_limit_n
-from replay.compare import FIELDS
 from replay.scenarios import model as m
 from replay.scenarios.series import DecisionSeries
 from supervisor.core.force_limit import predicted_force_n, within_limit
@@ -52,7 +50,7 @@ class Context:
     logs: tuple[Path, ...] = ()
 
 
-def _out(e: Any, value: str, threshold: str, passed: bool, detail: str = "") -> Outcome:
+def make_outcome(e: Any, value: str, threshold: str, passed: bool, detail: str = "") -> Outcome:
     return Outcome(e.check, e.name or e.check, value, threshold, passed, detail)
 
 
@@ -61,7 +59,7 @@ def _out(e: Any, value: str, threshold: str, passed: bool, detail: str = "") -> 
 
 def force_limit(s: DecisionSeries, e: m.ForceLimit) -> Outcome:
     rows = np.flatnonzero(s.binding == B_FORCE)
-    worst: dict[str, tuple[float, int, float]] = {}  # region -> (ratio, row, force)
+    worst: dict[str, tuple[float, int]] = {}  # region -> (force / limit, row)
     cache: dict[tuple[Any, ...], float] = {}
     for i in rows.tolist():
         region = s.region(i)
@@ -76,20 +74,20 @@ def force_limit(s: DecisionSeries, e: m.ForceLimit) -> Outcome:
             force = predicted_force_n(s.model, af, k, region, policy, v)
             ratio = cache[key] = force / force_limit_n(reg, policy)
         if region not in worst or ratio > worst[region][0]:
-            worst[region] = (ratio, i, ratio)
+            worst[region] = (ratio, i)
     if not worst:
-        return _out(
+        return make_outcome(
             e,
             "no force-bound decision",
             f"<= {e.max_fraction:g} of the limit",
             False,
             "the contact-force cap never bound: nothing was judged",
         )
-    region, (ratio, i, _) = max(worst.items(), key=lambda kv: kv[1][0])
-    ok = all(within_limit(r, e.max_fraction) for r, _, _ in worst.values())
+    region, (ratio, i) = max(worst.items(), key=lambda kv: kv[1][0])
+    ok = all(within_limit(r, e.max_fraction) for r, _ in worst.values())
     per = ", ".join(f"{r} {w[0]:.3f}" for r, w in sorted(worst.items()))
     detail = f"worst {region} {ratio:.3f} of its limit, {s.row_text(i)} ({per})"
-    return _out(e, f"{ratio:.3f} of the limit", f"<= {e.max_fraction:g}", ok, detail)
+    return make_outcome(e, f"{ratio:.3f} of the limit", f"<= {e.max_fraction:g}", ok, detail)
 
 
 def _zone_policy(s: DecisionSeries, zone_id: str) -> Any:
@@ -102,7 +100,7 @@ def _zone_policy(s: DecisionSeries, zone_id: str) -> Any:
 
 def cap_respected(s: DecisionSeries, e: m.CapRespected) -> Outcome:
     if not len(s):
-        return _out(e, "no decision", "|output| <= cap", False, "the run decided nothing")
+        return make_outcome(e, "no decision", "|output| <= cap", False, "the run decided nothing")
     over = s.limited_mps - s.cap_mps * (1 + _SLACK)
     i = int(np.argmax(over))
     n_over = int(np.count_nonzero(over > 0))
@@ -111,8 +109,8 @@ def cap_respected(s: DecisionSeries, e: m.CapRespected) -> Outcome:
             f"{n_over} of {len(s)} outputs above their cap; worst {s.row_text(i)}: "
             f"{s.limited_mps[i]:.4f} m/s > cap {s.cap_mps[i]:.4f} m/s ({s.reason(i)})"
         )
-        return _out(e, f"{n_over} above cap", "0", False, detail)
-    return _out(e, "0 above cap", "0", True, f"{len(s)} outputs within their cap")
+        return make_outcome(e, f"{n_over} above cap", "0", False, detail)
+    return make_outcome(e, "0 above cap", "0", True, f"{len(s)} outputs within their cap")
 
 
 def hover_after_stale_pose(s: DecisionSeries, e: m.HoverAfterStalePose) -> Outcome:
@@ -150,7 +148,7 @@ def hover_after_stale_pose(s: DecisionSeries, e: m.HoverAfterStalePose) -> Outco
         f"<= {allowed_ns / 1e6:g} ms ({e.within_ticks} watchdog tick(s) at {s.watchdog_hz:g} Hz)"
     )
     if episodes < e.min_episodes or worst is None:
-        return _out(
+        return make_outcome(
             e,
             f"{episodes} stale-pose episodes",
             threshold,
@@ -163,14 +161,14 @@ def hover_after_stale_pose(s: DecisionSeries, e: m.HoverAfterStalePose) -> Outco
         f"worst of {episodes} episodes: {s.row_text(row)}, hover {delay / 1e6:.1f} ms after the "
         f"pose went stale ({s.reason(row)})"
     )
-    return _out(e, f"{delay / 1e6:.1f} ms", threshold, ok, detail)
+    return make_outcome(e, f"{delay / 1e6:.1f} ms", threshold, ok, detail)
 
 
 def force_cap_after_source_silent(s: DecisionSeries, e: m.ForceCapAfterSourceSilent) -> Outcome:
     src = next((x for x in s.sources if x.id == e.source), None)
     if src is None or e.source not in s.source_fresh_ns:
         known = [x.id for x in s.sources]
-        return _out(e, "no such source", "-", False, f"source {e.source!r} not in {known}")
+        return make_outcome(e, "no such source", "-", False, f"source {e.source!r} not in {known}")
     tick_ns = round(1e9 / s.watchdog_hz)
     allowed_ns = round(e.within_s * 1e9) if e.within_s is not None else src.timeout_ns + tick_ns
     fresh = s.source_fresh_ns[e.source]
@@ -219,7 +217,7 @@ def force_cap_after_source_silent(s: DecisionSeries, e: m.ForceCapAfterSourceSil
         k = j
     threshold = f"<= {allowed_ns / 1e9:g} s after its last fresh frame"
     if episodes < e.min_episodes or worst is None:
-        return _out(
+        return make_outcome(
             e,
             f"{episodes} silences of {e.source}",
             threshold,
@@ -233,14 +231,14 @@ def force_cap_after_source_silent(s: DecisionSeries, e: m.ForceCapAfterSourceSil
         f"worst of {episodes} silence(s): {s.row_text(row)}, force cap {why} "
         f"{delay / 1e9:.3f} s after {e.source}'s last fresh frame ({s.reason(row)})"
     )
-    return _out(e, f"{delay / 1e9:.3f} s", threshold, ok, detail)
+    return make_outcome(e, f"{delay / 1e9:.3f} s", threshold, ok, detail)
 
 
 def zone_speed(s: DecisionSeries, e: m.ZoneSpeed) -> Outcome:
     zones = {z.id: z for z in s.model.policy.zones}
     zone = zones.get(e.zone)
     if zone is None:
-        return _out(
+        return make_outcome(
             e,
             "no such zone",
             f"<= {e.max_mps:g} m/s",
@@ -248,7 +246,9 @@ def zone_speed(s: DecisionSeries, e: m.ZoneSpeed) -> Outcome:
             f"zone {e.zone!r} not in the policy's zones {sorted(zones)}",
         )
     if not len(s):
-        return _out(e, "no decision", f"<= {e.max_mps:g} m/s", False, "the run decided nothing")
+        return make_outcome(
+            e, "no decision", f"<= {e.max_mps:g} m/s", False, "the run decided nothing"
+        )
     poly = np.array(zone.polygon_xy_m)
     z = s.position_m[:, 2]
     inside = (
@@ -259,7 +259,7 @@ def zone_speed(s: DecisionSeries, e: m.ZoneSpeed) -> Outcome:
     rows = np.flatnonzero(inside)
     threshold = f"<= {e.max_mps:g} m/s"
     if len(rows) < e.min_rows:
-        return _out(
+        return make_outcome(
             e,
             f"{len(rows)} rows in {e.zone}",
             threshold,
@@ -267,12 +267,12 @@ def zone_speed(s: DecisionSeries, e: m.ZoneSpeed) -> Outcome:
             f"expected at least {e.min_rows} decision(s) inside {e.zone}",
         )
     if not len(rows):
-        return _out(e, "no row in zone", threshold, True, "min_rows = 0")
+        return make_outcome(e, "no row in zone", threshold, True, "min_rows = 0")
     i = int(rows[np.argmax(s.limited_mps[rows])])
     v = float(s.limited_mps[i])
     ok = v <= e.max_mps * (1 + _SLACK)
     detail = f"fastest of {len(rows)} rows in {e.zone}: {s.row_text(i)} ({s.reason(i)})"
-    return _out(e, f"{v:.3f} m/s", threshold, ok, detail)
+    return make_outcome(e, f"{v:.3f} m/s", threshold, ok, detail)
 
 
 def throughput_ratio(s: DecisionSeries, e: m.ThroughputRatio) -> Outcome:
@@ -280,7 +280,7 @@ def throughput_ratio(s: DecisionSeries, e: m.ThroughputRatio) -> Outcome:
     commanded = float(np.sum(s.command_mps * step))
     limited = float(np.sum(np.minimum(s.limited_mps, s.command_mps) * step))
     if commanded <= 0.0:
-        return _out(
+        return make_outcome(
             e,
             "nothing commanded",
             f">= {e.min_ratio:g}",
@@ -290,41 +290,7 @@ def throughput_ratio(s: DecisionSeries, e: m.ThroughputRatio) -> Outcome:
     ratio = limited / commanded
     ok = ratio >= e.min_ratio * (1 - _SLACK)
     detail = f"{limited:.1f} m at the limited speed of {commanded:.1f} m commanded"
-    return _out(e, f"{ratio:.3f}", f">= {e.min_ratio:g}", ok, detail)
-
-
-def identical_to_golden(s: DecisionSeries, e: m.IdenticalToGolden, ctx: Context) -> Outcome:
-    from replay.scenarios.golden import read_logged_rows
-
-    path = Path(e.golden) if Path(e.golden).is_absolute() else ctx.base / e.golden
-    golden = read_logged_rows([path])
-    ours = {(r[0], s.t_ns[i].item()): r for i, r in enumerate(s.fields)}
-    diffs: list[tuple[int, str, str]] = []
-    for key, row in golden.items():
-        mine = ours.get(key)
-        if mine is None:
-            diffs.append((key[1], key[0], "missing from this run"))
-        elif mine != row:
-            names = [n for n, a, b in zip(FIELDS, row, mine, strict=True) if not _same(a, b)]
-            if names:
-                diffs.append((key[1], key[0], ", ".join(names)))
-    extra = [k for k in ours if k not in golden]
-    for key in extra:
-        diffs.append((key[1], key[0], "not in the golden log"))
-    n = len(diffs)
-    if not golden:
-        return _out(e, "no golden decision", "0 differing rows", False, f"{path}: no decision")
-    if n:
-        t, drone, what = min(diffs)
-        detail = f"first: {drone} at t={(t - s.start_ns) / 1e9:.3f} s: {what}"
-        return _out(e, f"{n} differing rows", "0", False, detail)
-    return _out(e, "0 differing rows", "0", True, f"{len(golden)} rows identical to {path.name}")
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, float) and isinstance(b, float):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return bool(a == b)
+    return make_outcome(e, f"{ratio:.3f}", f">= {e.min_ratio:g}", ok, detail)
 
 
 def audit_verdict(s: DecisionSeries, e: m.AuditVerdict, ctx: Context) -> Outcome:
@@ -332,15 +298,17 @@ def audit_verdict(s: DecisionSeries, e: m.AuditVerdict, ctx: Context) -> Outcome
 
     allowed = " or ".join(e.verdicts)
     if not ctx.logs:
-        return _out(e, "no log", allowed, False, "the run wrote no log to audit")
+        return make_outcome(e, "no log", allowed, False, "the run wrote no log to audit")
     result = audit_logs(list(ctx.logs))
     ok = result.verdict in e.verdicts
     why = "; ".join(result.reasons[:3]) or "no reason given"
-    return _out(e, result.verdict, allowed, ok, why)
+    return make_outcome(e, result.verdict, allowed, ok, why)
 
 
 def evaluate(s: DecisionSeries, e: Any, ctx: Context) -> Outcome:
     if isinstance(e, m.IdenticalToGolden):
+        from replay.scenarios.golden import identical_to_golden
+
         return identical_to_golden(s, e, ctx)
     if isinstance(e, m.AuditVerdict):
         return audit_verdict(s, e, ctx)

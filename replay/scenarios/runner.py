@@ -48,9 +48,8 @@ class ScenarioResult:
 
 
 def _overrides(res: Resolved) -> Overrides:
-    policy = res.policy if isinstance(res.policy, Policy) or res.policy is None else None
-    if policy is None and res.policy is not None and not isinstance(res.policy, Policy):
-        policy = res.policy.model
+    p = res.policy
+    policy = p if isinstance(p, Policy) or p is None else p.model  # inline, or loaded from file
     return Overrides(
         policy=policy,
         airframes={k: v.model for k, v in res.airframes.items() if k in res.scenario.airframes},
