@@ -134,6 +134,7 @@ class WhatIfPass(Visitor):
         if core is None or id(core) in self._seen:
             return
         self._seen.add(id(core))
+        self.fresh = {}  # a new session (another supervisor's log): its own inputs from here
         self._logged[id(core)] = (core.model, core.fleet.airframe_index.copy())
         override_core(core, self.ov)
         if self.first is None:

@@ -122,6 +122,7 @@ def series_from_logs(res: Resolved) -> DecisionSeries:
     if not built:
         raise ScenarioError(f"{res.origin}: log.paths: no decision in {[str(p) for p in paths]}")
     b = built[0]
+    instants.sort(key=lambda x: x[0])  # several supervisors' logs are read one after another
     b.series.start_ns = instants[0][0] if instants else 0
     for now_ns, fresh in instants:
         b.instant(now_ns, fresh)

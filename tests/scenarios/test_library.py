@@ -36,3 +36,20 @@ def test_two_supervisors_write_two_logs(tmp_path: Path) -> None:
     path = next(p for p in LIBRARY if p.name.startswith("two-supervisors"))
     result = run_file(path, tmp_path)
     assert sorted(p.parent.name for p in result.logs) == ["sup-a", "sup-b"]
+
+
+def test_two_supervisors_logs_judged_together(tmp_path: Path) -> None:
+    """Both shards' logs as one recorded scenario: re-decided, the same checks hold."""
+    from replay.scenarios import Scenario, run_scenario
+
+    path = next(p for p in LIBRARY if p.name.startswith("two-supervisors"))
+    logs = run_file(path, tmp_path).logs
+    checks = [
+        {"check": "force_cap_after_source_silent", "source": "cam"},
+        {"check": "cap_respected"},
+        {"check": "force_limit"},
+    ]
+    sc = Scenario.build(name="shards", log={"paths": [str(p) for p in logs]}, expect=checks)
+    result = run_scenario(sc)
+    result.assert_passed()
+    assert len(result.series.drone_ids) == 6
