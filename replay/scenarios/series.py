@@ -41,6 +41,7 @@ _COLUMNS = (
     "stale_index",
 )
 _FIELD_AT = {name: k for k, name in enumerate(FIELDS)}
+_HOVERING = np.array([int(b) for b in Binding if b.hovers], dtype=np.int64)  # zero output
 
 
 @dataclass
@@ -80,7 +81,7 @@ class DecisionSeries:
 
     @property
     def hover(self) -> npt.NDArray[np.bool_]:
-        return self.binding >= int(Binding.POSE_STALE)
+        return np.isin(self.binding, _HOVERING)
 
     def time_s(self, i: int) -> float:
         return (int(self.t_ns[i]) - self.start_ns) / 1e9
