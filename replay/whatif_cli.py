@@ -158,9 +158,10 @@ def run(args: argparse.Namespace) -> int:
     if rep["rows"] == 0:
         print("NO-EVIDENCE: no decision in the logs given")
         return EXIT_NO_EVIDENCE
-    for line in text_lines(rep, start[0] if start else 0):
+    to_stdout = "-" in (str(args.json), str(args.html))  # then only that goes to stdout
+    for line in [] if to_stdout else text_lines(rep, start[0] if start else 0):
         print(line)
-    if "against" in rep:
+    if "against" in rep and not to_stdout:
         a = rep["against"]
         print(
             f"against {a['golden']}: {a['compared']} rows compared, {a['identical']} identical, "

@@ -130,4 +130,6 @@ def test_config_override(tmp_path: Path) -> None:
     )
     r = _fleetsafe("replay", str(LOG), "--config", str(fleet), "--json", "-")
     assert r.returncode == 0, r.stderr
-    assert "what-if: policy warehouse-altitude -> default" in r.stdout
+    rep = json.loads(r.stdout)  # nothing but the JSON on stdout
+    assert rep["policy"] == {"before": "warehouse-altitude", "after": "default"}
+    assert rep["fleet"]["cap_changed"] > 0
