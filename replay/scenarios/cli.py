@@ -85,10 +85,17 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("no scenario given: name *.scenario.toml files or folders, or --builtin")
     results: list[ScenarioResult] = []
     errors: dict[str, str] = {}
+    used: set[Path] = set()
     for p in paths:
         try:
             res = load_resolved(p)
-            rec = args.record / res.scenario.name if args.record is not None else None
+            rec = None
+            if args.record is not None:  # one folder per scenario, even when names repeat
+                rec = args.record / res.scenario.name
+                k = 2
+                while rec in used:
+                    rec, k = args.record / f"{res.scenario.name}-{k}", k + 1
+                used.add(rec)
             results.append(run_resolved(res, rec))
         except (ScenarioError, UsageError) as exc:
             errors[str(p)] = str(exc)
