@@ -101,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
             rows = len(out.series)
             ratio = sc.duration_s / wall
             print(
-                f"run {k + 1}: wall {wall:.2f} s, cpu {cpu:.2f} s, {ratio:.1f}x real time, "
+                f"run {k + 1}: wall {wall:.2f} s, cpu {cpu:.2f} s, {ratio:.1f}x real time "
+                f"({sc.duration_s / cpu:.1f}x per cpu second), "
                 f"{cpu / rows * 1e6:.1f} us cpu per decision row ({rows} rows), "
                 f"core decide {core_s[0] / cpu:.0%} of cpu"
             )
