@@ -16,12 +16,14 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from supervisor.core import closing
 from supervisor.core.capmodel import CapModel, Timeouts
 from supervisor.core.decision import SAFETY_SHRINK, DecisionBatch
 from supervisor.core.geometry import norms, points_in_polygon, tilt_deg
 from supervisor.core.groups import Groups
 from supervisor.core.proximity import person_distances_m
 from supervisor.core.reasons import (
+    B_CLOSING,
     B_COMMAND_INVALID,
     B_COMMAND_STALE,
     B_FORCE,
@@ -31,6 +33,7 @@ from supervisor.core.reasons import (
     B_POSE_STALE,
     B_SEPARATION,
     B_ZONE,
+    F_CLOSING_OUTSIDE,
     F_NO_SOURCES,
     F_NON_MONOTONIC_FIT,
     F_ORIENTATION_EXTRAPOLATED,
@@ -183,6 +186,11 @@ def decide_vectorized(
 
     # ---- force and separation caps per variant; the most restrictive applicable one wins
     kmask, orient_extrap = impact_model_mask(model, af, tilt_safe)
+    geo = None
+    if model.closing:
+        geo = closing.ClosingInputs(
+            model, fleet, pose_ok, pos, persons, groups, stale_source, no_sources
+        )
     best = np.full(n, np.inf)
     force = np.full(n, np.inf)
     sep = np.full(n, np.inf)
@@ -203,6 +211,8 @@ def decide_vectorized(
         s_v = separation_cap_mps(
             d_near, p.response_latency_s, model.max_decel_mps2[af], p.margin_m, p.human_speed_mps
         )
+        if geo is not None and var.policy.separation == "closing":
+            s_v = np.where(geo.anywhere, s_v, geo.whole_cap(var.policy, f_v))
         fused_v = np.maximum(f_v, s_v)
         take = applicable[:, vi] & (fused_v < best)
         best = np.where(take, fused_v, best)
@@ -248,7 +258,15 @@ def decide_vectorized(
     cap = np.where(pose_bad, 0.0, cap)
 
     cmd = np.where(np.isfinite(fleet.cmd_velocity_mps), fleet.cmd_velocity_mps, 0.0)
+    closing_person = closing_cap = None
+    if geo is not None:
+        cmd, closing_person, closing_cap, outside = geo.limit(cmd, cap, force, vbest, stops)
+        flags[outside] |= F_CLOSING_OUTSIDE
     speed = norms(cmd)
+    if closing_person is not None:
+        # the closing cap bound the output unless the speed cap then cut it further (a no-fly
+        # zone is the answer there, not a person; the person is still named)
+        binding = np.where((closing_person >= 0) & ~(speed > cap), B_CLOSING, binding)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(speed > cap, cap / speed * SAFETY_SHRINK, 1.0)
     limited = np.where(stops[:, None], 0.0, cmd * scale[:, None])
@@ -284,6 +302,11 @@ def decide_vectorized(
         region_ids=model.region_ids,
         zone_ids=model.zone_ids,
         invalid_reason=tuple(fleet.invalid_reason),
+        separation_model=model.policy.separation
+        if geo is None or model.closing_variants.all()
+        else tuple(np.where(model.closing_variants[vbest], "closing", "speed").tolist()),
+        closing_person=closing_person,
+        closing_cap_mps=closing_cap,
     )
 
 
