@@ -122,3 +122,19 @@ def test_same_seed_same_decisions_byte_for_byte(tmp_path: Path) -> None:
     assert read_logged_rows(one.logs) == read_logged_rows(two.logs)
     other = run_scenario(sc.model_copy(update={"seed": 4}))
     assert other.series.cap_mps.tobytes() != one.series.cap_mps.tobytes()
+
+
+def test_a_policy_field_added_later_works_in_scenarios(tmp_path: Path) -> None:
+    """The scenario's policy is the project's Policy model: its `separation` field (the
+    closing-speed model) works inline with no change to the scenario format."""
+    from replay.scenarios.runner import run_scenario
+
+    checks = [{"check": "cap_respected"}, {"check": "force_limit"}]
+    runs = {}
+    for model in ("speed", "closing"):
+        doc = expect(BASE, *checks)
+        doc["policy"] = {"id": f"sep-{model}", "separation": model, "human_speed_mps": 1.6}
+        result = run_scenario(Scenario.model_validate(doc))
+        result.assert_passed()
+        runs[model] = result
+    assert runs["speed"].series.cap_mps.tobytes() != runs["closing"].series.cap_mps.tobytes()
