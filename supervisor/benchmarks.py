@@ -21,6 +21,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
     "fanout": ("supervisor.service.bench_fanout", "bare zenoh relay fan-out by how it puts"),
     "stops": ("supervisor.core.stops_bench", "active operator stops laid over a decision"),
+    "scenario": ("replay.scenarios.bench", "a generated 60 s 20-drone scenario against real time"),
 }
 
 

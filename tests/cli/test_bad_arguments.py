@@ -79,8 +79,24 @@ ROWS: list[tuple[str, str, str]] = [
     ("audit {scenario} --tolerance-mps -1", "--tolerance-mps", ""),
     # fleet-audit
     ("fleet-audit {scenario} --json /nonexistent/f.json", "/nonexistent", ""),
+    # test (scenario files)
+    ("test /nonexistent.scenario.toml", "/nonexistent.scenario.toml", ""),
+    ("test random.mcap", "not a scenario file", ""),
+    ("test empty", "no *.scenario.toml file", ""),
+    ("test", "no scenario given", ""),
+    ("test --builtin --junit /nonexistent/j.xml", "/nonexistent", ""),
+    ("test --builtin --record random.mcap", "random.mcap", ""),
     # replay, play, view
     ("replay {scenario} --show -1", "--show", ""),
+    ("replay {scenario} --policy nosuch", "nosuch", ""),
+    ("replay {scenario} --airframe bogus", "ID=PATH", ""),
+    ("replay {scenario} --airframe cognifly-carbon=/nonexistent.toml", "/nonexistent.toml", ""),
+    ("replay {scenario} --airframe dji-avata=" + str(CARBON), "not flown in the log", ""),
+    ("replay {scenario} --regions /nonexistent.toml", "/nonexistent.toml", ""),
+    ("replay {scenario} --config {dup_ids}", "drones[2].id", ""),
+    ("replay {scenario} --against random.mcap", "random.mcap", ""),
+    ("replay {scenario} --policy default --below x", "'x'", ""),
+    ("replay {scenario} --policy default --html /nonexistent/w.html", "/nonexistent", ""),
     ("play /nonexistent.mcap", "/nonexistent.mcap", ""),
     ("play a-directory", "a-directory", ""),
     ("play {scenario} --rate 0", "--rate", ""),
@@ -166,6 +182,8 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench view --seconds x", "--seconds", ""),
     ("bench caps --rounds x", "--rounds", ""),
     ("bench stops --drones 0", "--drones", ""),
+    ("bench scenario --drones 0", "--drones", ""),
+    ("bench scenario --rate-hz 0", "--rate-hz", ""),
     ("bench nosuch", "nosuch", ""),
     # keys
     ("keys new /proc/nope/k", "/proc/nope/k", ""),
