@@ -18,10 +18,12 @@ NAMES = {
     "head-height",
     "no-fly-zone",
     "two-supervisors",
+    "crossing-traffic-speed",
+    "crossing-traffic-closing",
 }
 
 
-def test_the_library_holds_the_seven_scenarios() -> None:
+def test_the_library_holds_its_nine_scenarios() -> None:
     assert {p.name.removesuffix(".scenario.toml") for p in LIBRARY} == NAMES
 
 
@@ -30,6 +32,19 @@ def test_builtin_scenario_holds(path: Path) -> None:
     result = run_file(path)
     assert result.outcomes, f"{path.name}: no expectation"
     result.assert_passed()
+
+
+def test_crossing_traffic_keeps_more_throughput_under_the_closing_model() -> None:
+    """The same scene under both separation models (issue 16): the closing model passes the
+    same safety checks and keeps more of the ungoverned throughput."""
+    ratios = {}
+    for model in ("speed", "closing"):
+        (path,) = [p for p in LIBRARY if p.name == f"crossing-traffic-{model}.scenario.toml"]
+        result = run_file(path)
+        result.assert_passed()
+        (o,) = [o for o in result.outcomes if o.check == "throughput_ratio"]
+        ratios[model] = float(o.value)
+    assert ratios["closing"] > ratios["speed"], ratios
 
 
 def test_two_supervisors_write_two_logs(tmp_path: Path) -> None:
