@@ -14,7 +14,7 @@ import argparse
 import contextlib
 import math
 import sys
-import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -140,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
     rec.flush()
     if args.serve:
         with contextlib.suppress(KeyboardInterrupt):
-            threading.Event().wait()
+            while True:  # a timeout: Ctrl-C may land on another thread (signals.wait_for_stop)
+                time.sleep(0.2)
     else:
         print(f"wrote {out}: {counts}")
     rec.disconnect()

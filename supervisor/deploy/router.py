@@ -13,6 +13,7 @@ Exit status: 0 after SIGINT, SIGTERM or `--duration-s`; 2 on a configuration err
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import signal
 import sys
@@ -25,6 +26,7 @@ import zenoh
 
 from supervisor.arguments import endpoint, input_file, number_in, output_file
 from supervisor.deploy import zenoh_documents as docs
+from supervisor.service.signals import wait_for_stop
 from supervisor.zenoh_session import open_session
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
@@ -183,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1`: every thread's stack, to stderr
     try:
         session = open_session(conf)
     except zenoh.ZError as exc:
@@ -190,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         print(f"fleetsafe router: ready zid {session.info.zid()} ({describe(doc)})", flush=True)
-        stop.wait(args.duration_s)
+        wait_for_stop(stop, args.duration_s)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -16,7 +16,7 @@ import threading
 from collections import deque
 
 from supervisor.service.config import ZenohConfig
-from supervisor.service.signals import stop_event_on_signals
+from supervisor.service.signals import stop_event_on_signals, wait_for_stop
 from supervisor.service.supervisor import ring_size
 from supervisor.service.transport import Put
 from supervisor.service.zenoh_transport import ZenohTransport
@@ -66,7 +66,7 @@ def main() -> int:
         worker = threading.Thread(target=loop, daemon=True)
         worker.start()
         print("relay ready", flush=True)
-        stop.wait()
+        wait_for_stop(stop)
         worker.join(2.0)
     finally:
         transport.close()

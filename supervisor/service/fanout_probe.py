@@ -156,7 +156,8 @@ def recv(args: argparse.Namespace) -> dict[str, Any]:
         else:
             subs = [s.declare_subscriber("bench/*/out", on_sample)]
         print("ready", flush=True)
-        stop.wait()
+        while not stop.wait(0.2):  # a timeout: a signal may land on one of zenoh's threads
+            pass
         got = list(lat_ns)
         del subs
     tail = sorted(got[len(got) // 4 :])  # the last three quarters: past the start-up transient

@@ -13,7 +13,7 @@ from profiles.loading import ProfileError
 from supervisor.arguments import endpoint, input_file, output_dir
 from supervisor.service import setup
 from supervisor.service.config import ConfigError, FleetConfig, load_config
-from supervisor.service.signals import stop_event_on_signals
+from supervisor.service.signals import stop_event_on_signals, wait_for_stop
 from supervisor.service.sink import DecisionSink, NullSink
 from supervisor.service.supervisor import Supervisor
 from supervisor.service.zenoh_transport import ZenohTransport
@@ -141,8 +141,7 @@ def run(args: argparse.Namespace) -> int:
             f"{', '.join(config.zenoh.listen) or 'no listener'} ({len(config.drones)} drones)",
             flush=True,
         )
-        while not stop.wait(0.5):
-            pass
+        wait_for_stop(stop)
         log.info("stopping")
     finally:
         if sup is not None:

@@ -101,8 +101,14 @@ class Proc:
         try:
             return self.popen.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
+            # where it hangs: `fleetsafe router` dumps its threads' stacks on SIGUSR1
+            self.signal(signal.SIGUSR1)
+            time.sleep(1.0)
             self.popen.kill()
-            return self.popen.wait(timeout=5.0)
+            code = self.popen.wait(timeout=5.0)
+            print(f"{self.log_path.name}: no exit {timeout_s:g} s after SIGTERM; killed. "
+                  f"stderr:\n{self.stderr()[-4000:]}")  # fmt: skip
+            return code
         finally:
             self._reader.join(timeout=5.0)
             for pipe in (self.popen.stdin, self.popen.stdout):

@@ -117,6 +117,7 @@ class DroneSide:
         self.logs = {d: DroneLog(Watchdog(d, drone_key(tmp, d), cfg)) for d in drones}
         self.lock = threading.Lock()
         self.sent_ns: dict[int, int] = {}  # command stamp -> monotonic send time
+        self.published = 0  # poses, commands and detector frames put so far
         self.cycles_ns: list[int] = []  # monotonic start of every publishing cycle
         self.latency_ns: dict[str, list[tuple[int, int]]] = {d: [] for d in drones}
         self._stop = threading.Event()
@@ -194,9 +195,13 @@ class DroneSide:
                 with self.lock:
                     self.sent_ns[stamp] = time.monotonic_ns()
                 cmd.put(json.dumps({"stamp_ns": stamp, "velocity_mps": list(self.velocity_mps)}))
+                with self.lock:
+                    self.published += 2
                 stamp += 1  # a distinct stamp per drone, to match latencies
             if self.detector and n % 5 == 0:
                 self._det.put(json.dumps({"stamp_ns": time.time_ns(), "persons": []}))
+                with self.lock:
+                    self.published += 1
             n += 1
             next_ns += period_ns
             self._stop.wait(max(0.0, (next_ns - time.monotonic_ns()) / 1e9))

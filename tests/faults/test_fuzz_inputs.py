@@ -36,6 +36,7 @@ PER_KEY = 6_000  # fuzzed payloads per key (and as many valid ones in the contro
 ROUNDS = 3
 SERVED = ["d2", "d3", "d4", "d5"]
 QUIET_S = 0.7
+LOST_MAX_FRACTION = 0.005  # of every input put: what the transport may shed (measured: 0-0.06 %)
 PUBLISHER = Path(__file__).with_name("fuzz_publisher.py")
 INPUT_SCHEMAS = {"Pose": schemas.PoseMsg, "VelocityCommand": schemas.VelocityCommandMsg}
 INPUT_SCHEMAS["Detections"] = schemas.DetectionsMsg
@@ -104,6 +105,7 @@ def test_fuzzed_inputs_are_refused_or_superseded_and_delay_no_one(tmp_path: Path
     mono: dict[str, list[tuple[int, int]]] = {"quiet": [], "valid": [], "fuzz": []}
     superseded: list[int] = []  # the supervisor's inbox_superseded over each round
     sent = 0
+    put_by_fuzzer = put_by_side = 0  # every input put, by the extra client and the drones
     try:
         sup.next_line(lambda s: "ready" in s, 90.0)
         fuzzer.next_line(lambda s: s == "ready", 60.0)
@@ -126,7 +128,10 @@ def test_fuzzed_inputs_are_refused_or_superseded_and_delay_no_one(tmp_path: Path
                     windows.append((kind, w0, time.time_ns()))
                     superseded.append(_loop(_status(session, "sup-x"))["inbox_superseded"] - before)
                     sent += n if kind == "fuzz" else 0
+                    put_by_fuzzer += n
                 status = _status(session, "sup-x")
+                with side.lock:
+                    put_by_side = side.published
             finally:
                 side.close()
         lat = {
@@ -166,8 +171,21 @@ def test_fuzzed_inputs_are_refused_or_superseded_and_delay_no_one(tmp_path: Path
     assert out.dropped_by_recorder == 0 and loop["inbox_dropped"] == 0  # the accounting is whole
     outside = sum(out.applied[(-1, key)] + out.refused[(-1, key)] for key in FUZZ_KEYS)
     assert outside == 0 and out.reasonless == 0  # every refusal says why
-    for kind, applied, refused, unread, counted in rows:
-        assert 0 <= unread <= counted, (kind, unread, counted)  # superseded, and counted as such
+    # What never reached the supervisor's inbox: every input put minus every input it received.
+    # The publishers' congestion control is DROP, so the transport may shed a few of a flood
+    # before the service sees them (uncounted by zenoh); measured here, not assumed away.
+    received = status["received"]
+    assert isinstance(received, dict)
+    put_total = put_by_fuzzer + put_by_side
+    lost = put_total - sum(received.values())
+    got = sum(received.values())
+    print(f"inputs put {put_total}, received {got}: {lost} lost before the inbox")
+    assert 0 <= lost <= LOST_MAX_FRACTION * put_total, (lost, put_total)
+    for kind, _applied, _refused, unread, counted in rows:
+        # superseded, and counted as such, or among the few lost before the inbox
+        assert 0 <= unread <= counted + lost, (kind, unread, counted, lost)
+    assert sum(r[3] for r in rows) <= sum(r[4] for r in rows) + lost, (rows, lost)
+    for kind, applied, refused, _unread, _counted in rows:
         if kind == "fuzz":
             assert applied == 0  # never applied: refused with a reason, or superseded
             assert refused > 0
