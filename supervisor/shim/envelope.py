@@ -179,15 +179,24 @@ def _key_list(key: Keys) -> list[bytes] | None:
     return [bytes(k) for k in key]
 
 
-def _authenticate(payload: bytes, keys: Keys, drone_id: str, kind: str) -> dict[str, Any] | Refusal:
-    if len(payload) > MAX_PAYLOAD_BYTES:
-        return Refusal(MALFORMED, f"{len(payload)} bytes, over {MAX_PAYLOAD_BYTES}")
+def json_object(payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES) -> dict[str, Any] | str:
+    """The payload as a JSON object, or why it is not one (a MALFORMED refusal's detail).
+    Shared by every signed envelope (limited commands, caps, operator stops)."""
+    if len(payload) > max_bytes:
+        return f"{len(payload)} bytes, over {max_bytes}"
     try:
         obj = json.loads(payload)
     except (ValueError, RecursionError) as exc:
-        return Refusal(MALFORMED, f"not JSON: {exc.__class__.__name__}")
+        return f"not JSON: {exc.__class__.__name__}"
     if not isinstance(obj, dict):
-        return Refusal(MALFORMED, "not a JSON object")
+        return "not a JSON object"
+    return obj
+
+
+def _authenticate(payload: bytes, keys: Keys, drone_id: str, kind: str) -> dict[str, Any] | Refusal:
+    obj = json_object(payload)
+    if isinstance(obj, str):
+        return Refusal(MALFORMED, obj)
     sid = obj.get("supervisor_id")
     sid = sid if isinstance(sid, str) else None
     key_list = _key_list(keys)

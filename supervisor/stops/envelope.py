@@ -39,7 +39,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from supervisor.shim.envelope import MAC_FIELD, MAC_HEX_LENGTH, canonical_body
+from supervisor.shim.envelope import MAC_FIELD, MAC_HEX_LENGTH, canonical_body, json_object
 from supervisor.stops.latch import ACTIONS, FLEET, ZONE, Release, Scope, Stop
 
 DOMAIN = b"fleetsafe-operator-v1"
@@ -227,14 +227,9 @@ class Verifier:
         return Heartbeat(op, scope, action, round(timeout_ms * 1e6), tripped, seq, stamp)
 
     def _authenticate(self, payload: bytes, key_expr: str, kind: str) -> dict[str, Any] | Refused:
-        if len(payload) > MAX_PAYLOAD_BYTES:
-            return Refused(MALFORMED, f"{len(payload)} bytes, over {MAX_PAYLOAD_BYTES}")
-        try:
-            obj = json.loads(payload)
-        except (ValueError, RecursionError) as exc:
-            return Refused(MALFORMED, f"not JSON: {exc.__class__.__name__}")
-        if not isinstance(obj, dict):
-            return Refused(MALFORMED, "not a JSON object")
+        obj = json_object(payload, MAX_PAYLOAD_BYTES)
+        if isinstance(obj, str):
+            return Refused(MALFORMED, obj)
         op = obj.get("operator_id")
         if not isinstance(op, str):
             return Refused(MALFORMED, "member operator_id")
