@@ -29,6 +29,11 @@ class RecorderConfig(BaseModel):
     # fsync after every flush: survives power loss too, at the cost of a disk sync per flush.
     fsync: bool = False
     compression: Literal["zstd", "lz4", "none"] = "zstd"
+    # MCAP message indexes (one record per channel per chunk, listing its messages' offsets):
+    # optional in MCAP, used by readers only to skip chunks without a topic they filter on. With
+    # three channels per drone nearly every message has an index record of its own, which
+    # doubles the writer's cost per message; the chunk index (seeking by time) stays.
+    message_index: bool = False
     rotate_max_bytes: Annotated[int, Field(ge=64 * 1024)] = 256 * 2**20
     rotate_max_duration_s: Annotated[float, Field(gt=0.0)] = 3600.0
     # Records waiting for the writer; beyond this, records are dropped and counted.

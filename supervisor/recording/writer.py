@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from supervisor.recording import chain, schemas
 from supervisor.recording.config import RecorderConfig
@@ -24,6 +24,7 @@ from supervisor.recording.session import SessionInfo
 from supervisor.recording.signing import SCHEME, Signer, signed_message
 from supervisor.recording.snapshot import StateSnapshot
 
+_NO_MESSAGE_INDEX = IndexType.ALL & ~IndexType.MESSAGE  # config.message_index
 _COMPRESSION = {
     "zstd": CompressionType.ZSTD,
     "lz4": CompressionType.LZ4,
@@ -129,6 +130,7 @@ class LogWriter:
             self._stream,
             chunk_size=self.config.chunk_size_bytes,
             compression=_COMPRESSION[self.config.compression],
+            index_types=IndexType.ALL if self.config.message_index else _NO_MESSAGE_INDEX,
         )
         self._mcap.start(profile=PROFILE, library="fleetsafe-recorder")
         self._channels.clear()

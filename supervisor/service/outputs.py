@@ -56,6 +56,22 @@ def _unsigned_limited(
     ).encode()
 
 
+class _Columns:
+    """A batch's columns that every limited command reads, as Python lists, built once per
+    batch: indexing a list is several times cheaper than reading a numpy scalar and converting
+    it, and a limited command reads five of them (~1.5 µs per served command, on the decision
+    thread that bounds the fleet size a core serves)."""
+
+    __slots__ = ("binding", "cap_mps", "cmd_stamp_ns", "velocity_mps", "yaw_rate_rps")
+
+    def __init__(self, batch: DecisionBatch) -> None:
+        self.velocity_mps: list[list[float]] = batch.limited_velocity_mps.tolist()
+        self.yaw_rate_rps: list[float] = batch.limited_yaw_rate_rps.tolist()
+        self.binding: list[int] = batch.binding.tolist()
+        self.cmd_stamp_ns: list[int] = batch.command_stamp_ns.tolist()
+        self.cap_mps: list[float] = batch.cap_mps.tolist()
+
+
 def _attaching(put: AttachedPut, source: AttachmentSource) -> Put:
     """rmw_zenoh's attachment on every sample: the next sequence number, the wall clock at
     publication (epoch ns, as rmw_zenoh's `source_timestamp`) and the publisher's GID."""
@@ -104,20 +120,19 @@ class Outputs:
         self.published_limited = 0
         self.published_caps = 0
 
-    def _limited(self, batch: DecisionBatch, k: int, i: int) -> None:
-        vel: list[float] = batch.limited_velocity_mps[k].tolist()
-        yaw = float(batch.limited_yaw_rate_rps[k])
+    def _limited(self, batch: DecisionBatch, cols: _Columns, k: int, i: int) -> None:
+        vel: list[float] = cols.velocity_mps[k]
+        yaw: float = cols.yaw_rate_rps[k]
+        code: int = cols.binding[k]
         self.published_limited += 1
+        self.last_binding[i] = code
         if self.ros[i]:
-            self.last_binding[i] = int(batch.binding[k])
             self.limited[i](ros2.encode_limited_twist((vel[0], vel[1], vel[2]), yaw))
             return
         self.seq_limited += 1
-        cmd_stamp = int(batch.command_stamp_ns[k])
+        cmd_stamp: int = cols.cmd_stamp_ns[k]
         cmd_stamp = cmd_stamp if cmd_stamp != NEVER else 0
-        cap = float(batch.cap_mps[k])
-        code = int(batch.binding[k])
-        self.last_binding[i] = code
+        cap: float = cols.cap_mps[k]
         binding = _LABELS[code]
         key = self.keys[i]
         if key is None:
@@ -155,17 +170,17 @@ class Outputs:
         self.last_caps_mps[i] = float(batch.cap_mps[k])
         self.published_caps += 1
 
-    def _caps_due(self, batch: DecisionBatch, k: int, i: int, now: int) -> bool:
+    def _caps_due(self, cols: _Columns, k: int, i: int, now: int) -> bool:
         """Binding changed: now. Cap moved by more than CAPS_CHANGE (relative, at least
         CAPS_CHANGE_MIN_MPS): at most every caps_interval_s. Otherwise every keepalive."""
-        if self.last_caps_binding[i] != batch.binding[k]:
+        if self.last_caps_binding[i] != cols.binding[k]:
             return True
         age = now - self.last_caps_ns[i]
         if age >= self.caps_keepalive_ns:
             return True
         if age < self.caps_interval_ns:
             return False
-        last, cap = self.last_caps_mps[i], batch.cap_mps[k]
+        last, cap = self.last_caps_mps[i], cols.cap_mps[k]
         return bool(abs(cap - last) > max(CAPS_CHANGE * last, CAPS_CHANGE_MIN_MPS))
 
     def serve(
@@ -174,9 +189,10 @@ class Outputs:
         """Answer the commands of `drone_rows` (batch rows `batch_rows`): a limited command
         each, and caps when due."""
         now = batch.now_ns
+        cols = _Columns(batch)
         for k, i in zip(batch_rows, drone_rows, strict=True):
-            self._limited(batch, k, i)
-            if self._caps_due(batch, k, i, now):
+            self._limited(batch, cols, k, i)
+            if self._caps_due(cols, k, i, now):
                 self._caps(batch, k, i)
         if len(drone_rows):
             idx = np.asarray(drone_rows, dtype=np.int64)
@@ -213,9 +229,12 @@ class Outputs:
             hover_due[np.asarray(served)] = False
             caps_due[np.asarray(served)] = False
         out = []
-        for i in np.flatnonzero(hover_due | caps_due).tolist():
+        due = np.flatnonzero(hover_due | caps_due).tolist()
+        cols = _Columns(batch) if due else None
+        for i in due:
             if hover_due[i]:
-                self._limited(batch, i, i)
+                assert cols is not None
+                self._limited(batch, cols, i, i)
                 self.last_hover_ns[i] = now
             if caps_due[i]:
                 self._caps(batch, i, i)

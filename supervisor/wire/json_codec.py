@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections.abc import Callable
 from typing import Any
 
 from supervisor.core.inputs import Detections, Person, Pose, Quat, Vec3, VelocityCommand
@@ -24,16 +26,30 @@ def _reject_constant(name: str) -> float:
 # One decoder for every payload: `json.loads(..., parse_constant=...)` builds a new one per call
 # and sniffs the encoding, about 3 of its 4.5 µs for a command.
 _DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+# The decoder's C scanner, called as `JSONDecoder.raw_decode` calls it, without the two Python
+# frames of `decode` and `raw_decode` around it: ~1.5 µs of the ~4 a command's parse costs, paid
+# on every input of every drone (docs/service.md, "Where the CPU goes").
+_SCAN: Callable[[str, int], tuple[Any, int]] = _DECODER.scan_once  # type: ignore[attr-defined]
+_TRAILING = re.compile(r"[ \t\n\r]*\Z")  # what json.decoder's WHITESPACE allows after it
 
 
 def _loads(payload: bytes) -> Any:
     """`json.loads(payload, parse_constant=_reject_constant)`, same results and errors.
 
     A payload opening with `{` and a non-NUL byte is UTF-8 by `json.detect_encoding`'s rules
-    (no BOM, not UTF-16/32), so it is decoded as such without sniffing; anything else takes
-    `json.loads` itself."""
+    (no BOM, not UTF-16/32), so it is decoded as such without sniffing, and scanned as
+    `JSONDecoder.decode` scans it (nothing to skip before the `{`; only whitespace after the
+    value); anything else takes `json.loads` itself."""
     if payload[:1] == b"{" and payload[1:2] != b"\x00":
-        return _DECODER.decode(payload.decode("utf-8", "surrogatepass"))
+        s = payload.decode("utf-8", "surrogatepass")
+        try:
+            obj, end = _SCAN(s, 0)
+        except StopIteration as err:
+            raise json.JSONDecodeError("Expecting value", s, err.value) from None
+        if end != len(s) and _TRAILING.match(s, end) is None:
+            trail = len(s) - len(s[end:].lstrip(" \t\n\r"))
+            raise json.JSONDecodeError("Extra data", s, trail)
+        return obj
     return json.loads(payload, parse_constant=_reject_constant)
 
 
@@ -57,7 +73,10 @@ def _number(obj: dict[str, Any], name: str, path: str, bound: float) -> float:
     v = obj[name]
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise WireError(path, f"expected a number, got {type(v).__name__}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise WireError(path, f"integer of {len(str(v))} digits out of range") from None
     if not math.isfinite(x):
         raise WireError(path, "non-finite")
     if abs(x) > bound:
@@ -65,14 +84,20 @@ def _number(obj: dict[str, Any], name: str, path: str, bound: float) -> float:
     return x
 
 
+_PLAIN_NUMBER = frozenset((float, int))  # not bool: type(True) is bool
+
+
 def _vector(obj: dict[str, Any], name: str, path: str, n: int, bound: float) -> tuple[float, ...]:
     v = obj.get(name)
-    if type(v) is list and len(v) == n:  # fast path: plain finite in-range numbers
-        t = tuple(v)
-        if all(type(x) is float or type(x) is int for x in t):
-            f = tuple(map(float, t))
-            if all(-bound <= x <= bound for x in f):  # false for NaN and inf
-                return f
+    # fast path, plain finite in-range numbers, in C calls (map) rather than generator frames:
+    # ~1 µs less per vector, three vectors per pose
+    if type(v) is list and len(v) == n and _PLAIN_NUMBER.issuperset(map(type, v)):
+        try:
+            f = tuple(map(float, v))
+        except OverflowError:  # an integer beyond float: the checked path says which
+            return _vector_checked(v, path, n, bound)
+        if all(map(float(bound).__ge__, map(abs, f))):  # false for NaN and inf
+            return f
     return _vector_checked(v, path, n, bound)
 
 
@@ -87,7 +112,11 @@ def _vector_checked(v: Any, path: str, n: int, bound: float) -> tuple[float, ...
     for k, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, int | float):
             raise WireError(f"{path}[{k}]", f"expected a number, got {type(x).__name__}")
-        f = float(x)
+        try:
+            f = float(x)
+        except OverflowError:
+            digits = len(str(x))
+            raise WireError(f"{path}[{k}]", f"integer of {digits} digits out of range") from None
         if not math.isfinite(f):
             raise WireError(f"{path}[{k}]", "non-finite")
         if abs(f) > bound:

@@ -128,3 +128,33 @@ def test_mcap_reader_decodes_every_record_with_the_logged_schemas(small_log: Pat
     session = meta["fleetsafe.session"]
     for name in names:
         assert len(session[f"sha256:{name}"]) == 64
+
+
+def _log_with(tmp_path: Path, message_index: bool) -> Path:
+    clock = ManualClock(START_NS)
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=False), START_NS)
+    cfg = RecorderConfig(directory=tmp_path, message_index=message_index, flush_interval_s=10.0)
+    rec = Recorder(cfg, fleet.session_info(), clock=clock)
+    _drive(rec, fleet, clock, 60)
+    rec.close()
+    (path,) = rec.stats().files
+    return path
+
+
+def test_message_indexes_are_optional_and_readers_filter_topics_either_way(
+    tmp_path: Path,
+) -> None:
+    """By default the log has no MCAP message index records (they doubled the writer's cost per
+    message, issue 20); `message_index = true` writes them. mcap's own reader filters a topic
+    the same either way, and the audit passes either way."""
+    files = {flag: _log_with(tmp_path / str(flag), flag) for flag in (False, True)}
+    seen: dict[bool, list[tuple[int, bytes]]] = {}
+    for flag, path in files.items():
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            offsets = [c.message_index_offsets for c in reader.get_summary().chunk_indexes]
+            assert offsets and all(bool(o) == flag for o in offsets)
+            poses = reader.iter_messages(topics=["/drone/d01/pose"])
+            seen[flag] = [(m.log_time, m.data) for _s, _c, m in poses]
+        assert audit_logs([path]).verdict == "PASS"
+    assert len(seen[False]) == 60 and seen[False] == seen[True]

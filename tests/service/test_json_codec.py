@@ -138,3 +138,70 @@ def test_fast_loads_equals_json_loads(payload: bytes) -> None:
         return json.loads(p, parse_constant=json_codec._reject_constant)
 
     assert _outcome(json_codec._loads, payload) == _outcome(reference, payload)
+
+
+# The parse and the vectors' fast paths (json_codec._loads, _vector) are shortcuts around the
+# stdlib decoder and the checked path; each must give what the long way gives, error or value.
+_json_texts = st.one_of(
+    st.recursive(
+        st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(),
+        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=4), c, max_size=4),
+        max_leaves=8,
+    ).map(json.dumps),
+    st.text(max_size=40),
+)
+
+
+def _outcome(f: object, *args: object) -> tuple[str, object]:
+    try:
+        return "ok", f(*args)  # type: ignore[operator]
+    except Exception as exc:  # the same error type and message, or the same value
+        return type(exc).__name__, str(exc)
+
+
+@settings(max_examples=300)
+@given(
+    body=_json_texts,
+    prefix=st.sampled_from(["", "{", '{"a":', "   "]),
+    suffix=st.sampled_from(["", " ", "\n\t ", " x", "}", "{}", "NaN", "1"]),
+)
+def test_fast_parse_is_json_loads(body: str, prefix: str, suffix: str) -> None:
+    payload = (prefix + body + suffix).encode("utf-8", "surrogatepass")
+    refuse = json_codec._reject_constant
+    reference = _outcome(lambda p: json.loads(p, parse_constant=refuse), payload)
+    assert _outcome(json_codec._loads, payload) == reference
+
+
+_elements = st.one_of(
+    st.floats(), st.integers(-(10**400), 10**400), st.booleans(), st.none(), st.text(max_size=2)
+)
+
+
+@settings(max_examples=500)
+@given(
+    v=st.one_of(
+        st.lists(st.floats() | st.integers(-(10**400), 10**400), min_size=3, max_size=4),
+        st.lists(_elements, min_size=2, max_size=5),
+        _elements,
+    ),
+    n=st.sampled_from([3, 4]),
+    bound=st.sampled_from([2.0, 100.0, 10_000.0]),
+)
+def test_vector_fast_path_is_the_checked_path(v: object, n: int, bound: float) -> None:
+    fast = _outcome(json_codec._vector, {"v": v}, "v", "v", n, bound)
+    checked = _outcome(json_codec._vector_checked, v, "v", n, bound)
+    assert fast == checked
+
+
+def test_an_integer_beyond_float_is_refused_by_name() -> None:
+    """An integer too large for a float (JSON allows any length) was an OverflowError that the
+    service counted as a codec bug; it is a refusal naming the field."""
+    huge = "1" + "0" * 400
+    body = pose().replace(b"[0.5, 0.0, 0.0]", f"[0.5, {huge}, 0.0]".encode())
+    with pytest.raises(WireError) as e:
+        json_codec.decode_pose(body, "d1", NOW)
+    assert e.value.field == "velocity_mps[1]" and "out of range" in str(e.value)
+    cmd = f'{{"stamp_ns": {NOW}, "velocity_mps": [0, 0, 0], "yaw_rate_rps": {huge}}}'
+    with pytest.raises(WireError) as e:
+        json_codec.decode_command(cmd.encode(), "d1", NOW)
+    assert e.value.field == "yaw_rate_rps" and "out of range" in str(e.value)
