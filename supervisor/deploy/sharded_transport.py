@@ -98,6 +98,9 @@ class ShardedTransport:
     def expect(self, keys: Iterable[str]) -> None:
         self.inner.expect(keys)
 
+    def poll(self) -> int:
+        return self.inner.poll()
+
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.inner.queryable(key, reply)
 

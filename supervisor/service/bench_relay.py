@@ -4,8 +4,9 @@
 
 It talks through the service's own `ZenohTransport`, set up as the supervisor sets it up: the
 same session configuration, the drones' command keys declared (`expect`), the commands through
-the same ring and pump, a thread that republishes what the pump hands it (the supervisor's
-loop thread), and one declared publisher per drone's `cmd_vel_limited` key. So the difference
+the same ring, drained by one thread that republishes what it takes (as the supervisor's loop
+thread polls its rings and publishes), and one declared publisher per drone's
+`cmd_vel_limited` key. So the difference
 between the two is the supervisor's work, not the transport's.
 """
 
@@ -13,11 +14,11 @@ from __future__ import annotations
 
 import argparse
 import threading
-from collections import deque
+import time
 
 from supervisor.service.config import ZenohConfig
 from supervisor.service.signals import stop_event_on_signals, wait_for_stop
-from supervisor.service.supervisor import ring_size
+from supervisor.service.supervisor import POLL_IDLE_S, ring_size
 from supervisor.service.transport import Put
 from supervisor.service.zenoh_transport import ZenohTransport
 from supervisor.wire import keys
@@ -35,8 +36,6 @@ def main() -> int:
     )
     args = p.parse_args()
     stop = stop_event_on_signals()
-    inbox: deque[tuple[str, bytes]] = deque()
-    ready = threading.Event()
     transport = ZenohTransport(ZenohConfig(listen=(args.listen,)))
     try:
         ids = [f"b{i}" for i in range(args.drones)]
@@ -47,19 +46,14 @@ def main() -> int:
         puts: dict[str, Put] = {d: transport.publisher(keys.cmd_vel_limited(d)) for d in ids}
 
         def on_cmd(key: str, payload: bytes) -> None:
-            inbox.append((key, payload))
-            if not ready.is_set():
-                ready.set()
+            put = puts.get(keys.drone_id_of(key) or "")
+            if put is not None:
+                put(payload)
 
         def loop() -> None:
             while not stop.is_set():
-                ready.wait(0.02)
-                ready.clear()
-                while inbox:
-                    key, payload = inbox.popleft()
-                    put = puts.get(keys.drone_id_of(key) or "")
-                    if put is not None:
-                        put(payload)
+                if not transport.poll():
+                    time.sleep(POLL_IDLE_S)  # as the supervisor's loop when nothing waits
 
         ring = ring_size(args.drones) if args.ring < 0 else args.ring
         transport.subscribe(keys.ALL_COMMANDS, on_cmd, ring)

@@ -1,19 +1,24 @@
 """The supervisor: inputs in, one vectorized decision per loop iteration, outputs out.
 
-One thread runs the loop. Each iteration drains the inbox (the newest input per key that
-arrived since the last iteration), applies it to the state, and, if any command arrived or the
+One thread runs the loop. It drains the transport's input rings itself (`Transport.poll`, into
+the inbox), so taking inputs and publishing outputs never hand the interpreter between threads.
+Each iteration drains the inbox (the newest input per key that arrived since the last
+iteration), applies it to the state, and, if any command arrived or the
 watchdog tick is due, calls `decide` once with the freshest state: for the drones whose command
 arrived (between ticks), or for the whole fleet (on a tick). It then publishes a limited command
 for every drone whose command arrived, plus the watchdog's hovers and caps keepalives. Under
 load one `decide` serves many commands, which is what lets one Python process keep up with a
 large fleet; under overload, older inputs are superseded rather than queued.
 
-Direct lane (`direct_commands`, on by default): when a command arrives while the loop is idle
-(nothing pending, the state lock free), zenoh's receive callback runs that iteration itself
-instead of waking the loop — the thread hop is a third of a lightly loaded supervisor's
-latency. It never waits: the lock is only tried, and the lane closes whenever its work would
-take more than a quarter of the receive thread's time (`DIRECT_DUTY`), so under load every
-command goes through the inbox and is batched as above. One lock serialises iterations, so the
+Direct lane (`direct_commands`, on by default), for commands delivered on another thread than
+the loop's (direct callbacks: ROS 2 drones' per-namespace keys, or a transport that delivers
+on the publisher's thread; zenoh's rings are drained by the loop itself, so their commands are
+batched): when such a command arrives while the loop is idle (nothing pending, the state lock
+free), the delivering callback runs that iteration itself instead of waking the loop (the
+thread hop was a third of a lightly loaded supervisor's latency). It never waits: the lock is
+only tried, and the lane closes whenever its work would take more than a quarter of the
+receive thread's time (`DIRECT_DUTY`), so under load every command goes through the inbox and
+is batched as above. One lock serialises iterations, so the
 state, the outputs and the sink see one iteration at a time whichever thread runs it.
 """
 
@@ -52,6 +57,9 @@ DIRECT_DUTY = 0.25
 # no Python work, uncounted (zenoh does not count them); the inbox counts what it supersedes.
 RING_SLACK = 256
 RING_MIN = 4096
+# With nothing waiting, the loop looks at the rings again after this long: the added latency
+# of an input that arrives meanwhile, at ~2,000 idle looks a second (a few µs each).
+POLL_IDLE_S = 0.0005
 
 
 def ring_size(keys: int) -> int:
@@ -92,6 +100,7 @@ class Supervisor:
         self._direct = False  # opened by start(): tests driving step() by hand keep it shut
         self._direct_after_ns = 0
         self._thread: threading.Thread | None = None
+        self._loop_ident: int | None = None  # the loop thread's, once it runs
         self._next_tick = time.monotonic()
 
     # ------------------------------------------------------------------ wiring
@@ -137,9 +146,11 @@ class Supervisor:
 
     def on_command(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         """A command from the transport: served at once when the loop is idle (the direct
-        lane), otherwise left in the inbox for the loop. Never waits, never raises."""
+        lane), otherwise left in the inbox for the loop. Never waits, never raises. On the
+        loop's own thread (its `poll` of the rings) it only queues: the loop runs next."""
         if (
-            not self._direct
+            threading.get_ident() == self._loop_ident
+            or not self._direct
             or len(self.inbox)
             or time.perf_counter_ns() < self._direct_after_ns
             or not self._lock.acquire(blocking=False)
@@ -195,10 +206,17 @@ class Supervisor:
 
     # ------------------------------------------------------------------ the loop
     def _run(self) -> None:
+        self._loop_ident = threading.get_ident()
+        poll = self.transport.poll
         while not self._stop.is_set():
-            self.inbox.wait(max(0.0, self._next_tick - time.monotonic()))
-            if self._stop.is_set():
-                break
+            polled = poll()  # the rings' inputs into the inbox, on this thread (_Rings)
+            if not polled and not len(self.inbox) and not self._stop_tick:
+                wait_s = self._next_tick - time.monotonic()
+                if wait_s > 0.0:
+                    # nothing to do: sleep until an input with a direct callback wakes the
+                    # loop, the next look at the rings or the tick, whichever comes first
+                    self.inbox.wait(min(POLL_IDLE_S, wait_s))
+                    continue
             tick = time.monotonic() >= self._next_tick or self._stop_tick
             if tick:
                 self._stop_tick = False

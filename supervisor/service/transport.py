@@ -21,8 +21,13 @@ class Transport(Protocol):
     def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
         """Deliver every sample on `key_expr` to `callback`. `ring` > 0 marks a high-rate stream
         where only the newest samples matter: the transport may hold at most `ring` samples
-        waiting and drop the oldest of them under overload, delivering from a thread of its
-        own in bursts (see ZenohTransport)."""
+        waiting, drop the oldest of them under overload, and deliver them only when `poll` is
+        called (see ZenohTransport)."""
+        ...
+
+    def poll(self) -> int:
+        """Deliver the samples that ring subscriptions hold to their callbacks, on the calling
+        thread; how many. A transport that delivers at once has none and returns 0."""
         ...
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
@@ -113,6 +118,9 @@ class InMemoryTransport:
         with self.bus.lock:
             self.bus.subs.append((key_expr, callback))
         self._mine.append((key_expr, callback))
+
+    def poll(self) -> int:
+        return 0  # every sample was delivered on its publisher's thread
 
     def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
         with self.bus.lock:

@@ -11,21 +11,20 @@ held for the session's lifetime for every input key the service expects (`expect
 every configured drone's pose and command keys).
 
 Inputs: a subscription with `ring` > 0 (the fleet's poses, commands and detections) goes into
-a zenoh `RingChannel` of that many samples, drained by one pump thread (`_Pump`), never into a
-callback on zenoh's receive thread. The receive thread then never waits for Python's
-interpreter: under overload it keeps reading the network and the ring drops the oldest
-samples, with no Python work, so what the service sees stays fresh instead of queueing in
-socket buffers for seconds (with direct callbacks, a busy decision loop made the receive thread
-wait for the interpreter per sample, and every drone's pose went stale behind the backlog).
-Other subscriptions (control, per-drone keys) keep direct callbacks.
+a zenoh `RingChannel` of that many samples, never into a callback on zenoh's receive thread.
+The receive thread then never waits for Python's interpreter: under overload it keeps reading
+the network and the ring drops the oldest samples, with no Python work, so what the service
+sees stays fresh instead of queueing in socket buffers for seconds (with direct callbacks, a
+busy decision loop made the receive thread wait for the interpreter per sample, and every
+drone's pose went stale behind the backlog). The rings are drained by `poll`, on the thread
+that calls it: the supervisor's decision loop, before each iteration (see `_Rings`). Other
+subscriptions (control, per-drone keys) keep direct callbacks.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import threading
-import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -50,56 +49,49 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
 
 log = logging.getLogger("fleetsafe.transport")
 
-# The pump sleeps this long after a pass that found nothing: the added latency of an input
-# that arrives while it sleeps, at ~2,000 idle passes a second (each a few µs per ring).
-PUMP_IDLE_S = 0.0005
 
+class _Rings:
+    """The ring subscriptions, drained by `poll` on the caller's thread.
 
-class _Pump:
-    """One thread draining every ring: each pass takes what every ring holds, later rings first,
-    and delivers it earlier rings first. Subscriptions are declared in priority order (poses
-    before commands), and zenoh fills the rings in arrival order, so a pose that arrived before
-    a command is delivered before it: the commands taken in a pass were all in their ring
-    before the poses were taken from theirs."""
+    Why not a thread of their own: every zenoh `put` releases the interpreter, and a pump
+    thread with work waiting took it at each of the decision loop's puts, so the loop's
+    publishing waited behind the pump once per limited command (up to the interpreter's 5 ms
+    switch interval each), and the two threads handed the interpreter back and forth per
+    message. Drained by the loop itself, each iteration's inputs are taken in one pass and its
+    outputs published without a switch (docs/service.md, "What the service does at scale").
+
+    Each pass takes what every ring holds, later rings first, and delivers it earlier rings
+    first. Subscriptions are declared in priority order (poses before commands), and zenoh
+    fills the rings in arrival order, so a pose that arrived before a command is delivered
+    before it: the commands taken in a pass were all in their ring before the poses were taken
+    from theirs."""
 
     def __init__(self) -> None:
         self.rings: list[tuple[Any, Callback]] = []
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
 
     def add(self, subscriber: Any, callback: Callback) -> None:
         self.rings.append((subscriber, callback))
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="fleetsafe-pump", daemon=True)
-            self._thread.start()
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            taken: list[tuple[Callback, list[zenoh.Sample]]] = []
-            for sub, callback in reversed(self.rings):
-                samples = []
+    def poll(self) -> int:
+        taken: list[tuple[Callback, list[zenoh.Sample]]] = []
+        for sub, callback in reversed(self.rings):
+            samples = []
+            try:
+                while (sample := sub.try_recv()) is not None:
+                    samples.append(sample)
+            except zenoh.ZError:  # undeclared while closing
+                return 0
+            if samples:
+                taken.append((callback, samples))
+        n = 0
+        for callback, samples in reversed(taken):
+            n += len(samples)
+            for sample in samples:
                 try:
-                    while (sample := sub.try_recv()) is not None:
-                        samples.append(sample)
-                except zenoh.ZError:  # undeclared while closing
-                    return
-                if samples:
-                    taken.append((callback, samples))
-            if not taken:
-                time.sleep(PUMP_IDLE_S)
-                continue
-            for callback, samples in reversed(taken):
-                for sample in samples:
-                    try:
-                        callback(str(sample.key_expr), sample.payload.to_bytes())
-                    except Exception:  # a callback must never stop the pump
-                        log.exception("input callback failed on %s", sample.key_expr)
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-            self._thread = None
+                    callback(str(sample.key_expr), sample.payload.to_bytes())
+                except Exception:  # a callback must never stop the others
+                    log.exception("input callback failed on %s", sample.key_expr)
+        return n
 
 
 class ZenohTransport:
@@ -115,7 +107,7 @@ class ZenohTransport:
         self._entities: list[Any] = []
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._expected: dict[str, zenoh.KeyExpr] = {}
-        self._pump = _Pump()
+        self._rings = _Rings()
 
     def expect(self, keys: Iterable[str]) -> None:
         """Declare the key expression of every key in `keys` and hold it: inputs on these keys
@@ -128,7 +120,7 @@ class ZenohTransport:
         if ring > 0:
             sub = self.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(ring))
             self._entities.append(sub)
-            self._pump.add(sub, callback)
+            self._rings.add(sub, callback)
             return
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -139,6 +131,10 @@ class ZenohTransport:
         # ingested before it), and there is no thread hop. They only enqueue.
         handler = zenoh.handlers.Callback(on_sample, indirect=False)
         self._entities.append(self.session.declare_subscriber(key_expr, handler))
+
+    def poll(self) -> int:
+        """Deliver what the ring subscriptions hold to their callbacks, on this thread."""
+        return self._rings.poll()
 
     def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
         def on_sample(sample: zenoh.Sample) -> None:
@@ -193,7 +189,6 @@ class ZenohTransport:
         self._entities.append(self.session.liveliness().declare_token(key))
 
     def close(self) -> None:
-        self._pump.stop()
         for e in self._entities:
             e.undeclare()
         for p in self._publishers.values():
