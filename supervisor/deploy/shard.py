@@ -192,6 +192,7 @@ def run(args: argparse.Namespace) -> int:
         sup = Supervisor(config, sharded, clock=clock, sink=sink, loaded=loaded)
         sup.outputs = MaskedOutputs(sup.outputs, membership)  # type: ignore[assignment]
         sup.start()
+        setup.freeze_startup_heap()
         for sub in subs:
             sub.start()
         _emit(

@@ -136,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         sup = Supervisor(config, transport, sink=sink, loaded=loaded)
         sup.start()
+        setup.freeze_startup_heap()
         print(
             f"fleetsafe: supervisor {config.supervisor_id} ready on "
             f"{', '.join(config.zenoh.listen) or 'no listener'} ({len(config.drones)} drones)",

@@ -5,6 +5,7 @@ Profiles are loaded (and force caps precomputed) once, here, before any message 
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass
 
 from profiles import loading
@@ -52,3 +53,13 @@ def new_fleet(config: FleetConfig, loaded: Loaded) -> FleetState:
 def new_detections(config: FleetConfig) -> DetectionState:
     sources = [Source(s.id, _ns(s.timeout_s), s.coverage_xy_m, s.required) for s in config.sources]
     return DetectionState(sources, default_timeout_ns=_ns(config.timeouts.detection_s))
+
+
+def freeze_startup_heap() -> None:
+    """Once serving starts: move every object built so far (modules, profiles and their force
+    tables, the state arrays' wrappers, zenoh's entities) out of the garbage collector's view
+    (`gc.freeze`). They live as long as the process, and a full collection no longer walks
+    them: at 500 drones its longest pause fell from 161 ms to 36 ms, and a pause that long
+    delays one iteration by as much, enough to make every drone's pose look stale (issue 20).
+    Objects made later are collected as before."""
+    gc.freeze()

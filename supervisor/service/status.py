@@ -12,6 +12,11 @@ if TYPE_CHECKING:
     from supervisor.service.supervisor import Supervisor
 
 
+# An iteration this long leaves every input older by as much: at the default 0.2 s timeouts, a
+# few such iterations in a row make drones hover (status shows how many there were)
+SLOW_ITERATION_NS = 50_000_000
+
+
 @dataclass
 class LoopStats:
     iterations: int = 0
@@ -23,9 +28,15 @@ class LoopStats:
     max_batch: int = 0
     decide_ns_total: int = 0
     publish_ns_total: int = 0
+    max_iteration_ns: int = 0  # the longest iteration, ingest to published (wall clock)
+    slow_iterations: int = 0  # iterations longer than SLOW_ITERATION_NS
 
-    def record(self, n_inputs: int, n_served: int, decide_ns: int, publish_ns: int) -> None:
+    def record(
+        self, n_inputs: int, n_served: int, decide_ns: int, publish_ns: int, total_ns: int = 0
+    ) -> None:
         self.iterations += 1
+        self.max_iteration_ns = max(self.max_iteration_ns, total_ns)
+        self.slow_iterations += total_ns > SLOW_ITERATION_NS
         self.inputs += n_inputs
         self.commands_served += n_served
         self.max_batch = max(self.max_batch, n_served)
@@ -73,6 +84,8 @@ def status_json(sup: Supervisor) -> bytes:
             "max_commands_per_decide": s.max_batch,
             "mean_decide_ms": s.decide_ns_total / it * 1e-6,
             "mean_publish_ms": s.publish_ns_total / it * 1e-6,
+            "max_iteration_ms": s.max_iteration_ns * 1e-6,
+            "iterations_over_50_ms": s.slow_iterations,
             "inbox_backlog": len(sup.inbox),
             "inbox_superseded": sup.inbox.superseded,
             "inbox_dropped": sup.inbox.dropped,

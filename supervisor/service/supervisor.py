@@ -233,6 +233,7 @@ class Supervisor:
     def step(self, tick: bool) -> list[int]:
         """One iteration (tests call it directly with a manual clock). Returns the fleet rows
         it published for. The sink gets the batch and the batch rows published."""
+        t_start = time.perf_counter_ns()
         items = self.inbox.drain()
         served = self.ingest.process(items) if items else []
         if not served and not tick:
@@ -261,7 +262,8 @@ class Supervisor:
             self.outputs.serve(batch, published, served)
             fleet_rows = served
         self.sink.on_decisions(batch, published)
-        self.stats.record(len(items), len(served), t1 - t0, time.perf_counter_ns() - t1)
+        t2 = time.perf_counter_ns()
+        self.stats.record(len(items), len(served), t1 - t0, t2 - t1, t2 - t_start)
         return fleet_rows
 
     def _stops(self, now_ns: int) -> list[Stop]:

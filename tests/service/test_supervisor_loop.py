@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -269,3 +270,28 @@ def test_status_names_the_hovering_drones_and_why(rig: Rig) -> None:
     rig.cmd("d1", 1.0)
     rig.sup.step(tick=False)
     assert json.loads(rig.sup.status())["hovering"]["drones"] == ["d2"]
+
+
+def test_status_reports_the_longest_iteration_and_the_slow_ones(rig: Rig, monkeypatch) -> None:
+    """A stalled iteration (here a decide made slow) ages every input by as long; the status
+    says how long the longest took and how many took over 50 ms, so an operator can tell a
+    stall from a stale drone."""
+    import supervisor.service.supervisor as svc
+
+    real = svc.decide
+
+    def slow(*args, **kwargs):
+        time.sleep(0.06)
+        return real(*args, **kwargs)
+
+    rig.persons(50.0)
+    rig.pose("d1")
+    rig.cmd("d1", 1.0)
+    rig.sup.step(tick=True)
+    before = json.loads(rig.sup.status())["loop"]
+    monkeypatch.setattr(svc, "decide", slow)
+    rig.cmd("d1", 1.0)
+    rig.sup.step(tick=False)
+    loop = json.loads(rig.sup.status())["loop"]
+    assert loop["iterations_over_50_ms"] == before["iterations_over_50_ms"] + 1
+    assert loop["max_iteration_ms"] >= 60.0
