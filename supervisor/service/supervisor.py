@@ -50,13 +50,14 @@ log = logging.getLogger("fleetsafe.service")
 # The direct lane's share of the receive thread: after a direct iteration of d ns, the next
 # command goes direct only (1 / DIRECT_DUTY - 1) * d ns later.
 DIRECT_DUTY = 0.25
-# Input rings hold two samples per drone (source) and this many more, and at least RING_MIN:
-# the newest of every key fits even when inputs arrive unevenly, and only a pump held off for
-# a long stretch (RING_MIN samples of arrivals: ~80 ms at 1,000 drones' 50,000 commands/s,
-# seconds at a few drones) loses any. Beyond it, under overload, the oldest are dropped with
-# no Python work, uncounted (zenoh does not count them); the inbox counts what it supersedes.
+# Input rings hold two samples per drone (source) and this many more, and at least RING_MIN.
+# The loop drains them all before each iteration, so a ring's size adds no latency: it is what
+# arrives while the loop is busy or held off, RING_MIN samples before any is lost (~0.3 s at
+# 1,000 drones' 50,000 commands/s, several seconds at a few drones, or a flood of ~10,000
+# payloads/s from a rogue client held for 1.5 s). Beyond it the oldest are dropped with no
+# Python work, uncounted (zenoh does not count them); the inbox counts what it supersedes.
 RING_SLACK = 256
-RING_MIN = 4096
+RING_MIN = 16384
 # With nothing waiting, the loop looks at the rings again after this long: the added latency
 # of an input that arrives meanwhile, at ~2,000 idle looks a second (a few µs each).
 POLL_IDLE_S = 0.0005

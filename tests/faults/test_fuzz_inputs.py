@@ -48,6 +48,14 @@ def _status(session: zenoh.Session, sid: str) -> dict[str, object]:
     raise AssertionError("no status reply")
 
 
+def _iterations_pass(session: zenoh.Session, n: int, timeout_s: float = 20.0) -> bool:
+    """Until the supervisor's loop has run `n` more iterations (each first polls its rings)."""
+    i0 = _loop(_status(session, "sup-x"))["iterations"]
+    return wait_for(
+        lambda: _loop(_status(session, "sup-x"))["iterations"] >= i0 + n, timeout_s, 0.05
+    )
+
+
 def _loop(status: dict[str, object]) -> dict[str, int]:
     loop = status["loop"]
     assert isinstance(loop, dict)
@@ -124,7 +132,9 @@ def test_fuzzed_inputs_are_refused_or_superseded_and_delay_no_one(tmp_path: Path
                     fuzzer.popen.stdin.flush()
                     n = int(fuzzer.next_line(lambda s: s.startswith("done"), 60.0).split()[1])
                     mono[kind].append((t1, time.monotonic_ns()))
-                    time.sleep(0.3)  # the last of the round through the inbox and the loop
+                    time.sleep(0.3)  # the last of the round on its way to the supervisor
+                    # ... and taken from the rings: two more loop iterations (each polls first)
+                    assert _iterations_pass(session, 2)
                     windows.append((kind, w0, time.time_ns()))
                     superseded.append(_loop(_status(session, "sup-x"))["inbox_superseded"] - before)
                     sent += n if kind == "fuzz" else 0
