@@ -96,6 +96,7 @@ def cap_model(res: Resolved) -> tuple[CapModel, list[Artifact], list[int]]:
 class _Supervisor:
     id: str
     rows: npt.NDArray[np.int64]  # scenario drone indices it decides for
+    row_list: list[int]  # the same, as a list
     fleet: FleetState
     detections: DetectionState
     recorder: Recorder | None = None
@@ -122,7 +123,8 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
         if len(rows) == 0:
             continue
         fleet = FleetState([ids[i] for i in rows], [airframe_index[i] for i in rows])
-        sups.append(_Supervisor(sid, rows, fleet, DetectionState(sources, timeouts.detection_ns)))
+        detections = DetectionState(sources, timeouts.detection_ns)
+        sups.append(_Supervisor(sid, rows, rows.tolist(), fleet, detections))
     if record_dir is not None:
         for s in sups:
             out = record_dir if len(sups) == 1 else record_dir / s.id
@@ -181,8 +183,10 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
                         key = f"fleetsafe/detections/{frame.source_id}"
                         s.recorder.on_input("detections", key, now, frame)
             builder.instant(now, fresh)
+            silent = frozenset(j for j, a, b in dropouts if a <= rel < b)
+            pos_l, vel_l, cmds_l = pos.tolist(), vel.tolist(), cmds.tolist()
             for s in sups:
-                _ingest(s, ids, pos, vel, cmds, now, rel, dropouts)
+                _ingest(s, ids, pos_l, vel_l, cmds_l, now, silent)
                 batch = decide(model, s.fleet, s.detections.snapshot(now), now, timeouts)
                 if s.recorder is not None:
                     s.recorder.on_decisions(batch, range(len(s.rows)))
@@ -214,33 +218,29 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
 def _ingest(
     s: _Supervisor,
     ids: list[str],
-    pos: F64,
-    vel: F64,
-    cmds: F64,
+    pos: list[list[float]],
+    vel: list[list[float]],
+    cmds: list[list[float]],
     now: int,
-    rel: int,
-    dropouts: list[tuple[int, int, int]],
+    silent: frozenset[int],
 ) -> None:
-    """Each of the supervisor's drones sends its pose (unless it is in a dropout) and its
-    command, received now, applied as the service applies them."""
+    """Each of the supervisor's drones sends its pose (unless it is in a dropout: `silent`)
+    and its command, received now, applied as the service applies them. The arrays come as
+    lists (one `tolist` per tick, not a numpy read per element)."""
     rec = s.recorder
-    for i in s.rows.tolist():
+    apply_pose, apply_command = s.fleet.apply_pose, s.fleet.apply_command
+    pose_ns, cmd_ns = now - POSE_AGE_NS, now - CMD_AGE_NS
+    for i in s.row_list:
         d = ids[i]
-        if not any(j == i and a <= rel < b for j, a, b in dropouts):
-            p = pos[i]
-            v = vel[i]
-            pose = Pose(
-                d,
-                now - POSE_AGE_NS,
-                (float(p[0]), float(p[1]), float(p[2])),
-                (1.0, 0.0, 0.0, 0.0),
-                (float(v[0]), float(v[1]), float(v[2])),
-            )
-            s.fleet.apply_pose(pose, now)
+        if i not in silent:
+            px, py, pz = pos[i]
+            vx, vy, vz = vel[i]
+            pose = Pose(d, pose_ns, (px, py, pz), (1.0, 0.0, 0.0, 0.0), (vx, vy, vz))
+            apply_pose(pose, now)
             if rec is not None:
                 rec.on_input("pose", f"fleetsafe/drone/{d}/pose", now, pose)
-        c = cmds[i]
-        cmd = VelocityCommand(d, now - CMD_AGE_NS, (float(c[0]), float(c[1]), float(c[2])))
-        s.fleet.apply_command(cmd, now)
+        cx, cy, cz = cmds[i]
+        cmd = VelocityCommand(d, cmd_ns, (cx, cy, cz))
+        apply_command(cmd, now)
         if rec is not None:
             rec.on_input("cmd_vel", f"fleetsafe/drone/{d}/cmd_vel", now, cmd)

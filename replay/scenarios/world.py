@@ -8,6 +8,8 @@ drone's position and its progress along the route.
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 import numpy.typing as npt
 
@@ -33,6 +35,8 @@ class Walker:
         seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
         self.cum = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(self.cum[-1])
+        self._cum = self.cum.tolist()  # as floats, for `xy`
+        self._points = self.points.tolist()
 
     def present(self, t_s: float) -> bool:
         s = self.spec
@@ -43,11 +47,12 @@ class Walker:
             return float(self.points[0, 0]), float(self.points[0, 1])
         d = (self.spec.speed_mps * max(0.0, t_s - self.spec.appear_s)) % (2 * self.length)
         d = d if d <= self.length else 2 * self.length - d
-        k = int(np.clip(np.searchsorted(self.cum, d, side="right") - 1, 0, len(self.cum) - 2))
-        span = self.cum[k + 1] - self.cum[k]
-        f = 0.0 if span <= 0 else (d - self.cum[k]) / span
-        p = self.points[k] + f * (self.points[k + 1] - self.points[k])
-        return float(p[0]), float(p[1])
+        cum = self._cum
+        k = min(max(bisect.bisect_right(cum, d) - 1, 0), len(cum) - 2)
+        span = cum[k + 1] - cum[k]
+        f = 0.0 if span <= 0 else (d - cum[k]) / span
+        (x0, y0), (x1, y1) = self._points[k], self._points[k + 1]
+        return x0 + f * (x1 - x0), y0 + f * (y1 - y0)
 
 
 def detector_frames(

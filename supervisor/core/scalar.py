@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -76,18 +77,18 @@ def decide_scalar(
     ps = persons_of(t, persons)
     if ps is None:
         return None
+    inputs = _inputs(fleet, rows)
+    if inputs is None:
+        return None
+    memo: tuple[_Models, _Bands] = ({}, {})
     floats: list[tuple[float, ...]] = []
     ints: list[tuple[int, ...]] = []
     vectors: list[tuple[float, ...]] = []
-    reasons: list[str | None] = []
-    for i in rows:
-        row = _row(t, ps, fleet, int(i), now_ns, timeouts)
-        if row is None:
-            return None
-        floats.append(row[0])
-        ints.append(row[1])
-        vectors.append(row[2])
-        reasons.append(fleet.invalid_reason[i])
+    for row in zip(*inputs, strict=True):
+        row_floats, row_ints, row_vectors = _row(t, ps, row, now_ns, timeouts, memo)
+        floats.append(row_floats)
+        ints.append(row_ints)
+        vectors.append(row_vectors)
     # one array per kind, one contiguous row per column
     f = np.array(floats, dtype=np.float64).T.copy()
     n = f.shape[1]
@@ -121,45 +122,87 @@ def decide_scalar(
         source_ids=persons.source_ids,
         region_ids=model.region_ids,
         zone_ids=model.zone_ids,
-        invalid_reason=tuple(reasons),
+        invalid_reason=tuple(fleet.invalid_reason[i] for i in rows),
     )
 
 
+# One drone's inputs, as `_inputs` reads them: position, command, yaw rate, tilt, airframe,
+# pose stamp, command stamp, pose invalid, command invalid.
+_Row = tuple[
+    list[float], list[float], float, float, int, int, int, bool, bool
+]  # fmt: skip
+_Models = dict[tuple[int, float], tuple[tuple[int, ...], bool]]
+_Bands = dict[tuple[int, int, float | None], list[tuple[int, float, float]]]
+
+
+def _inputs(fleet: FleetState, rows: Sequence[int]) -> tuple[list[Any], ...] | None:
+    """The rows' inputs as Python lists, one `tolist` per array rather than one numpy read per
+    element, and every tilt from one arccos over all rows; None if any input is non-finite or
+    a quaternion degenerate (the vectorized core answers those)."""
+    if isinstance(rows, range) and rows == range(len(fleet)):
+        arrays = [getattr(fleet, name) for name in _READ]
+    else:
+        ix = np.array(rows, dtype=np.intp)
+        arrays = [getattr(fleet, name)[ix] for name in _READ]
+    pos, quat, vel, cmd, yaw, af, pose_stamp, pose_invalid, cmd_stamp, cmd_invalid = (
+        a.tolist() for a in arrays
+    )
+    clipped = []
+    for p, (qw, qx, qy, qz), v, c, y in zip(pos, quat, vel, cmd, yaw, strict=True):
+        if not all(map(math.isfinite, (*p, qw, qx, qy, qz, *v, *c, y))):
+            return None
+        n2 = qw * qw + qx * qx + qy * qy + qz * qz
+        if not n2 > MIN_QUAT_NORM2:
+            return None
+        cos = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
+        if not math.isfinite(cos):
+            return None
+        clipped.append(min(max(cos, -1.0), 1.0))
+    # numpy's arccos over the same values as the vectorized core's (geometry.tilt_deg)
+    tilt = np.degrees(np.arccos(np.array(clipped, dtype=np.float64))).tolist()
+    return pos, cmd, yaw, tilt, af, pose_stamp, cmd_stamp, pose_invalid, cmd_invalid
+
+
+_READ = (
+    "position_m",
+    "orientation_wxyz",
+    "velocity_mps",
+    "cmd_velocity_mps",
+    "cmd_yaw_rate_rps",
+    "airframe_index",
+    "pose_stamp_ns",
+    "pose_invalid",
+    "cmd_stamp_ns",
+    "cmd_invalid",
+)
+
+
 def _row(
-    t: Tables, ps: Persons, fleet: FleetState, i: int, now_ns: int, timeouts: Timeouts
-) -> tuple[tuple[float, ...], tuple[int, ...], tuple[float, ...]] | None:
-    """One drone's decision columns, in engine.decide_vectorized's order of operations."""
-    px, py, pz = fleet.position_m[i].tolist()
-    qw, qx, qy, qz = fleet.orientation_wxyz[i].tolist()
-    vx, vy, vz = fleet.velocity_mps[i].tolist()
-    cx, cy, cz = fleet.cmd_velocity_mps[i].tolist()
-    cmd_yaw = float(fleet.cmd_yaw_rate_rps[i])
-    if not all(map(math.isfinite, (px, py, pz, qw, qx, qy, qz, vx, vy, vz, cx, cy, cz, cmd_yaw))):
-        return None
-    n2 = qw * qw + qx * qx + qy * qy + qz * qz
-    if not n2 > MIN_QUAT_NORM2:
-        return None
-    c = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
-    if not math.isfinite(c):
-        return None
-    tilt = float(np.degrees(np.arccos(min(max(c, -1.0), 1.0))))  # numpy's arccos, as vectorized
-    af = int(fleet.airframe_index[i])
+    t: Tables,
+    ps: Persons,
+    row: _Row,
+    now_ns: int,
+    timeouts: Timeouts,
+    memo: tuple[_Models, _Bands],
+) -> tuple[tuple[float, ...], tuple[int, ...], tuple[float, ...]]:
+    """One drone's decision columns, in engine.decide_vectorized's order of operations.
+
+    `memo` holds, for this call only, what rows share: the impact models bracketing a tilt
+    (per airframe) and the altitude bands (per variant, airframe and person height)."""
+    (px, py, pz), (cx, cy, cz), cmd_yaw, tilt, af, pose_stamp, cmd_stamp, pose_bad, cmd_bad = row
     platform = t.max_speed[af]
     radius = t.radius[af]
-    pose_stamp = int(fleet.pose_stamp_ns[i])
-    cmd_stamp = int(fleet.cmd_stamp_ns[i])
     flags = 0
 
     # ---- nearest person (proximity.person_distances_m), then stale sources and no sources
     j = -1
     d_near = _INF
-    if ps.x:
+    if ps.people:
         best_d = _INF
-        for k in range(len(ps.x)):
-            dx = px - ps.x[k]
-            dy = py - ps.y[k]
-            dz = pz - min(max(pz, 0.0), ps.h[k])
-            sigma, walk = ps.shrink[k]
+        for k, (x, y, h, sigma, walk) in enumerate(ps.people):
+            dx = px - x
+            dy = py - y
+            dz = pz - min(max(pz, 0.0), h)
             d = math.sqrt(dx * dx + dy * dy + dz * dz) - sigma - walk - radius
             if j < 0 or d < best_d:
                 best_d, j = d, k
@@ -192,14 +235,12 @@ def _row(
     applicable[0] = not any(applicable)
 
     # ---- impact models bracketing the tilt (selection.impact_model_mask)
-    tm, valid = t.tilts[af], t.valid[af]
-    nxt, prv = t.tilt_next[af], t.tilt_prev[af]
-    extrap = tilt > t.tilt_hi[af] + TILT_TOLERANCE_DEG or tilt < t.tilt_lo[af] - TILT_TOLERANCE_DEG
-    kmask = [
-        valid[k]
-        and ((tm[k] <= tilt and nxt[k] > tilt) or (tm[k] >= tilt and prv[k] < tilt) or extrap)
-        for k in range(len(tm))
-    ]
+    models, bands = memo
+    key = (af, tilt)
+    bracket = models.get(key)
+    if bracket is None:
+        bracket = models[key] = _bracketing(t, af, tilt)
+    kmodels, extrap = bracket
 
     # ---- force and separation caps per variant; the most restrictive applicable one wins
     n_regions = t.n_regions
@@ -208,15 +249,14 @@ def _row(
     for vi, var in enumerate(variants):
         if not applicable[vi]:
             continue
-        hit, nearest_band, scaled = _regions(t, var, af, pz, radius, near_h)
+        hit, nearest_band, scaled = _regions(t, vi, var, af, pz, radius, near_h, bands)
         table = var.speed_mps[af]
         f_v, idx = _INF, 0  # argmin over (model, region), first minimum, as np.argmin
-        for k, use in enumerate(kmask):
-            if use:
-                row_k = table[k]
-                for r in hit:
-                    if row_k[r] < f_v:
-                        f_v, idx = row_k[r], k * n_regions + r
+        for k in kmodels:
+            row_k = table[k]
+            r = min(hit, key=row_k.__getitem__)  # the first of the least
+            if row_k[r] < f_v:
+                f_v, idx = row_k[r], k * n_regions + r
         k_v, r_v = idx // n_regions, idx % n_regions
         s_v = _separation(d_near, var, t.decel[af])
         fused = max(f_v, s_v)
@@ -246,11 +286,11 @@ def _row(
     hover = -1
     if (now_ns - cmd_stamp) > timeouts.command_ns:
         hover = B_COMMAND_STALE
-    if fleet.cmd_invalid[i]:
+    if cmd_bad:
         hover = B_COMMAND_INVALID
     if (now_ns - pose_stamp) > timeouts.pose_ns:
         hover = B_POSE_STALE
-    if fleet.pose_invalid[i]:
+    if pose_bad:
         hover = B_POSE_INVALID
     stops = hover >= 0
     if stops:
@@ -268,24 +308,50 @@ def _row(
     )
 
 
+def _bracketing(t: Tables, af: int, tilt: float) -> tuple[tuple[int, ...], bool]:
+    """selection.impact_model_mask for one tilt: (the models it selects, in order; beyond the
+    measured range)."""
+    tm, valid = t.tilts[af], t.valid[af]
+    nxt, prv = t.tilt_next[af], t.tilt_prev[af]
+    extrap = tilt > t.tilt_hi[af] + TILT_TOLERANCE_DEG or tilt < t.tilt_lo[af] - TILT_TOLERANCE_DEG
+    chosen = tuple(
+        k
+        for k in range(len(tm))
+        if valid[k]
+        and ((tm[k] <= tilt and nxt[k] > tilt) or (tm[k] >= tilt and prv[k] < tilt) or extrap)
+    )
+    return chosen, extrap
+
+
 def _regions(
-    t: Tables, var: VariantTables, af: int, z: float, radius: float, near_h: float
+    t: Tables,
+    vi: int,
+    var: VariantTables,
+    af: int,
+    z: float,
+    radius: float,
+    near_h: float,
+    memo: _Bands,
 ) -> tuple[list[int], bool, bool]:
     """selection.region_mask for one drone: (regions in order, nearest band used, scaled)."""
     if var.fixed_region is not None:
         return [var.fixed_region], False, False
     scaled = math.isfinite(near_h) and var.scale_by_height
-    if scaled:
-        s = near_h / t.ref_height_m
-        reach = radius + var.band_margin_m
-        lo = [b0 * s - reach for b0, _ in t.bands]
-        hi = [b1 * s + reach for _, b1 in t.bands]
-    else:
-        lo, hi = var.band_bounds[af]  # the same arithmetic with s = 1.0, done once
-    hit = [r for r in range(t.n_regions) if z >= lo[r] and z <= hi[r]]
+    key = (vi, af, near_h if scaled else None)
+    bounds = memo.get(key)
+    if bounds is None:
+        if scaled:
+            s = near_h / t.ref_height_m
+            reach = radius + var.band_margin_m
+            lo = [b0 * s - reach for b0, _ in t.bands]
+            hi = [b1 * s + reach for _, b1 in t.bands]
+        else:
+            lo, hi = var.band_bounds[af]  # the same arithmetic with s = 1.0, done once
+        bounds = memo[key] = list(zip(range(t.n_regions), lo, hi, strict=True))
+    hit = [r for r, a, b in bounds if z >= a and z <= b]
     if hit:
         return hit, False, scaled
-    gaps = [max(a - z, z - b) for a, b in zip(lo, hi, strict=True)]  # the nearest band
+    gaps = [max(a - z, z - b) for _, a, b in bounds]  # the nearest band
     return [gaps.index(min(gaps))], True, scaled
 
 

@@ -140,11 +140,10 @@ def tables_of(model: CapModel) -> Tables:
 class Persons(NamedTuple):  # a tuple: built for every decision, cheaper than a dataclass
     """The snapshot as lists, with what proximity precomputes per person."""
 
-    x: list[float]
-    y: list[float]
-    h: list[float]  # reference height where unknown
+    # per person (x, y, h, sigma, walk): h the reference height where unknown; sigma and the
+    # walk during the frame's age are subtracted from the distance in that order
+    people: list[tuple[float, float, float, float, float]]
     height: list[float]  # as reported (NaN when unknown)
-    shrink: list[tuple[float, float]]  # (sigma, walk) subtracted in that order
     stale: list[int]  # stale source indices, in order
     coverage: list[Edges | None]
     any_required: bool
@@ -207,15 +206,17 @@ def persons_of(t: Tables, persons: PersonSnapshot) -> Persons | None:
     if not lists.ok:
         return None
     age = persons.age_ns.tolist()
-    shrink = [(s, v * (a * 1e-9)) for s, v, a in zip(lists.sigma, lists.speed, age, strict=True)]
+    people = [
+        (x, y, h, s, v * (a * 1e-9))
+        for x, y, h, s, v, a in zip(
+            lists.x, lists.y, lists.h, lists.sigma, lists.speed, age, strict=True
+        )
+    ]
     stale = [i for i, x in enumerate(persons.source_stale.tolist()) if x]
     polygons = [persons.source_coverage[i] for i in stale]
     return Persons(
-        x=lists.x,
-        y=lists.y,
-        h=lists.h,
+        people=people,
         height=lists.height,
-        shrink=shrink,
         stale=stale,
         coverage=[None if poly is None else edges_of(poly) for poly in polygons],
         any_required=True in persons.source_required.tolist(),
