@@ -199,10 +199,11 @@ def _row(
     d_near = _INF
     if ps.people:
         best_d = _INF
+        floor_z = 0.0 if pz < 0.0 else pz  # max(pz, 0.0), the same for every person
         for k, (x, y, h, sigma, walk) in enumerate(ps.people):
             dx = px - x
             dy = py - y
-            dz = pz - min(max(pz, 0.0), h)
+            dz = pz - (h if h < floor_z else floor_z)  # min(max(pz, 0.0), h)
             d = math.sqrt(dx * dx + dy * dy + dz * dz) - sigma - walk - radius
             if j < 0 or d < best_d:
                 best_d, j = d, k
@@ -220,19 +221,18 @@ def _row(
         flags |= F_NO_SOURCES
     near_h = ps.height[j] if j >= 0 else _NAN
 
-    # ---- zones and applicable policy variants
-    ins = [
-        inside(px, py, e) and pz >= z0 and pz <= z1
-        for e, (z0, z1) in zip(t.zone_edges, t.zone_z, strict=True)
-    ]
+    # ---- zones (the polygon's y extent first: outside it, no edge is crossed) and the
+    # policy variants that apply: the zones' overrides, else the base policy
+    in_zones = []
     zone_cap = _INF
     zone_idx = -1
-    for zi, speed_limit in enumerate(t.zone_speed):
-        if ins[zi] and speed_limit < zone_cap:
-            zone_cap, zone_idx = speed_limit, zi
+    for zi, (edges, z0, z1, y_lo, y_hi, speed_limit) in enumerate(t.zones):
+        if pz >= z0 and pz <= z1 and py >= y_lo and py < y_hi and inside(px, py, edges):
+            in_zones.append(zi)
+            if speed_limit < zone_cap:
+                zone_cap, zone_idx = speed_limit, zi
+    applicable = [vi for vi, zi in t.overrides if zi in in_zones] if in_zones else []
     variants = t.variants
-    applicable = [False] + [ins[v.zone_index] for v in variants[1:]]
-    applicable[0] = not any(applicable)
 
     # ---- impact models bracketing the tilt (selection.impact_model_mask)
     models, bands = memo
@@ -246,9 +246,8 @@ def _row(
     n_regions = t.n_regions
     best = force = sep = _INF
     region = kbest = vbest = extra = 0
-    for vi, var in enumerate(variants):
-        if not applicable[vi]:
-            continue
+    for vi in applicable or (0,):
+        var = variants[vi]
         hit, nearest_band, scaled = _regions(t, vi, var, af, pz, radius, near_h, bands)
         table = var.speed_mps[af]
         f_v, idx = _INF, 0  # argmin over (model, region), first minimum, as np.argmin

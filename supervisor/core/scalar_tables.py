@@ -55,11 +55,11 @@ class Tables:
     bands: list[tuple[float, float]]
     ref_height_m: float
     walk_speed_mps: float
-    zone_edges: tuple[Edges, ...]
-    zone_z: list[tuple[float, float]]
-    zone_speed: list[float]
+    # per zone: edges, z range, the polygon's y extent (lowest, highest vertex), speed limit
+    zones: tuple[tuple[Edges, float, float, float, float, float], ...]
     variants: tuple[VariantTables, ...]
     variant_zone_index: list[int]
+    overrides: tuple[tuple[int, int], ...]  # (variant, its zone) of every zone override
 
 
 _CACHE: weakref.WeakKeyDictionary[CapModel, Tables] = weakref.WeakKeyDictionary()
@@ -72,7 +72,11 @@ def edges_of(polygon_xy: npt.NDArray[np.float64]) -> Edges:
 
 
 def inside(x: float, y: float, edges: Edges) -> bool:
-    """geometry.points_in_polygon for one point: even-odd rule, same arithmetic."""
+    """geometry.points_in_polygon for one point: even-odd rule, same arithmetic.
+
+    A point below the polygon's lowest vertex or at or above its highest is outside: no edge
+    straddles its y (`(y0 > y) != (y1 > y)` is false for every edge), so callers may test that
+    first and skip the edges."""
     crossings = 0
     for x0, y0, x1, y1 in edges:
         if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
@@ -127,11 +131,18 @@ def tables_of(model: CapModel) -> Tables:
         bands=[(float(a), float(b)) for a, b in model.bands_m.tolist()],
         ref_height_m=model.regions.reference_height_m,
         walk_speed_mps=model.policy.human_speed_mps,
-        zone_edges=tuple(edges_of(poly) for poly in model.zone_polygons),
-        zone_z=[(float(a), float(b)) for a, b in model.zone_z_m.tolist()],
-        zone_speed=model.zone_speed_mps.tolist(),
+        zones=tuple(
+            (edges_of(poly), z0, z1, float(poly[:, 1].min()), float(poly[:, 1].max()), speed)
+            for poly, (z0, z1), speed in zip(
+                model.zone_polygons,
+                model.zone_z_m.tolist(),
+                model.zone_speed_mps.tolist(),
+                strict=True,
+            )
+        ),
         variants=tuple(variants),
         variant_zone_index=model.variant_zone_index.tolist(),
+        overrides=tuple((vi, v.zone_index) for vi, v in enumerate(variants) if vi > 0),
     )
     _CACHE[model] = t
     return t
