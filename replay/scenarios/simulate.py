@@ -36,6 +36,7 @@ LAG_S = 0.1  # the drones' velocity response (first order)
 POSE_AGE_NS = 2_000_000  # a pose is 2 ms old on arrival, a command 1 ms
 CMD_AGE_NS = 1_000_000
 FLUSH_S = 0.5  # the recorder checkpoints every 0.5 s of log time
+_LEVEL = np.array([1.0, 0.0, 0.0, 0.0])  # the drones fly level (identity orientation)
 
 
 @dataclass
@@ -97,6 +98,7 @@ class _Supervisor:
     id: str
     rows: npt.NDArray[np.int64]  # scenario drone indices it decides for
     row_list: list[int]  # the same, as a list
+    local: npt.NDArray[np.int64]  # its fleet's rows, 0..n-1
     fleet: FleetState
     detections: DetectionState
     recorder: Recorder | None = None
@@ -124,7 +126,7 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
             continue
         fleet = FleetState([ids[i] for i in rows], [airframe_index[i] for i in rows])
         detections = DetectionState(sources, timeouts.detection_ns)
-        sups.append(_Supervisor(sid, rows, rows.tolist(), fleet, detections))
+        sups.append(_Supervisor(sid, rows, rows.tolist(), np.arange(len(rows)), fleet, detections))
     if record_dir is not None:
         for s in sups:
             out = record_dir if len(sups) == 1 else record_dir / s.id
@@ -184,9 +186,8 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
                         s.recorder.on_input("detections", key, now, frame)
             builder.instant(now, fresh)
             silent = frozenset(j for j, a, b in dropouts if a <= rel < b)
-            pos_l, vel_l, cmds_l = pos.tolist(), vel.tolist(), cmds.tolist()
             for s in sups:
-                _ingest(s, ids, pos_l, vel_l, cmds_l, now, silent)
+                _ingest(s, ids, pos, vel, cmds, now, silent)
                 batch = decide(model, s.fleet, s.detections.snapshot(now), now, timeouts)
                 if s.recorder is not None:
                     s.recorder.on_decisions(batch, range(len(s.rows)))
@@ -218,29 +219,34 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
 def _ingest(
     s: _Supervisor,
     ids: list[str],
-    pos: list[list[float]],
-    vel: list[list[float]],
-    cmds: list[list[float]],
+    pos: F64,
+    vel: F64,
+    cmds: F64,
     now: int,
     silent: frozenset[int],
 ) -> None:
     """Each of the supervisor's drones sends its pose (unless it is in a dropout: `silent`)
-    and its command, received now, applied as the service applies them. The arrays come as
-    lists (one `tolist` per tick, not a numpy read per element)."""
-    rec = s.recorder
-    apply_pose, apply_command = s.fleet.apply_pose, s.fleet.apply_command
+    and its command, received now. They are applied as arrays (`FleetState.apply_poses`, the
+    service's `apply_pose` for many drones at once); a recorded run logs them one `Pose` and
+    one `VelocityCommand` per drone, which replaying the log applies one by one."""
+    local = s.local
+    if silent:
+        local = np.array([k for k, i in enumerate(s.row_list) if i not in silent], dtype=np.int64)
+    sending = s.rows[local]
     pose_ns, cmd_ns = now - POSE_AGE_NS, now - CMD_AGE_NS
+    s.fleet.apply_poses(local, pos[sending], _LEVEL, vel[sending], pose_ns, now)
+    s.fleet.apply_commands(s.local, cmds[s.rows], cmd_ns, now)
+    rec = s.recorder
+    if rec is None:
+        return
+    pos_l, vel_l, cmds_l = pos.tolist(), vel.tolist(), cmds.tolist()
     for i in s.row_list:
         d = ids[i]
         if i not in silent:
-            px, py, pz = pos[i]
-            vx, vy, vz = vel[i]
+            px, py, pz = pos_l[i]
+            vx, vy, vz = vel_l[i]
             pose = Pose(d, pose_ns, (px, py, pz), (1.0, 0.0, 0.0, 0.0), (vx, vy, vz))
-            apply_pose(pose, now)
-            if rec is not None:
-                rec.on_input("pose", f"fleetsafe/drone/{d}/pose", now, pose)
-        cx, cy, cz = cmds[i]
+            rec.on_input("pose", f"fleetsafe/drone/{d}/pose", now, pose)
+        cx, cy, cz = cmds_l[i]
         cmd = VelocityCommand(d, cmd_ns, (cx, cy, cz))
-        apply_command(cmd, now)
-        if rec is not None:
-            rec.on_input("cmd_vel", f"fleetsafe/drone/{d}/cmd_vel", now, cmd)
+        rec.on_input("cmd_vel", f"fleetsafe/drone/{d}/cmd_vel", now, cmd)

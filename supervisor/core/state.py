@@ -104,6 +104,42 @@ class FleetState:
             self.invalid_reason[i] = None
         return i
 
+    def apply_poses(
+        self,
+        rows: I64,
+        position_m: F64,
+        orientation_wxyz: F64,
+        velocity_mps: F64,
+        stamp_ns: int,
+        recv_ns: int,
+    ) -> None:
+        """Valid poses of the drones at fleet `rows` (one array row each), all stamped
+        `stamp_ns` and received at `recv_ns`: what `apply_pose` does for each, as a few array
+        writes. For a simulator that holds its fleet as arrays (replay/scenarios/simulate.py:
+        building and applying a `Pose` per drone was ~1/7 of `fleetsafe bench scenario`)."""
+        self.position_m[rows] = position_m
+        self.orientation_wxyz[rows] = orientation_wxyz
+        self.velocity_mps[rows] = velocity_mps
+        self.pose_stamp_ns[rows] = min(stamp_ns, recv_ns)
+        self.pose_invalid[rows] = False
+        self._clear_reasons(rows, self.cmd_invalid)
+
+    def apply_commands(self, rows: I64, velocity_mps: F64, stamp_ns: int, recv_ns: int) -> None:
+        """Valid commands (no yaw rate) of the drones at fleet `rows`, all stamped `stamp_ns`
+        and received at `recv_ns`: what `apply_command` does for each, as array writes."""
+        self.cmd_velocity_mps[rows] = velocity_mps
+        self.cmd_yaw_rate_rps[rows] = 0.0
+        self.cmd_stamp_ns[rows] = min(stamp_ns, recv_ns)
+        self.cmd_invalid[rows] = False
+        self._clear_reasons(rows, self.pose_invalid)
+
+    def _clear_reasons(self, rows: I64, other_invalid: npt.NDArray[np.bool_]) -> None:
+        reasons = self.invalid_reason
+        if reasons.count(None) == len(reasons):
+            return  # nothing to clear
+        for i in rows[~other_invalid[rows]].tolist():
+            reasons[i] = None
+
     def reject_pose(self, drone_id: str, reason: str) -> int:
         """A malformed pose: the drone is treated as stale (hover) until a valid one arrives."""
         i = self.index[drone_id]

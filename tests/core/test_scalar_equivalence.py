@@ -220,3 +220,34 @@ def test_dispatch_uses_either_path_with_the_same_answer() -> None:
                 decide(model, fleet, persons, NOW_NS, Timeouts(), rows),
                 decide_vectorized(model, fleet, persons, NOW_NS, Timeouts(), rows),
             )
+
+
+def test_drones_on_zone_vertices_and_edges_match() -> None:
+    """The fast path tests a zone's polygon only within its y extent: drones exactly at the
+    lowest and highest vertex y, on vertices and edges, decide as the vectorized core does."""
+    from supervisor.core.geometry import points_in_polygon
+    from supervisor.core.scalar_tables import edges_of, inside
+
+    rng = np.random.default_rng(5)
+    for name in ("built", "warehouse-altitude"):
+        model = MODELS[name]
+        for poly in model.zone_polygons:
+            xs = sorted({*poly[:, 0].tolist(), float(poly[:, 0].mean())})
+            ys = sorted({*poly[:, 1].tolist(), float(poly[:, 1].mean())})
+            pts = np.array([(x + dx, y) for x in xs for y in ys for dx in (-1e-9, 0.0, 1e-9)])
+            edges = edges_of(poly)
+            expect = points_in_polygon(pts, poly).tolist()
+            assert [inside(x, y, edges) for x, y in pts.tolist()] == expect
+            for start in range(0, len(pts), 8):
+                chunk = pts[start : start + 8]
+                _, det = _scene(rng, model)  # persons and sources
+                fleet = FleetState([f"e{i}" for i in range(len(chunk))], [0] * len(chunk))
+                for i, (x, y) in enumerate(chunk.tolist()):
+                    fleet.position_m[i] = (x, y, 1.0)
+                    fleet.pose_stamp_ns[i] = fleet.cmd_stamp_ns[i] = NOW_NS
+                    fleet.cmd_velocity_mps[i] = (3.0, 0.0, 0.0)
+                persons = det.snapshot(NOW_NS)
+                rows = list(range(len(chunk)))
+                fast = decide_scalar(model, fleet, persons, NOW_NS, Timeouts(), rows)
+                assert fast is not None
+                _assert_same(fast, decide_vectorized(model, fleet, persons, NOW_NS, Timeouts()))
