@@ -177,6 +177,7 @@ class SeriesBuilder:
         self._fresh: dict[str, list[int]] = {s.id: [] for s in sources}
         self._rows = 0
         self._tables: dict[tuple[str, ...], I64] = {}
+        self._drones: dict[tuple[str, ...], I64] = {}
 
     def _source_name(self, source_id: str) -> int:
         names = self.series.source_names
@@ -209,7 +210,12 @@ class SeriesBuilder:
         n = len(batch)
         c = self._cols
         c["t_ns"].append(np.full(n, batch.now_ns, dtype=np.int64))
-        c["drone"].append(np.array([self._drone(d) for d in batch.drone_ids], dtype=np.int64))
+        drones = self._drones.get(batch.drone_ids)  # a drone's index never changes once given
+        if drones is None:
+            drones = self._drones[batch.drone_ids] = np.array(
+                [self._drone(d) for d in batch.drone_ids], dtype=np.int64
+            )
+        c["drone"].append(drones)
         c["airframe"].append(np.array(airframe, dtype=np.int64))
         c["cap_mps"].append(batch.cap_mps)
         c["binding"].append(batch.binding)
