@@ -220,8 +220,10 @@ class SeriesBuilder:
         c["cap_mps"].append(batch.cap_mps)
         c["binding"].append(batch.binding)
         c["force_cap_mps"].append(batch.force_cap_mps)
-        c["limited_mps"].append(np.linalg.norm(batch.limited_velocity_mps, axis=1))
-        c["command_mps"].append(np.linalg.norm(batch.command_velocity_mps, axis=1))
+        # np.linalg.norm(v, axis=1)'s own arithmetic, without its ~9 us of argument handling
+        lv, cv = batch.limited_velocity_mps, batch.command_velocity_mps
+        c["limited_mps"].append(np.sqrt(np.add.reduce(lv * lv, axis=1)))
+        c["command_mps"].append(np.sqrt(np.add.reduce(cv * cv, axis=1)))
         c["pose_stamp_ns"].append(batch.pose_stamp_ns)
         c["nearest_distance_m"].append(batch.nearest_distance_m)
         c["model_index"].append(batch.model_index)

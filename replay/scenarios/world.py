@@ -122,8 +122,9 @@ class Missions:
 
     def commands(self, pos: F64) -> F64:
         goal = self.points[self._rows, self.target]
+        off = goal - pos  # its length as np.linalg.norm(off, axis=1) computes it, but cheaper
         arrived = np.flatnonzero(
-            (np.linalg.norm(goal - pos, axis=1) < ARRIVE_M) & (self.length > 1)
+            (np.sqrt(np.add.reduce(off * off, axis=1)) < ARRIVE_M) & (self.length > 1)
         )
         for i in arrived.tolist():  # the next waypoint, or turn round, or hold
             nxt = self.target[i] + self.step[i]
