@@ -148,8 +148,12 @@ def _inputs(fleet: FleetState, rows: Sequence[int]) -> tuple[list[Any], ...] | N
         a.tolist() for a in arrays
     )
     clipped = []
-    for p, (qw, qx, qy, qz), v, c, y in zip(pos, quat, vel, cmd, yaw, strict=True):
-        if not all(map(math.isfinite, (*p, qw, qx, qy, qz, *v, *c, y))):
+    for (px, py, pz), (qw, qx, qy, qz), (vx, vy, vz), (cx, cy, cz), y in zip(
+        pos, quat, vel, cmd, yaw, strict=True
+    ):
+        # A NaN or an infinity anywhere makes the sum non-finite (so may finite values whose
+        # sum overflows: the vectorized core decides those too, as it does every refusal here)
+        if not math.isfinite(px + py + pz + qw + qx + qy + qz + vx + vy + vz + cx + cy + cz + y):
             return None
         n2 = qw * qw + qx * qx + qy * qy + qz * qz
         if not n2 > MIN_QUAT_NORM2:

@@ -251,3 +251,18 @@ def test_drones_on_zone_vertices_and_edges_match() -> None:
                 fast = decide_scalar(model, fleet, persons, NOW_NS, Timeouts(), rows)
                 assert fast is not None
                 _assert_same(fast, decide_vectorized(model, fleet, persons, NOW_NS, Timeouts()))
+
+
+def test_finite_inputs_whose_sum_overflows_are_left_to_the_vectorized_core() -> None:
+    """The fast path screens a drone's inputs by their sum: finite values that overflow it are
+    not decided there (never wrongly, only by the other path)."""
+    model = MODELS["default"]
+    fleet, det = _scene(np.random.default_rng(4), model)
+    fleet.velocity_mps[0] = (1e308, 1e308, 0.0)  # finite, read only for its finiteness
+    fleet.pose_invalid[0] = False
+    persons = det.snapshot(NOW_NS)
+    assert decide_scalar(model, fleet, persons, NOW_NS, Timeouts(), [0]) is None
+    _assert_same(
+        decide(model, fleet, persons, NOW_NS, Timeouts(), rows=[0]),
+        decide_vectorized(model, fleet, persons, NOW_NS, Timeouts(), [0]),
+    )
