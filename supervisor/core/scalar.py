@@ -139,14 +139,12 @@ def _inputs(fleet: FleetState, rows: Sequence[int]) -> tuple[list[Any], ...] | N
     """The rows' inputs as Python lists, one `tolist` per array rather than one numpy read per
     element, and every tilt from one arccos over all rows; None if any input is non-finite or
     a quaternion degenerate (the vectorized core answers those)."""
+    arrays = [getattr(fleet, name) for name in _READ]
     if isinstance(rows, range) and rows == range(len(fleet)):
-        arrays = [getattr(fleet, name) for name in _READ]
-    else:
-        ix = np.array(rows, dtype=np.intp)
-        arrays = [getattr(fleet, name)[ix] for name in _READ]
-    pos, quat, vel, cmd, yaw, af, pose_stamp, pose_invalid, cmd_stamp, cmd_invalid = (
-        a.tolist() for a in arrays
-    )
+        columns = [a.tolist() for a in arrays]
+    else:  # a few served rows of a larger fleet: read just those
+        columns = [[a[i].tolist() for i in rows] for a in arrays]
+    pos, quat, vel, cmd, yaw, af, pose_stamp, pose_invalid, cmd_stamp, cmd_invalid = columns
     clipped = []
     for (px, py, pz), (qw, qx, qy, qz), (vx, vy, vz), (cx, cy, cz), y in zip(
         pos, quat, vel, cmd, yaw, strict=True
