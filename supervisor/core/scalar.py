@@ -6,6 +6,11 @@ on numpy's per-call overhead (about a hundred operations on arrays of length one
 module does the same arithmetic on Python floats, in the same order, and builds the same
 `DecisionBatch`.
 
+Per call, the rows' state is read once (one `tolist` per array, one arccos over every row's
+tilt), and what rows share is worked out once: the impact models bracketing a tilt, and the
+regions in reach by altitude (scalar_bands.py, kept per model). Then each row is plain float
+arithmetic.
+
 It is an optimisation, never a second opinion: every operation mirrors one in the vectorized
 core (same operands, same order, so IEEE-754 gives the same bits; the one transcendental,
 arccos, goes through numpy's own ufunc), and tests/core/test_scalar_equivalence.py holds the
@@ -44,6 +49,7 @@ from supervisor.core.reasons import (
     F_SPEED_EXTRAPOLATED,
     F_ZONE_OVERRIDE,
 )
+from supervisor.core.scalar_bands import regions_at
 from supervisor.core.scalar_tables import (
     Persons,
     Tables,
@@ -80,12 +86,12 @@ def decide_scalar(
     inputs = _inputs(fleet, rows)
     if inputs is None:
         return None
-    memo: tuple[_Models, _Bands] = ({}, {})
+    models: _Models = {}  # this call's bracketing impact models, per airframe and tilt
     floats: list[tuple[float, ...]] = []
     ints: list[tuple[int, ...]] = []
     vectors: list[tuple[float, ...]] = []
     for row in zip(*inputs, strict=True):
-        row_floats, row_ints, row_vectors = _row(t, ps, row, now_ns, timeouts, memo)
+        row_floats, row_ints, row_vectors = _row(t, ps, row, now_ns, timeouts, models)
         floats.append(row_floats)
         ints.append(row_ints)
         vectors.append(row_vectors)
@@ -132,7 +138,6 @@ _Row = tuple[
     list[float], list[float], float, float, int, int, int, bool, bool
 ]  # fmt: skip
 _Models = dict[tuple[int, float], tuple[tuple[int, ...], bool]]
-_Bands = dict[tuple[int, int, float | None], list[tuple[int, float, float]]]
 
 
 def _inputs(fleet: FleetState, rows: Sequence[int]) -> tuple[list[Any], ...] | None:
@@ -185,12 +190,12 @@ def _row(
     row: _Row,
     now_ns: int,
     timeouts: Timeouts,
-    memo: tuple[_Models, _Bands],
+    models: _Models,
 ) -> tuple[tuple[float, ...], tuple[int, ...], tuple[float, ...]]:
     """One drone's decision columns, in engine.decide_vectorized's order of operations.
 
-    `memo` holds, for this call only, what rows share: the impact models bracketing a tilt
-    (per airframe) and the altitude bands (per variant, airframe and person height)."""
+    `models` holds, for this call only, the impact models bracketing a tilt (per airframe and
+    tilt: most rows share one); the regions in reach come from scalar_bands' cells."""
     (px, py, pz), (cx, cy, cz), cmd_yaw, tilt, af, pose_stamp, cmd_stamp, pose_bad, cmd_bad = row
     platform = t.max_speed[af]
     radius = t.radius[af]
@@ -237,7 +242,6 @@ def _row(
     variants = t.variants
 
     # ---- impact models bracketing the tilt (selection.impact_model_mask)
-    models, bands = memo
     key = (af, tilt)
     bracket = models.get(key)
     if bracket is None:
@@ -250,14 +254,12 @@ def _row(
     region = kbest = vbest = extra = 0
     for vi in applicable or (0,):
         var = variants[vi]
-        hit, nearest_band, scaled = _regions(t, vi, var, af, pz, radius, near_h, bands)
-        table = var.speed_mps[af]
+        least, nearest_band, scaled = regions_at(t, vi, var, af, pz, near_h)
         f_v, idx = _INF, 0  # argmin over (model, region), first minimum, as np.argmin
         for k in kmodels:
-            row_k = table[k]
-            r = min(hit, key=row_k.__getitem__)  # the first of the least
-            if row_k[r] < f_v:
-                f_v, idx = row_k[r], k * n_regions + r
+            cap_k, r = least[k]
+            if cap_k < f_v:
+                f_v, idx = cap_k, k * n_regions + r
         k_v, r_v = idx // n_regions, idx % n_regions
         s_v = _separation(d_near, var, t.decel[af])
         fused = max(f_v, s_v)
@@ -322,38 +324,6 @@ def _bracketing(t: Tables, af: int, tilt: float) -> tuple[tuple[int, ...], bool]
         and ((tm[k] <= tilt and nxt[k] > tilt) or (tm[k] >= tilt and prv[k] < tilt) or extrap)
     )
     return chosen, extrap
-
-
-def _regions(
-    t: Tables,
-    vi: int,
-    var: VariantTables,
-    af: int,
-    z: float,
-    radius: float,
-    near_h: float,
-    memo: _Bands,
-) -> tuple[list[int], bool, bool]:
-    """selection.region_mask for one drone: (regions in order, nearest band used, scaled)."""
-    if var.fixed_region is not None:
-        return [var.fixed_region], False, False
-    scaled = math.isfinite(near_h) and var.scale_by_height
-    key = (vi, af, near_h if scaled else None)
-    bounds = memo.get(key)
-    if bounds is None:
-        if scaled:
-            s = near_h / t.ref_height_m
-            reach = radius + var.band_margin_m
-            lo = [b0 * s - reach for b0, _ in t.bands]
-            hi = [b1 * s + reach for _, b1 in t.bands]
-        else:
-            lo, hi = var.band_bounds[af]  # the same arithmetic with s = 1.0, done once
-        bounds = memo[key] = list(zip(range(t.n_regions), lo, hi, strict=True))
-    hit = [r for r, a, b in bounds if z >= a and z <= b]
-    if hit:
-        return hit, False, scaled
-    gaps = [max(a - z, z - b) for _, a, b in bounds]  # the nearest band
-    return [gaps.index(min(gaps))], True, scaled
 
 
 def _separation(d: float, var: VariantTables, decel: float) -> float:

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +60,10 @@ class Tables:
     variants: tuple[VariantTables, ...]
     variant_zone_index: list[int]
     overrides: tuple[tuple[int, int], ...]  # (variant, its zone) of every zone override
+    # scalar_bands.BandCells per (variant, airframe, person height or None), filled as used
+    band_cells: dict[tuple[int, int, float | None], Any] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
 
 _CACHE: weakref.WeakKeyDictionary[CapModel, Tables] = weakref.WeakKeyDictionary()

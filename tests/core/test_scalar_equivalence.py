@@ -266,3 +266,64 @@ def test_finite_inputs_whose_sum_overflows_are_left_to_the_vectorized_core() -> 
         decide(model, fleet, persons, NOW_NS, Timeouts(), rows=[0]),
         decide_vectorized(model, fleet, persons, NOW_NS, Timeouts(), [0]),
     )
+
+
+@pytest.mark.parametrize("policy", ["built", "warehouse-altitude", "default"])
+def test_drones_on_band_bounds_match_computed_and_looked_up(policy: str) -> None:
+    """The fast path looks the regions in reach up by altitude cell (scalar_bands): drones on
+    every band bound and one ulp either side decide as the vectorized core does, both when a
+    cell is first computed and when it is found again."""
+    from supervisor.core.scalar_tables import tables_of
+
+    model = MODELS[policy]
+    tables = tables_of(model)
+    tables.band_cells.clear()
+    det = DetectionState([Source("cam-a", 500_000_000)])
+    person = Person("p0", (0.0, 0.0, 0.0), height_m=1.62)
+    det.apply(Detections("cam-a", NOW_NS, (person,)), NOW_NS)
+    persons = det.snapshot(NOW_NS)
+
+    def fleet_at(zs: list[float]) -> FleetState:
+        fleet = FleetState([f"d{i}" for i in range(len(zs))], [0] * len(zs))
+        for i, z in enumerate(zs):
+            fleet.position_m[i] = (0.5, 0.5, z)
+            fleet.pose_stamp_ns[i] = fleet.cmd_stamp_ns[i] = NOW_NS
+            fleet.cmd_velocity_mps[i] = (3.0, 0.0, 0.0)
+        return fleet
+
+    decide_scalar(model, fleet_at([1.0]), persons, NOW_NS, Timeouts(), [0])  # bounds known
+    edges = sorted({e for cells in tables.band_cells.values() for e in cells.edges})
+    assert len(edges) > 4 or policy == "default"  # default: one fixed region, no bands
+    zs = [z for e in edges for z in (math.nextafter(e, -math.inf), e, math.nextafter(e, math.inf))]
+    zs += [-1.0, 0.0, 5.0]  # below and above every band: the nearest band
+    for _ in range(2):  # computed, then looked up
+        for start in range(0, len(zs), 8):
+            fleet = fleet_at(zs[start : start + 8])
+            rows = list(range(len(fleet)))
+            fast = decide_scalar(model, fleet, persons, NOW_NS, Timeouts(), rows)
+            assert fast is not None
+            _assert_same(fast, decide_vectorized(model, fleet, persons, NOW_NS, Timeouts()))
+
+
+def test_band_cells_are_bounded_and_start_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Person heights vary: the cells are kept for at most MAX_KEYS heights, then rebuilt."""
+    from supervisor.core import scalar_bands
+    from supervisor.core.scalar_tables import tables_of
+
+    monkeypatch.setattr(scalar_bands, "MAX_KEYS", 3)
+    model = MODELS["built"]
+    tables = tables_of(model)
+    rng = np.random.default_rng(9)
+    for k in range(12):
+        det = DetectionState([Source("cam-a", 500_000_000)])
+        person = Person("p0", (1.0, 1.0, 0.0), height_m=1.5 + 0.03 * k)
+        det.apply(Detections("cam-a", NOW_NS, (person,)), NOW_NS)
+        persons = det.snapshot(NOW_NS)
+        fleet = FleetState(["a", "b"], [0, 0])
+        for i in range(2):
+            fleet.position_m[i] = (1.0, 1.5, float(rng.uniform(0.0, 2.5)))
+            fleet.pose_stamp_ns[i] = fleet.cmd_stamp_ns[i] = NOW_NS
+        fast = decide_scalar(model, fleet, persons, NOW_NS, Timeouts(), [0, 1])
+        assert fast is not None
+        _assert_same(fast, decide_vectorized(model, fleet, persons, NOW_NS, Timeouts()))
+        assert len(tables.band_cells) <= 3
