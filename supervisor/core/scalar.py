@@ -87,18 +87,18 @@ def decide_scalar(
     if inputs is None:
         return None
     models: _Models = {}  # this call's bracketing impact models, per airframe and tilt
-    floats: list[tuple[float, ...]] = []
-    ints: list[tuple[int, ...]] = []
-    vectors: list[tuple[float, ...]] = []
+    floats: list[float] = []  # every row's columns, one after the other (flat lists convert
+    ints: list[int] = []  # to arrays faster than lists of tuples)
+    vectors: list[float] = []
     for row in zip(*inputs, strict=True):
         row_floats, row_ints, row_vectors = _row(t, ps, row, now_ns, timeouts, models)
-        floats.append(row_floats)
-        ints.append(row_ints)
-        vectors.append(row_vectors)
+        floats += row_floats
+        ints += row_ints
+        vectors += row_vectors
     # one array per kind, one contiguous row per column
-    f = np.array(floats, dtype=np.float64).T.copy()
-    n = f.shape[1]
-    k = np.array(ints, dtype=np.int64).T.copy()
+    n = len(inputs[0])
+    f = np.array(floats, dtype=np.float64).reshape(n, 9).T.copy()
+    k = np.array(ints, dtype=np.int64).reshape(n, 9).T.copy()
     v = np.array(vectors, dtype=np.float64).reshape(n, 6)
     return DecisionBatch(
         now_ns=int(now_ns),
