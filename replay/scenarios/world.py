@@ -119,22 +119,22 @@ class Missions:
         self.target = np.minimum(1, self.length - 1)  # index into the route; 0 is the start
         self.step = np.ones(n, dtype=np.int64)
         self._rows = np.arange(n)
+        self._routed = self.length > 1  # a route beyond its start
 
     def commands(self, pos: F64) -> F64:
         goal = self.points[self._rows, self.target]
-        off = goal - pos  # its length as np.linalg.norm(off, axis=1) computes it, but cheaper
-        arrived = np.flatnonzero(
-            (np.sqrt(np.add.reduce(off * off, axis=1)) < ARRIVE_M) & (self.length > 1)
-        )
-        for i in arrived.tolist():  # the next waypoint, or turn round, or hold
-            nxt = self.target[i] + self.step[i]
-            if 0 <= nxt < self.length[i]:
-                self.target[i] = nxt
-            elif self.loop[i]:
-                self.step[i] = -self.step[i]
-                self.target[i] += self.step[i]
-            goal[i] = self.points[i, self.target[i]]
-        to = goal - pos
+        to = goal - pos  # its length as np.linalg.norm(to, axis=1) computes it, but cheaper
+        arrived = (np.sqrt(np.add.reduce(to * to, axis=1)) < ARRIVE_M) & self._routed
+        if arrived.any():
+            for i in arrived.nonzero()[0].tolist():  # the next waypoint, or turn round, or hold
+                nxt = self.target[i] + self.step[i]
+                if 0 <= nxt < self.length[i]:
+                    self.target[i] = nxt
+                elif self.loop[i]:
+                    self.step[i] = -self.step[i]
+                    self.target[i] += self.step[i]
+                goal[i] = self.points[i, self.target[i]]
+            to = goal - pos
         dist = np.sqrt(np.einsum("ij,ij->i", to, to))[:, None]
         speed = np.minimum(self.cruise_mps, 1.5 * dist)
         return np.where(dist > 1e-9, to / np.maximum(dist, 1e-9) * speed, 0.0)
