@@ -52,12 +52,14 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 Bool = npt.NDArray[np.bool_]
 # Which path is cheaper, in microseconds fitted to `fleetsafe bench core` and to replaying
-# logs on a 2-core box (shipped policies; 1-50 drones, 1-10 persons, 0-2 zones): the fast
-# path costs ~12 + 0.6 per person + 1 per zone for each drone; the vectorized core ~200 + 70
-# per zone (each zone adds a polygon test and usually a policy variant) + 1 per drone.
-SCALAR_ROW_US = 12.0
-SCALAR_PERSON_US = 0.6
-SCALAR_ZONE_US = 1.0
+# logs on a 2-core box (shipped policies; 1-100 drones, 1-10 persons, 0-2 zones): the fast
+# path costs ~6.5 + 0.15 per person + 0.5 per zone for each drone (refitted 17 Dec, when
+# reading each call's rows once and looking the regions in reach up roughly halved it); the
+# vectorized core ~200 + 70 per zone (each zone adds a polygon test and usually a policy
+# variant) + 1 per drone. Both give the same bits: this only picks the cheaper.
+SCALAR_ROW_US = 6.5
+SCALAR_PERSON_US = 0.15
+SCALAR_ZONE_US = 0.5
 VECTOR_CALL_US = 200.0
 VECTOR_ZONE_US = 70.0
 VECTOR_ROW_US = 1.0
