@@ -5,8 +5,10 @@ from the seed (replay/scenarios/world.py), no zenoh, no threads but the recorder
 the scenario's `rate_hz`) every drone sends its pose (unless in a pose dropout) and its
 mission's velocity command, detector frames arrive when their latency has passed, each
 supervisor decides for its drones, and the drones follow their limited command with a 0.1 s
-lag. With `record_dir`, every supervisor also writes the compliance log `fleetsafe run` would
-have written (the same `Recorder`, with the same records), so `audit` and `replay` read it.
+lag. Poses and commands are written into the fleet state as arrays (`FleetState.apply_poses`,
+the service's per-input `apply_pose` for many drones at once). With `record_dir`, every
+supervisor also writes the compliance log `fleetsafe run` would have written (the same
+`Recorder`, with the same records, one per input), so `audit` and `replay` read it.
 """
 
 from __future__ import annotations
