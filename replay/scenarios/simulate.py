@@ -5,8 +5,10 @@ from the seed (replay/scenarios/world.py), no zenoh, no threads but the recorder
 the scenario's `rate_hz`) every drone sends its pose (unless in a pose dropout) and its
 mission's velocity command, detector frames arrive when their latency has passed, each
 supervisor decides for its drones, and the drones follow their limited command with a 0.1 s
-lag. With `record_dir`, every supervisor also writes the compliance log `fleetsafe run` would
-have written (the same `Recorder`, with the same records), so `audit` and `replay` read it.
+lag. Poses and commands are written into the fleet state as arrays (`FleetState.apply_poses`,
+the service's per-input `apply_pose` for many drones at once). With `record_dir`, every
+supervisor also writes the compliance log `fleetsafe run` would have written (the same
+`Recorder`, with the same records, one per input), so `audit` and `replay` read it.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ LAG_S = 0.1  # the drones' velocity response (first order)
 POSE_AGE_NS = 2_000_000  # a pose is 2 ms old on arrival, a command 1 ms
 CMD_AGE_NS = 1_000_000
 FLUSH_S = 0.5  # the recorder checkpoints every 0.5 s of log time
+_LEVEL = np.array([1.0, 0.0, 0.0, 0.0])  # the drones fly level (identity orientation)
 
 
 @dataclass
@@ -96,6 +99,8 @@ def cap_model(res: Resolved) -> tuple[CapModel, list[Artifact], list[int]]:
 class _Supervisor:
     id: str
     rows: npt.NDArray[np.int64]  # scenario drone indices it decides for
+    row_list: list[int]  # the same, as a list
+    local: npt.NDArray[np.int64]  # its fleet's rows, 0..n-1
     fleet: FleetState
     detections: DetectionState
     recorder: Recorder | None = None
@@ -122,7 +127,8 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
         if len(rows) == 0:
             continue
         fleet = FleetState([ids[i] for i in rows], [airframe_index[i] for i in rows])
-        sups.append(_Supervisor(sid, rows, fleet, DetectionState(sources, timeouts.detection_ns)))
+        detections = DetectionState(sources, timeouts.detection_ns)
+        sups.append(_Supervisor(sid, rows, rows.tolist(), np.arange(len(rows)), fleet, detections))
     if record_dir is not None:
         for s in sups:
             out = record_dir if len(sups) == 1 else record_dir / s.id
@@ -181,8 +187,9 @@ def run_generated(res: Resolved, record_dir: Path | None = None) -> RunOutput:
                         key = f"fleetsafe/detections/{frame.source_id}"
                         s.recorder.on_input("detections", key, now, frame)
             builder.instant(now, fresh)
+            silent = frozenset(j for j, a, b in dropouts if a <= rel < b)
             for s in sups:
-                _ingest(s, ids, pos, vel, cmds, now, rel, dropouts)
+                _ingest(s, ids, pos, vel, cmds, now, silent)
                 batch = decide(model, s.fleet, s.detections.snapshot(now), now, timeouts)
                 if s.recorder is not None:
                     s.recorder.on_decisions(batch, range(len(s.rows)))
@@ -218,29 +225,30 @@ def _ingest(
     vel: F64,
     cmds: F64,
     now: int,
-    rel: int,
-    dropouts: list[tuple[int, int, int]],
+    silent: frozenset[int],
 ) -> None:
-    """Each of the supervisor's drones sends its pose (unless it is in a dropout) and its
-    command, received now, applied as the service applies them."""
+    """Each of the supervisor's drones sends its pose (unless it is in a dropout: `silent`)
+    and its command, received now. They are applied as arrays (`FleetState.apply_poses`, the
+    service's `apply_pose` for many drones at once); a recorded run logs them one `Pose` and
+    one `VelocityCommand` per drone, which replaying the log applies one by one."""
+    local = s.local
+    if silent:
+        local = np.array([k for k, i in enumerate(s.row_list) if i not in silent], dtype=np.int64)
+    sending = s.rows[local]
+    pose_ns, cmd_ns = now - POSE_AGE_NS, now - CMD_AGE_NS
+    s.fleet.apply_poses(local, pos[sending], _LEVEL, vel[sending], pose_ns, now)
+    s.fleet.apply_commands(s.local, cmds[s.rows], cmd_ns, now)
     rec = s.recorder
-    for i in s.rows.tolist():
+    if rec is None:
+        return
+    pos_l, vel_l, cmds_l = pos.tolist(), vel.tolist(), cmds.tolist()
+    for i in s.row_list:
         d = ids[i]
-        if not any(j == i and a <= rel < b for j, a, b in dropouts):
-            p = pos[i]
-            v = vel[i]
-            pose = Pose(
-                d,
-                now - POSE_AGE_NS,
-                (float(p[0]), float(p[1]), float(p[2])),
-                (1.0, 0.0, 0.0, 0.0),
-                (float(v[0]), float(v[1]), float(v[2])),
-            )
-            s.fleet.apply_pose(pose, now)
-            if rec is not None:
-                rec.on_input("pose", f"fleetsafe/drone/{d}/pose", now, pose)
-        c = cmds[i]
-        cmd = VelocityCommand(d, now - CMD_AGE_NS, (float(c[0]), float(c[1]), float(c[2])))
-        s.fleet.apply_command(cmd, now)
-        if rec is not None:
-            rec.on_input("cmd_vel", f"fleetsafe/drone/{d}/cmd_vel", now, cmd)
+        if i not in silent:
+            px, py, pz = pos_l[i]
+            vx, vy, vz = vel_l[i]
+            pose = Pose(d, pose_ns, (px, py, pz), (1.0, 0.0, 0.0, 0.0), (vx, vy, vz))
+            rec.on_input("pose", f"fleetsafe/drone/{d}/pose", now, pose)
+        cx, cy, cz = cmds_l[i]
+        cmd = VelocityCommand(d, cmd_ns, (cx, cy, cz))
+        rec.on_input("cmd_vel", f"fleetsafe/drone/{d}/cmd_vel", now, cmd)

@@ -8,6 +8,8 @@ drone's position and its progress along the route.
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 import numpy.typing as npt
 
@@ -33,6 +35,8 @@ class Walker:
         seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
         self.cum = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(self.cum[-1])
+        self._cum = self.cum.tolist()  # as floats, for `xy`
+        self._points = self.points.tolist()
 
     def present(self, t_s: float) -> bool:
         s = self.spec
@@ -43,11 +47,12 @@ class Walker:
             return float(self.points[0, 0]), float(self.points[0, 1])
         d = (self.spec.speed_mps * max(0.0, t_s - self.spec.appear_s)) % (2 * self.length)
         d = d if d <= self.length else 2 * self.length - d
-        k = int(np.clip(np.searchsorted(self.cum, d, side="right") - 1, 0, len(self.cum) - 2))
-        span = self.cum[k + 1] - self.cum[k]
-        f = 0.0 if span <= 0 else (d - self.cum[k]) / span
-        p = self.points[k] + f * (self.points[k + 1] - self.points[k])
-        return float(p[0]), float(p[1])
+        cum = self._cum
+        k = min(max(bisect.bisect_right(cum, d) - 1, 0), len(cum) - 2)
+        span = cum[k + 1] - cum[k]
+        f = 0.0 if span <= 0 else (d - cum[k]) / span
+        (x0, y0), (x1, y1) = self._points[k], self._points[k + 1]
+        return x0 + f * (x1 - x0), y0 + f * (y1 - y0)
 
 
 def detector_frames(
@@ -114,21 +119,22 @@ class Missions:
         self.target = np.minimum(1, self.length - 1)  # index into the route; 0 is the start
         self.step = np.ones(n, dtype=np.int64)
         self._rows = np.arange(n)
+        self._routed = self.length > 1  # a route beyond its start
 
     def commands(self, pos: F64) -> F64:
         goal = self.points[self._rows, self.target]
-        arrived = np.flatnonzero(
-            (np.linalg.norm(goal - pos, axis=1) < ARRIVE_M) & (self.length > 1)
-        )
-        for i in arrived.tolist():  # the next waypoint, or turn round, or hold
-            nxt = self.target[i] + self.step[i]
-            if 0 <= nxt < self.length[i]:
-                self.target[i] = nxt
-            elif self.loop[i]:
-                self.step[i] = -self.step[i]
-                self.target[i] += self.step[i]
-            goal[i] = self.points[i, self.target[i]]
-        to = goal - pos
+        to = goal - pos  # its length as np.linalg.norm(to, axis=1) computes it, but cheaper
+        arrived = (np.sqrt(np.add.reduce(to * to, axis=1)) < ARRIVE_M) & self._routed
+        if arrived.any():
+            for i in arrived.nonzero()[0].tolist():  # the next waypoint, or turn round, or hold
+                nxt = self.target[i] + self.step[i]
+                if 0 <= nxt < self.length[i]:
+                    self.target[i] = nxt
+                elif self.loop[i]:
+                    self.step[i] = -self.step[i]
+                    self.target[i] += self.step[i]
+                goal[i] = self.points[i, self.target[i]]
+            to = goal - pos
         dist = np.sqrt(np.einsum("ij,ij->i", to, to))[:, None]
         speed = np.minimum(self.cruise_mps, 1.5 * dist)
         return np.where(dist > 1e-9, to / np.maximum(dist, 1e-9) * speed, 0.0)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -55,11 +55,15 @@ class Tables:
     bands: list[tuple[float, float]]
     ref_height_m: float
     walk_speed_mps: float
-    zone_edges: tuple[Edges, ...]
-    zone_z: list[tuple[float, float]]
-    zone_speed: list[float]
+    # per zone: edges, z range, the polygon's y extent (lowest, highest vertex), speed limit
+    zones: tuple[tuple[Edges, float, float, float, float, float], ...]
     variants: tuple[VariantTables, ...]
     variant_zone_index: list[int]
+    overrides: tuple[tuple[int, int], ...]  # (variant, its zone) of every zone override
+    # scalar_bands.BandCells per (variant, airframe, person height or None), filled as used
+    band_cells: dict[tuple[int, int, float | None], Any] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
 
 _CACHE: weakref.WeakKeyDictionary[CapModel, Tables] = weakref.WeakKeyDictionary()
@@ -72,7 +76,11 @@ def edges_of(polygon_xy: npt.NDArray[np.float64]) -> Edges:
 
 
 def inside(x: float, y: float, edges: Edges) -> bool:
-    """geometry.points_in_polygon for one point: even-odd rule, same arithmetic."""
+    """geometry.points_in_polygon for one point: even-odd rule, same arithmetic.
+
+    A point below the polygon's lowest vertex or at or above its highest is outside: no edge
+    straddles its y (`(y0 > y) != (y1 > y)` is false for every edge), so callers may test that
+    first and skip the edges."""
     crossings = 0
     for x0, y0, x1, y1 in edges:
         if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
@@ -127,11 +135,18 @@ def tables_of(model: CapModel) -> Tables:
         bands=[(float(a), float(b)) for a, b in model.bands_m.tolist()],
         ref_height_m=model.regions.reference_height_m,
         walk_speed_mps=model.policy.human_speed_mps,
-        zone_edges=tuple(edges_of(poly) for poly in model.zone_polygons),
-        zone_z=[(float(a), float(b)) for a, b in model.zone_z_m.tolist()],
-        zone_speed=model.zone_speed_mps.tolist(),
+        zones=tuple(
+            (edges_of(poly), z0, z1, float(poly[:, 1].min()), float(poly[:, 1].max()), speed)
+            for poly, (z0, z1), speed in zip(
+                model.zone_polygons,
+                model.zone_z_m.tolist(),
+                model.zone_speed_mps.tolist(),
+                strict=True,
+            )
+        ),
         variants=tuple(variants),
         variant_zone_index=model.variant_zone_index.tolist(),
+        overrides=tuple((vi, v.zone_index) for vi, v in enumerate(variants) if vi > 0),
     )
     _CACHE[model] = t
     return t
@@ -140,11 +155,10 @@ def tables_of(model: CapModel) -> Tables:
 class Persons(NamedTuple):  # a tuple: built for every decision, cheaper than a dataclass
     """The snapshot as lists, with what proximity precomputes per person."""
 
-    x: list[float]
-    y: list[float]
-    h: list[float]  # reference height where unknown
+    # per person (x, y, h, sigma, walk): h the reference height where unknown; sigma and the
+    # walk during the frame's age are subtracted from the distance in that order
+    people: list[tuple[float, float, float, float, float]]
     height: list[float]  # as reported (NaN when unknown)
-    shrink: list[tuple[float, float]]  # (sigma, walk) subtracted in that order
     stale: list[int]  # stale source indices, in order
     coverage: list[Edges | None]
     any_required: bool
@@ -207,15 +221,17 @@ def persons_of(t: Tables, persons: PersonSnapshot) -> Persons | None:
     if not lists.ok:
         return None
     age = persons.age_ns.tolist()
-    shrink = [(s, v * (a * 1e-9)) for s, v, a in zip(lists.sigma, lists.speed, age, strict=True)]
+    people = [
+        (x, y, h, s, v * (a * 1e-9))
+        for x, y, h, s, v, a in zip(
+            lists.x, lists.y, lists.h, lists.sigma, lists.speed, age, strict=True
+        )
+    ]
     stale = [i for i, x in enumerate(persons.source_stale.tolist()) if x]
     polygons = [persons.source_coverage[i] for i in stale]
     return Persons(
-        x=lists.x,
-        y=lists.y,
-        h=lists.h,
+        people=people,
         height=lists.height,
-        shrink=shrink,
         stale=stale,
         coverage=[None if poly is None else edges_of(poly) for poly in polygons],
         any_required=True in persons.source_required.tolist(),
