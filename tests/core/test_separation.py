@@ -121,3 +121,27 @@ def test_human_approach_speed_term_by_hand() -> None:
     assert s == pytest.approx(2.86, abs=1e-12)
     cap = separation_cap_mps(np.array([2.86]), 0.1, 4.0, 0.2, human_speed_mps=1.6)
     assert cap[0] == pytest.approx(2.0, abs=1e-9)
+
+
+def test_a_float32_distance_or_deceleration_is_solved_in_float64() -> None:
+    """Found by mutation testing: the inputs' conversion to float64 was never exercised. A
+    detector or table that hands over float32 values must get the cap of the same values in
+    float64, bit for bit (float32 -> float64 is exact; solving in float32 is not)."""
+    d64 = np.array([0.5, 1.3, 3.0, 8.4, 40.0], dtype=np.float32).astype(np.float64)
+    a64 = np.full(5, 15.3)
+    want = separation_cap_mps(d64, 0.1, a64, 1.2, 1.6)
+    got_d = separation_cap_mps(d64.astype(np.float32), 0.1, a64, 1.2, 1.6)
+    a32 = a64.astype(np.float32)
+    got_a = separation_cap_mps(d64, 0.1, a32, 1.2, 1.6)
+    want_a = separation_cap_mps(d64, 0.1, a32.astype(np.float64), 1.2, 1.6)
+    assert got_d.dtype == np.float64 and got_a.dtype == np.float64
+    assert got_d.tolist() == want.tolist()
+    assert got_a.tolist() == want_a.tolist()
+
+
+def test_a_drone_that_can_hardly_brake_gets_zero_without_overflow_warnings() -> None:
+    """Found by mutation testing: the overflow guard of the solve was never reached. Profiles
+    admit any deceleration above 0; at 1e-300 m/s² (v_h/a overflows) the cap is 0 near and far,
+    and the solve raises no floating-point warning (pytest turns warnings into errors)."""
+    v = separation_cap_mps(np.array([0.5, 30.0, MAX_DISTANCE_M]), 0.1, 1e-300, 1.2, 1.6)
+    assert v.tolist() == [0.0, 0.0, 0.0]
