@@ -103,3 +103,20 @@ def test_force_limit_check_keeps_the_worst_ratios_and_says_whether_met() -> None
     over_output = ForceLimitCheck()
     over_output.feed(121.0, None, 120.0)
     assert not over_output.met and over_output.measured_ratio == 0.0
+
+
+@pytest.mark.parametrize("extrapolation", ["elastic", "hold"])
+def test_bench_prediction_outside_the_fits_speed_range_follows_the_policy(
+    extrapolation: str,
+) -> None:
+    """Found by mutation testing: no test predicted a force under `extrapolation = "hold"`.
+    The cognifly fits are valid near 3 m/s only; at 1 m/s `elastic` takes e = 1 and `hold` the
+    fit's value at the range's end, and the prediction must follow the policy."""
+    model, base, frame, _ = _cognifly("bench")
+    policy = base.model_copy(update={"extrapolation": extrapolation})
+    lo, _hi = frame.impact_models[0].restitution.valid_speed_mps
+    assert lo > 1.0
+    got = predicted_force_n(model, 0, 0, "abdomen", policy, 1.0)
+    assert got == _bench_n(policy, frame, 0, 1.0)
+    other = "hold" if extrapolation == "elastic" else "elastic"
+    assert got != _bench_n(policy.model_copy(update={"extrapolation": other}), frame, 0, 1.0)
