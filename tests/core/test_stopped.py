@@ -105,6 +105,7 @@ def test_a_drone_stop_holds_that_drone_only() -> None:
     assert [b == Binding.STOP for b in out.binding.tolist()] == [False, False, True, False]
     assert out.cap_mps[2] == 0.0 and not out.limited_velocity_mps[2].any()
     assert out.stop_of(2) == "d (hold drone d2, by alice)"
+    assert out.limited_yaw_rate_rps.tolist() == [0.3, 0.3, 0.0, 0.3]  # the others keep their yaw
     assert [out.stop_of(i) for i in (0, 1, 3)] == [None, None, None]
 
 
