@@ -5,13 +5,17 @@ tables could have dropped them."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from profiles.models import AirframeProfile, ImpactModel, ImpactModelKind, Policy, Polynomial
+from profiles.physics import force_cap
 from supervisor.core.capmodel import CapModel
 from supervisor.core.engine import decide_vectorized
 from supervisor.core.reasons import Binding, Flag
-from tests.core.fleet_builders import NOW_NS, Scene, airframe, model
+from supervisor.core.state import FleetState
+from tests.core.fleet_builders import NOW_NS, Scene, airframe, impact, model, regions
 
 PROVENANCE = Flag.SPEED_EXTRAPOLATED | Flag.NON_MONOTONIC_FIT
 
@@ -64,3 +68,76 @@ def test_a_cap_from_a_non_monotonic_force_curve_is_flagged(path: str) -> None:
     # at 3 m/s; the cap is the smallest root, flagged
     cap_model = model(Policy(id="t", impact_model=ImpactModelKind.BENCH, extrapolation="elastic"))
     assert _flags(cap_model, path) == (Binding.FORCE, PROVENANCE)
+
+
+def _tilted(deg: float) -> tuple[float, float, float, float]:
+    h = math.radians(deg) / 2.0
+    return (math.cos(h), math.sin(h), 0.0, 0.0)
+
+
+def _chest_force_cap_mps(cap_model: CapModel, frames: list[int], tilt_deg: float) -> list[float]:
+    """Force caps of drones with the given airframe indices, at a tilt, next to a person."""
+    s = Scene(cap_model, len(frames))
+    s.fleet = FleetState([f"d{i}" for i in range(len(frames))], frames)
+    s.persons([(1.0, 0.0, 0.0)])
+    for i in range(len(frames)):
+        s.pose(i, (0.0, 3.0 * i, 1.2), quat=_tilted(tilt_deg))
+        s.command(i, (2.0, 0.0, 0.0))
+    fast = s.decide()
+    ref = decide_vectorized(s.model, s.fleet, s.det.snapshot(NOW_NS), NOW_NS, s.timeouts)
+    assert fast.force_cap_mps.tolist() == ref.force_cap_mps.tolist()
+    return [float(c) for c in fast.force_cap_mps]
+
+
+def _three_models() -> AirframeProfile:
+    """The test airframe with models at 0, 20 and 45°, the 45° one the most severe."""
+    models = (
+        impact(0.0, 0.146, 0.036, 3.32),
+        impact(20.0, 0.13, 0.037, 3.4),
+        impact(45.0, 0.5, 0.02, 3.6),
+    )
+    return airframe().model_copy(update={"id": "three-models", "impact_models": models})
+
+
+def test_a_fleet_of_airframes_with_different_numbers_of_impact_models() -> None:
+    """Found by mutation testing: every test fleet had one airframe (or airframes with as many
+    impact models), so the padding of the shorter airframe's models was never exercised."""
+    one = airframe(two_models=False).model_copy(update={"id": "one-model"})
+    two = airframe()
+    pol = Policy(id="bench", impact_model=ImpactModelKind.BENCH)
+    three = _three_models()
+    cap_model = model(pol, frames=[one, two, three])
+    chest = regions().regions[1]
+    c_one = force_cap(one.impact_models[0], one, chest, pol).speed_mps
+    c0, c45 = (force_cap(m, two, chest, pol).speed_mps for m in two.impact_models)
+    t0, t20, t45 = (force_cap(m, three, chest, pol).speed_mps for m in three.impact_models)
+    assert c45 != c0
+    for tilt, want_two, want_three in (
+        (0.0, c0, t0),
+        (45.0, c45, t45),
+        (10.0, min(c0, c45), min(t0, t20)),
+        (30.0, min(c0, c45), min(t20, t45)),
+    ):
+        got = _chest_force_cap_mps(cap_model, [0, 1, 2, 0], tilt)
+        assert got == pytest.approx([c_one, want_two, want_three, c_one], rel=1e-12)
+
+
+def test_a_tilt_takes_only_the_two_models_that_bracket_it() -> None:
+    """Found by mutation testing: with two models every model brackets a tilt between them, so
+    the neighbour tables could have been wrong. Models at 0, 20 and 45°, the 45° one the most
+    severe: a tilt of 10° is bracketed by 0 and 20 only, and must not get the 45° cap."""
+    frame = _three_models()
+    models = frame.impact_models
+    pol = Policy(id="bench", impact_model=ImpactModelKind.BENCH)
+    chest = regions().regions[1]
+    c0, c20, c45 = (force_cap(m, frame, chest, pol).speed_mps for m in models)
+    assert c45 < min(c0, c20)
+    cap_model = model(pol, frames=[frame])
+    assert _chest_force_cap_mps(cap_model, [0], 10.0) == pytest.approx([min(c0, c20)], rel=1e-12)
+    assert _chest_force_cap_mps(cap_model, [0], 30.0) == pytest.approx([min(c20, c45)], rel=1e-12)
+
+
+def test_no_airframe_is_refused_by_name() -> None:
+    """Found by mutation testing: the message was never checked."""
+    with pytest.raises(ValueError, match=r"^CapModel needs at least one airframe profile$"):
+        CapModel([], regions(), Policy(id="t"))
