@@ -141,3 +141,16 @@ def test_no_airframe_is_refused_by_name() -> None:
     """Found by mutation testing: the message was never checked."""
     with pytest.raises(ValueError, match=r"^CapModel needs at least one airframe profile$"):
         CapModel([], regions(), Policy(id="t"))
+
+
+def test_a_tilt_just_below_the_lowest_model_takes_that_model() -> None:
+    """Found by mutation testing: every test airframe had its lowest model at 0°, so nothing
+    checked a tilt below it within the tolerance (not extrapolated). Models at 10 and 45°:
+    a drone tilted 7° is bracketed by the 10° model alone, and must get its cap, not none."""
+    models = (impact(10.0, 0.146, 0.036, 3.32), impact(45.0, 0.112, 0.0383, 3.49))
+    frame = airframe().model_copy(update={"impact_models": models})
+    pol = Policy(id="bench", impact_model=ImpactModelKind.BENCH)
+    c10, c45 = (force_cap(m, frame, regions().regions[1], pol).speed_mps for m in models)
+    assert c10 != c45
+    cap_model = model(pol, frames=[frame])
+    assert _chest_force_cap_mps(cap_model, [0], 7.0) == pytest.approx([c10], rel=1e-12)
