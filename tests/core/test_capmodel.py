@@ -9,7 +9,15 @@ import math
 
 import pytest
 
-from profiles.models import AirframeProfile, ImpactModel, ImpactModelKind, Policy, Polynomial
+from profiles.models import (
+    AirframeProfile,
+    ImpactModel,
+    ImpactModelKind,
+    Policy,
+    PolicyOverrides,
+    Polynomial,
+    Zone,
+)
 from profiles.physics import force_cap
 from supervisor.core.capmodel import CapModel
 from supervisor.core.engine import decide_vectorized
@@ -154,3 +162,39 @@ def test_a_tilt_just_below_the_lowest_model_takes_that_model() -> None:
     assert c10 != c45
     cap_model = model(pol, frames=[frame])
     assert _chest_force_cap_mps(cap_model, [0], 7.0) == pytest.approx([c10], rel=1e-12)
+
+
+def test_a_zone_override_to_the_closing_model_needs_the_airframes_acceleration() -> None:
+    """Found by mutation testing: only a base policy under the closing model was tried. A zone
+    whose overrides switch to it needs max_accel_mps2 just as much (the closing caps grow with
+    it); without it the model must refuse to load, naming the airframe, not fly on NaN."""
+    closing = PolicyOverrides(separation="closing")
+    zone = Zone(id="bay", polygon_xy_m=((-5, -5), (5, -5), (5, 5), (-5, 5)), overrides=closing)
+    want = (
+        r"^policy 't': separation = \"closing\" needs max_accel_mps2 in every airframe profile; "
+        r"missing in \['testframe'\] \(docs/closing.md\)$"
+    )
+    with pytest.raises(ValueError, match=want):
+        CapModel([airframe()], regions(), Policy(id="t", zones=(zone,)))
+
+
+@pytest.mark.parametrize("path", ["fast", "vectorized"])
+def test_a_drone_in_no_zone_has_zone_index_minus_one(path: str) -> None:
+    """Found by mutation testing: the base policy's "no zone" index (-1, decision.py) was
+    never pinned; a drone inside the zone has the zone's index."""
+    zone = Zone(id="dock", polygon_xy_m=((35, -5), (45, -5), (45, 5), (35, 5)), speed_limit_mps=1.0)
+    strict = Zone(
+        id="packing",
+        polygon_xy_m=((-5, -5), (5, -5), (5, 5), (-5, 5)),
+        overrides=PolicyOverrides(safety_factor=4.0),
+    )
+    s = Scene(model(Policy(id="z", zones=(zone, strict))), 3)
+    s.persons([(20.0, 20.0, 0.0)])
+    for i, x in enumerate((40.0, 0.0, 20.0)):
+        s.pose(i, (x, 0.0, 1.2))
+        s.command(i, (1.0, 0.0, 0.0))
+    if path == "fast":
+        b = s.decide()
+    else:
+        b = decide_vectorized(s.model, s.fleet, s.det.snapshot(NOW_NS), NOW_NS, s.timeouts)
+    assert b.zone_index.tolist() == [0, 1, -1]
