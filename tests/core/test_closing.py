@@ -9,6 +9,7 @@ import pytest
 
 from profiles.models import Policy, PolicyOverrides, Zone
 from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.decision import SAFETY_SHRINK
 from supervisor.core.engine import decide, decide_vectorized
 from supervisor.core.instants import Instant, decide_instants
 from supervisor.core.reasons import Binding, Flag
@@ -192,3 +193,41 @@ def test_a_zone_limit_that_cuts_further_stays_the_binding() -> None:
     b = _one(m, (0.0, -4.0, 1.3), (0.0, 6.0, 0.0), [(0.0, 0.0, 0.0)], (8.0, 0.0, 0.0))
     assert b.binding[0] == Binding.ZONE and b.limited_velocity_mps[0].tolist() == [0.0, 0.0, 0.0]
     assert int(b.closing_person[0]) == 0  # type: ignore[index]
+
+
+WINDOW_S, ACCEL, DECEL, V_H = 0.1 + 0.02, 15.0, 15.0, 1.6  # T_q + P, FRAME's, the policy's
+
+
+def _admitted_mps(gap_m: float, speed_mps: float, force_cap_mps: float) -> float:
+    """c_allow (docs/closing.md) for a drone whose speed at the end of the window is speed_mps."""
+    brake_s = max(speed_mps - force_cap_mps, 0.0) / DECEL
+    return gap_m / (WINDOW_S + brake_s) - (V_H + ACCEL * WINDOW_S)
+
+
+def _fixed_point_mps(gap_m: float, across_mps: float, force_cap_mps: float) -> float:
+    """By bisection, the c with c = c_allow(t + c): the closing speed admitted at the speed
+    t + c that a command cut to it stays within (t: its speed across the person's line)."""
+    lo, hi = 0.0, 20.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        ok = _admitted_mps(gap_m, across_mps + mid, force_cap_mps) > mid
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    return lo
+
+
+@pytest.mark.parametrize("across", [4.0, 6.0])
+def test_a_fast_command_is_cut_to_the_closing_speed_its_own_speed_admits(across: float) -> None:
+    """Found by mutation testing: no test pinned the refined cut (`_fixed_point`), only that a
+    cut happened. A command faster than the platform max (8 m/s) towards and across a person
+    5 m away is first cut as if it kept flying at 8 m/s; where the fixed point of
+    c = c_allow(t + c) has t + c below 8 m/s (across 4 m/s) the cut is refined to it, else
+    (across 6 m/s) the first cut stands. Both computed here from the formula."""
+    b = _one(CLOSING, (-5.0, 0.0, 1.3), (12.0, across, 0.0), [(0.0, 0.0, 0.0)])
+    assert b.binding[0] == Binding.CLOSING and b.cap_mps[0] == 8.0
+    force, gap = float(b.force_cap_mps[0]), 5.0 - 1.2
+    c_fix = _fixed_point_mps(gap, across, force)
+    want = c_fix if across + c_fix < 8.0 else _admitted_mps(gap, 8.0, force)
+    assert (across + c_fix < 8.0) == (across == 4.0)
+    v = b.limited_velocity_mps[0]
+    assert v[0] == pytest.approx(want * SAFETY_SHRINK, rel=1e-12)
+    assert v[1] == across and v[2] == 0.0
