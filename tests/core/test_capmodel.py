@@ -198,3 +198,13 @@ def test_a_drone_in_no_zone_has_zone_index_minus_one(path: str) -> None:
     else:
         b = decide_vectorized(s.model, s.fleet, s.det.snapshot(NOW_NS), NOW_NS, s.timeouts)
     assert b.zone_index.tolist() == [0, 1, -1]
+
+
+def test_an_airframe_is_found_by_id_and_an_unknown_one_named() -> None:
+    """Found by mutation testing: `airframe_index` was not reached by the fast tests."""
+    cap_model = model(frames=[airframe(), _three_models()])
+    assert cap_model.airframe_index("three-models") == 1
+    with pytest.raises(
+        KeyError, match=r"unknown airframe 'cf2'; loaded: \['testframe', 'three-models'\]"
+    ):
+        cap_model.airframe_index("cf2")
