@@ -231,3 +231,73 @@ def test_a_fast_command_is_cut_to_the_closing_speed_its_own_speed_admits(across:
     v = b.limited_velocity_mps[0]
     assert v[0] == pytest.approx(want * SAFETY_SHRINK, rel=1e-12)
     assert v[1] == across and v[2] == 0.0
+
+
+# Found by mutation testing (the tests below): every test drone flew at a person's head height
+# with fresh detections and no reported person speed, and never with nobody in view, so the
+# vertical term of the distance, the person's walk since the frame, their reported speed and
+# the no-person case of the whole-speed cap were not pinned.
+
+
+def _cut(m: CapModel, pos, cmd, stamp_ns: int = NOW_NS, **person: object) -> np.ndarray:
+    s = Scene(m, 1)
+    s.pose(0, pos)
+    s.command(0, cmd)
+    s.persons([(0.0, 0.0, 0.0)], stamp_ns=stamp_ns, **person)  # type: ignore[arg-type]
+    b = s.decide()
+    assert b.binding[0] == Binding.CLOSING
+    return b.limited_velocity_mps[0]
+
+
+def test_the_cut_does_not_depend_on_the_direction_of_approach_to_the_head() -> None:
+    """The top of a 1.75 m person's head, approached at 5 m/s from 2.83 m: level with it, or
+    from 45° above. The same distance and closing speed give the same cut, rotated."""
+    r, s = 2.0 * math.sqrt(2.0), 5.0
+    level = _cut(CLOSING, (-r, 0.0, 1.75), (s, 0.0, 0.0))
+    above = _cut(CLOSING, (-2.0, 0.0, 3.75), (s / math.sqrt(2.0), 0.0, -s / math.sqrt(2.0)))
+    assert 0.0 < level[0] < s and level[1] == level[2] == 0.0
+    assert np.linalg.norm(above) == pytest.approx(level[0], rel=1e-12)
+    assert above[0] == pytest.approx(-above[2], rel=1e-12)
+
+
+def test_a_person_seen_earlier_may_have_walked_closer() -> None:
+    """A frame 0.1 s old: the person may be 1.6 m/s × 0.1 s = 0.16 m closer than seen."""
+    aged = _cut(CLOSING, (-5.0, 0.0, 1.3), (8.0, 0.0, 0.0), stamp_ns=NOW_NS - 100_000_000)
+    closer = _cut(CLOSING, (-5.0 + 0.16, 0.0, 1.3), (8.0, 0.0, 0.0))
+    assert aged[0] == pytest.approx(closer[0], rel=1e-12)
+    assert aged[0] < _cut(CLOSING, (-5.0, 0.0, 1.3), (8.0, 0.0, 0.0))[0]
+
+
+def test_a_persons_reported_speed_counts_where_it_is_above_the_policys() -> None:
+    def closing_model(human_speed_mps: float) -> CapModel:
+        return model(Policy(id="t", separation="closing", human_speed_mps=human_speed_mps), [FRAME])  # type: ignore[arg-type]
+
+    args = ((-5.0, 0.0, 1.3), (8.0, 0.0, 0.0))
+    slow, faster = closing_model(0.5), closing_model(1.0)
+    assert _cut(slow, *args)[0] > _cut(faster, *args)[0]  # the policy's v_h, unreported
+    reported = _cut(slow, *args, velocity_mps=(0.0, 3.0, 0.0))
+    assert reported[0] == _cut(closing_model(3.0), *args)[0]
+    assert _cut(faster, *args, velocity_mps=(0.0, 0.2, 0.0))[0] == _cut(faster, *args)[0]
+
+
+def test_with_nobody_in_view_the_closing_model_lets_the_command_through() -> None:
+    s = Scene(CLOSING, 1)
+    s.pose(0, (0.0, 0.0, 1.3))
+    s.command(0, (3.0, 4.0, 0.0))
+    s.persons([])  # the source looked and saw nobody
+    b = s.decide()
+    assert b.binding[0] == Binding.PLATFORM and b.cap_mps[0] == 8.0
+    assert b.limited_velocity_mps[0].tolist() == [3.0, 4.0, 0.0]
+    assert int(b.closing_person[0]) == -1  # type: ignore[index]
+
+
+def test_within_a_metre_of_a_person_the_closing_component_is_still_cut() -> None:
+    """Found by mutation testing: every test person was over a metre away. With a 0.2 m
+    margin, 0.8 m from a person, a command at 2.5 m/s straight at them (above the 1.70 m/s
+    force cap) is cut to c_allow = 0.6 / (0.12 + (2.5 - f) / 15) - 3.4 ≈ 0.067 m/s."""
+    near = model(Policy(id="t", separation="closing", human_speed_mps=1.6, margin_m=0.2), [FRAME])  # type: ignore[arg-type]
+    b = _one(near, (-0.8, 0.0, 1.3), (2.5, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    f = float(b.force_cap_mps[0])
+    want = 0.6 / (0.12 + (2.5 - f) / 15.0) - 3.4
+    assert b.binding[0] == Binding.CLOSING
+    assert b.limited_velocity_mps[0].tolist() == pytest.approx([want, 0.0, 0.0], rel=1e-9)
