@@ -301,3 +301,35 @@ def test_within_a_metre_of_a_person_the_closing_component_is_still_cut() -> None
     want = 0.6 / (0.12 + (2.5 - f) / 15.0) - 3.4
     assert b.binding[0] == Binding.CLOSING
     assert b.limited_velocity_mps[0].tolist() == pytest.approx([want, 0.0, 0.0], rel=1e-9)
+
+
+def test_a_command_within_the_force_cap_is_not_cut_towards_a_person() -> None:
+    """Found by mutation testing. 1.5 m from a person (0.3 m beyond the margin) a command at
+    1 m/s straight at them is below the 1.70 m/s force cap: any contact it can make is within
+    the limit, so the closing model leaves it alone (the force cap binds the speed)."""
+    b = _one(CLOSING, (-1.5, 0.0, 1.3), (1.0, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    assert b.binding[0] == Binding.FORCE and b.cap_mps[0] == b.force_cap_mps[0] > 1.0
+    assert b.limited_velocity_mps[0].tolist() == [1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("order", [(0, 1), (1, 0)])
+def test_the_person_named_is_the_one_whose_excess_was_largest(order: tuple[int, int]) -> None:
+    """Found by mutation testing: with several persons cut, the decision names the one the
+    command closed on fastest beyond their cap, in whichever order the detector lists them:
+    here the one 4 m straight ahead (excess about 3 m/s), not the one 3 m away at 70° whose
+    cap is 0 (excess about 1.7 m/s once the first cut is made)."""
+    ahead, aside = (4.0, 0.0, 0.0), (1.026, 2.819, 0.0)
+    persons = [(ahead, aside)[i] for i in order]
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (8.0, 0.0, 0.0), persons)
+    assert b.binding[0] == Binding.CLOSING
+    assert int(b.closing_person[0]) == persons.index(ahead)  # type: ignore[index]
+
+
+def test_the_cut_stays_strictly_below_the_admitted_closing_speed() -> None:
+    """Found by mutation testing: the cut is c_allow shrunk by SAFETY_SHRINK (1 - 1e-12) so
+    that rounding never puts it above; no test told the shrunk value from the unshrunk one."""
+    near = model(Policy(id="t", separation="closing", human_speed_mps=1.6, margin_m=0.2), [FRAME])  # type: ignore[arg-type]
+    b = _one(near, (-0.8, 0.0, 1.3), (2.5, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    admitted = 0.6 / (0.12 + (2.5 - float(b.force_cap_mps[0])) / 15.0) - 3.4
+    assert b.limited_velocity_mps[0][0] < admitted
+    assert b.limited_velocity_mps[0][0] == pytest.approx(admitted * SAFETY_SHRINK, rel=1e-14)
