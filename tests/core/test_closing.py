@@ -333,3 +333,17 @@ def test_the_cut_stays_strictly_below_the_admitted_closing_speed() -> None:
     admitted = 0.6 / (0.12 + (2.5 - float(b.force_cap_mps[0])) / 15.0) - 3.4
     assert b.limited_velocity_mps[0][0] < admitted
     assert b.limited_velocity_mps[0][0] == pytest.approx(admitted * SAFETY_SHRINK, rel=1e-14)
+
+
+@pytest.mark.parametrize("model_", [SPEED, CLOSING], ids=["speed", "closing"])
+def test_the_first_source_stale_gives_the_force_cap_too(model_: CapModel) -> None:
+    """Found by mutation testing: the stale source was always the second one listed, so a
+    test of `stale_source > 0` for "a stale source covers the drone" could not fail."""
+    s = Scene(model_, 1, sources=[Source("quiet", 500_000_000), Source("cam", 500_000_000)])
+    s.pose(0, (0.0, -6.0, 1.3))
+    s.command(0, (8.0, 0.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert b.stale_source[0] == 0
+    assert b.binding[0] == Binding.FORCE and b.cap_mps[0] == b.force_cap_mps[0]
+    assert np.linalg.norm(b.limited_velocity_mps[0]) <= b.force_cap_mps[0]
