@@ -347,3 +347,26 @@ def test_the_first_source_stale_gives_the_force_cap_too(model_: CapModel) -> Non
     assert b.stale_source[0] == 0
     assert b.binding[0] == Binding.FORCE and b.cap_mps[0] == b.force_cap_mps[0]
     assert np.linalg.norm(b.limited_velocity_mps[0]) <= b.force_cap_mps[0]
+
+
+def test_outside_a_closing_zone_the_speed_model_alone_limits() -> None:
+    """Found by mutation testing: no drone under the speed model flew towards a person next to
+    a closing-model zone. Outside the hall the whole command is scaled down (its direction
+    kept), not cut towards the person as inside."""
+    hall = Zone(
+        id="hall",
+        polygon_xy_m=((-20.0, -20.0), (20.0, -20.0), (20.0, -2.0), (-20.0, -2.0)),
+        overrides=PolicyOverrides(separation="closing"),
+    )
+    m = model(Policy(id="z", human_speed_mps=1.6, zones=(hall,)), [FRAME])
+    s = Scene(m, 2)
+    s.pose(0, (0.0, -5.0, 1.3))  # in the hall: closing, flying across
+    s.pose(1, (0.0, 4.0, 1.3))  # outside: speed, flying at the person and across
+    s.command(0, (8.0, 0.0, 0.0))
+    s.command(1, (3.0, -6.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert [b.separation_of(i) for i in range(2)] == ["closing", "speed"]
+    v = b.limited_velocity_mps[1]
+    assert b.binding[1] in (Binding.SEPARATION, Binding.FORCE) and np.linalg.norm(v) < 5.0
+    assert v[0] * -6.0 == pytest.approx(v[1] * 3.0, rel=1e-12)  # parallel to the command
