@@ -9,6 +9,7 @@ import pytest
 
 from profiles.models import Policy, PolicyOverrides, Zone
 from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.decision import SAFETY_SHRINK
 from supervisor.core.engine import decide, decide_vectorized
 from supervisor.core.instants import Instant, decide_instants
 from supervisor.core.reasons import Binding, Flag
@@ -192,3 +193,180 @@ def test_a_zone_limit_that_cuts_further_stays_the_binding() -> None:
     b = _one(m, (0.0, -4.0, 1.3), (0.0, 6.0, 0.0), [(0.0, 0.0, 0.0)], (8.0, 0.0, 0.0))
     assert b.binding[0] == Binding.ZONE and b.limited_velocity_mps[0].tolist() == [0.0, 0.0, 0.0]
     assert int(b.closing_person[0]) == 0  # type: ignore[index]
+
+
+WINDOW_S, ACCEL, DECEL, V_H = 0.1 + 0.02, 15.0, 15.0, 1.6  # T_q + P, FRAME's, the policy's
+
+
+def _admitted_mps(gap_m: float, speed_mps: float, force_cap_mps: float) -> float:
+    """c_allow (docs/closing.md) for a drone whose speed at the end of the window is speed_mps."""
+    brake_s = max(speed_mps - force_cap_mps, 0.0) / DECEL
+    return gap_m / (WINDOW_S + brake_s) - (V_H + ACCEL * WINDOW_S)
+
+
+def _fixed_point_mps(gap_m: float, across_mps: float, force_cap_mps: float) -> float:
+    """By bisection, the c with c = c_allow(t + c): the closing speed admitted at the speed
+    t + c that a command cut to it stays within (t: its speed across the person's line)."""
+    lo, hi = 0.0, 20.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        ok = _admitted_mps(gap_m, across_mps + mid, force_cap_mps) > mid
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    return lo
+
+
+@pytest.mark.parametrize("across", [4.0, 6.0])
+def test_a_fast_command_is_cut_to_the_closing_speed_its_own_speed_admits(across: float) -> None:
+    """Found by mutation testing: no test pinned the refined cut (`_fixed_point`), only that a
+    cut happened. A command faster than the platform max (8 m/s) towards and across a person
+    5 m away is first cut as if it kept flying at 8 m/s; where the fixed point of
+    c = c_allow(t + c) has t + c below 8 m/s (across 4 m/s) the cut is refined to it, else
+    (across 6 m/s) the first cut stands. Both computed here from the formula."""
+    b = _one(CLOSING, (-5.0, 0.0, 1.3), (12.0, across, 0.0), [(0.0, 0.0, 0.0)])
+    assert b.binding[0] == Binding.CLOSING and b.cap_mps[0] == 8.0
+    force, gap = float(b.force_cap_mps[0]), 5.0 - 1.2
+    c_fix = _fixed_point_mps(gap, across, force)
+    want = c_fix if across + c_fix < 8.0 else _admitted_mps(gap, 8.0, force)
+    assert (across + c_fix < 8.0) == (across == 4.0)
+    v = b.limited_velocity_mps[0]
+    assert v[0] == pytest.approx(want * SAFETY_SHRINK, rel=1e-12)
+    assert v[1] == across and v[2] == 0.0
+
+
+# Found by mutation testing (the tests below): every test drone flew at a person's head height
+# with fresh detections and no reported person speed, and never with nobody in view, so the
+# vertical term of the distance, the person's walk since the frame, their reported speed and
+# the no-person case of the whole-speed cap were not pinned.
+
+
+def _cut(m: CapModel, pos, cmd, stamp_ns: int = NOW_NS, **person: object) -> np.ndarray:
+    s = Scene(m, 1)
+    s.pose(0, pos)
+    s.command(0, cmd)
+    s.persons([(0.0, 0.0, 0.0)], stamp_ns=stamp_ns, **person)  # type: ignore[arg-type]
+    b = s.decide()
+    assert b.binding[0] == Binding.CLOSING
+    return b.limited_velocity_mps[0]
+
+
+def test_the_cut_does_not_depend_on_the_direction_of_approach_to_the_head() -> None:
+    """The top of a 1.75 m person's head, approached at 5 m/s from 2.83 m: level with it, or
+    from 45° above. The same distance and closing speed give the same cut, rotated."""
+    r, s = 2.0 * math.sqrt(2.0), 5.0
+    level = _cut(CLOSING, (-r, 0.0, 1.75), (s, 0.0, 0.0))
+    above = _cut(CLOSING, (-2.0, 0.0, 3.75), (s / math.sqrt(2.0), 0.0, -s / math.sqrt(2.0)))
+    assert 0.0 < level[0] < s and level[1] == level[2] == 0.0
+    assert np.linalg.norm(above) == pytest.approx(level[0], rel=1e-12)
+    assert above[0] == pytest.approx(-above[2], rel=1e-12)
+
+
+def test_a_person_seen_earlier_may_have_walked_closer() -> None:
+    """A frame 0.1 s old: the person may be 1.6 m/s × 0.1 s = 0.16 m closer than seen."""
+    aged = _cut(CLOSING, (-5.0, 0.0, 1.3), (8.0, 0.0, 0.0), stamp_ns=NOW_NS - 100_000_000)
+    closer = _cut(CLOSING, (-5.0 + 0.16, 0.0, 1.3), (8.0, 0.0, 0.0))
+    assert aged[0] == pytest.approx(closer[0], rel=1e-12)
+    assert aged[0] < _cut(CLOSING, (-5.0, 0.0, 1.3), (8.0, 0.0, 0.0))[0]
+
+
+def test_a_persons_reported_speed_counts_where_it_is_above_the_policys() -> None:
+    def closing_model(human_speed_mps: float) -> CapModel:
+        return model(Policy(id="t", separation="closing", human_speed_mps=human_speed_mps), [FRAME])  # type: ignore[arg-type]
+
+    args = ((-5.0, 0.0, 1.3), (8.0, 0.0, 0.0))
+    slow, faster = closing_model(0.5), closing_model(1.0)
+    assert _cut(slow, *args)[0] > _cut(faster, *args)[0]  # the policy's v_h, unreported
+    reported = _cut(slow, *args, velocity_mps=(0.0, 3.0, 0.0))
+    assert reported[0] == _cut(closing_model(3.0), *args)[0]
+    assert _cut(faster, *args, velocity_mps=(0.0, 0.2, 0.0))[0] == _cut(faster, *args)[0]
+
+
+def test_with_nobody_in_view_the_closing_model_lets_the_command_through() -> None:
+    s = Scene(CLOSING, 1)
+    s.pose(0, (0.0, 0.0, 1.3))
+    s.command(0, (3.0, 4.0, 0.0))
+    s.persons([])  # the source looked and saw nobody
+    b = s.decide()
+    assert b.binding[0] == Binding.PLATFORM and b.cap_mps[0] == 8.0
+    assert b.limited_velocity_mps[0].tolist() == [3.0, 4.0, 0.0]
+    assert int(b.closing_person[0]) == -1  # type: ignore[index]
+
+
+def test_within_a_metre_of_a_person_the_closing_component_is_still_cut() -> None:
+    """Found by mutation testing: every test person was over a metre away. With a 0.2 m
+    margin, 0.8 m from a person, a command at 2.5 m/s straight at them (above the 1.70 m/s
+    force cap) is cut to c_allow = 0.6 / (0.12 + (2.5 - f) / 15) - 3.4 ≈ 0.067 m/s."""
+    near = model(Policy(id="t", separation="closing", human_speed_mps=1.6, margin_m=0.2), [FRAME])  # type: ignore[arg-type]
+    b = _one(near, (-0.8, 0.0, 1.3), (2.5, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    f = float(b.force_cap_mps[0])
+    want = 0.6 / (0.12 + (2.5 - f) / 15.0) - 3.4
+    assert b.binding[0] == Binding.CLOSING
+    assert b.limited_velocity_mps[0].tolist() == pytest.approx([want, 0.0, 0.0], rel=1e-9)
+
+
+def test_a_command_within_the_force_cap_is_not_cut_towards_a_person() -> None:
+    """Found by mutation testing. 1.5 m from a person (0.3 m beyond the margin) a command at
+    1 m/s straight at them is below the 1.70 m/s force cap: any contact it can make is within
+    the limit, so the closing model leaves it alone (the force cap binds the speed)."""
+    b = _one(CLOSING, (-1.5, 0.0, 1.3), (1.0, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    assert b.binding[0] == Binding.FORCE and b.cap_mps[0] == b.force_cap_mps[0] > 1.0
+    assert b.limited_velocity_mps[0].tolist() == [1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("order", [(0, 1), (1, 0)])
+def test_the_person_named_is_the_one_whose_excess_was_largest(order: tuple[int, int]) -> None:
+    """Found by mutation testing: with several persons cut, the decision names the one the
+    command closed on fastest beyond their cap, in whichever order the detector lists them:
+    here the one 4 m straight ahead (excess about 3 m/s), not the one 3 m away at 70° whose
+    cap is 0 (excess about 1.7 m/s once the first cut is made)."""
+    ahead, aside = (4.0, 0.0, 0.0), (1.026, 2.819, 0.0)
+    persons = [(ahead, aside)[i] for i in order]
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (8.0, 0.0, 0.0), persons)
+    assert b.binding[0] == Binding.CLOSING
+    assert int(b.closing_person[0]) == persons.index(ahead)  # type: ignore[index]
+
+
+def test_the_cut_stays_strictly_below_the_admitted_closing_speed() -> None:
+    """Found by mutation testing: the cut is c_allow shrunk by SAFETY_SHRINK (1 - 1e-12) so
+    that rounding never puts it above; no test told the shrunk value from the unshrunk one."""
+    near = model(Policy(id="t", separation="closing", human_speed_mps=1.6, margin_m=0.2), [FRAME])  # type: ignore[arg-type]
+    b = _one(near, (-0.8, 0.0, 1.3), (2.5, 0.0, 0.0), [(0.0, 0.0, 0.0)])
+    admitted = 0.6 / (0.12 + (2.5 - float(b.force_cap_mps[0])) / 15.0) - 3.4
+    assert b.limited_velocity_mps[0][0] < admitted
+    assert b.limited_velocity_mps[0][0] == pytest.approx(admitted * SAFETY_SHRINK, rel=1e-14)
+
+
+@pytest.mark.parametrize("model_", [SPEED, CLOSING], ids=["speed", "closing"])
+def test_the_first_source_stale_gives_the_force_cap_too(model_: CapModel) -> None:
+    """Found by mutation testing: the stale source was always the second one listed, so a
+    test of `stale_source > 0` for "a stale source covers the drone" could not fail."""
+    s = Scene(model_, 1, sources=[Source("quiet", 500_000_000), Source("cam", 500_000_000)])
+    s.pose(0, (0.0, -6.0, 1.3))
+    s.command(0, (8.0, 0.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert b.stale_source[0] == 0
+    assert b.binding[0] == Binding.FORCE and b.cap_mps[0] == b.force_cap_mps[0]
+    assert np.linalg.norm(b.limited_velocity_mps[0]) <= b.force_cap_mps[0]
+
+
+def test_outside_a_closing_zone_the_speed_model_alone_limits() -> None:
+    """Found by mutation testing: no drone under the speed model flew towards a person next to
+    a closing-model zone. Outside the hall the whole command is scaled down (its direction
+    kept), not cut towards the person as inside."""
+    hall = Zone(
+        id="hall",
+        polygon_xy_m=((-20.0, -20.0), (20.0, -20.0), (20.0, -2.0), (-20.0, -2.0)),
+        overrides=PolicyOverrides(separation="closing"),
+    )
+    m = model(Policy(id="z", human_speed_mps=1.6, zones=(hall,)), [FRAME])
+    s = Scene(m, 2)
+    s.pose(0, (0.0, -5.0, 1.3))  # in the hall: closing, flying across
+    s.pose(1, (0.0, 4.0, 1.3))  # outside: speed, flying at the person and across
+    s.command(0, (8.0, 0.0, 0.0))
+    s.command(1, (3.0, -6.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert [b.separation_of(i) for i in range(2)] == ["closing", "speed"]
+    v = b.limited_velocity_mps[1]
+    assert b.binding[1] in (Binding.SEPARATION, Binding.FORCE) and np.linalg.norm(v) < 5.0
+    assert v[0] * -6.0 == pytest.approx(v[1] * 3.0, rel=1e-12)  # parallel to the command
