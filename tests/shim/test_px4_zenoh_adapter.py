@@ -129,12 +129,17 @@ def test_heartbeat_only_follows_a_sent_setpoint_and_stops_when_it_cannot_be_sent
                 lv.declare_token(vehicle_token("px4_a", t, k, "TypeHashNotSupported", "za"))
                 for t, k in ((TS, SETPOINT_KEY), (OCM, MODE_KEY))
             ]
-            assert wait_for(lambda: tick() and rec.get("TypeHashNotSupported"), 3.0, poll_s=0.0)
-            humble_keys = {s[2] for s in rec.get("TypeHashNotSupported")}
-            assert humble_keys == {
+            expected = {
                 f"0/{SETPOINT_KEY}/{TS}/TypeHashNotSupported",
                 f"0/{MODE_KEY}/{OCM}/TypeHashNotSupported",
             }
+
+            def humble_keys() -> set[str]:
+                return {s[2] for s in rec.get("TypeHashNotSupported")}
+
+            # the two tokens are discovered one at a time: until both keys are sent on
+            assert wait_for(lambda: tick() and humble_keys() >= expected, 3.0, poll_s=0.0)
+            assert humble_keys() == expected
             assert adapter.type_hash_sources[TS] == "discovered"
             # a hash of another layout: refused, so nothing is sent
             humble.pop(0).undeclare()
