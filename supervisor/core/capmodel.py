@@ -77,14 +77,6 @@ class CapModel:
         self.mass_kg = np.array([a.mass_kg for a in self.airframes])
         self.max_speed_mps = np.array([a.max_speed_mps for a in self.airframes])
         self.max_decel_mps2 = np.array([a.max_decel_mps2 for a in self.airframes])
-        self.closing = policy.separation == "closing"
-        if self.closing:
-            missing = [a.id for a in self.airframes if a.max_accel_mps2 is None]
-            if missing:
-                raise ValueError(
-                    f'policy {policy.id!r}: separation = "closing" needs max_accel_mps2 in '
-                    f"every airframe profile; missing in {missing} (docs/closing.md)"
-                )
         self.max_accel_mps2 = np.array(
             [np.nan if a.max_accel_mps2 is None else a.max_accel_mps2 for a in self.airframes]
         )

@@ -222,7 +222,8 @@ def _authenticate(payload: bytes, keys: Keys, drone_id: str, kind: str) -> dict[
     return obj
 
 
-def _int(obj: Mapping[str, Any], name: str) -> int:
+def int_member(obj: Mapping[str, Any], name: str) -> int:
+    """`obj[name]` as an int (not a bool); TypeError naming it otherwise."""
     value = obj[name]
     if isinstance(value, bool) or not isinstance(value, int):
         raise TypeError(name)
@@ -264,9 +265,9 @@ def open_envelope(payload: bytes, key: Keys, drone_id: str) -> LimitedCommand | 
         return LimitedCommand(
             drone_id=drone_id,
             supervisor_id=_str(obj, "supervisor_id"),
-            seq=_int(obj, "seq"),
-            stamp_ns=_int(obj, "stamp_ns"),
-            cmd_stamp_ns=_int(obj, "cmd_stamp_ns"),
+            seq=int_member(obj, "seq"),
+            stamp_ns=int_member(obj, "stamp_ns"),
+            cmd_stamp_ns=int_member(obj, "cmd_stamp_ns"),
             velocity_mps=(vel[0], vel[1], vel[2]),
             yaw_rate_rps=_float(obj, "yaw_rate_rps"),
             cap_mps=cap,
@@ -292,8 +293,8 @@ def open_caps(payload: bytes, key: Keys, drone_id: str) -> CapsMessage | Refusal
         return CapsMessage(
             drone_id=drone_id,
             supervisor_id=_str(obj, "supervisor_id"),
-            seq=_int(obj, "seq"),
-            stamp_ns=_int(obj, "stamp_ns"),
+            seq=int_member(obj, "seq"),
+            stamp_ns=int_member(obj, "stamp_ns"),
             cap_mps=cap,
             binding=binding if isinstance(binding, str) else str(binding),
             reason=reason if isinstance(reason, str) else str(reason),

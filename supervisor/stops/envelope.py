@@ -39,7 +39,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from supervisor.shim.envelope import MAC_FIELD, MAC_HEX_LENGTH, canonical_body, json_object
+from supervisor.shim.envelope import (
+    MAC_FIELD,
+    MAC_HEX_LENGTH,
+    canonical_body,
+    int_member,
+    json_object,
+)
 from supervisor.stops.latch import ACTIONS, FLEET, ZONE, Release, Scope, Stop
 
 DOMAIN = b"fleetsafe-operator-v1"
@@ -170,7 +176,7 @@ class Verifier:
         if isinstance(obj, Refused):
             return obj
         try:
-            stamp = _int(obj, "stamp_ns")
+            stamp = int_member(obj, "stamp_ns")
             return Stop(
                 stop_id=_str(obj, "stop_id"),
                 scope=parse_scope(obj["scope"]),
@@ -218,7 +224,7 @@ class Verifier:
                 raise TypeError("tripped")
             scope = parse_scope(obj["scope"])
             action = _choice(obj, "action", ACTIONS)
-            seq = _int(obj, "seq")
+            seq = int_member(obj, "seq")
             stamp = self._fresh(obj, "heartbeat", wall_ns)
         except (KeyError, TypeError, ValueError) as exc:
             return Refused(MALFORMED, _what(exc), op)
@@ -256,7 +262,7 @@ class Verifier:
 
     def _fresh(self, obj: Mapping[str, Any], kind: str, wall_ns: int) -> int | Refused:
         """The window and replay checks of releases and heartbeats; records the accepted seq."""
-        op, seq, stamp = obj["operator_id"], _int(obj, "seq"), _int(obj, "stamp_ns")
+        op, seq, stamp = obj["operator_id"], int_member(obj, "seq"), int_member(obj, "stamp_ns")
         if stamp < wall_ns - self.max_age_ns:
             return Refused(STALE, f"stamp_ns {stamp}", op)
         if stamp > wall_ns + self.max_future_ns:
@@ -307,13 +313,6 @@ def _finite(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise TypeError("scope.polygon")
     return float(v)
-
-
-def _int(obj: Mapping[str, Any], name: str) -> int:
-    v = obj[name]
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise TypeError(name)
-    return v
 
 
 def _str(obj: Mapping[str, Any], name: str) -> str:
