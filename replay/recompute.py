@@ -27,6 +27,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.instants import Instant, decide_stacked
 from supervisor.core.stopped import apply_stops
+from supervisor.recording import decision_columns
 
 __all__ = [
     "FIELDS",
@@ -98,10 +99,12 @@ class Visitor:
 STACK_BATCHES = 50
 
 # How a schema's records are handled. Codes below _DECISION can be the split record.
-_INPUT, _SESSION, _OTHER, _DECISION, _CHECKPOINT, _SNAPSHOT = 0, 1, 2, 3, 4, 5
+# _DECISIONS: a batch's rows as columns (the per-batch format), handled as its `Decision` rows.
+_INPUT, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = 0, 1, 2, 3, 4, 5, 6
 _CODES = {
     "Session": _SESSION,
     "Decision": _DECISION,
+    "Decisions": _DECISIONS,
     "Checkpoint": _CHECKPOINT,
     "Snapshot": _SNAPSHOT,
 }
@@ -189,14 +192,15 @@ class LogReplay:
                                     seen_seq = self._decode(kinds, last_skipped, reader).batch_seq
                                 except DecodeError:  # the head skips it too; its batch unknown
                                     seen_seq = -2
-                        if code == _DECISION and tail and phase == 0:
+                        if code in (_DECISION, _DECISIONS) and tail and phase == 0:
                             last_skipped = msg  # the head's: decoded only if the split follows
                             if feed:
                                 on_message(msg, None)
                             continue
                         try:
                             m = kind[1](msg[4])
-                        except DecodeError as exc:
+                            rows = decision_columns.rows(m) if code == _DECISIONS else (m,)
+                        except (DecodeError, decision_columns.ColumnsError) as exc:
                             self.undecodable += 1
                             if feed:
                                 on_message(msg, None)
@@ -211,47 +215,50 @@ class LogReplay:
                                     kind[3](core, recv_ns, value)  # type: ignore[misc]
                                 if inputs_seen:
                                     on_input(what, recv_ns, value, core)
-                        elif code == _DECISION:
-                            bseq = m.batch_seq
-                            if bseq != seen_seq:
-                                seen_seq = bseq
-                                if phase == 1:
-                                    phase = 2
-                            if phase == 2 and head:
-                                if pending:  # the head's share ends: its rows come first
-                                    flush()
-                                on_delegated(m, core)
-                                continue
-                            if phase < 2 and tail:
-                                continue  # a row of the batch the head re-decides
-                            if redecide and core is not None and bseq != batch_seq:
-                                batch_seq = bseq
-                                det = core.detections.snapshot(m.stamp_ns)
-                                subset = (
-                                    list(m.subset_rows) or None
-                                )  # a batch for part of the fleet
-                                if self.stack > 1 and not core.stops.stops:
-                                    if core is not pending_core:
+                        elif code in (_DECISION, _DECISIONS):
+                            for m in rows:  # a Decisions record: each of its rows in turn
+                                bseq = m.batch_seq
+                                if bseq != seen_seq:
+                                    seen_seq = bseq
+                                    if phase == 1:
+                                        phase = 2
+                                if phase == 2 and head:
+                                    if pending:  # the head's share ends: its rows come first
                                         flush()
-                                        pending_core = core
-                                    fleet = core.fleet
-                                    copy = fleet.copy() if subset is None else fleet.take(subset)
-                                    rec = Recomputed(None)
-                                    pending.append((rec, Instant(copy, det, m.stamp_ns)))
-                                    if len(pending) >= self.stack:
-                                        flush()
-                                else:
-                                    flush()  # the batches before this one come first
-                                    batch = decide(
-                                        core.model,
-                                        core.fleet,
-                                        det,
-                                        m.stamp_ns,
-                                        core.timeouts,
-                                        subset,
-                                    )
-                                    rec = Recomputed(_stopped(core, batch, subset))
-                            on_decision(m, rec if core is not None else None, core)
+                                    on_delegated(m, core)
+                                    continue
+                                if phase < 2 and tail:
+                                    continue  # a row of the batch the head re-decides
+                                if redecide and core is not None and bseq != batch_seq:
+                                    batch_seq = bseq
+                                    det = core.detections.snapshot(m.stamp_ns)
+                                    subset = (
+                                        list(m.subset_rows) or None
+                                    )  # a batch for part of the fleet
+                                    if self.stack > 1 and not core.stops.stops:
+                                        if core is not pending_core:
+                                            flush()
+                                            pending_core = core
+                                        fleet = core.fleet
+                                        copy = (
+                                            fleet.copy() if subset is None else fleet.take(subset)
+                                        )
+                                        rec = Recomputed(None)
+                                        pending.append((rec, Instant(copy, det, m.stamp_ns)))
+                                        if len(pending) >= self.stack:
+                                            flush()
+                                    else:
+                                        flush()  # the batches before this one come first
+                                        batch = decide(
+                                            core.model,
+                                            core.fleet,
+                                            det,
+                                            m.stamp_ns,
+                                            core.timeouts,
+                                            subset,
+                                        )
+                                        rec = Recomputed(_stopped(core, batch, subset))
+                                on_decision(m, rec if core is not None else None, core)
                         elif code == _CHECKPOINT:
                             visitor.on_checkpoint(m)
                         elif code == _SNAPSHOT:

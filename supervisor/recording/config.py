@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from supervisor.recording.signing import PEM_PRIVATE, load_private_key
 
 MIN_KEY_BYTES = 16
+DecisionRecords = Literal["per_batch", "per_drone"]
 
 
 class RecorderConfig(BaseModel):
@@ -34,6 +35,12 @@ class RecorderConfig(BaseModel):
     # three channels per drone nearly every message has an index record of its own, which
     # doubles the writer's cost per message; the chunk index (seeking by time) stays.
     message_index: bool = False
+    # How decisions are logged: "per_batch", one `Decisions` record of columns per decision
+    # batch on /fleetsafe/decisions (a few µs of the writer per row); "per_drone", one
+    # `Decision` record per row on the drone's /drone/<id>/decision channel (~20 µs per row,
+    # issue 20; a viewer without fleetsafe can then plot one drone's decisions). The audit,
+    # replay and viewers read both, with the same results.
+    decision_records: DecisionRecords = "per_batch"
     rotate_max_bytes: Annotated[int, Field(ge=64 * 1024)] = 256 * 2**20
     rotate_max_duration_s: Annotated[float, Field(gt=0.0)] = 3600.0
     # Records waiting for the writer; beyond this, records are dropped and counted.

@@ -44,7 +44,7 @@ def _set3(msg: object, v: Sequence[float]) -> None:
     msg.x, msg.y, msg.z = float(v[0]), float(v[1]), float(v[2])  # type: ignore[attr-defined]
 
 
-def _norm(v: Sequence[float]) -> float:
+def norm3(v: Sequence[float]) -> float:
     return math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
 
 
@@ -54,7 +54,7 @@ def encode_pose(p: Pose, recv_ns: int, key: str = "") -> Record:
     q = m.orientation_wxyz
     q.w, q.x, q.y, q.z = (float(c) for c in p.orientation_wxyz)
     _set3(m.velocity_mps, p.velocity_mps)
-    m.speed_mps = _norm(p.velocity_mps)
+    m.speed_mps = norm3(p.velocity_mps)
     return pose_topic(p.drone_id), recv_ns, "Pose", m.SerializeToString()
 
 
@@ -67,7 +67,7 @@ def encode_command(c: VelocityCommand, recv_ns: int, key: str = "") -> Record:
         key=key,
     )
     _set3(m.velocity_mps, c.velocity_mps)
-    m.speed_mps = _norm(c.velocity_mps)
+    m.speed_mps = norm3(c.velocity_mps)
     return cmd_topic(c.drone_id), recv_ns, "VelocityCommand", m.SerializeToString()
 
 
@@ -190,7 +190,7 @@ def rows_of(
         out.append(
             (
                 b.drone_ids[i], int(number), cap[i], _BINDING_LABELS[code], code, b.reason(i),
-                plat[i], zone[i], force[i], sep[i], yaw[i], _norm(lim), cmd_t[i], pose_t[i],
+                plat[i], zone[i], force[i], sep[i], yaw[i], norm3(lim), cmd_t[i], pose_t[i],
                 b.person_ids[p] if p >= 0 else "", b.person_sources[p] if p >= 0 else "",
                 dist[i], b.region_ids[region[i]], itilt[i], tilt[i],
                 b.zone_ids[z] if z >= 0 else "", b.source_ids[s] if s >= 0 else "",

@@ -211,6 +211,45 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("message", "string", False),  # a refusal: stop | release | heartbeat
         ("payload", "bytes", False),  # a stop: the signed message, verifiable with its key
     ],
+    # A decision batch's logged rows as columns, one record per batch on /fleetsafe/decisions
+    # (the recorder's `decision_records = "per_batch"`, the default): the `Decision` fields
+    # above, one entry per logged row (vectors flattened x0, y0, z0, x1, ...). Row k of this
+    # record is the `Decision` the per-drone format would have written for that row, its
+    # `flag_labels` spelled from `flags` (supervisor/core/reasons.py) and `batch_rows` the
+    # number of rows here (replay/decision_rows.py expands it).
+    "Decisions": [
+        ("stamp_ns", "int64", False),
+        ("batch_seq", "uint64", False),
+        ("batch_size", "uint32", False),
+        ("subset_rows", "uint32", True),
+        ("row", "uint32", True),
+        ("fleet_row", "uint32", True),
+        ("drone_id", "string", True),
+        ("cap_mps", "double", True),
+        ("binding", "string", True),
+        ("binding_code", "int32", True),
+        ("reason", "string", True),
+        ("platform_cap_mps", "double", True),
+        ("zone_cap_mps", "double", True),
+        ("force_cap_mps", "double", True),
+        ("separation_cap_mps", "double", True),
+        ("limited_velocity_mps", "double", True),  # x0, y0, z0, x1, ...
+        ("limited_yaw_rate_rps", "double", True),
+        ("limited_speed_mps", "double", True),
+        ("command_velocity_mps", "double", True),  # x0, y0, z0, x1, ...
+        ("command_stamp_ns", "int64", True),
+        ("pose_stamp_ns", "int64", True),
+        ("nearest_person_id", "string", True),
+        ("nearest_source_id", "string", True),
+        ("nearest_distance_m", "double", True),
+        ("body_region", "string", True),
+        ("impact_tilt_deg", "double", True),
+        ("tilt_deg", "double", True),
+        ("zone_id", "string", True),
+        ("stale_source_id", "string", True),
+        ("flags", "uint32", True),
+        ("model_index", "int32", True),
+    ],
 }
 
 
@@ -258,6 +297,7 @@ VelocityCommandMsg = CLASSES["VelocityCommand"]
 DetectionsMsg = CLASSES["Detections"]
 RejectedMsg = CLASSES["Rejected"]
 DecisionMsg = CLASSES["Decision"]
+DecisionsMsg = CLASSES["Decisions"]
 CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
 RecorderGapMsg = CLASSES["RecorderGap"]

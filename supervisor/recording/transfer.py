@@ -22,7 +22,7 @@ import numpy as np
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
-from supervisor.recording import encoding
+from supervisor.recording import decision_columns, encoding
 from supervisor.recording.encoding import Record
 from supervisor.stops.record import STOP_TOPIC, StopRecord
 
@@ -135,12 +135,15 @@ def _closing_of(closing: tuple[str | tuple[str, ...], bytes, bytes] | None) -> d
     }
 
 
-def unpack(item: Packed) -> list[Record]:
-    """The records of one packed item, byte for byte those the in-process recorder writes."""
+def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
+    """The records of one packed item, byte for byte those the in-process recorder writes; a
+    decision batch as one `Decisions` record when `per_batch`, else a `Decision` per row."""
     tag = item[0]
     if tag == "B":
         _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
         sub = _batch_of(item)
+        if per_batch:
+            return [decision_columns.encode_batch(sub, rows, fleet_rows, batch_seq, size, subset)]
         logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
         return encoding.encode_decision_rows(logged)
     key, recv_ns = item[1], item[2]

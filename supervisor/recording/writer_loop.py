@@ -131,6 +131,7 @@ class _Loop:
         self.conn = conn
         self.writer = writer
         self.interval_s = config.flush_interval_s
+        self.per_batch = config.decision_records == "per_batch"
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told
         self.now_at = monotonic_s()
@@ -164,8 +165,9 @@ class _Loop:
             return
         try:
             write = self.writer.write
+            per_batch = self.per_batch
             for item in items:
-                for rec in transfer.unpack(item):
+                for rec in transfer.unpack(item, per_batch):
                     write(rec)
                 self.items += 1
         except Exception as exc:

@@ -41,13 +41,6 @@ def test_demo_stop_injection_is_obeyed_recorded_and_audited(tmp_path: Path, caps
 
 
 def _bindings(files: list[Path]) -> set[str]:
-    from replay.reader import LogReader
-    from supervisor.recording import schemas
+    from replay.decisions import logged_decisions
 
-    seen: set[str] = set()
-    for p in files:
-        with p.open("rb") as f:
-            for msg in LogReader(f).messages():
-                if msg.schema.endswith(".Decision"):
-                    seen.add(schemas.DecisionMsg.FromString(msg.data).binding)
-    return seen
+    return {d.binding for d in logged_decisions(files)}

@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from replay.audit.run import AuditOptions, audit_logs
-from replay.scenario import ScenarioSpec, SyntheticFleet
+from replay.scenario import ScenarioSpec, SyntheticFleet, record_scenario
 from supervisor.core.clock import ManualClock
 from supervisor.recording.config import RecorderConfig, write_key_file
 from supervisor.recording.recorder import Recorder
@@ -119,6 +119,7 @@ def test_mcap_reader_decodes_every_record_with_the_logged_schemas(small_log: Pat
         names = {a.name for a in reader.iter_attachments()}
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     assert topics["/drone/d00/decision"] == topics["/drone/d01/decision"] == 150
+    assert "/fleetsafe/decisions" not in topics
     assert topics["/drone/d00/pose"] == 150 and topics["/detections/cam"] == 30
     assert names == {
         "airframe/cognifly-carbon.toml",
@@ -158,3 +159,30 @@ def test_message_indexes_are_optional_and_readers_filter_topics_either_way(
             seen[flag] = [(m.log_time, m.data) for _s, _c, m in poses]
         assert audit_logs([path]).verdict == "PASS"
     assert len(seen[False]) == 60 and seen[False] == seen[True]
+
+
+def test_mcap_reader_decodes_a_per_batch_log_with_its_schemas(tmp_path: Path) -> None:
+    """The service's default: one `Decisions` record of columns per batch, decoded by a reader
+    without fleetsafe, every row's output within its cap."""
+    log = record_scenario(
+        tmp_path, ScenarioSpec(n_drones=2), 3.0, START_NS, decision_records="per_batch"
+    )
+    topics: dict[str, int] = {}
+    rows: dict[str, int] = {}
+    with open(log, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, _msg, decoded in reader.iter_decoded_messages():
+            assert schema is not None and schema.encoding == "protobuf"
+            assert decoded.DESCRIPTOR.full_name == schema.name
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic == "/fleetsafe/decisions":
+                assert schema.name == "fleetsafe.log.Decisions"
+                assert list(decoded.row) == [0, 1] and list(decoded.fleet_row) == [0, 1]
+                for k, drone in enumerate(decoded.drone_id):
+                    rows[drone] = rows.get(drone, 0) + 1
+                    v = decoded.limited_velocity_mps[3 * k : 3 * k + 3]
+                    assert sum(c * c for c in v) ** 0.5 <= decoded.cap_mps[k]
+                    assert decoded.binding[k] and decoded.reason[k]
+    assert topics["/fleetsafe/decisions"] == 150 and rows == {"d00": 150, "d01": 150}
+    assert not any(t.endswith("/decision") for t in topics)
+    assert topics["/drone/d00/pose"] == 150 and topics["/detections/cam"] == 30

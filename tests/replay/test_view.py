@@ -11,7 +11,7 @@ import pytest
 import rerun as rr
 
 from replay.rerun_sink import RerunSink
-from replay.scenario import ScenarioSpec, SyntheticFleet
+from replay.scenario import ScenarioSpec, SyntheticFleet, record_scenario
 from replay.view import view
 from supervisor.core.clock import ManualClock
 from tests.replay.conftest import SCENARIO, START_NS
@@ -81,6 +81,47 @@ def test_rerun_mcap_loader_decodes_our_protobuf_channels(tmp_path: Path) -> None
     ]
     assert sum(int(ln.split(" with ")[1].split(" rows")[0]) for ln in decoded) == 500
     assert "fleetsafe.log.Pose:message" in text and "fleetsafe.log.Detections:message" in text
+
+
+@pytest.mark.skipif(RERUN is None, reason="the rerun CLI is not installed")
+def test_rerun_mcap_loader_decodes_a_per_batch_log(tmp_path: Path) -> None:
+    """The service's per-batch decision records, through rerun's own MCAP loader."""
+    log = record_scenario(
+        tmp_path / "log", ScenarioSpec(n_drones=2), 3.0, START_NS, decision_records="per_batch"
+    )
+    out = tmp_path / "batch.rrd"
+    subprocess.run(
+        [RERUN or "rerun", "mcap", "convert", str(log), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    )
+    text = subprocess.run(
+        [RERUN or "rerun", "rrd", "print", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    decoded = [
+        ln
+        for ln in text.splitlines()
+        if "/fleetsafe/decisions" in ln and "fleetsafe.log.Decisions:message" in ln
+    ]
+    assert sum(int(ln.split(" with ")[1].split(" rows")[0]) for ln in decoded) == 150
+
+
+def test_view_of_a_per_batch_log_shows_every_decision(tmp_path: Path) -> None:
+    log = record_scenario(
+        tmp_path / "log", ScenarioSpec(n_drones=2), 3.0, START_NS, decision_records="per_batch"
+    )
+    rec = rr.RecordingStream("fleetsafe-test-batch")
+    rec.save(str(tmp_path / "view.rrd"))
+    counts = view([log], rec)
+    rec.flush()
+    rec.disconnect()
+    assert counts == {"poses": 300, "detections": 30, "decisions": 300}
 
 
 def test_live_rerun_sink_streams_the_view(tmp_path: Path) -> None:
