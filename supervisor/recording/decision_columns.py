@@ -6,15 +6,18 @@ logged row, on the drone's own channel. The per-batch format (the default) write
 each. It exists for the writer's cost: at 500 drones a `Decision` record per served command
 cost the writer ~20 µs of protobuf and MCAP work per row (issue 20; figures in
 docs/recording.md), a column per field costs it a few per row. What an auditor or a replay
-reads is unchanged: `rows` spells a `Decisions` record back into the `Decision` messages the
-per-drone format would have held for it, field for field (tests/recording/test_decision_columns.py
-holds the two formats equal on every row of a faulted scenario).
+reads is unchanged: `rows` spells a `Decisions` record back into rows with the fields of the
+`Decision` messages the per-drone format would have held for it, value for value
+(tests/recording/test_decision_columns.py holds the two formats equal on every row of a faulted
+scenario).
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
 from collections.abc import Sequence
-from typing import Any
+from itertools import repeat
+from typing import Any, NamedTuple
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.reasons import Binding, flag_labels
@@ -86,6 +89,20 @@ _COLUMNS = (
     "nearest_source_id", "nearest_distance_m", "body_region", "impact_tilt_deg", "tilt_deg",
     "zone_id", "stale_source_id", "flags", "model_index", "fleet_row",
 )  # fmt: skip
+_HEAD = ("stamp_ns", "batch_seq", "batch_rows", "batch_size")
+_DERIVED = ("flag_labels", "limited_velocity_mps", "command_velocity_mps", "subset_rows")
+
+
+class Vector3(NamedTuple):
+    x: float
+    y: float
+    z: float
+
+
+# One row of a `Decisions` record with the attributes of a `Decision` message (a named tuple:
+# spelling a row costs ~1 µs, building a protobuf message ~10, which the audit of a per-batch
+# log would pay per row); `as_message` gives the message.
+DecisionRow = namedtuple("DecisionRow", _HEAD + _COLUMNS + _DERIVED)  # type: ignore[misc]
 
 
 class ColumnsError(ValueError):
@@ -93,30 +110,37 @@ class ColumnsError(ValueError):
 
 
 def rows(m: Any) -> list[Any]:
-    """The `Decision` messages (this package's schema) of a decoded `Decisions` record, in row
-    order. Raises ColumnsError when a column's length disagrees with the number of rows (a
-    record that decodes but was not written by the recorder)."""
+    """The rows of a decoded `Decisions` record, in row order, each a `DecisionRow` with the
+    fields of the `Decision` the per-drone format would have written for it. Raises
+    ColumnsError when a column's length disagrees with the number of rows (a record that
+    decodes but was not written by the recorder)."""
     n = len(m.row)
-    columns = [list(getattr(m, name)) for name in _COLUMNS]
-    lim, cmd = list(m.limited_velocity_mps), list(m.command_velocity_mps)
+    columns = [getattr(m, name)[:] for name in _COLUMNS]  # a slice: a list, ~2x list()
+    lim, cmd = m.limited_velocity_mps[:], m.command_velocity_mps[:]
     for name, column in zip(_COLUMNS, columns, strict=True):
         if len(column) != n:
             raise ColumnsError(f"Decisions column {name} has {len(column)} entries for {n} rows")
     for name, flat in (("limited_velocity_mps", lim), ("command_velocity_mps", cmd)):
         if len(flat) != 3 * n:
             raise ColumnsError(f"Decisions column {name} has {len(flat)} values for {n} rows")
-    head = {"stamp_ns": m.stamp_ns, "batch_seq": m.batch_seq, "batch_rows": n,
-            "batch_size": m.batch_size}  # fmt: skip
-    flags = columns[_COLUMNS.index("flags")]
-    out: list[Any] = []
-    for k, values in enumerate(zip(*columns, strict=True)):
-        d = schemas.DecisionMsg(**head, **dict(zip(_COLUMNS, values, strict=True)))
-        d.flag_labels.extend(flag_labels(flags[k]))
-        v = d.limited_velocity_mps
-        v.x, v.y, v.z = lim[3 * k : 3 * k + 3]
-        v = d.command_velocity_mps
-        v.x, v.y, v.z = cmd[3 * k : 3 * k + 3]
-        if k == 0 and m.subset_rows:
-            d.subset_rows.extend(m.subset_rows)
-        out.append(d)
-    return out
+    subset = [list(m.subset_rows)] + [[]] * (n - 1) if n else []
+    derived = (
+        [flag_labels(f) for f in columns[_COLUMNS.index("flags")]],
+        list(map(Vector3, lim[0::3], lim[1::3], lim[2::3])),
+        list(map(Vector3, cmd[0::3], cmd[1::3], cmd[2::3])),
+        subset,
+    )
+    head = (repeat(v, n) for v in (m.stamp_ns, m.batch_seq, n, m.batch_size))
+    return list(map(DecisionRow._make, zip(*head, *columns, *derived, strict=True)))
+
+
+def as_message(row: Any) -> Any:
+    """A `DecisionRow` as the `Decision` message (this package's schema) it stands for."""
+    d = row._asdict()
+    lim, cmd = d.pop("limited_velocity_mps"), d.pop("command_velocity_mps")
+    m = schemas.DecisionMsg(**d)
+    v = m.limited_velocity_mps
+    v.x, v.y, v.z = lim
+    v = m.command_velocity_mps
+    v.x, v.y, v.z = cmd
+    return m

@@ -57,11 +57,16 @@ def _both(packed: transfer.Packed) -> tuple[list[Any], list[Any]]:
     return per_drone, decision_columns.rows(m)
 
 
+def _bytes(row: Any) -> bytes:
+    """A logged decision's serialized `Decision` message (a row of a `Decisions` record, or a
+    per-drone record): equal field for field, NaN equal to NaN."""
+    if isinstance(row, decision_columns.DecisionRow):
+        row = decision_columns.as_message(row)
+    return bytes(row.SerializeToString(deterministic=True))
+
+
 def _same(a: list[Any], b: list[Any]) -> None:
-    """Equal field for field, NaN equal to NaN (the serialized forms compare that way)."""
-    assert [x.SerializeToString(deterministic=True) for x in a] == [
-        y.SerializeToString(deterministic=True) for y in b
-    ]
+    assert [_bytes(x) for x in a] == [_bytes(y) for y in b]
 
 
 @pytest.mark.parametrize(
@@ -169,7 +174,7 @@ class _Rows(Visitor):
         self.rows: list[bytes] = []
 
     def on_decision(self, logged: Any, rec: Any, core: Any) -> None:
-        self.rows.append(logged.SerializeToString(deterministic=True))
+        self.rows.append(_bytes(logged))
 
 
 def test_replay_reads_the_same_rows_from_either_format(two_logs: dict[str, Path]) -> None:
@@ -209,10 +214,7 @@ def test_a_rotated_per_batch_set_audits_as_one(tmp_path: Path) -> None:
 
 
 def test_logged_decisions_reads_either_format_alike(two_logs: dict[str, Path]) -> None:
-    rows = {
-        fmt: [d.SerializeToString(deterministic=True) for d in logged_decisions([p])]
-        for fmt, p in two_logs.items()
-    }
+    rows = {fmt: [_bytes(d) for d in logged_decisions([p])] for fmt, p in two_logs.items()}
     assert len(rows["per_batch"]) == 12 * 50 * 6 and rows["per_batch"] == rows["per_drone"]
 
 
@@ -252,3 +254,11 @@ def test_an_edited_row_of_a_batch_record_fails_the_audit(
     assert cc["recomputed_different"] == 1
     (example,) = cc["mismatch_examples"]
     assert "force_cap_mps" in json.dumps(example)
+
+
+def test_a_row_has_every_field_of_a_decision_message() -> None:
+    """Whatever a reader takes from a per-drone `Decision`, a per-batch row has too."""
+    fields = {f.name for f in schemas.DecisionMsg.DESCRIPTOR.fields}
+    assert set(decision_columns.DecisionRow._fields) == fields
+    columns = {f.name for f in schemas.DecisionsMsg.DESCRIPTOR.fields}
+    assert columns == fields - {"flag_labels", "batch_rows"}
