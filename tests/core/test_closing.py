@@ -9,6 +9,7 @@ import pytest
 
 from profiles.models import Policy, PolicyOverrides, Zone
 from supervisor.core.capmodel import CapModel, Timeouts
+from supervisor.core.closing import limit_closing
 from supervisor.core.decision import SAFETY_SHRINK
 from supervisor.core.engine import decide, decide_vectorized
 from supervisor.core.instants import Instant, decide_instants
@@ -370,3 +371,98 @@ def test_outside_a_closing_zone_the_speed_model_alone_limits() -> None:
     v = b.limited_velocity_mps[1]
     assert b.binding[1] in (Binding.SEPARATION, Binding.FORCE) and np.linalg.norm(v) < 5.0
     assert v[0] * -6.0 == pytest.approx(v[1] * 3.0, rel=1e-12)  # parallel to the command
+
+
+# Found by mutation testing (the tests below, issue 19): the rescaling pass of `limit_closing`,
+# the person and cap named after a refined cut, and on which rows `closing_outside` is set were
+# gaps: each mutant of them passed every test. The rescale is not a rounding repair: cutting a
+# command towards one person raises its component towards another whenever the two directions
+# make an obtuse angle, and without it the drone below closed on the first at 1.98 m/s against a
+# cap of 1.46 (and in other scenes at 3.8 m/s against a cap of 0).
+
+
+def _towards(v: np.ndarray, drone_xy: tuple[float, float], person_xy: tuple[float, float]) -> float:
+    """A command's component towards a person whose nearest point is level with the drone
+    (a drone at 1.3 m, within their height): along the horizontal line between them."""
+    d = np.array([person_xy[0] - drone_xy[0], person_xy[1] - drone_xy[1], 0.0])
+    return float(v @ (d / np.linalg.norm(d)))
+
+
+def test_cutting_towards_one_person_never_raises_the_closing_speed_on_another() -> None:
+    """limit_closing alone, exact: person 1 straight ahead (+x), person 2 at 127° from them;
+    the command (1, 1, 0) closes on both beyond their cap of 0.2. The cut towards person 1
+    leaves (0.2, 1); the cut towards person 2 then adds 0.29 towards person 1 again; the
+    rescale scales the whole command down until person 1's component is at its cap."""
+    e1, e2 = (1.0, 0.0, 0.0), (-0.6, 0.8, 0.0)
+    unit = np.array([[e1, e2]])
+    lim = 0.2 * SAFETY_SHRINK
+    out, who, cap = limit_closing(np.array([[1.0, 1.0, 0.0]]), unit, np.array([[0.2, 0.2]]))
+    seq = np.array([lim, 1.0, 0.0])  # after the cut towards person 1 ...
+    seq = seq - (seq @ np.array(e2) - lim) * np.array(e2)  # ... and towards person 2
+    assert seq @ np.array(e1) > 0.48  # what the sequential cuts alone would let through
+    c = unit[0] @ out[0]
+    assert c[0] == pytest.approx(lim, rel=1e-12) and c[1] < lim  # at the cap, not below it
+    assert out[0] == pytest.approx(seq * (lim / (seq @ np.array(e1))), rel=1e-12)
+    assert int(who[0]) == 0 and float(cap[0]) == lim  # the larger excess: 0.8 against 0.48
+
+
+def test_a_drone_between_two_persons_closes_on_neither_beyond_their_cap() -> None:
+    """The same geometry in a decision: persons 3 m away at +x and at 127° from it, the
+    command (4, 4, 0) closing on both. The limited command is at the named person's cap and
+    admitted as it stands (deciding it again changes nothing)."""
+    persons = [(3.0, 0.0, 0.0), (-1.8, 2.4, 0.0)]
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (4.0, 4.0, 0.0), persons)
+    assert b.binding[0] == Binding.CLOSING and int(b.closing_person[0]) == 0  # type: ignore[index]
+    cap = float(b.closing_cap_mps[0])  # type: ignore[index]
+    v = b.limited_velocity_mps[0]
+    assert 0.0 < cap < 4.0
+    assert _towards(v, (0.0, 0.0), (3.0, 0.0)) == pytest.approx(cap, rel=1e-12)
+    again = _one(CLOSING, (0.0, 0.0, 1.3), tuple(float(x) for x in v), persons)
+    assert np.allclose(again.limited_velocity_mps[0], v, rtol=1e-9, atol=1e-12)
+
+
+def test_after_a_refined_cut_the_decision_names_the_person_and_cap_that_bound() -> None:
+    """Two persons ahead, 6.6 m and 4.1 m away, a 11.6 m/s command: the first cut (at the
+    8 m/s the drone may still have) names the far person; refined at the slower speed the cut
+    command keeps, the near one binds, and the decision names them with their cap, the
+    limited command's component towards them."""
+    far, near = (6.603, 0.658), (3.997, 0.747)
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (11.462, 1.574, 0.0), [(*far, 0.0), (*near, 0.0)])
+    assert b.binding[0] == Binding.CLOSING
+    assert int(b.closing_person[0]) == 1  # type: ignore[index]
+    cap = float(b.closing_cap_mps[0])  # type: ignore[index]
+    v = b.limited_velocity_mps[0]
+    assert _towards(v, (0.0, 0.0), near) == pytest.approx(cap, rel=1e-9)
+
+
+def test_closing_outside_is_set_on_the_rows_outside_only() -> None:
+    """Two drones: one already closing at 8 m/s on a person 3 m ahead (outside the invariant),
+    one at rest 20 m from them. Only the first is flagged."""
+    s = Scene(CLOSING, 2)
+    s.pose(0, (-3.0, 0.0, 1.3))
+    s.fleet.velocity_mps[0] = (8.0, 0.0, 0.0)
+    s.command(0, (8.0, 0.0, 0.0))
+    s.pose(1, (0.0, 20.0, 1.3))
+    s.command(1, (0.0, 1.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert [bool(f & Flag.CLOSING_OUTSIDE) for f in b.flags] == [True, False]
+
+
+def test_a_drone_flying_away_from_a_person_is_not_outside() -> None:
+    """Moving away at 1 m/s from a person 2 m behind it: it closes on them at less than 0 m/s,
+    which any admitted closing speed allows, however small."""
+    b = _one(CLOSING, (0.0, 0.0, 1.3), (0.0, 3.0, 0.0), [(-2.0, 0.0, 0.0)], (1.0, 0.0, 0.0))
+    assert not b.flags[0] & Flag.CLOSING_OUTSIDE
+
+
+def test_outside_is_judged_against_the_refined_cut() -> None:
+    """The refined-cut scene above (a 12 m/s command, 4 m/s of it across a person 5 m away),
+    the drone already closing at 3.73 m/s: above the first cut's admitted 3.64 m/s but below
+    the refined 3.81 that the decision keeps, so it is inside the invariant."""
+    b = _one(CLOSING, (-5.0, 0.0, 1.3), (12.0, 4.0, 0.0), [(0.0, 0.0, 0.0)], (3.725, 0.0, 0.0))
+    force = float(b.force_cap_mps[0])
+    first, refined = _admitted_mps(3.8, 8.0, force), _fixed_point_mps(3.8, 4.0, force)
+    assert first < 3.725 < refined
+    assert float(b.closing_cap_mps[0]) == pytest.approx(refined * SAFETY_SHRINK, rel=1e-9)  # type: ignore[index]
+    assert not b.flags[0] & Flag.CLOSING_OUTSIDE
