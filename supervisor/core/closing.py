@@ -61,7 +61,8 @@ def person_geometry(
     ry = q[None, :, 1] - p[:, 1:2]
     z = p[:, 2:3]
     rz = np.minimum(np.maximum(z, 0.0), h[None, :]) - z
-    dist = np.sqrt(rx * rx + ry * ry + rz * rz)
+    with np.errstate(over="ignore"):  # a drone ~1e154 m away: +inf, no direction (below)
+        dist = np.sqrt(rx * rx + ry * ry + rz * rz)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         r = np.stack([rx, ry, rz], axis=-1)
         unit = np.where(dist[..., None] > 0.0, r / dist[..., None], 0.0)

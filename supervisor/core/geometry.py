@@ -36,7 +36,9 @@ def points_in_polygon(xy: F64, polygon_xy: F64) -> Bool:
     x1 = np.roll(polygon_xy[:, 0], -1)[None, :]
     y1 = np.roll(polygon_xy[:, 1], -1)[None, :]
     straddles = (y0 > y) != (y1 > y)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    # every edge is computed, straddled or not: a far point (y ~ 1e308) overflows to inf or
+    # NaN on the edges it does not straddle, which the mask discards
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
     crossings = straddles & (x < x_cross)
     return np.asarray(np.count_nonzero(crossings, axis=1) % 2 == 1)

@@ -31,7 +31,8 @@ def person_distances_m(
     z = p[:, 2:3]
     dz = z - np.minimum(np.maximum(z, 0.0), h[None, :])  # np.clip, without its ~3 µs wrapper
     dx, dy = dxy[..., 0], dxy[..., 1]
-    d = np.sqrt(dx * dx + dy * dy + dz * dz)  # left to right, as the scalar path sums
+    with np.errstate(over="ignore"):  # a drone ~1e154 m away: +inf, far from everyone
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)  # left to right, as the scalar path sums
     d = d - persons.sigma_m[None, :] - walk[None, :] - model.radius_m[fleet.airframe_index][:, None]
     j = np.argmin(d, axis=1)
     return np.maximum(d[np.arange(n), j], 0.0), j.astype(np.int64)
@@ -62,7 +63,8 @@ def _grouped(
     z = p[:, 2:3]
     dz = z - np.minimum(np.maximum(z, 0.0), laid_out(h, 0.0))
     dx, dy = dxy[..., 0], dxy[..., 1]
-    d = np.sqrt(dx * dx + dy * dy + dz * dz)
+    with np.errstate(over="ignore"):
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
     d = d - laid_out(persons.sigma_m, 0.0) - laid_out(walk, 0.0)
     d = d - model.radius_m[fleet.airframe_index][:, None]
     real = laid_out(np.ones(len(g_of)), 0.0) > 0.0
