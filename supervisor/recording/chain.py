@@ -45,10 +45,6 @@ def checkpoint_mac(key: bytes, record_count: int, chain_hash: bytes, final: bool
     return hmac.new(key, msg, hashlib.sha256).digest()
 
 
-def mac_ok(key: bytes, record_count: int, chain_hash: bytes, final: bool, mac: bytes) -> bool:
-    return hmac.compare_digest(checkpoint_mac(key, record_count, chain_hash, final), mac)
-
-
 class HashChain:
     """The running hash of one file's records."""
 

@@ -15,21 +15,15 @@ from pathlib import Path
 from typing import IO, Any
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
-from mcap.writer import CompressionType, IndexType, Writer
 
 from supervisor.recording import chain, schemas
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import CHECKPOINT_TOPIC, SESSION_TOPIC, SNAPSHOT_TOPIC, Record
+from supervisor.recording.mcap_out import ChunkedWriter
 from supervisor.recording.session import SessionInfo
 from supervisor.recording.signing import SCHEME, Signer, signed_message
 from supervisor.recording.snapshot import StateSnapshot
 
-_NO_MESSAGE_INDEX = IndexType.ALL & ~IndexType.MESSAGE  # config.message_index
-_COMPRESSION = {
-    "zstd": CompressionType.ZSTD,
-    "lz4": CompressionType.LZ4,
-    "none": CompressionType.NONE,
-}
 PROFILE = "fleetsafe"
 
 
@@ -69,7 +63,7 @@ class LogWriter:
         self._seq = -1
         self._prev_hash = b""
         self._stream: IO[bytes] | None = None
-        self._mcap: Writer | None = None
+        self._mcap: ChunkedWriter | None = None
         self._chain = chain.HashChain(b"")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -126,11 +120,11 @@ class LogWriter:
         self._seq += 1
         path = self.directory / file_name(self.config.file_prefix, self.start_ns, self._seq)
         self._stream = open(path, "xb")  # noqa: SIM115 - closed in _finish
-        self._mcap = Writer(
+        self._mcap = ChunkedWriter(
             self._stream,
             chunk_size=self.config.chunk_size_bytes,
-            compression=_COMPRESSION[self.config.compression],
-            index_types=IndexType.ALL if self.config.message_index else _NO_MESSAGE_INDEX,
+            compression=self.config.compression,
+            message_index=self.config.message_index,
         )
         self._mcap.start(profile=PROFILE, library="fleetsafe-recorder")
         self._channels.clear()
@@ -224,7 +218,7 @@ class LogWriter:
         ch = self._channel(topic, message)
         seq = self._chain.add(topic, log_time_ns, data)
         assert self._mcap is not None
-        self._mcap.add_message(ch, log_time_ns, data, log_time_ns, sequence=seq)
+        self._mcap.add_message(ch, log_time_ns, data, seq)
         self.records_written += 1
         self.snapshot.observe((topic, log_time_ns, message, data, self._seq, seq))
 

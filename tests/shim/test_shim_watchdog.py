@@ -306,3 +306,17 @@ def test_equal_commands_go_to_the_lower_id_in_either_arrival_order() -> None:
         w.on_command(cmd(supervisor_id=first), MONO0_NS, WALL0_NS)
         w.on_command(cmd(supervisor_id=second), MONO0_NS, WALL0_NS)
         assert w.tick(MONO0_NS + MS).supervisor_id == "s1", (first, second)
+
+
+def test_last_received_is_the_newest_accepted_command_from_any_supervisor() -> None:
+    """Found by mutation testing (no test of the selection reached it; the shim node reports
+    it): None before any command, then the newest receive time over supervisors; a refused
+    command does not count."""
+    w = wd()
+    assert w.last_received_ns() is None
+    w.on_command(cmd(supervisor_id="s1", seq=1), 7 * MS, WALL0_NS)
+    w.on_command(cmd(supervisor_id="s2", seq=1), 9 * MS, WALL0_NS)
+    w.on_command(cmd(supervisor_id="s1", seq=2), 8 * MS, WALL0_NS)
+    assert w.last_received_ns() == 9 * MS
+    refused = w.on_command(cmd(supervisor_id="s2", seq=1), 20 * MS, WALL0_NS)  # a replay
+    assert isinstance(refused, env.Refusal) and w.last_received_ns() == 9 * MS
