@@ -308,3 +308,55 @@ def test_a_refusal_names_a_supervisor_id_only_when_it_is_a_string() -> None:
     # bound to the drone, already fails), attributed to its supervisor
     wrong = env.open_envelope(env.seal(fields(drone_id="d2"), KEY), None, "d1")
     assert wrong == env.Refusal(env.WRONG_DRONE, "drone_id 'd2'", "s1")
+
+
+# Found by mutation testing (fourth session, issue 19: mutmut run again on envelope.py): the
+# opened messages' members that no test compared, the refusal details that name what was
+# wrong, and who a refusal is attributed to.
+
+
+def test_an_opened_command_and_caps_carry_every_member_as_sealed() -> None:
+    cmd = env.open_envelope(env.seal(fields(), KEY), KEY, "d1")
+    assert cmd == env.LimitedCommand(
+        drone_id="d1", supervisor_id="s1", seq=7, stamp_ns=1_700_000_000_000_000_000,
+        cmd_stamp_ns=1_699_999_999_990_000_000, velocity_mps=(1.0, -0.5, 0.25),
+        yaw_rate_rps=0.1, cap_mps=1.5, binding="force",
+        reason="person p3 at 2.10 m, body region head",
+    )  # fmt: skip
+    c = env.open_caps(env.seal_caps(caps(), KEY), KEY, "d1")
+    assert isinstance(c, env.CapsMessage) and c.drone_id == "d1"
+    assert (c.supervisor_id, c.binding, c.reason) == ("s1", "force", "test")
+    odd = env.open_caps(env.seal_caps(caps(reason=7), KEY), KEY, "d1")
+    assert isinstance(odd, env.CapsMessage) and odd.reason == "7"
+
+
+@pytest.mark.parametrize(
+    ("member", "value"),
+    [("seq", "7"), ("stamp_ns", 1.5), ("binding", 5), ("reason", None), ("cap_mps", -0.1)],
+)
+def test_a_malformed_member_is_named_in_the_refusal(member: str, value: object) -> None:
+    r = env.open_envelope(env.seal(fields(**{member: value}), KEY), KEY, "d1")
+    assert isinstance(r, env.Refusal) and r.reason == env.MALFORMED
+    assert (r.detail, r.supervisor_id) == (f"member {member}", "s1")
+
+
+def test_a_caps_refusal_names_a_supervisor_id_only_when_it_is_a_string() -> None:
+    r = env.open_caps(env.seal_caps(caps(supervisor_id=5), KEY), KEY, "d1")
+    assert isinstance(r, env.Refusal) and r.reason == env.MALFORMED
+    assert (r.detail, r.supervisor_id) == ("member supervisor_id", None)
+
+
+def test_a_non_canonical_payload_is_refused_as_such_and_attributed() -> None:
+    """NaN parses (Python's json reads it) but has no canonical form to check a MAC over."""
+    obj = json.loads(env.seal(fields(), KEY))
+    obj["yaw_rate_rps"] = float("nan")
+    r = env.open_envelope(json.dumps(obj).encode(), KEY, "d1")
+    assert isinstance(r, env.Refusal) and r.reason == env.MALFORMED
+    assert (r.detail, r.supervisor_id) == ("not canonical JSON: ValueError", "s1")
+
+
+def test_a_json_value_that_is_not_an_object_is_refused_saying_so() -> None:
+    for payload in (b"[1, 2]", b"3", b'"text"'):
+        r = env.open_envelope(payload, KEY, "d1")
+        assert isinstance(r, env.Refusal) and r.reason == env.MALFORMED
+        assert (r.detail, r.supervisor_id) == ("not a JSON object", None)
