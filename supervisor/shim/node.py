@@ -220,6 +220,10 @@ class ShimNode:
             if self.stops is not None:
                 setpoint = self.stops.override(setpoint, now_ns, self._wall_ns())
                 self._obeyed(setpoint, now_ns)
+            # counted here, under the lock a stop's arrival is recorded with: a stop arriving
+            # while this tick sends its setpoint belongs to the next tick, which obeys it
+            # (counted after the send, the next tick's obedience was reported as 2 ticks)
+            self.ticks += 1
         apply(self.autopilot, setpoint, now_ns)
         previous = self.last_setpoint
         if previous is not None and previous.hover != setpoint.hover:
@@ -231,7 +235,6 @@ class ShimNode:
             else:
                 log.warning("commands resumed from %s", setpoint.supervisor_id)
         self.last_setpoint = setpoint
-        self.ticks += 1
         self.hover_ticks += setpoint.hover
         return setpoint
 
