@@ -177,3 +177,19 @@ def test_the_fast_separation_cap_is_separation_cap_mps_bit_for_bit(policy: Polic
         )[0]
         assert np.float64(fast).tobytes() == np.float64(ref).tobytes(), (d, fast, ref)
         assert fast >= 0.0 and not math.isnan(fast)
+
+
+def test_rows_given_as_a_range_that_is_not_the_whole_fleet() -> None:
+    """`rows` is any sequence of indices: a range short of the whole fleet decides only its
+    drones (the whole-fleet read is taken only for exactly range(len(fleet)))."""
+    s = Scene(model(), 4)
+    s.persons([(1.0, 0.0, 0.0)])
+    for i in range(4):
+        s.pose(i, (3.0 * i, 0.0, 1.2))
+        s.command(i, (8.0, 0.0, 0.0))
+    persons = s.det.snapshot(NOW_NS)
+    whole = _fast(s)
+    part = decide_scalar(s.model, s.fleet, persons, NOW_NS, s.timeouts, range(1, 3))
+    assert part is not None and part.drone_ids == ("d1", "d2")
+    _same(part, decide_vectorized(s.model, s.fleet, persons, NOW_NS, s.timeouts, [1, 2]))
+    assert part.cap_mps.tolist() == whole.cap_mps[1:3].tolist()
