@@ -15,7 +15,7 @@ import pytest
 from profiles.models import AltitudeBands, Policy, Zone
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide_vectorized
-from supervisor.core.inputs import Detections, Person
+from supervisor.core.inputs import Detections, Person, Pose
 from supervisor.core.reasons import Binding, Flag
 from supervisor.core.scalar import _separation, decide_scalar
 from supervisor.core.scalar_tables import tables_of
@@ -193,3 +193,44 @@ def test_rows_given_as_a_range_that_is_not_the_whole_fleet() -> None:
     assert part is not None and part.drone_ids == ("d1", "d2")
     _same(part, decide_vectorized(s.model, s.fleet, persons, NOW_NS, s.timeouts, [1, 2]))
     assert part.cap_mps.tolist() == whole.cap_mps[1:3].tolist()
+
+
+def test_a_yawed_and_tilted_drone_has_the_tilt_of_its_quaternion() -> None:
+    """A real drone has a heading: its quaternion's z component is not 0 (the random scenes
+    of test_scalar_equivalence.py tilt about horizontal axes only). A 30-degree tilt under a
+    heading of 100 degrees is a 30-degree tilt."""
+    tilt, yaw = math.radians(30.0), math.radians(100.0)
+    tilt_q = (math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0)  # about x
+    yaw_q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))  # about z
+    w1, x1, y1, z1 = yaw_q
+    w2, x2, y2, z2 = tilt_q
+    q = (  # yaw_q * tilt_q
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    )
+    assert abs(q[3]) > 0.5
+    s = Scene(model(Policy(id="bench", impact_model="bench")), 1)
+    s.command(0, (8.0, 0.0, 0.0))
+    s.persons([(1.0, 0.0, 0.0)])
+    s.pose(0, (0.0, 0.0, 1.2), quat=q)
+    b = _fast(s)
+    assert b.tilt_deg[0] == pytest.approx(30.0, abs=1e-9)
+
+
+def test_a_quaternion_at_exactly_the_degenerate_norm_is_left_to_the_vectorized_core() -> None:
+    """|q|^2 must exceed MIN_QUAT_NORM2 (1e-12, exactly (1e-6)^2): at exactly that norm the
+    fast path does not decide, and the drone hovers with its input called non-finite."""
+    s = Scene(model(), 1)
+    s.command(0, (1.0, 0.0, 0.0))
+    s.persons([(30.0, 0.0, 0.0)])
+    s.fleet.apply_pose(
+        Pose("d0", NOW_NS, (0.0, 0.0, 1.0), (1e-6, 0.0, 0.0, 0.0), (0.0,) * 3), NOW_NS
+    )
+    assert s.fleet.orientation_wxyz[0].tolist() == [1e-6, 0.0, 0.0, 0.0]
+    persons = s.det.snapshot(NOW_NS)
+    assert decide_scalar(s.model, s.fleet, persons, NOW_NS, s.timeouts, [0]) is None
+    b = s.decide()
+    assert Binding(b.binding[0]) == Binding.INPUT_NONFINITE and b.cap_mps[0] == 0.0
+    assert not b.limited_velocity_mps[0].any()
