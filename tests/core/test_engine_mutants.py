@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from supervisor.core.reasons import Binding
-from tests.core.fleet_builders import Scene, model
+from profiles.models import Policy
+from supervisor.core.reasons import Binding, Flag
+from tests.core.fleet_builders import Scene, airframe, model
 
 
 def _two_drones() -> Scene:
@@ -41,3 +42,21 @@ def test_one_drones_non_finite_pose_leaves_the_rest_of_the_fleet_served(field: s
     assert Binding(b.binding[1]) == Binding.PLATFORM and b.cap_mps[1] == 8.0
     assert b.limited_velocity_mps[1].tolist() == [8.0, 0.0, 0.0]
     assert np.isfinite(b.nearest_distance_m).all()
+
+
+def test_a_row_outside_the_closing_invariant_keeps_its_other_flags() -> None:
+    """Under the closing-speed model (the vectorized core only), a drone already closing
+    faster than admitted is flagged closing_outside *as well as* with what else holds: here
+    a tilt beyond the measured impact models."""
+    frame = airframe().model_copy(update={"max_accel_mps2": 15.0})
+    pol = Policy(id="t", separation="closing", human_speed_mps=1.6)  # type: ignore[arg-type]
+    s = Scene(model(pol, [frame]), 1)
+    h = math.radians(70.0) / 2
+    s.pose(0, (-3.0, 0.0, 1.3), quat=(math.cos(h), math.sin(h), 0.0, 0.0))
+    s.fleet.velocity_mps[0] = (8.0, 0.0, 0.0)
+    s.command(0, (8.0, 0.0, 0.0))
+    s.persons([(0.0, 0.0, 0.0)])
+    b = s.decide()
+    assert b.flags[0] & Flag.CLOSING_OUTSIDE
+    assert b.flags[0] & Flag.ORIENTATION_EXTRAPOLATED
+    assert {"closing_outside", "orientation_extrapolated"} <= set(b.row(0).flags)
