@@ -56,40 +56,9 @@ def test_view_writes_a_recording_with_the_fleet(small_log: Path, tmp_path: Path)
     assert rows.get("/world/collaborative_radius/cam", 0) == 30
 
 
-@pytest.mark.skipif(RERUN is None, reason="the rerun CLI is not installed")
-def test_rerun_mcap_loader_decodes_our_protobuf_channels(tmp_path: Path) -> None:
-    """An independent reader: rerun's built-in MCAP loader, offline, no fleetsafe code."""
-    out = tmp_path / "scenario.rrd"
-    subprocess.run(
-        [RERUN or "rerun", "mcap", "convert", str(SCENARIO), "-o", str(out)],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=60,
-    )
-    text = subprocess.run(
-        [RERUN or "rerun", "rrd", "print", str(out)],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=60,
-    ).stdout
-    decoded = [
-        ln
-        for ln in text.splitlines()
-        if "/drone/d00/decision" in ln and "fleetsafe.log.Decision:message" in ln
-    ]
-    assert sum(int(ln.split(" with ")[1].split(" rows")[0]) for ln in decoded) == 500
-    assert "fleetsafe.log.Pose:message" in text and "fleetsafe.log.Detections:message" in text
-
-
-@pytest.mark.skipif(RERUN is None, reason="the rerun CLI is not installed")
-def test_rerun_mcap_loader_decodes_a_per_batch_log(tmp_path: Path) -> None:
-    """The service's per-batch decision records, through rerun's own MCAP loader."""
-    log = record_scenario(
-        tmp_path / "log", ScenarioSpec(n_drones=2), 3.0, START_NS, decision_records="per_batch"
-    )
-    out = tmp_path / "batch.rrd"
+def _rerun_mcap_rows(log: Path, out: Path, entity: str, message: str) -> tuple[int, str]:
+    """`rerun mcap convert LOG` then `rerun rrd print`: the rows of `message` columns on
+    `entity`, and the whole printout."""
     subprocess.run(
         [RERUN or "rerun", "mcap", "convert", str(log), "-o", str(out)],
         capture_output=True,
@@ -104,12 +73,30 @@ def test_rerun_mcap_loader_decodes_a_per_batch_log(tmp_path: Path) -> None:
         check=True,
         timeout=60,
     ).stdout
-    decoded = [
-        ln
-        for ln in text.splitlines()
-        if "/fleetsafe/decisions" in ln and "fleetsafe.log.Decisions:message" in ln
-    ]
-    assert sum(int(ln.split(" with ")[1].split(" rows")[0]) for ln in decoded) == 150
+    lines = [ln for ln in text.splitlines() if entity in ln and message in ln]
+    return sum(int(ln.split(" with ")[1].split(" rows")[0]) for ln in lines), text
+
+
+@pytest.mark.skipif(RERUN is None, reason="the rerun CLI is not installed")
+def test_rerun_mcap_loader_decodes_our_protobuf_channels(tmp_path: Path) -> None:
+    """An independent reader: rerun's built-in MCAP loader, offline, no fleetsafe code."""
+    out = tmp_path / "scenario.rrd"
+    n, text = _rerun_mcap_rows(
+        SCENARIO, out, "/drone/d00/decision", "fleetsafe.log.Decision:message"
+    )
+    assert n == 500
+    assert "fleetsafe.log.Pose:message" in text and "fleetsafe.log.Detections:message" in text
+
+
+@pytest.mark.skipif(RERUN is None, reason="the rerun CLI is not installed")
+def test_rerun_mcap_loader_decodes_a_per_batch_log(tmp_path: Path) -> None:
+    """The service's per-batch decision records, through rerun's own MCAP loader."""
+    log = record_scenario(
+        tmp_path / "log", ScenarioSpec(n_drones=2), 3.0, START_NS, decision_records="per_batch"
+    )
+    out = tmp_path / "batch.rrd"
+    n, _ = _rerun_mcap_rows(log, out, "/fleetsafe/decisions", "fleetsafe.log.Decisions:message")
+    assert n == 150
 
 
 def test_view_of_a_per_batch_log_shows_every_decision(tmp_path: Path) -> None:
