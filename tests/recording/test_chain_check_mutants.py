@@ -137,6 +137,7 @@ def test_a_well_formed_file_verifies_to_its_last_record() -> None:
     (f,) = files(v)
     assert v.ok and f["problems"] == [] and f["verified_records"] == 8 and f["closed_cleanly"]
     assert f["unverified_tail_records"] == 0 and f["broken_at_record"] is None
+    assert f["broken_after_record"] is None  # reported only for a broken chain
 
 
 def test_a_file_that_does_not_start_with_its_session_is_broken_at_record_0() -> None:
@@ -254,6 +255,7 @@ def test_a_file_that_never_started_does_not_reset_the_link_to_the_last_one_that_
     forged = Log("s", 2, prev=bytes(32)).poses(1).checkpoint(final=True)
     v = verify(a, junk, forged, msgs=[a.msgs, junk.msgs[1:], forged.msgs])
     assert not v.ok
+    assert files(v)[1]["records"] == 0  # none of its records was chained, none is counted
     assert files(v)[2]["problems"] == [
         "prev_chain_sha256 does not continue the previous file's chain"
     ]
@@ -279,6 +281,7 @@ def test_hmac_checkpoints_verify_with_the_key_and_say_so() -> None:
     v = verify(hmac_log(), key=HMAC_KEY)
     (f,) = files(v)
     assert v.ok and f["signed"] is True and f["signatures_verified"] == 2
+    assert f["verified_records"] == 7 and f["closed_cleanly"] and f["unverified_tail_records"] == 0
     assert f["signature"] == "HMAC (verifier holds the secret), 2 verified"
     (f,) = files(verify(hmac_log()))
     assert f["signed"] is True and f["signatures_verified"] == 0
@@ -310,6 +313,7 @@ def test_ed25519_checkpoints_verify_against_trusted_keys_and_name_their_signer()
     (f,) = files(v)
     fp1, fp2 = fingerprint(k1), fingerprint(k2)
     assert v.ok and f["signed"] is True and f["signatures_verified"] == 3
+    assert f["verified_records"] == 9 and f["closed_cleanly"]
     assert f["signed_spans"] == [
         {"fingerprint": fp1, "first_checkpoint": 1, "last_checkpoint": 1, "from_record": 0,
          "to_record": 4},
@@ -319,7 +323,9 @@ def test_ed25519_checkpoints_verify_against_trusted_keys_and_name_their_signer()
     assert f["signature"] == (
         f"signed by {fp1} (records 0-3), {fp2} (records 4-8), 3 signatures verified"
     )
-    (f,) = files(verify(log))
+    untrusted = verify(log)  # no key given: reported as not verified, not as a problem
+    (f,) = files(untrusted)
+    assert untrusted.ok and f["signature_problems"] == [] and f["verified_records"] == 9
     assert f["signature"] == (
         f"signed by {fp1} (records 0-3), {fp2} (records 4-8), NOT verified (no --trust key given)"
     )
