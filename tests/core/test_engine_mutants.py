@@ -13,23 +13,14 @@ import pytest
 from profiles.models import Policy
 from supervisor.core.reasons import Binding, Flag
 from tests.core.fleet_builders import Scene, airframe, model
-
-
-def _two_drones() -> Scene:
-    s = Scene(model(), 2)
-    s.pose(0, (0.0, 0.0, 1.2))
-    s.pose(1, (40.0, 0.0, 1.2))
-    s.command(0, (8.0, 0.0, 0.0))
-    s.command(1, (8.0, 0.0, 0.0))
-    s.persons([(1.0, 0.0, 0.0)])
-    return s
+from tests.core.test_engine import near_far_scene
 
 
 @pytest.mark.parametrize("field", ["position", "orientation", "velocity"])
 def test_one_drones_non_finite_pose_leaves_the_rest_of_the_fleet_served(field: str) -> None:
     """A non-finite pose hovers its own drone only: the drone far from everyone keeps its
     platform speed (the non-finite test is per drone, not over the whole batch)."""
-    s = _two_drones()
+    s = near_far_scene()
     if field == "position":
         s.fleet.position_m[0, 1] = math.nan
     elif field == "orientation":
