@@ -6,7 +6,8 @@ tick, so every drone in scope gets its hold or landing at once. The loop reads t
 (`active`), lays them over each batch (`core.stopped.apply_stops`), and hands every event to
 the sink in order with the inputs (the compliance log's `StopEvent`s). The supervisor answers
 `fleetsafe/stops/latched/supervisor-<id>` with the signed stops it holds, and asks the same of
-every holder when it starts, so a restarted supervisor re-latches what the shims still hold.
+every holder when it starts (and again every 0.5 s for its first 10 s: its routes to the shims
+may not be known yet), so a restarted supervisor re-latches what the shims still hold.
 """
 
 from __future__ import annotations
@@ -26,6 +27,12 @@ from supervisor.stops.guard import Event, InterlockConfig, StopGuard
 from supervisor.stops.latch import DRONE, FLEET, ZONE, Scope, Stop
 
 log = logging.getLogger("fleetsafe.stops")
+# A query sent before the session knows its routes to the shims gets no reply (a restarted
+# supervisor's first one, under load, did: it then published commands under a stop the shims
+# still held). The latched stops are asked for again every READBACK_PERIOD_S for the first
+# READBACK_S after start; a stop already latched, or released, is not latched again.
+READBACK_S = 10.0
+READBACK_PERIOD_S = 0.5
 
 
 def principals(config: FleetConfig) -> dict[str, env.Principal]:
@@ -83,6 +90,9 @@ class ServiceStops:
         self.guard = StopGuard(verifier, interlocks(config, model), now_ns=monotonic_ns())
         self._lock = threading.Lock()
         self._wake: Callable[[], None] = lambda: None
+        self._transport: Transport | None = None
+        self._readback_until_ns = 0
+        self._next_readback_ns = 0
 
     def connect(self, transport: Transport, wake: Callable[[], None]) -> None:
         """Subscribe to the stop keys, answer the latched query, read back other holders'."""
@@ -94,6 +104,10 @@ class ServiceStops:
         transport.subscribe(env.ALL_HEARTBEATS, self._on_heartbeat)
         transport.queryable(env.latched_key(self.holder), self.latched)
         transport.query(env.ALL_LATCHED, self._on_latched)
+        now = self._monotonic_ns()
+        self._transport = transport
+        self._readback_until_ns = now + round(READBACK_S * 1e9)
+        self._next_readback_ns = now + round(READBACK_PERIOD_S * 1e9)
 
     def _on_stop(self, key: str, payload: bytes) -> None:
         with self._lock:
@@ -147,8 +161,12 @@ class ServiceStops:
         """Poll the interlocks, then the active stops (the decision loop, each iteration)."""
         if not self.enabled:
             return []
+        now = self._monotonic_ns()
+        if self._transport is not None and self._next_readback_ns <= now < self._readback_until_ns:
+            self._next_readback_ns = now + round(READBACK_PERIOD_S * 1e9)
+            self._transport.query(env.ALL_LATCHED, self._on_latched)  # replies on zenoh's thread
         with self._lock:
-            self.guard.poll(self._monotonic_ns(), self._wall_ns())
+            self.guard.poll(now, self._wall_ns())
             return self.guard.latch.active()
 
     def drain_events(self) -> list[Event]:
