@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from profiles.models import Policy, Zone
+from supervisor.core import scalar_tables
 from supervisor.core.capmodel import Timeouts
 from supervisor.core.engine import decide_vectorized
 from supervisor.core.inputs import Detections, Person
@@ -19,6 +20,14 @@ from supervisor.core.scalar import decide_scalar
 from supervisor.core.state import DetectionState, FleetState, Source
 from tests.core.fleet_builders import NOW_NS, airframe, model
 from tests.core.test_scalar_equivalence import MODELS, _assert_same
+
+
+@pytest.fixture(autouse=True)
+def _tables_built_here() -> None:
+    """The fast path's tables are cached per model for the process: built afresh here, so what
+    these tests hold covers how they are built (mutmut maps a mutant to the tests that call
+    its function, and with the cache only the first test of a session built them)."""
+    scalar_tables._CACHE.clear()
 
 
 def _persons(heights: tuple[float | None, ...]) -> object:
