@@ -14,10 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from google.protobuf.message import DecodeError
-
-from replay.decode import SchemaDecoder
-from replay.reader import LogReader
+from replay.decode import decoded_records
 from supervisor.recording import decision_columns
 
 
@@ -27,19 +24,17 @@ class DecisionCount:
 
 
 def logged_decisions(paths: Sequence[Path], count: DecisionCount | None = None) -> Iterator[Any]:
-    decoder = SchemaDecoder()
-    for path in paths:
-        with open(path, "rb") as f:
-            reader = LogReader(f)
-            for msg in reader.messages():
-                name = msg.schema.rsplit(".", 1)[-1]
-                if name not in ("Decision", "Decisions"):
-                    continue
-                try:
-                    m = decoder.decode(msg.schema, msg.data, reader.schema_data)
-                    rows = decision_columns.rows(m) if name == "Decisions" else [m]
-                except (DecodeError, decision_columns.ColumnsError):
-                    if count is not None:
-                        count.undecodable += 1
-                    continue
-                yield from rows
+    def undecodable() -> None:
+        if count is not None:
+            count.undecodable += 1
+
+    for name, m in decoded_records(paths, ("Decision", "Decisions"), undecodable):
+        if name == "Decision":
+            yield m
+            continue
+        try:
+            rows = decision_columns.rows(m)
+        except decision_columns.ColumnsError:
+            undecodable()
+            continue
+        yield from rows

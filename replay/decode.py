@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
 
+from replay.reader import LogReader
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
 from supervisor.stops.latch import ZONE, Scope
 from supervisor.stops.record import StopRecord
@@ -43,6 +46,30 @@ class SchemaDecoder:
 
     def decode(self, name: str, data: bytes, schema_data: dict[str, bytes]) -> Any:
         return self.message_class(name, schema_data).FromString(data)
+
+
+def decoded_records(
+    paths: Sequence[Path], schemas: Iterable[str], on_undecodable: Callable[[], None]
+) -> Iterator[tuple[str, Any]]:
+    """(message name, decoded message) of every record of the named schemas (`Pose`,
+    `Decision`, ...), in file order across `paths`, decoded with each log's own schemas; a
+    record that does not decode is skipped and `on_undecodable()` called. Truncation tolerant
+    like `LogReader`."""
+    wanted = frozenset(schemas)
+    decoder = SchemaDecoder()
+    for path in paths:
+        with open(path, "rb") as f:
+            reader = LogReader(f)
+            for msg in reader.messages():
+                name = msg.schema.rsplit(".", 1)[-1]
+                if name not in wanted:
+                    continue
+                try:
+                    m = decoder.decode(msg.schema, msg.data, reader.schema_data)
+                except DecodeError:
+                    on_undecodable()
+                    continue
+                yield name, m
 
 
 def _v3(m: Any) -> tuple[float, float, float]:

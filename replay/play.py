@@ -22,11 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from google.protobuf.message import DecodeError
-
-from replay.decode import InputValue, SchemaDecoder, to_input
+from replay.decode import InputValue, decoded_records, to_input
 from replay.evidence import refuse_or_report
-from replay.reader import LogReader
 from supervisor import zenoh_session
 from supervisor.arguments import endpoint, mcap_file, number_in
 from supervisor.core.clock import Clock, SystemClock
@@ -48,23 +45,16 @@ class PlayStats:
 def inputs(paths: list[Path], stats: PlayStats | None = None) -> Iterator[tuple[int, InputValue]]:
     """(recv_ns, value) of every logged input, in log order, across files; a record that does
     not decode with the log's schema is skipped (counted in `stats.undecodable`)."""
-    decoder = SchemaDecoder()
-    for path in paths:
-        with open(path, "rb") as f:
-            reader = LogReader(f)
-            for msg in reader.messages():
-                short = msg.schema.rsplit(".", 1)[-1]
-                if short not in ("Pose", "VelocityCommand", "Detections", "Rejected"):
-                    continue
-                try:
-                    m = decoder.decode(msg.schema, msg.data, reader.schema_data)
-                except DecodeError:
-                    if stats is not None:
-                        stats.undecodable += 1
-                    continue
-                inp = to_input(msg.schema, m)
-                if inp is not None:
-                    yield inp[1], inp[2]
+
+    def undecodable() -> None:
+        if stats is not None:
+            stats.undecodable += 1
+
+    wanted = ("Pose", "VelocityCommand", "Detections", "Rejected")
+    for name, m in decoded_records(paths, wanted, undecodable):
+        inp = to_input(name, m)
+        if inp is not None:
+            yield inp[1], inp[2]
 
 
 def wire_message(value: InputValue, stamp_ns: int) -> tuple[str, bytes] | None:
