@@ -8,6 +8,14 @@ the sink in order with the inputs (the compliance log's `StopEvent`s). The super
 `fleetsafe/stops/latched/supervisor-<id>` with the signed stops it holds, and asks the same of
 every holder when it starts (and again every 0.5 s for its first 10 s: its routes to the shims
 may not be known yet), so a restarted supervisor re-latches what the shims still hold.
+
+Until a sealed drone's shim (`key_file` set: the supervisor signs its commands for a shim) has
+answered that query, the supervisor does not know whether the shim holds a stop for it, so it
+holds the drone itself (`binding = stop`, the stop `readback-shim-<id>`, by this supervisor):
+a restarted supervisor never publishes an unstopped command to a drone whose shim still holds
+a stop. The hold ends at the shim's answer, or after READBACK_S with none (a shim that cannot
+be reached applies none of the supervisor's commands anyway), with a warning naming the shim.
+These holds are the supervisor's own: not latched, not stop events, never released.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from supervisor.service.transport import Transport
 from supervisor.shim.keys import load_key
 from supervisor.stops import envelope as env
 from supervisor.stops.guard import Event, InterlockConfig, StopGuard
-from supervisor.stops.latch import DRONE, FLEET, ZONE, Scope, Stop
+from supervisor.stops.latch import DRONE, FLEET, HOLD, ZONE, Scope, Stop
 
 log = logging.getLogger("fleetsafe.stops")
 # A query sent before the session knows its routes to the shims gets no reply (a restarted
@@ -93,6 +101,21 @@ class ServiceStops:
         self._transport: Transport | None = None
         self._readback_until_ns = 0
         self._next_readback_ns = 0
+        # sealed drones whose shim has not answered the read-back yet: holder -> its hold
+        self._unread: dict[str, Stop] = {}
+        if self.enabled:
+            stamp_ns = wall_ns()
+            for d in config.drones:
+                if d.key_file is not None:
+                    shim = f"shim-{d.id}"
+                    self._unread[shim] = Stop(
+                        stop_id=f"readback-{shim}",
+                        scope=Scope(DRONE, d.id),
+                        action=HOLD,
+                        reason=f"{shim}'s latched stops not read back yet",
+                        operator_id=self.holder,
+                        stamp_ns=stamp_ns,
+                    )
 
     def connect(self, transport: Transport, wake: Callable[[], None]) -> None:
         """Subscribe to the stop keys, answer the latched query, read back other holders'."""
@@ -142,14 +165,19 @@ class ServiceStops:
             stops = json.loads(payload)
             if not isinstance(stops, list):
                 raise ValueError("not a list")
-        except ValueError as exc:
+        except ValueError as exc:  # the shim's state is still unknown: its hold stays
             log.warning("latched stops from %s: %s", key, exc)
             return
         with self._lock:
             adopted = [
                 self.guard.on_stop(s.encode(), self._wall_ns()) for s in stops if isinstance(s, str)
             ]
-        if any(isinstance(s, Stop) for s in adopted):
+            refused = [r for r in adopted if isinstance(r, env.Refused)]
+            # its stops latched first, under the same lock: no iteration sees neither
+            read = self._unread.pop(key.rsplit("/", 1)[-1], None)
+        for r in refused:
+            log.warning("latched stop from %s refused: %s %s", key, r.reason, r.detail)
+        if read is not None or any(isinstance(s, Stop) for s in adopted):
             self._wake()
 
     def latched(self) -> bytes:
@@ -167,7 +195,20 @@ class ServiceStops:
             self._transport.query(env.ALL_LATCHED, self._on_latched)  # replies on zenoh's thread
         with self._lock:
             self.guard.poll(now, self._wall_ns())
-            return self.guard.latch.active()
+            active = self.guard.latch.active()
+            if not self._unread:
+                return active
+            if now < self._readback_until_ns or self._transport is None:
+                return active + list(self._unread.values())
+            silent, self._unread = sorted(self._unread), {}
+        log.warning("no latched stops read back from %s within %.0f s: serving on the stops "
+                    "this supervisor holds", ", ".join(silent), READBACK_S)  # fmt: skip
+        return active
+
+    def unread(self) -> list[str]:
+        """The shims whose latched stops are not read back yet (their drones held)."""
+        with self._lock:
+            return sorted(self._unread)
 
     def drain_events(self) -> list[Event]:
         if not self.enabled:
@@ -177,4 +218,4 @@ class ServiceStops:
 
     def status(self) -> dict[str, object]:
         with self._lock:
-            return self.guard.status()
+            return {**self.guard.status(), "unread_shims": sorted(self._unread)}

@@ -85,9 +85,19 @@ def test_the_supervisor_binds_the_stop_and_reads_it_back_after_a_restart(tmp_pat
             assert all(s["hover"] for s in setpoints_since(t1))
             sup = _supervisor(fleet, hub_port, tmp_path / "sup2.log")  # a fresh supervisor
             t2 = time.monotonic_ns()
+            desk = "stop desk-stop (hold fleet, by alice): hold"
+            assert wait_for(lambda: any(m["reason"] == desk for m in limited_since(t2)), 30.0), (
+                logs()
+            )  # read back from the shim
+            # never an unstopped command while the shim holds the stop: until the shim's answer
+            # the new supervisor holds d1 itself, then the stop read back binds it
             assert wait_for(lambda: len(limited_since(t2)) > 20, 30.0), logs()
-            late = limited_since(t2)[-10:]
-            assert all(m["binding"] == "stop" for m in late), late  # read back from the shim
+            after = limited_since(t2)
+            assert all(m["binding"] == "stop" for m in after), after
+            reasons = [m["reason"] for m in after]
+            gate = "stop readback-shim-d1 (hold drone d1, by supervisor-sup-test): hold"
+            assert set(reasons) <= {gate, desk}, set(reasons)
+            assert set(reasons[reasons.index(desk) :]) == {desk}  # the gate does not come back
             assert all(s["hover"] for s in setpoints_since(t1))
             t3 = time.monotonic_ns()
             hub.put(env.RELEASE_KEY, release_payload(op_key))
