@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import time
 from collections.abc import Iterable
@@ -174,7 +175,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="served commands measured per batch size and repeat",
     )  # fmt: skip
     parser.add_argument(
-        "--repeat", type=number_in(1, 100, integer=True), default=5, help="best of"
+        "--repeat", type=number_in(1, 100, integer=True), default=5,
+        help="measurements per batch size; the least CPU is printed",
     )  # fmt: skip
     parser.add_argument(
         "--record", action="store_true",
@@ -189,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
     ]
     bad = [b for b in batches if not 1 <= b <= n]
     if bad:
-        print(f"fleetsafe bench loop: --batches {bad}: each must be 1..{n} (--drones)")
+        print(f"fleetsafe bench loop: --batches {bad}: each must be 1..{n} (--drones)",
+              file=sys.stderr)  # fmt: skip
         return 2
     with tempfile.TemporaryDirectory(prefix="fleetsafe-bench-loop-") as tmp:
         record_dir = Path(tmp) / "logs" if args.record else None

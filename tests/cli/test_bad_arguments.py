@@ -174,6 +174,8 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench e2e --rate x", "--rate", ""),
     ("bench e2e --drones 10,x", "'x'", ""),
     ("bench record --drones 0", "--drones", ""),
+    ("bench loop --drones 0", "--drones", ""),
+    ("bench loop --drones 3 --batches 1,4", "--batches [4]: each must be 1..3", ""),
     ("bench audit --log /nonexistent.mcap", "/nonexistent.mcap", ""),
     ("bench trials --trials x", "--trials", ""),
     ("bench scale --shards 0", "--shards", ""),

@@ -47,4 +47,4 @@ def test_bench_loop_prints_a_row_per_batch(
 
 def test_a_batch_larger_than_the_fleet_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "loop", "--drones", "3", "--batches", "1,4"]) == 2
-    assert "--batches [4]: each must be 1..3" in capsys.readouterr().out
+    assert "--batches [4]: each must be 1..3" in capsys.readouterr().err

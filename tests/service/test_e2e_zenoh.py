@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 import threading
@@ -19,6 +18,9 @@ from supervisor.wire import cdr, keys
 WATCHDOG_PERIOD_S = 0.02
 POSE_TIMEOUT_S = 0.3
 COMMAND_TIMEOUT_S = 0.2  # the default (`timeouts.command_s`), deliberately not set below
+# a drone heard once, long ago: hovering from then on, its hover re-sent on every watchdog tick,
+# so the stamps of its hovers are the supervisor's ticks (the control of the stale tests)
+WITNESS = "w1"
 
 
 class Fleet:
@@ -113,7 +115,7 @@ def supervisor() -> Iterator[tuple[SupervisorProcess, zenoh.Session]]:
         {
             "supervisor_id": "e2e",
             "drones": [{"id": f"e{k}"} for k in range(1, 7)]
-            + [{"id": "r1", "codec": "ros2", "ros_namespace": "ros/r1"}],
+            + [{"id": "r1", "codec": "ros2", "ros_namespace": "ros/r1"}, {"id": WITNESS}],
             "sources": [{"id": "cam", "timeout_s": 0.5}],
             "timeouts": {"pose_s": POSE_TIMEOUT_S},
             "watchdog_hz": 1.0 / WATCHDOG_PERIOD_S,
@@ -153,12 +155,21 @@ def test_limited_command_within_cap_at_every_step(fleet: Fleet) -> None:
     assert fleet.messages(keys.caps("e1")), "caps are published with commands"
 
 
+def _witness(fleet: Fleet) -> None:
+    """Make WITNESS heard and stale at once (inputs stamped 1 s ago): it hovers from the next
+    tick on, re-sent on every tick."""
+    stamp = time.time_ns() - 1_000_000_000
+    pose = {"stamp_ns": stamp, "position_m": [9.0, 9.0, 1.3], "orientation_wxyz": [1, 0, 0, 0],
+            "velocity_mps": [0, 0, 0]}  # fmt: skip
+    fleet.put(keys.pose(WITNESS), pose)
+    fleet.put(keys.cmd_vel(WITNESS), {"stamp_ns": stamp, "velocity_mps": [0.0, 0.0, 0.0]})
+
+
 def _first_stale(
     fleet: Fleet, drone: str, binding: str, since_ns: int, timeout_s: float
-) -> tuple[dict[str, object], float]:
+) -> dict[str, object]:
     """The first output for `drone` stamped at or after `since_ns` with `binding`, once the
-    watchdog has re-sent it for 0.3 s more, and the control: the longest interval between the
-    stamps of those repeats (a watchdog tick, as long as it was in this run)."""
+    witness's hovers have stamped the ticks 0.1 s past it."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         stale = [
@@ -166,40 +177,52 @@ def _first_stale(
             for _, m in fleet.messages(keys.cmd_vel_limited(drone))
             if int(m["stamp_ns"]) >= since_ns and m["binding"] == binding  # type: ignore[call-overload]
         ]
-        stamps = [int(m["stamp_ns"]) for m in stale]  # type: ignore[call-overload]
-        if stamps and stamps[-1] - stamps[0] >= 300_000_000:
-            tick_s = max(b - a for a, b in itertools.pairwise(stamps)) * 1e-9
-            return stale[0], tick_s
+        if stale and _ticks(fleet)[-1:] >= [int(stale[0]["stamp_ns"]) + 100_000_000]:  # type: ignore[call-overload]
+            return stale[0]
         time.sleep(0.005)
     raise AssertionError(f"no {binding} output for {drone} after {since_ns}")
 
 
-def _within_one_tick(late_s: float, tick_s: float) -> None:
-    """Decided on the first watchdog tick after the timeout: later by at most one tick, as long
-    as the longest tick measured in the same run (1 ms for the clocks' rounding)."""
-    assert 0.0 < late_s <= max(WATCHDOG_PERIOD_S, tick_s) + 0.001, (late_s, tick_s)
+def _ticks(fleet: Fleet) -> list[int]:
+    """The supervisor's watchdog ticks seen so far: its stamps of the witness's hovers."""
+    msgs = fleet.messages(keys.cmd_vel_limited(WITNESS))
+    return sorted({int(m["stamp_ns"]) for _, m in msgs if m["binding"] != "platform"})  # type: ignore[call-overload]
+
+
+def _within_one_tick(fleet: Fleet, stale: dict[str, object], stale_at_ns: int) -> float:
+    """Decided on the first watchdog tick after the timeout: the tick before the one that
+    decided it (the witness's last hover before it, in this run) came before the timeout (1 ms
+    for the clocks' rounding), however long the ticks were on a loaded machine. Returns how
+    late after the timeout it was decided, in seconds."""
+    decided_ns = int(stale["stamp_ns"])  # type: ignore[call-overload]
+    before = [t for t in _ticks(fleet) if t < decided_ns]
+    assert before, "the witness shows no tick before the stale output"
+    late_s = (decided_ns - stale_at_ns) * 1e-9
+    tick_s = (decided_ns - before[-1]) * 1e-9
+    assert before[-1] <= stale_at_ns + 1_000_000, (late_s, tick_s)  # no tick in between
+    assert 0.0 < late_s <= tick_s + 0.001, (late_s, tick_s)
+    return late_s
 
 
 def test_stale_pose_hovers_within_one_watchdog_period(fleet: Fleet) -> None:
+    _witness(fleet)
     for _ in range(5):
         fleet.persons(50.0)
         last_pose_ns = fleet.pose("e2")
         fleet.cmd("e2", 1.0)
         time.sleep(0.02)
     stale_at_ns = last_pose_ns + int(POSE_TIMEOUT_S * 1e9)
-    hover, tick_s = _first_stale(fleet, "e2", "pose_stale", last_pose_ns, POSE_TIMEOUT_S + 3.0)
+    hover = _first_stale(fleet, "e2", "pose_stale", last_pose_ns, POSE_TIMEOUT_S + 3.0)
     # The supervisor stamps each output with its clock (this host's)
     assert hover["velocity_mps"] == [0.0, 0.0, 0.0]
-    late_s = (int(hover["stamp_ns"]) - stale_at_ns) * 1e-9  # type: ignore[call-overload]
-    print(
-        f"\nstale pose: hover {late_s * 1e3:.1f} ms after the timeout (tick {tick_s * 1e3:.1f} ms)"
-    )
-    _within_one_tick(late_s, tick_s)
+    late_s = _within_one_tick(fleet, hover, stale_at_ns)
+    print(f"\nstale pose: hover {late_s * 1e3:.1f} ms after the timeout")
 
 
 def test_stale_command_gives_zero_within_one_watchdog_period(fleet: Fleet) -> None:
     """The planner goes quiet while the pose stays fresh: after the default command timeout
     (0.2 s) the drone gets zero, never its last command again."""
+    _witness(fleet)
     for _ in range(10):
         fleet.persons(50.0)
         fleet.pose("e6")
@@ -211,17 +234,17 @@ def test_stale_command_gives_zero_within_one_watchdog_period(fleet: Fleet) -> No
         fleet.pose("e6")
         time.sleep(0.02)
     stale_at_ns = last_cmd_ns + int(COMMAND_TIMEOUT_S * 1e9)
-    zero, tick_s = _first_stale(fleet, "e6", "command_stale", last_cmd_ns, 3.0)
+    zero = _first_stale(fleet, "e6", "command_stale", last_cmd_ns, 3.0)
     assert zero["velocity_mps"] == [0.0, 0.0, 0.0]
+    late_s = _within_one_tick(fleet, zero, stale_at_ns)
     after = [
         m
         for _, m in fleet.messages(keys.cmd_vel_limited("e6"))
-        if int(m["stamp_ns"]) > stale_at_ns + int(tick_s * 1e9) + 1_000_000  # type: ignore[call-overload]
+        if int(m["stamp_ns"]) > int(zero["stamp_ns"])  # type: ignore[call-overload]
     ]
     assert after and all(m["velocity_mps"] == [0.0, 0.0, 0.0] for m in after)
-    late_s = (int(zero["stamp_ns"]) - stale_at_ns) * 1e-9  # type: ignore[call-overload]
-    print(f"\nstale command: zero {late_s * 1e3:.1f} ms late (tick {tick_s * 1e3:.1f} ms)")
-    _within_one_tick(late_s, tick_s)
+    assert all(m["binding"] == "command_stale" for m in after)  # never its last command again
+    print(f"\nstale command: zero {late_s * 1e3:.1f} ms after the timeout")
 
 
 def test_silent_detector_gives_force_cap(fleet: Fleet) -> None:
@@ -294,7 +317,7 @@ def test_liveliness_token_and_status(fleet: Fleet) -> None:
     (reply,) = list(fleet.s.get(keys.status("e2e"), timeout=2.0))
     assert reply.ok is not None
     status = json.loads(reply.ok.payload.to_bytes())
-    assert status["drones"] == 7 and status["policy"] == "default"
+    assert status["drones"] == 8 and status["policy"] == "default"  # e1-e6, r1, the witness
 
 
 @pytest.fixture(scope="module")
