@@ -115,7 +115,10 @@ def test_kill_9_supervisor_every_drone_hovers_within_ttl_plus_one_tick(tmp_path:
         trip_ms = max(0.0, (t_hover + wall_offset_ns - int(hover_sp["stamp_ns"])) / 1e6)
         print(f"{d}: the hover setpoint's trip to this process {trip_ms:.1f} ms")
         assert after_last_ms <= TTL_MS + TICK_MS + SLACK_MS + trip_ms
-        assert after_last_ms >= TTL_MS - TICK_MS, "hovered before the TTL expired"
+        # Not too early is judged on the shim's own clock below (TTL < own_ms), from the last
+        # command *it* received: the last one this process received can be later (a loaded
+        # run here: the shim's last arrived ~200 ms before this process's last, lost in the
+        # killed supervisor's queue to the shim, and the shim rightly hovered 51 ms after it)
         # once hovering, it stays hovering, and the stream goes on at the tick rate
         assert all(s["hover"] for t, s in sps if t >= t_hover), "resumed after the hover"
         before = [s for t, s in sps if t < t_kill and not s["hover"]]
