@@ -7,7 +7,7 @@ import pytest
 
 from profiles.models import Policy, Zone
 from supervisor.core.engine import decide_vectorized
-from supervisor.core.geometry import points_in_polygon
+from supervisor.core.geometry import points_in_polygon, tilt_deg
 from supervisor.core.reasons import Binding
 from tests.core.fleet_builders import NOW_NS, Scene, airframe, model
 
@@ -57,3 +57,17 @@ def test_a_drone_astronomically_far_is_decided_like_any_far_drone(
     a = alone.decide()
     assert b.binding[1] == a.binding[0] and b.cap_mps[1] == a.cap_mps[0]
     assert b.limited_velocity_mps[1].tolist() == a.limited_velocity_mps[0].tolist()
+
+
+# Found by mutation testing (geometry.py, issue 19 item 7).
+
+
+def test_a_float32_quaternion_is_tilted_in_float64() -> None:
+    """A caller's float32 orientations give the float64 tilt of the same values, bit for bit:
+    computed in float32 the tilts are off by up to ~2e-5 degrees, which can move a drone
+    across an impact model's measured tilt (`x_tilt_deg__mutmut_3`, `_5`)."""
+    q32 = np.random.default_rng(1).normal(size=(32, 4)).astype(np.float32)
+    got = tilt_deg(q32)
+    want = tilt_deg(q32.astype(np.float64))
+    assert got.dtype == np.float64
+    assert got.tobytes() == want.tobytes()
