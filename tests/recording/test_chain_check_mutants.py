@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import pickle
 import struct
 from dataclasses import dataclass, field
 from types import SimpleNamespace
@@ -358,3 +359,47 @@ def test_ed25519_signature_problems_name_the_checkpoint_and_the_key() -> None:
 def test_an_unsigned_file_says_so() -> None:
     (f,) = files(verify(Log().poses(1).checkpoint(final=True)))
     assert f["signature"] == "chain only, unsigned" and f["signed"] is False
+
+
+# Found by mutation testing of the rest of chain_check.py (signature_words, __post_init__,
+# __getstate__, feed, _sig_fail, verdict, key_fingerprint; docs/mutation.md).
+
+
+def test_at_most_20_signature_problems_are_listed_per_file() -> None:
+    log = Log().poses(1)
+    for _ in range(25):
+        log.checkpoint(hmac_key=b"x" * 32).poses(1)
+    (f,) = files(verify(log, key=HMAC_KEY))
+    assert f["checkpoints"] == 25 and f["signatures_verified"] == 0
+    assert f["signature_problems"] == [
+        f"checkpoint {k}: HMAC does not verify" for k in range(1, 21)
+    ]
+
+
+def test_a_final_checkpoint_whose_signature_fails_does_not_close_the_file() -> None:
+    """A checkpoint that fails its signature counts for nothing: neither the records before it
+    nor the file's clean close (`_sig_fail` answers False)."""
+    for log, key in ((hmac_log(b"x" * 32), HMAC_KEY), (Log().poses(2).checkpoint(True), HMAC_KEY)):
+        (f,) = files(verify(log, key=key))
+        assert f["signature_problems"] and f["closed_cleanly"] is False
+    (f,) = files(verify(hmac_log(), key=HMAC_KEY))
+    assert f["closed_cleanly"] is True
+
+
+def test_a_verifier_sent_between_processes_keeps_its_verdict_and_goes_on() -> None:
+    """The audit's second process pickles its verifier back to the first (tail_proc.py); if that
+    fails, the first silently verifies the whole chain again itself. After Ed25519 checks (its
+    cached public keys) and on topics met twice (its cached structs) the verifier pickles, the
+    copy gives the same verdict, and it verifies the next file as the original does."""
+    k = Ed25519PrivateKey.generate()
+    a = Log("s", 0).poses(3).checkpoint(ed25519=k).poses(2).checkpoint(True, ed25519=k)
+    b = Log("s", 1, prev=a.head).poses(2).checkpoint(True, ed25519=k)
+    keys = VerifyKeys(trusted=(raw_public(k),))
+    v = verify(a, key=keys)
+    assert v.verdict()["files"][0]["signatures_verified"] == 2
+    moved = pickle.loads(pickle.dumps(v))
+    assert moved.verdict() == v.verdict()
+    for w in (v, moved):
+        w.start_file("f1.mcap")
+        w.feed_chunk(b.msgs, b.decode)
+    assert moved.ok and moved.verdict() == v.verdict() == verify(a, b, key=keys).verdict()
