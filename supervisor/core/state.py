@@ -215,7 +215,6 @@ class DetectionState:
         self.default_timeout_ns = default_timeout_ns
         self.stamp_ns: list[int] = []
         self.invalid: list[bool] = []
-        self.frames: list[Detections | None] = []
         self._arrays: list[_FrameArrays | None] = []
         self._coverage: list[F64 | None] = []
         self._version = 0  # bumped by every change the fused person arrays depend on
@@ -231,7 +230,6 @@ class DetectionState:
         self.index[src.id] = i
         self.stamp_ns.append(int(NEVER))
         self.invalid.append(False)
-        self.frames.append(None)
         self._arrays.append(None)
         cov = src.coverage_xy_m
         self._coverage.append(None if cov is None else np.array(cov, dtype=np.float64))
@@ -246,7 +244,6 @@ class DetectionState:
 
     def apply(self, frame: Detections, recv_ns: int) -> int:
         i = self._source(frame.source_id)
-        self.frames[i] = frame
         self._arrays[i] = _FrameArrays.of(frame)
         self.stamp_ns[i] = min(frame.stamp_ns, recv_ns)
         self.invalid[i] = False
