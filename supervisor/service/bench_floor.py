@@ -1,0 +1,247 @@
+"""`fleetsafe bench floor`: the CPU floor of a Python safety supervisor on zenoh, in one run.
+
+Issue 20's target is CPU per served command (decision process + writer) at most 2x a bare relay's
+CPU per relayed message. This bench asks whether any supervisor built on zenoh-python can meet
+it: it runs `floor_probe.py` (by its path, so the measuring processes import nothing of
+fleetsafe) as four processes on loopback, a sender (N drones x 50 Hz commands + 10 Hz poses,
+string-key puts), a receiver, and a middle process: first the bare relay, then `minimal`, the
+least a supervisor must do (parse and validate every input, newest pose and command per drone,
+staleness checks, a speed cap, clamp, encode, put, and every input and decision handed to a
+writer process that hash-chains and compresses them). Per row: what was answered, p50/p99,
+the middle's CPU per command it handled (os.times, all threads, over the measured window), the
+writer's, and, per size and round, the ratio (minimal + writer) / relay. Variants:
+
+- `relay`, `minimal`: declared publishers and declared input key expressions (what fleetsafe
+  and its bench relay do), RingChannels drained by one loop thread, a writer frame per loop pass;
+- `+str`: `Session.put` with string keys; `+cb`: direct callbacks into a deque instead of rings;
+- `+item`: one writer frame per record; `+10ms`: a frame every 10 ms; `+norec`: no writer.
+
+Figures only; nothing here is asserted in a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from supervisor.arguments import comma_list, number_in
+from supervisor.service.process import free_port
+
+PROBE = Path(__file__).with_name("floor_probe.py")
+OPTIONS = {
+    "str": ["--put", "str"],
+    "cb": ["--input", "callback"],
+    "item": ["--handoff", "item"],
+    "10ms": ["--handoff", "10ms"],
+    "norec": ["--no-record"],
+    "rx": ["--upto", "receive"],
+    "parse": ["--upto", "parse"],
+}
+START_DELAY_S = 1.0
+
+
+def _variant(text: str) -> str:
+    role, *opts = text.split("+")
+    if role not in ("relay", "minimal") or any(o not in OPTIONS for o in opts):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: not relay or minimal with any of +{', +'.join(OPTIONS)}"
+        )
+    if role == "relay" and set(opts) - {"str", "cb"}:
+        raise argparse.ArgumentTypeError(f"{text!r}: the relay records nothing")
+    return text
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--drones", type=comma_list(number_in(1, 100_000, integer=True)), default=[100, 500],
+        help="fleet sizes, comma-separated (default 100,500)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--variants", type=comma_list(_variant), default=["relay", "minimal"],
+        help="middle processes run in turn for each size, e.g. relay,minimal,minimal+norec "
+        "(default relay,minimal; see the module docstring)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--duration-s", "--duration", dest="duration", default=8.0,
+        type=number_in(0.0, 3600.0, low_open=True), help="measured window, s (default 8)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--warm-s", type=number_in(0.0, 60.0), default=2.0,
+        help="load before the window opens, s (default 2)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--rate", type=number_in(0.0, 1000.0, low_open=True), default=50.0,
+        help="commands per drone per s (default 50)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--pose-rate", type=number_in(0.0, 1000.0, low_open=True), default=10.0,
+        help="poses per drone per s (default 10)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--repeat", type=number_in(1, 100, integer=True), default=1,
+        help="interleaved rounds (default 1)",
+    )  # fmt: skip
+    parser.add_argument("--steps", action="store_true", help="also time minimal's steps in process")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+
+
+def _spawn(role: str, *argv: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, str(PROBE), role, *argv],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def _ready(proc: subprocess.Popen[str], what: str) -> None:
+    assert proc.stdout is not None
+    line = proc.stdout.readline().strip()
+    if line != "ready":
+        proc.kill()
+        _, err = proc.communicate(timeout=10)
+        raise RuntimeError(f"{what} did not start ({line!r}):\n{err[-2000:]}")
+
+
+def _result(proc: subprocess.Popen[str], what: str, timeout_s: float) -> dict[str, Any]:
+    out, err = proc.communicate(timeout=timeout_s)
+    lines = out.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"{what} failed (exit {proc.returncode}):\n{err[-2000:]}")
+    result: dict[str, Any] = json.loads(lines[-1])
+    return result
+
+
+def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict[str, Any]:
+    role, *opts = variant.split("+")
+    common = ["--endpoint", f"tcp/127.0.0.1:{free_port()}", "--drones", str(drones)]
+    middle_argv = [*common, "--log", str(log)] + [a for o in opts for a in OPTIONS[o]]
+    procs: list[subprocess.Popen[str]] = []
+    try:
+        middle = _spawn(role, *middle_argv)
+        procs.append(middle)
+        _ready(middle, role)
+        recv = _spawn("recv", *common)
+        procs.append(recv)
+        _ready(recv, "receiver")
+        send = _spawn(
+            "send", *common, "--rate", str(args.rate), "--pose-rate", str(args.pose_rate)
+        )
+        procs.append(send)
+        _ready(send, "sender")
+        load = os.getloadavg()[0]
+        line = f"{time.time_ns() + int(START_DELAY_S * 1e9)} {args.warm_s} {args.duration}\n"
+        for p in procs:
+            assert p.stdin is not None
+            p.stdin.write(line)
+            p.stdin.flush()
+        timeout_s = 60 + 2 * (args.warm_s + args.duration)
+        sent = _result(send, "sender", timeout_s)
+        mid = _result(middle, role, timeout_s)
+        got = _result(recv, "receiver", timeout_s)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+    r = {"drones": drones, "variant": variant, "load_1m": load, **sent, **got, **mid}
+    if role == "minimal" and "norec" not in opts:
+        r["log"] = _result(_spawn("verify", "--log", str(log)), "verify", 120)
+    return r
+
+
+def _us(cpu_s: float | None, n: int) -> float:
+    return 1e6 * cpu_s / n if cpu_s is not None and n else float("nan")
+
+
+def _row(r: dict[str, Any], relay_us: float) -> str:
+    mid_us = _us(r["cpu_s"], r["handled"])
+    w_us = _us(r.get("writer_cpu_s"), r["handled"]) if "writer_cpu_s" in r else 0.0
+    ratio = (mid_us + w_us) / relay_us if relay_us == relay_us else float("nan")
+    r["us_per_cmd"], r["writer_us_per_cmd"], r["ratio_to_relay"] = mid_us, w_us, ratio
+    sent = r["sent_in_window"] or 1
+    p50 = "-" if r["p50_ms"] is None else f"{r['p50_ms']:.1f}"
+    p99 = "-" if r["p99_ms"] is None else f"{r['p99_ms']:.1f}"
+    log = r.get("log")
+    chain = "-" if log is None else ("ok" if log["chain_ok"] else "BROKEN")
+    return (
+        f"{r['drones']:>6} {r['variant']:>14} | {r['sent_in_window']:>7} "
+        f"{100 * r['received_served'] / sent:>6.1f}% {r['received_hovers']:>6} | {p50:>6} "
+        f"{p99:>6} | {r['handled']:>7} {mid_us:>6.1f} {w_us:>6.1f} | {ratio:>5.2f} {chain:>5} | "
+        f"{r['load_1m']:>5.2f}"
+    )
+
+
+def _summary(results: list[dict[str, Any]]) -> None:
+    print("per size and variant, over the rounds: median [min-max]")
+    keys = sorted({(r["drones"], r["variant"]) for r in results}, key=lambda k: k[0])
+    for drones, variant in keys:
+        rows = [r for r in results if (r["drones"], r["variant"]) == (drones, variant)]
+
+        def span(field: str) -> str:
+            xs = [r[field] for r in rows if r[field] == r[field]]
+            if not xs:
+                return "-"
+            return f"{statistics.median(xs):.2f} [{min(xs):.2f}-{max(xs):.2f}]"
+
+        print(
+            f"{drones:>6} {variant:>14}: µs/cmd {span('us_per_cmd')}, writer "
+            f"{span('writer_us_per_cmd')}, ratio {span('ratio_to_relay')}"
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    from importlib import metadata
+
+    print(
+        f"fleetsafe bench floor: eclipse-zenoh {metadata.version('eclipse-zenoh')}, TCP loopback, middle in "
+        f"peer mode, sender and receiver clients; {args.rate:g} Hz commands + "
+        f"{args.pose_rate:g} Hz poses per drone; window {args.duration:g} s after "
+        f"{args.warm_s:g} s; {os.cpu_count()} CPUs (shared: expect noise)"
+    )
+    print(
+        f"{'drones':>6} {'variant':>14} | {'sent':>7} {'served':>7} {'hovers':>6} | "
+        f"{'p50ms':>6} {'p99ms':>6} | {'handled':>7} {'µs/cmd':>6} {'writer':>6} | "
+        f"{'ratio':>5} {'chain':>5} | {'load':>5}"
+    )
+    results: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="fleetsafe-floor-") as tmp:
+        for round_ in range(int(args.repeat)):
+            for drones in (int(d) for d in args.drones):
+                relay_us = float("nan")
+                for variant in args.variants:
+                    log = Path(tmp) / f"{round_}-{drones}-{variant}.log"
+                    r = _one(drones, variant, args, log)
+                    if variant.startswith("relay") and relay_us != relay_us:
+                        relay_us = _us(r["cpu_s"], r["handled"])
+                    print(_row(r, relay_us), flush=True)
+                    results.append(r)
+                    log.unlink(missing_ok=True)
+                    time.sleep(0.5)
+    if args.repeat > 1:
+        _summary(results)
+    print(
+        "served: limited commands (not hovers) the receiver got in the window / commands sent\n"
+        "in it; hovers: fail-safe replies; p50/p99: arrival - command stamp. handled: what the\n"
+        "middle relayed or served in the window; µs/cmd: its CPU (all threads) per handled\n"
+        "command; writer: the writer process's CPU per served command; ratio: (µs/cmd + writer)\n"
+        "/ the first relay's µs/msg at the same size in the same round. chain: the log read\n"
+        "back, hash chain checked. See docs/service.md, \"The floor\"."
+    )
+    if args.steps:
+        out = subprocess.run(
+            [sys.executable, str(PROBE), "steps"], capture_output=True, text=True, timeout=300
+        )
+        steps: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
+        print("minimal's steps in process, best of 5 (µs per call or per record):")
+        for name, us in steps.items():
+            print(f"  {name:<44} {us:>7.3f}")
+    if args.json:
+        print(json.dumps(results))
+    return 0
