@@ -42,6 +42,7 @@ OPTIONS = {
     "item": ["--handoff", "item"],
     "10ms": ["--handoff", "10ms"],
     "norec": ["--no-record"],
+    "framechain": ["--chain", "frame"],
     "rx": ["--upto", "receive"],
     "parse": ["--upto", "parse"],
 }
@@ -214,12 +215,14 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="fleetsafe-floor-") as tmp:
         for round_ in range(int(args.repeat)):
             for drones in (int(d) for d in args.drones):
-                relay_us = float("nan")
+                relays: dict[str, float] = {}  # put mode -> the relay's µs per message
                 for variant in args.variants:
                     log = Path(tmp) / f"{round_}-{drones}-{variant}.log"
                     r = _one(drones, variant, args, log)
-                    if variant.startswith("relay") and relay_us != relay_us:
-                        relay_us = _us(r["cpu_s"], r["handled"])
+                    put = "str" if "+str" in variant else "pub"
+                    if variant.startswith("relay"):
+                        relays.setdefault(put, _us(r["cpu_s"], r["handled"]))
+                    relay_us = relays.get(put, relays.get("pub", float("nan")))
                     print(_row(r, relay_us), flush=True)
                     results.append(r)
                     log.unlink(missing_ok=True)
@@ -231,7 +234,8 @@ def run(args: argparse.Namespace) -> int:
         "in it; hovers: fail-safe replies; p50/p99: arrival - command stamp. handled: what the\n"
         "middle relayed or served in the window; µs/cmd: its CPU (all threads) per handled\n"
         "command; writer: the writer process's CPU per served command; ratio: (µs/cmd + writer)\n"
-        "/ the first relay's µs/msg at the same size in the same round. chain: the log read\n"
+        "/ the relay's µs/msg at the same size in the same round (the first relay that puts the
+same way, +str or not, else the first relay). chain: the log read\n"
         "back, hash chain checked. See docs/service.md, \"The floor\"."
     )
     if args.steps:

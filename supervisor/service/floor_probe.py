@@ -60,7 +60,9 @@ PERSON_M = (0.0, 0.0, 0.0)  # one fixed person
 MIN_SEPARATION_M, BRAKE_MPS2, REACTION_S, MAX_SPEED_MPS = 0.5, 2.0, 0.1, 3.0
 HOVERS = ("pose_missing", "pose_stale", "command_stale", "command_invalid")
 LIMITED = b'{"stamp_ns":%d,"cmd_stamp_ns":%d,"velocity_mps":[%.6g,%.6g,%.6g],"cap_mps":%.6g,"binding":"%s"}'
-FRAME = struct.Struct("<I")
+FRAME = struct.Struct("<I")  # a record's length in a chunk
+HANDOFF = struct.Struct("<II")  # a handoff frame's length and records
+MAGIC = {"record": b"FLOORv1r", "frame": b"FLOORv1f"}  # what each link of the chain covers
 CHUNK = struct.Struct("<II")  # compressed length, records
 FLUSH_S = 0.5
 _SCAN = json.JSONDecoder().scan_once  # the C scanner without json.loads' per-call set-up
@@ -210,7 +212,8 @@ class _Handoff:
         self.every_ns = 10_000_000 if args.handoff == "10ms" else 0
         self.next_ns = 0
         self.proc = subprocess.Popen(
-            [sys.executable, __file__, "writer", "--log", args.log], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+            [sys.executable, __file__, "writer", "--log", args.log, "--chain", args.chain],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE
         )
         assert self.proc.stdin is not None
         self.fd = self.proc.stdin.fileno()
@@ -231,7 +234,7 @@ class _Handoff:
 
     def _send(self, records: list[tuple[Any, ...]]) -> None:
         data = marshal.dumps(records)
-        view = memoryview(FRAME.pack(len(data)) + data)
+        view = memoryview(HANDOFF.pack(len(data), len(records)) + data)
         while view:
             view = view[os.write(self.fd, view) :]
         self.frames += 1
@@ -335,12 +338,15 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def writer(args: argparse.Namespace) -> dict[str, Any]:
-    """Frames of marshalled records on stdin -> a hash-chained, zlib-chunked file."""
+    """Frames of marshalled records on stdin -> a hash-chained, zlib-chunked file: a link per
+    record (`--chain record`: the record marshalled again, its length and the SHA-256 of the
+    previous link and the record), or a link per handoff frame (`--chain frame`)."""
     fd, buf = sys.stdin.fileno(), bytearray()
     prev, chunk, in_chunk, records, chunks = b"\0" * 32, bytearray(), 0, 0, 0
-    sha = hashlib.sha256
+    sha, per_record = hashlib.sha256, args.chain == "record"
     next_flush = time.monotonic() + FLUSH_S
     with open(args.log, "wb", buffering=0) as out:
+        out.write(MAGIC[args.chain])
 
         def flush() -> None:
             nonlocal chunk, in_chunk, chunks
@@ -357,17 +363,23 @@ def writer(args: argparse.Namespace) -> dict[str, Any]:
                     break
                 buf += data
                 off = 0
-                while len(buf) - off >= 4:
-                    (size,) = FRAME.unpack_from(buf, off)
-                    if len(buf) - off - 4 < size:
+                while len(buf) - off >= HANDOFF.size:
+                    size, count = HANDOFF.unpack_from(buf, off)
+                    start = off + HANDOFF.size
+                    if len(buf) - start < size:
                         break
-                    for r in marshal.loads(buf[off + 4 : off + 4 + size]):
-                        body = marshal.dumps(r)
+                    if per_record:
+                        for r in marshal.loads(buf[start : start + size]):
+                            body = marshal.dumps(r)
+                            prev = sha(prev + body).digest()
+                            chunk += FRAME.pack(len(body)) + body + prev
+                    else:
+                        body = bytes(buf[start : start + size])
                         prev = sha(prev + body).digest()
                         chunk += FRAME.pack(len(body)) + body + prev
-                        in_chunk += 1
-                        records += 1
-                    off += 4 + size
+                    in_chunk += count
+                    records += count
+                    off = start + size
                 del buf[:off]
             if time.monotonic() >= next_flush:
                 flush()
@@ -381,7 +393,10 @@ def verify(args: argparse.Namespace) -> dict[str, Any]:
     prev, records, truncated = b"\0" * 32, 0, False
     with open(args.log, "rb") as f:
         data = f.read()
-    off = 0
+    per_record = data[:8] == MAGIC["record"]
+    if not per_record and data[:8] != MAGIC["frame"]:
+        return {"records": 0, "chain_ok": False, "truncated": len(data) < 8}
+    off = 8
     while off < len(data):
         if len(data) - off < CHUNK.size:
             truncated = True
@@ -399,7 +414,8 @@ def verify(args: argparse.Namespace) -> dict[str, Any]:
             body, link = raw[pos + 4 : pos + 4 + ln], raw[pos + 4 + ln : pos + 36 + ln]
             if hashlib.sha256(prev + body).digest() != link:
                 return {"records": records, "chain_ok": False, "truncated": truncated}
-            prev, records, pos = link, records + 1, pos + 36 + ln
+            records += 1 if per_record else len(marshal.loads(body))
+            prev, pos = link, pos + 36 + ln
     return {"records": records, "chain_ok": True, "truncated": truncated}
 
 
@@ -521,6 +537,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-record", dest="record", action="store_false")
     p.add_argument("--log", default="floor.log", help="writer/verify: the log file")
     p.add_argument("--level", type=int, default=1, help="writer: zlib level")
+    p.add_argument("--chain", default="record", choices=("record", "frame"), help="writer: a link per")
     args = p.parse_args(argv)
     roles = {"send": send, "recv": recv, "relay": relay, "minimal": minimal, "writer": writer}
     result = (roles | {"verify": verify, "steps": steps})[args.role](args)
