@@ -234,9 +234,9 @@ def run(args: argparse.Namespace) -> int:
         "in it; hovers: fail-safe replies; p50/p99: arrival - command stamp. handled: what the\n"
         "middle relayed or served in the window; µs/cmd: its CPU (all threads) per handled\n"
         "command; writer: the writer process's CPU per served command; ratio: (µs/cmd + writer)\n"
-        "/ the relay's µs/msg at the same size in the same round (the first relay that puts the
-same way, +str or not, else the first relay). chain: the log read\n"
-        "back, hash chain checked. See docs/service.md, \"The floor\"."
+        "/ the relay's µs/msg at the same size in the same round (the first relay that puts\n"
+        "the same way, +str or not, else the first relay). chain: the log read back, hash\n"
+        "chain checked. See docs/service.md, \"The floor\"."
     )
     if args.steps:
         out = subprocess.run(

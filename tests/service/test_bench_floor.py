@@ -1,0 +1,54 @@
+"""`fleetsafe bench floor` runs end to end and prints its rows: figures, never asserted."""
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from supervisor.service import bench_floor
+
+
+def test_floor_probe_imports_nothing_of_fleetsafe() -> None:
+    """The measuring processes run floor_probe.py by path; it must load only stdlib + zenoh."""
+    tree = ast.parse(Path(bench_floor.PROBE).read_text(encoding="utf-8"))
+    roots = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            roots |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, "relative import in the probe"
+            roots.add((node.module or "").split(".")[0])
+    assert roots - set(sys.stdlib_module_names) == {"zenoh"}
+
+
+def test_bad_variant_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    from supervisor.cli import main
+
+    assert main(["bench", "floor", "--variants", "relay,minimal+nope"]) == 2
+    assert "'minimal+nope': not relay or minimal" in capsys.readouterr().err
+    assert main(["bench", "floor", "--variants", "relay+norec"]) == 2
+    assert "the relay records nothing" in capsys.readouterr().err
+
+
+def test_bench_floor_prints_a_row_per_variant_and_reads_its_log_back() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "supervisor.cli", "bench", "floor", "--drones", "4",
+         "--duration-s", "0.4", "--warm-s", "0.3", "--variants", "relay,minimal", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    rows = [line.split() for line in lines if line.split()[:1] == ["4"]]
+    assert [r[1] for r in rows] == ["relay", "minimal"]
+    results = json.loads(lines[-1])
+    relay, minimal = results
+    for r in results:
+        assert r["sent_in_window"] > 0 and 0 < r["handled"] <= r["sent"]
+        assert r["received_served"] > 0 and r["cpu_s"] >= 0
+    assert "writer_cpu_s" not in relay
+    # every input and decision reached the writer, and its file reads back with the chain intact
+    assert minimal["log"]["chain_ok"] and not minimal["log"]["truncated"]
+    assert minimal["log"]["records"] == minimal["writer"]["records"] > minimal["handled"]
