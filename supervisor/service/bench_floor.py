@@ -166,6 +166,7 @@ def _row(r: dict[str, Any], relay_us: float) -> str:
     w_us = _us(r.get("writer_cpu_s"), r["handled"]) if "writer_cpu_s" in r else 0.0
     ratio = (mid_us + w_us) / relay_us if relay_us == relay_us else float("nan")
     r["us_per_cmd"], r["writer_us_per_cmd"], r["ratio_to_relay"] = mid_us, w_us, ratio
+    r["main_us_per_cmd"] = _us(r["main_thread_cpu_s"], r["handled"])
     sent = r["sent_in_window"] or 1
     p50 = "-" if r["p50_ms"] is None else f"{r['p50_ms']:.1f}"
     p99 = "-" if r["p99_ms"] is None else f"{r['p99_ms']:.1f}"
@@ -174,14 +175,15 @@ def _row(r: dict[str, Any], relay_us: float) -> str:
     return (
         f"{r['drones']:>6} {r['variant']:>14} | {r['sent_in_window']:>7} "
         f"{100 * r['received_served'] / sent:>6.1f}% {r['received_hovers']:>6} | {p50:>6} "
-        f"{p99:>6} | {r['handled']:>7} {mid_us:>6.1f} {w_us:>6.1f} | {ratio:>5.2f} {chain:>5} | "
+        f"{p99:>6} | {r['handled']:>7} {mid_us:>6.1f} {r['main_us_per_cmd']:>5.1f} {w_us:>6.1f} | {ratio:>5.2f} {chain:>5} | "
         f"{r['load_1m']:>5.2f}"
     )
 
 
 def _summary(results: list[dict[str, Any]]) -> None:
     print("per size and variant, over the rounds: median [min-max]")
-    keys = sorted({(r["drones"], r["variant"]) for r in results}, key=lambda k: k[0])
+    keys = list(dict.fromkeys((r["drones"], r["variant"]) for r in results))
+    keys.sort(key=lambda k: k[0])  # stable: variants stay in the order they ran
     for drones, variant in keys:
         rows = [r for r in results if (r["drones"], r["variant"]) == (drones, variant)]
 
@@ -193,7 +195,8 @@ def _summary(results: list[dict[str, Any]]) -> None:
 
         print(
             f"{drones:>6} {variant:>14}: µs/cmd {span('us_per_cmd')}, writer "
-            f"{span('writer_us_per_cmd')}, ratio {span('ratio_to_relay')}"
+            f"{span('writer_us_per_cmd')}, ratio {span('ratio_to_relay')}; main thread "
+            f"{span('main_us_per_cmd')} µs/cmd"
         )
 
 
@@ -208,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"{'drones':>6} {'variant':>14} | {'sent':>7} {'served':>7} {'hovers':>6} | "
-        f"{'p50ms':>6} {'p99ms':>6} | {'handled':>7} {'µs/cmd':>6} {'writer':>6} | "
+        f"{'p50ms':>6} {'p99ms':>6} | {'handled':>7} {'µs/cmd':>6} {'main':>5} {'writer':>6} | "
         f"{'ratio':>5} {'chain':>5} | {'load':>5}"
     )
     results: list[dict[str, Any]] = []
@@ -233,17 +236,18 @@ def run(args: argparse.Namespace) -> int:
         "served: limited commands (not hovers) the receiver got in the window / commands sent\n"
         "in it; hovers: fail-safe replies; p50/p99: arrival - command stamp. handled: what the\n"
         "middle relayed or served in the window; µs/cmd: its CPU (all threads) per handled\n"
-        "command; writer: the writer process's CPU per served command; ratio: (µs/cmd + writer)\n"
-        "/ the relay's µs/msg at the same size in the same round (the first relay that puts\n"
-        "the same way, +str or not, else the first relay). chain: the log read back, hash\n"
-        "chain checked. See docs/service.md, \"The floor\"."
+        "command; main: the share of its main thread (the loop), the rest is zenoh's threads;\n"
+        "writer: the writer process's CPU per served command; ratio: (µs/cmd + writer) / the\n"
+        "relay's µs/msg at the same size in the same round (the first relay that puts the same\n"
+        "way, +str or not, else the first relay). chain: the log read back, hash chain checked.\n"
+        'See docs/service.md, "The floor".'
     )
     if args.steps:
         out = subprocess.run(
             [sys.executable, str(PROBE), "steps"], capture_output=True, text=True, timeout=300
         )
         steps: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
-        print("minimal's steps in process, best of 5 (µs per call or per record):")
+        print("minimal's steps in process, best of 15 (µs per call or per record):")
         for name, us in steps.items():
             print(f"  {name:<44} {us:>7.3f}")
     if args.json:

@@ -99,8 +99,8 @@ def _sleep_until(t_ns: int) -> None:
         time.sleep(left / 1e9)
 
 
-def _proc_cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
+def _proc_cpu_s(pid: int, path: str = "") -> float:
+    with open(path or f"/proc/{pid}/stat") as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
@@ -121,6 +121,12 @@ def _window(a_ns: int, b_ns: int, snap: Any) -> list[Any]:
 def _cpu() -> float:
     t = os.times()
     return t.user + t.system
+
+
+def _main_thread_cpu_s() -> float:
+    """CPU seconds of this process's main thread (the loop that takes, decides and puts); the
+    rest of the process is zenoh's native threads (and the idle window thread)."""
+    return _proc_cpu_s(os.getpid(), f"/proc/self/task/{os.getpid()}/stat")
 
 
 def _outputs(s: zenoh.Session, args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
@@ -166,7 +172,7 @@ def relay(args: argparse.Namespace) -> dict[str, Any]:
         cmds = _Input(s, "bench/*/cmd_vel", args)
         _, a_ns, b_ns = _start()
         done = [0]
-        marks = _window(a_ns, b_ns, lambda: (_cpu(), done[0]))
+        marks = _window(a_ns, b_ns, lambda: (_cpu(), done[0], _main_thread_cpu_s()))
         stop_ns = b_ns + int(DRAIN_S * 1e9)
         while time.time_ns() < stop_ns:
             got = cmds.take()
@@ -178,8 +184,8 @@ def relay(args: argparse.Namespace) -> dict[str, Any]:
             if not got:
                 time.sleep(POLL_IDLE_S)
         del held
-    (c0, n0), (c1, n1) = marks
-    return {"handled": n1 - n0, "cpu_s": round(c1 - c0, 3), "relayed_total": done[0]}
+    (c0, n0, m0), (c1, n1, m1) = marks
+    return {"handled": n1 - n0, "cpu_s": round(c1 - c0, 3), "main_thread_cpu_s": round(m1 - m0, 3)}
 
 
 def _vec(v: Any, n: int) -> bool:
@@ -258,7 +264,11 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
         _, a_ns, b_ns = _start()
         served = [0]
         writer_pid = rec.proc.pid if rec else 0
-        marks = _window(a_ns, b_ns, lambda: (_cpu(), served[0], _proc_cpu_s(writer_pid) if writer_pid else 0.0))
+        marks = _window(
+            a_ns,
+            b_ns,
+            lambda: (_cpu(), served[0], _main_thread_cpu_s(), _proc_cpu_s(writer_pid) if writer_pid else 0.0),
+        )
         stop_ns = b_ns + int(DRAIN_S * 1e9)
         while (now := time.time_ns()) < stop_ns:
             got_p, got_c = poses.take(), cmds.take()
@@ -330,8 +340,9 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
             if not got_p and not got_c:
                 time.sleep(POLL_IDLE_S)
         del held
-    (c0, n0, w0), (c1, n1, w1) = marks
-    result: dict[str, Any] = {"handled": n1 - n0, "cpu_s": round(c1 - c0, 3), "bindings": dict(counts)}
+    (c0, n0, m0, w0), (c1, n1, m1, w1) = marks
+    result: dict[str, Any] = {"handled": n1 - n0, "cpu_s": round(c1 - c0, 3), "main_thread_cpu_s": round(m1 - m0, 3)}
+    result["bindings"] = dict(counts)
     if rec:
         result |= {"writer_cpu_s": round(w1 - w0, 3), "writer": rec.close()}
     return result
@@ -512,7 +523,7 @@ def steps(args: argparse.Namespace) -> dict[str, Any]:
     out = {}
     for name, fn in cases.items():
         number = 2000
-        best = min(timeit.repeat(fn, number=number, repeat=5)) / number
+        best = min(timeit.repeat(fn, number=number, repeat=args.repeat)) / number
         out[name] = round(best * 1e6 / per_call[name], 3)
     return out
 
@@ -537,6 +548,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-record", dest="record", action="store_false")
     p.add_argument("--log", default="floor.log", help="writer/verify: the log file")
     p.add_argument("--level", type=int, default=1, help="writer: zlib level")
+    p.add_argument("--repeat", type=int, default=15, help="steps: best of")
     p.add_argument("--chain", default="record", choices=("record", "frame"), help="writer: a link per")
     args = p.parse_args(argv)
     roles = {"send": send, "recv": recv, "relay": relay, "minimal": minimal, "writer": writer}
