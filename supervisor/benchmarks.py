@@ -20,7 +20,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "view": ("replay.bench_view", "fleetsafe view time against the log's duration"),
     "scale": ("supervisor.deploy.bench_scale", "fleet size served by 1, 2 and 3 shards"),
     "fanout": ("supervisor.service.bench_fanout", "bare zenoh relay fan-out by how it puts"),
-    "floor": ("supervisor.service.bench_floor", "a minimal Python supervisor's CPU against a relay"),
+    "floor": ("supervisor.service.bench_floor", "a minimal Python supervisor vs a relay, CPU"),
     "stops": ("supervisor.core.stops_bench", "active operator stops laid over a decision"),
     "scenario": ("replay.scenarios.bench", "a generated 60 s 20-drone scenario against real time"),
 }

@@ -36,6 +36,7 @@ from supervisor.arguments import comma_list, number_in
 from supervisor.service.process import free_port
 
 PROBE = Path(__file__).with_name("floor_probe.py")
+WRITER = Path(__file__).with_name("floor_writer.py")
 OPTIONS = {
     "str": ["--put", "str"],
     "cb": ["--input", "callback"],
@@ -131,9 +132,7 @@ def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict
         recv = _spawn("recv", *common)
         procs.append(recv)
         _ready(recv, "receiver")
-        send = _spawn(
-            "send", *common, "--rate", str(args.rate), "--pose-rate", str(args.pose_rate)
-        )
+        send = _spawn("send", *common, "--rate", str(args.rate), "--pose-rate", str(args.pose_rate))
         procs.append(send)
         _ready(send, "sender")
         load = os.getloadavg()[0]
@@ -153,7 +152,11 @@ def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict
                 p.wait(10)
     r = {"drones": drones, "variant": variant, "load_1m": load, **sent, **got, **mid}
     if role == "minimal" and "norec" not in opts:
-        r["log"] = _result(_spawn("verify", "--log", str(log)), "verify", 120)
+        verify = subprocess.Popen(
+            [sys.executable, str(WRITER), "verify", "--log", str(log)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        r["log"] = _result(verify, "verify", 120)
     return r
 
 
@@ -175,7 +178,8 @@ def _row(r: dict[str, Any], relay_us: float) -> str:
     return (
         f"{r['drones']:>6} {r['variant']:>14} | {r['sent_in_window']:>7} "
         f"{100 * r['received_served'] / sent:>6.1f}% {r['received_hovers']:>6} | {p50:>6} "
-        f"{p99:>6} | {r['handled']:>7} {mid_us:>6.1f} {r['main_us_per_cmd']:>5.1f} {w_us:>6.1f} | {ratio:>5.2f} {chain:>5} | "
+        f"{p99:>6} | {r['handled']:>7} {mid_us:>6.1f} {r['main_us_per_cmd']:>5.1f} {w_us:>6.1f} "
+        f"| {ratio:>5.2f} {chain:>5} | "
         f"{r['load_1m']:>5.2f}"
     )
 
@@ -187,7 +191,7 @@ def _summary(results: list[dict[str, Any]]) -> None:
     for drones, variant in keys:
         rows = [r for r in results if (r["drones"], r["variant"]) == (drones, variant)]
 
-        def span(field: str) -> str:
+        def span(field: str, rows: list[dict[str, Any]] = rows) -> str:
             xs = [r[field] for r in rows if r[field] == r[field]]
             if not xs:
                 return "-"
@@ -204,8 +208,8 @@ def run(args: argparse.Namespace) -> int:
     from importlib import metadata
 
     print(
-        f"fleetsafe bench floor: eclipse-zenoh {metadata.version('eclipse-zenoh')}, TCP loopback, middle in "
-        f"peer mode, sender and receiver clients; {args.rate:g} Hz commands + "
+        f"fleetsafe bench floor: eclipse-zenoh {metadata.version('eclipse-zenoh')}, TCP "
+        f"loopback, middle in peer mode, sender and receiver clients; {args.rate:g} Hz commands + "
         f"{args.pose_rate:g} Hz poses per drone; window {args.duration:g} s after "
         f"{args.warm_s:g} s; {os.cpu_count()} CPUs (shared: expect noise)"
     )

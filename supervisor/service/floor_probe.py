@@ -16,9 +16,9 @@ relay on the same transport, measured the same way (docs/service.md, "The floor"
   (stopping distance to one fixed person) and staleness checks (hover when the pose or the
   command is older than 0.2 s, or invalid, or the pose is missing), clamps, encodes a limited
   command with its cap and binding and puts it. It hands every input and every decision to a
-  writer process (`writer`, a subprocess fed through a pipe with marshalled batches), which
-  appends length-prefixed records with a SHA-256 chain per record to a file, zlib per chunk,
-  a chunk written every 0.5 s. `verify` reads such a file back (a truncated tail is tolerated).
+  writer process (floor_writer.py beside this file, fed marshalled batches through a pipe),
+  which appends length-prefixed records with a SHA-256 chain per record to a file, zlib per
+  chunk, a chunk written every 0.5 s.
 - steps: times each of minimal's steps in process, without zenoh.
 
 Middle roles listen (peer); send and recv connect as clients; multicast scouting is off. Each
@@ -36,12 +36,12 @@ from __future__ import annotations
 import argparse
 import collections
 import fcntl
+import functools
 import hashlib
 import json
 import marshal
 import math
 import os
-import select
 import struct
 import subprocess
 import sys
@@ -59,13 +59,15 @@ POSE_TIMEOUT_NS = CMD_TIMEOUT_NS = 200_000_000
 PERSON_M = (0.0, 0.0, 0.0)  # one fixed person
 MIN_SEPARATION_M, BRAKE_MPS2, REACTION_S, MAX_SPEED_MPS = 0.5, 2.0, 0.1, 3.0
 HOVERS = ("pose_missing", "pose_stale", "command_stale", "command_invalid")
-LIMITED = b'{"stamp_ns":%d,"cmd_stamp_ns":%d,"velocity_mps":[%.6g,%.6g,%.6g],"cap_mps":%.6g,"binding":"%s"}'
-FRAME = struct.Struct("<I")  # a record's length in a chunk
-HANDOFF = struct.Struct("<II")  # a handoff frame's length and records
-MAGIC = {"record": b"FLOORv1r", "frame": b"FLOORv1f"}  # what each link of the chain covers
-CHUNK = struct.Struct("<II")  # compressed length, records
-FLUSH_S = 0.5
-_SCAN = json.JSONDecoder().scan_once  # the C scanner without json.loads' per-call set-up
+LIMITED = (
+    b'{"stamp_ns":%d,"cmd_stamp_ns":%d,"velocity_mps":[%.6g,%.6g,%.6g],"cap_mps":%.6g,'
+    b'"binding":"%s"}'
+)
+FRAME = struct.Struct("<I")  # a record's length, in the writer's chunks
+HANDOFF = struct.Struct("<II")  # a handoff frame's length and records: floor_writer.py reads it
+WRITER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "floor_writer.py")
+# the C scanner, without json.loads' per-call set-up
+_SCAN = json.JSONDecoder().scan_once  # type: ignore[attr-defined]
 
 
 def _parse(payload: bytes) -> Any:
@@ -81,7 +83,9 @@ def _parse(payload: bytes) -> Any:
 def _session(args: argparse.Namespace, listen: bool) -> zenoh.Session:
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"' if listen else '"client"')
-    conf.insert_json5(("listen" if listen else "connect") + "/endpoints", json.dumps([args.endpoint]))
+    conf.insert_json5(
+        ("listen" if listen else "connect") + "/endpoints", json.dumps([args.endpoint])
+    )
     conf.insert_json5("scouting/multicast/enabled", "false")
     return zenoh.open(conf)
 
@@ -133,7 +137,7 @@ def _outputs(s: zenoh.Session, args: argparse.Namespace) -> tuple[list[Any], lis
     """Per drone, a put(payload); and what must be held (declared key expressions)."""
     n = args.drones
     if args.put == "str":
-        return [lambda p, k=OUT.format(i=i): s.put(k, p) for i in range(n)], []
+        return [functools.partial(s.put, OUT.format(i=i)) for i in range(n)], []
     held = [s.declare_keyexpr(k.format(i=i)) for i in range(n) for k in (POSE, CMD)]
     pubs = [s.declare_publisher(OUT.format(i=i)) for i in range(n)]
     return [p.put for p in pubs], held + pubs
@@ -145,11 +149,16 @@ class _Input:
 
     def __init__(self, s: zenoh.Session, key: str, args: argparse.Namespace) -> None:
         self.queue: collections.deque[tuple[str, bytes]] = collections.deque()
+        self.sub: Any
         if args.input == "ring":
-            self.sub = s.declare_subscriber(key, zenoh.handlers.RingChannel(max(16384, 4 * args.drones)))
+            self.sub = s.declare_subscriber(
+                key, zenoh.handlers.RingChannel(max(16384, 4 * args.drones))
+            )
         else:
             push = self.queue.append
-            cb = zenoh.handlers.Callback(lambda x: push((str(x.key_expr), x.payload.to_bytes())), indirect=False)
+            cb: Any = zenoh.handlers.Callback(
+                lambda x: push((str(x.key_expr), x.payload.to_bytes())), indirect=False
+            )
             self.sub = s.declare_subscriber(key, cb)
         self.ring = args.input == "ring"
 
@@ -218,8 +227,9 @@ class _Handoff:
         self.every_ns = 10_000_000 if args.handoff == "10ms" else 0
         self.next_ns = 0
         self.proc = subprocess.Popen(
-            [sys.executable, __file__, "writer", "--log", args.log, "--chain", args.chain],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE
+            [sys.executable, WRITER, "write", "--log", args.log, "--chain", args.chain],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
         )
         assert self.proc.stdin is not None
         self.fd = self.proc.stdin.fileno()
@@ -267,7 +277,12 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
         marks = _window(
             a_ns,
             b_ns,
-            lambda: (_cpu(), served[0], _main_thread_cpu_s(), _proc_cpu_s(writer_pid) if writer_pid else 0.0),
+            lambda: (
+                _cpu(),
+                served[0],
+                _main_thread_cpu_s(),
+                _proc_cpu_s(writer_pid) if writer_pid else 0.0,
+            ),
         )
         stop_ns = b_ns + int(DRAIN_S * 1e9)
         while (now := time.time_ns()) < stop_ns:
@@ -284,7 +299,12 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
                 try:
                     m = _parse(payload)
                     st, p = m["stamp_ns"], m["position_m"]
-                    ok = type(st) is int and _vec(p, 3) and _vec(m["orientation_wxyz"], 4) and _vec(m["velocity_mps"], 3)
+                    ok = (
+                        type(st) is int
+                        and _vec(p, 3)
+                        and _vec(m["orientation_wxyz"], 4)
+                        and _vec(m["velocity_mps"], 3)
+                    )
                 except (ValueError, KeyError, TypeError):
                     ok = False
                 if not ok:
@@ -341,93 +361,15 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
                 time.sleep(POLL_IDLE_S)
         del held
     (c0, n0, m0, w0), (c1, n1, m1, w1) = marks
-    result: dict[str, Any] = {"handled": n1 - n0, "cpu_s": round(c1 - c0, 3), "main_thread_cpu_s": round(m1 - m0, 3)}
+    result: dict[str, Any] = {
+        "handled": n1 - n0,
+        "cpu_s": round(c1 - c0, 3),
+        "main_thread_cpu_s": round(m1 - m0, 3),
+    }
     result["bindings"] = dict(counts)
     if rec:
         result |= {"writer_cpu_s": round(w1 - w0, 3), "writer": rec.close()}
     return result
-
-
-def writer(args: argparse.Namespace) -> dict[str, Any]:
-    """Frames of marshalled records on stdin -> a hash-chained, zlib-chunked file: a link per
-    record (`--chain record`: the record marshalled again, its length and the SHA-256 of the
-    previous link and the record), or a link per handoff frame (`--chain frame`)."""
-    fd, buf = sys.stdin.fileno(), bytearray()
-    prev, chunk, in_chunk, records, chunks = b"\0" * 32, bytearray(), 0, 0, 0
-    sha, per_record = hashlib.sha256, args.chain == "record"
-    next_flush = time.monotonic() + FLUSH_S
-    with open(args.log, "wb", buffering=0) as out:
-        out.write(MAGIC[args.chain])
-
-        def flush() -> None:
-            nonlocal chunk, in_chunk, chunks
-            if in_chunk:
-                z = zlib.compress(chunk, args.level)
-                out.write(CHUNK.pack(len(z), in_chunk) + z)
-                chunk, in_chunk, chunks = bytearray(), 0, chunks + 1
-
-        while True:
-            ready, _, _ = select.select([fd], [], [], max(0.0, next_flush - time.monotonic()))
-            if ready:
-                data = os.read(fd, 1 << 20)
-                if not data:
-                    break
-                buf += data
-                off = 0
-                while len(buf) - off >= HANDOFF.size:
-                    size, count = HANDOFF.unpack_from(buf, off)
-                    start = off + HANDOFF.size
-                    if len(buf) - start < size:
-                        break
-                    if per_record:
-                        for r in marshal.loads(buf[start : start + size]):
-                            body = marshal.dumps(r)
-                            prev = sha(prev + body).digest()
-                            chunk += FRAME.pack(len(body)) + body + prev
-                    else:
-                        body = bytes(buf[start : start + size])
-                        prev = sha(prev + body).digest()
-                        chunk += FRAME.pack(len(body)) + body + prev
-                    in_chunk += count
-                    records += count
-                    off = start + size
-                del buf[:off]
-            if time.monotonic() >= next_flush:
-                flush()
-                next_flush = time.monotonic() + FLUSH_S
-        flush()
-    return {"records": records, "chunks": chunks, "cpu_total_s": round(_cpu(), 3)}
-
-
-def verify(args: argparse.Namespace) -> dict[str, Any]:
-    """Walk a writer's file: decompress each chunk, check the chain; a truncated tail ends it."""
-    prev, records, truncated = b"\0" * 32, 0, False
-    with open(args.log, "rb") as f:
-        data = f.read()
-    per_record = data[:8] == MAGIC["record"]
-    if not per_record and data[:8] != MAGIC["frame"]:
-        return {"records": 0, "chain_ok": False, "truncated": len(data) < 8}
-    off = 8
-    while off < len(data):
-        if len(data) - off < CHUNK.size:
-            truncated = True
-            break
-        size, _ = CHUNK.unpack_from(data, off)
-        try:
-            raw = zlib.decompress(data[off + CHUNK.size : off + CHUNK.size + size])
-        except zlib.error:
-            truncated = True
-            break
-        off += CHUNK.size + size
-        pos = 0
-        while pos < len(raw):
-            (ln,) = FRAME.unpack_from(raw, pos)
-            body, link = raw[pos + 4 : pos + 4 + ln], raw[pos + 4 + ln : pos + 36 + ln]
-            if hashlib.sha256(prev + body).digest() != link:
-                return {"records": records, "chain_ok": False, "truncated": truncated}
-            records += 1 if per_record else len(marshal.loads(body))
-            prev, pos = link, pos + 36 + ln
-    return {"records": records, "chain_ok": True, "truncated": truncated}
 
 
 def send(args: argparse.Namespace) -> dict[str, Any]:
@@ -489,37 +431,56 @@ def recv(args: argparse.Namespace) -> dict[str, Any]:
     def pct(q: float) -> float | None:
         return round(lat[min(len(lat) - 1, int(q * len(lat)))] * 1e-6, 2) if lat else None
 
-    return {"received_served": served, "received_hovers": hovers, "p50_ms": pct(0.5), "p99_ms": pct(0.99)}
+    return {
+        "received_served": served,
+        "received_hovers": hovers,
+        "p50_ms": pct(0.5),
+        "p99_ms": pct(0.99),
+    }
 
 
 def steps(args: argparse.Namespace) -> dict[str, Any]:
     """µs per call of each of minimal's steps, in this process, without zenoh."""
     now = time.time_ns()
     cmd = b'{"stamp_ns":%d,"velocity_mps":[1.0,0.5,0.0]}' % now
-    pose = b'{"stamp_ns":%d,"position_m":[7.0,5.0,1.3],"orientation_wxyz":[1,0,0,0],"velocity_mps":[0,0,0]}' % now
+    pose = (
+        b'{"stamp_ns":%d,"position_m":[7.0,5.0,1.3],"orientation_wxyz":[1,0,0,0],"velocity_mps":[0,0,0]}'
+        % now
+    )
     m_c, m_p = json.loads(cmd), json.loads(pose)
     decision = (2, 7, now, now, now, 1.5, b"separation", (1.0, 0.5, 0.0))
-    batch = [(1, i, now + i, cmd) for i in range(40)] + [(0, i, now + i, pose) for i in range(8)]
-    batch += [(2, i, now + i, now, now, 1.5 + i, b"separation", (1.0 + i, 0.5, 0.0)) for i in range(40)]
+    batch: list[tuple[Any, ...]] = [(1, i, now + i, cmd) for i in range(40)]
+    batch += [(0, i, now + i, pose) for i in range(8)]
+    batch += [
+        (2, i, now + i, now, now, 1.5 + i, b"separation", (1.0 + i, 0.5, 0.0)) for i in range(40)
+    ]
     body = marshal.dumps(decision)
-    chunk = b"".join(FRAME.pack(len(marshal.dumps(r))) + marshal.dumps(r) + b"\0" * 32 for r in batch)
+    chunk = b"".join(
+        FRAME.pack(len(marshal.dumps(r))) + marshal.dumps(r) + b"\0" * 32 for r in batch
+    )
     cases = {
         "parse command (C scanner)": lambda: _parse(cmd),
         "parse pose (C scanner)": lambda: _parse(pose),
         "json.loads command, for comparison": lambda: json.loads(cmd),
         "validate command": lambda: type(m_c["stamp_ns"]) is int and _vec(m_c["velocity_mps"], 3),
-        "validate pose": lambda: _vec(m_p["position_m"], 3)
-        and _vec(m_p["orientation_wxyz"], 4)
-        and _vec(m_p["velocity_mps"], 3),
+        "validate pose": lambda: (
+            _vec(m_p["position_m"], 3)
+            and _vec(m_p["orientation_wxyz"], 4)
+            and _vec(m_p["velocity_mps"], 3)
+        ),
         "cap + clamp": lambda: (_cap_mps([7.0, 5.0, 1.3]), math.sqrt(1.25)),
         "encode limited": lambda: LIMITED % (now, now, 0.5, 0.25, 0.0, 1.5, b"separation"),
         "handoff: marshal per record (batch of 88)": lambda: marshal.dumps(batch),
         "writer: marshal.loads per record": lambda: marshal.loads(marshal.dumps(batch)),
-        "writer: record + sha256 link": lambda: FRAME.pack(len(body)) + body + hashlib.sha256(b"\0" * 32 + body).digest(),
+        "writer: record + sha256 link": lambda: (
+            FRAME.pack(len(body)) + body + hashlib.sha256(b"\0" * 32 + body).digest()
+        ),
         "writer: zlib per record": lambda: zlib.compress(chunk, args.level),
     }
     per_call = {name: 1 for name in cases}
-    per_call |= {k: len(batch) for k in cases if "batch" in k or "marshal.loads" in k or "zlib" in k}
+    per_call |= {
+        k: len(batch) for k in cases if "batch" in k or "marshal.loads" in k or "zlib" in k
+    }
     out = {}
     for name, fn in cases.items():
         number = 2000
@@ -530,7 +491,7 @@ def steps(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("role", choices=("send", "recv", "relay", "minimal", "writer", "verify", "steps"))
+    p.add_argument("role", choices=("send", "recv", "relay", "minimal", "steps"))
     p.add_argument("--endpoint", default="tcp/127.0.0.1:7460")
     p.add_argument("--drones", type=int, default=100)
     p.add_argument("--rate", type=float, default=50.0, help="send: commands per drone per s")
@@ -546,13 +507,15 @@ def main(argv: list[str] | None = None) -> int:
         "validating (the same), or do everything",
     )
     p.add_argument("--no-record", dest="record", action="store_false")
-    p.add_argument("--log", default="floor.log", help="writer/verify: the log file")
-    p.add_argument("--level", type=int, default=1, help="writer: zlib level")
+    p.add_argument("--log", default="floor.log", help="minimal: the writer's log file")
+    p.add_argument(
+        "--chain", default="record", choices=("record", "frame"), help="minimal: the writer's chain"
+    )
+    p.add_argument("--level", type=int, default=1, help="steps: zlib level, as the writer's")
     p.add_argument("--repeat", type=int, default=15, help="steps: best of")
-    p.add_argument("--chain", default="record", choices=("record", "frame"), help="writer: a link per")
     args = p.parse_args(argv)
-    roles = {"send": send, "recv": recv, "relay": relay, "minimal": minimal, "writer": writer}
-    result = (roles | {"verify": verify, "steps": steps})[args.role](args)
+    roles = {"send": send, "recv": recv, "relay": relay, "minimal": minimal, "steps": steps}
+    result = roles[args.role](args)
     print(json.dumps(result), flush=True)
     return 0
 

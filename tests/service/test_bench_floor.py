@@ -11,17 +11,22 @@ import pytest
 from supervisor.service import bench_floor
 
 
-def test_floor_probe_imports_nothing_of_fleetsafe() -> None:
-    """The measuring processes run floor_probe.py by path; it must load only stdlib + zenoh."""
-    tree = ast.parse(Path(bench_floor.PROBE).read_text(encoding="utf-8"))
+def _imported_roots(path: Path) -> set[str]:
     roots = set()
-    for node in ast.walk(tree):
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             roots |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, "relative import in the probe"
+            assert node.level == 0, f"relative import in {path.name}"
             roots.add((node.module or "").split(".")[0])
-    assert roots - set(sys.stdlib_module_names) == {"zenoh"}
+    return roots - set(sys.stdlib_module_names)
+
+
+def test_floor_probe_and_writer_import_nothing_of_fleetsafe() -> None:
+    """The measuring processes run by path: the probe loads only stdlib + zenoh, its writer
+    only stdlib."""
+    assert _imported_roots(bench_floor.PROBE) == {"zenoh"}
+    assert _imported_roots(bench_floor.WRITER) == set()
 
 
 def test_bad_variant_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
