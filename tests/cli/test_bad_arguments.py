@@ -179,6 +179,8 @@ ROWS: list[tuple[str, str, str]] = [
     ("bench scale --shards 0", "--shards", ""),
     ("bench fanout --keys x", "'x'", ""),
     ("bench fanout --modes nosuch", "nosuch", ""),
+    ("bench floor --drones x", "'x'", ""),
+    ("bench floor --variants minimal+nosuch", "minimal+nosuch", ""),
     ("bench view --seconds x", "--seconds", ""),
     ("bench caps --rounds x", "--rounds", ""),
     ("bench stops --drones 0", "--drones", ""),
