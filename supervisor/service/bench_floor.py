@@ -14,7 +14,10 @@ writer's, and, per size and round, the ratio (minimal + writer) / relay. Variant
 - `relay`, `minimal`: declared publishers and declared input key expressions (what fleetsafe
   and its bench relay do), RingChannels drained by one loop thread, a writer frame per loop pass;
 - `+str`: `Session.put` with string keys; `+cb`: direct callbacks into a deque instead of rings;
-- `+item`: one writer frame per record; `+10ms`: a frame every 10 ms; `+norec`: no writer.
+- `+item`: one writer frame per record; `+10ms`: a frame every 10 ms; `+norec`: no writer;
+- `+framechain`: the writer chains one link per frame instead of one per record;
+- `+rx`, `+parse`: the minimal stops after receiving, or after parsing and validating, and
+  republishes the command unchanged (the steps between the relay and the minimal).
 
 Figures only; nothing here is asserted in a test.
 """
