@@ -269,8 +269,8 @@ def test_rows_are_every_row_in_order() -> None:
     assert len(_batch(drone_ids=("d0",))) == 1
 
 
-@pytest.mark.parametrize("cap", [0.004, 12.345])
-def test_caps_are_given_to_two_decimals(cap: float) -> None:
+@pytest.mark.parametrize(("cap", "words"), [(0.004, "0.00"), (0.006, "0.01"), (12.345, "12.35")])
+def test_caps_are_given_to_two_decimals(cap: float, words: str) -> None:
     b = _with(_batch(), 1, cap_mps=cap)
-    assert b.reason(1) == f"platform max speed {cap:.2f} m/s"
-    assert b.row(1).cap_mps == cap
+    assert b.reason(1) == f"platform max speed {words} m/s"
+    assert b.row(1).cap_mps == cap  # the number itself is not rounded
