@@ -14,6 +14,7 @@ trapezoid rule, the contact where the closed distance first reaches the gap. And
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -88,6 +89,7 @@ BY_HAND = [
     (0.3, (-1.0 + math.sqrt(7.0)) / 10.0, 5.0),  # x + 5x² = 0.3, in the window
     (0.4, 0.2, 5.0),  # exactly at the window's end, still at full speed
     (1.0, 0.4, 3.0),  # 0.6 m more at 3 m/s; braking since 0.2 s
+    # 0.1 m more while the rate falls 3 -> 2: 3x - 5x² = 0.1
     (1.4, 0.5 + (3.0 - math.sqrt(7.0)) / 10.0, 5.0 - 10.0 * (0.3 + (3.0 - math.sqrt(7.0)) / 10.0)),
     (1.6, math.inf, 0.0),  # not before the drone is at its force cap
 ]
@@ -111,21 +113,17 @@ def test_flying_away_the_drone_closes_only_once_it_has_turned() -> None:
         closing_mps=-3.0, command_closing_mps=-3.0, speed_mps=3.0, command_speed_mps=3.0,
         person_speed_mps=0.0, window_s=0.5,
     )  # fmt: skip
-    r = reach(dataclass_replace(c, gap_m=0.1))
+    r = reach(replace(c, gap_m=0.1))
     assert r.contact_time_s == pytest.approx(0.3 + math.sqrt(0.02), rel=1e-9)  # 5x² = 0.1
     assert r.contact_speed_mps == 3.0 and r.worst_closing_mps == pytest.approx(2.0)
-    r = reach(dataclass_replace(c, gap_m=0.3))
+    r = reach(replace(c, gap_m=0.3))
     assert r.contact_time_s == pytest.approx(0.55, rel=1e-9)
     assert r.contact_speed_mps == pytest.approx(2.5, rel=1e-9)
-    r = reach(dataclass_replace(c, gap_m=0.5))  # 2x - 5x² = 0.1 after 0.6 s
+    r = reach(replace(c, gap_m=0.5))  # 2x - 5x² = 0.1 after 0.6 s
     x = (2.0 - math.sqrt(2.0)) / 10.0
     assert r.contact_time_s == pytest.approx(0.6 + x, rel=1e-9)
     assert r.contact_speed_mps == pytest.approx(2.0 - 10.0 * x, rel=1e-9)
-    assert reach(dataclass_replace(c, gap_m=0.56)).contact_time_s == math.inf  # 0.55 m by 0.7 s
-
-
-def dataclass_replace(c: Case, **kw: float) -> Case:
-    return Case(**{**c.__dict__, **kw})
+    assert reach(replace(c, gap_m=0.56)).contact_time_s == math.inf  # 0.55 m by 0.7 s
 
 
 def test_a_slow_turn_closes_from_when_it_has_turned() -> None:
@@ -139,7 +137,7 @@ def test_a_slow_turn_closes_from_when_it_has_turned() -> None:
     r = reach(c)
     assert r.contact_time_s == pytest.approx(0.3, rel=1e-9)
     assert r.contact_speed_mps == 3.0
-    assert reach(dataclass_replace(c, gap_m=0.023)).contact_time_s == math.inf  # 0.0225 m in all
+    assert reach(replace(c, gap_m=0.023)).contact_time_s == math.inf  # 0.0225 m in all
 
 
 def test_a_slow_brake_is_held_to_the_closing_speed_until_its_speed_falls_below_it() -> None:
@@ -154,7 +152,7 @@ def test_a_slow_brake_is_held_to_the_closing_speed_until_its_speed_falls_below_i
     r = reach(c)
     assert r.contact_time_s == pytest.approx(2.1 + x, rel=1e-9)
     assert r.contact_speed_mps == pytest.approx(4.0 - 0.5 * x, rel=1e-9)
-    assert reach(dataclass_replace(c, gap_m=8.0)).contact_time_s == pytest.approx(2.0, rel=1e-9)
+    assert reach(replace(c, gap_m=8.0)).contact_time_s == pytest.approx(2.0, rel=1e-9)
 
 
 def test_once_the_drone_is_at_its_force_cap_no_later_contact_counts() -> None:
@@ -162,12 +160,12 @@ def test_once_the_drone_is_at_its_force_cap_no_later_contact_counts() -> None:
     window, braking at 10 m/s² to 4.5 m/s by 0.25 s (0.2375 m more); a contact later than that
     is at the force cap, not above it, so there is none to report."""
     c = _case(closing_mps=5.0, command_closing_mps=5.0, person_speed_mps=0.0, force_cap_mps=4.5)
-    assert reach(dataclass_replace(c, gap_m=0.9)).contact_time_s == pytest.approx(0.18)
-    r = reach(dataclass_replace(c, gap_m=1.2))  # 5x - 5x² = 0.2 after the window
+    assert reach(replace(c, gap_m=0.9)).contact_time_s == pytest.approx(0.18)
+    r = reach(replace(c, gap_m=1.2))  # 5x - 5x² = 0.2 after the window
     x = (5.0 - math.sqrt(25.0 - 4.0)) / 10.0
     assert r.contact_time_s == pytest.approx(0.2 + x, rel=1e-9)
     assert r.contact_speed_mps == pytest.approx(5.0 - 10.0 * x, rel=1e-9)
-    r = reach(dataclass_replace(c, gap_m=1.3))
+    r = reach(replace(c, gap_m=1.3))
     assert r.contact_time_s == math.inf and r.contact_speed_mps == 0.0
 
 
@@ -175,7 +173,7 @@ def test_a_contact_at_the_windows_end_is_at_the_drones_speed() -> None:
     """With a force cap above the drone's speed the window is all there is (t_end = w): a
     contact just at its end is at the drone's speed, not at the cap."""
     c = _case(closing_mps=5.0, command_closing_mps=5.0, person_speed_mps=0.0, force_cap_mps=6.0)
-    r = reach(dataclass_replace(c, gap_m=1.0))  # 5 m/s for 0.2 s
+    r = reach(replace(c, gap_m=1.0))  # 5 m/s for 0.2 s
     assert r.contact_time_s == pytest.approx(0.2, rel=1e-12)
     assert r.contact_speed_mps == 5.0
 
@@ -187,7 +185,7 @@ def test_a_gap_already_closed_is_a_contact_now_at_full_speed() -> None:
         assert r.worst_closing_mps == 3.5  # min(4, 1.5 + 10 * 0.2)
     # touching now even with nothing closing (flying away, not turning, the person still)
     c = _case(gap_m=0.0, closing_mps=-1.0, command_closing_mps=-1.0, accel_mps2=0.0)
-    r = reach(dataclass_replace(c, person_speed_mps=0.0))
+    r = reach(replace(c, person_speed_mps=0.0))
     assert r.contact_time_s == 0.0 and r.contact_speed_mps == 5.0
 
 
