@@ -56,14 +56,12 @@ def _stack_fleet(instants: Sequence[Instant]) -> FleetState:
 
 def _stack_persons(instants: Sequence[Instant]) -> PersonSnapshot:
     ps = [i.persons for i in instants]
-    offsets = np.cumsum([0] + [len(p.source_ids) for p in ps[:-1]])
     return PersonSnapshot(
         position_m=np.concatenate([p.position_m for p in ps]),
         sigma_m=np.concatenate([p.sigma_m for p in ps]),
         height_m=np.concatenate([p.height_m for p in ps]),
         speed_bound_mps=np.concatenate([p.speed_bound_mps for p in ps]),
         age_ns=np.concatenate([p.age_ns for p in ps]),
-        source_index=np.concatenate([p.source_index + o for p, o in zip(ps, offsets, strict=True)]),
         person_ids=tuple(x for p in ps for x in p.person_ids),
         person_source_ids=tuple(x for p in ps for x in p.person_source_ids),
         source_ids=tuple(x for p in ps for x in p.source_ids),

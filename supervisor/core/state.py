@@ -171,7 +171,6 @@ class PersonSnapshot:
     height_m: F64  # (M,) NaN when unknown
     speed_bound_mps: F64  # (M,) |velocity| when reported, NaN otherwise
     age_ns: I64  # (M,) age of the frame the person came from
-    source_index: I64  # (M,)
     person_ids: tuple[str, ...]
     person_source_ids: tuple[str, ...]  # the source of each person
     source_ids: tuple[str, ...]
@@ -280,7 +279,6 @@ class DetectionState:
             height_m=f.height_m,
             speed_bound_mps=f.speed_bound_mps,
             age_ns=age,
-            source_index=f.source_index,
             person_ids=f.person_ids,
             person_source_ids=f.person_source_ids,
             source_ids=f.source_ids,
@@ -311,7 +309,6 @@ class DetectionState:
             sigma_m=sigma,
             height_m=height,
             speed_bound_mps=speed,
-            source_index=src,
             counts=counts,
             person_ids=pids,
             person_source_ids=tuple(self.sources[int(i)].id for i in src),
@@ -329,7 +326,6 @@ class _Fused:
     sigma_m: F64
     height_m: F64
     speed_bound_mps: F64
-    source_index: I64
     counts: list[int]
     person_ids: tuple[str, ...]
     person_source_ids: tuple[str, ...]

@@ -147,4 +147,4 @@ def test_a_source_is_fresh_up_to_its_timeout_and_stale_one_nanosecond_after() ->
     assert after.source_stale.tolist() == [True] and after.person_ids == ()
     # the arrays' types hold with nobody in view too (what instants.py stacks)
     assert after.source_stale.dtype == np.bool_ and after.age_ns.dtype == np.int64
-    assert after.source_index.dtype == np.int64 and after.position_m.shape == (0, 3)
+    assert after.position_m.shape == (0, 3)
