@@ -172,11 +172,9 @@ class ServiceStops:
             adopted = [
                 self.guard.on_stop(s.encode(), self._wall_ns()) for s in stops if isinstance(s, str)
             ]
-            refused = [r for r in adopted if isinstance(r, env.Refused)]
-            # its stops latched first, under the same lock: no iteration sees neither
+            # its stops latched first, under the same lock: no iteration sees neither (a stop
+            # refused here is counted in status and recorded as a refusal event by the guard)
             read = self._unread.pop(key.rsplit("/", 1)[-1], None)
-        for r in refused:
-            log.warning("latched stop from %s refused: %s %s", key, r.reason, r.detail)
         if read is not None or any(isinstance(s, Stop) for s in adopted):
             self._wake()
 
