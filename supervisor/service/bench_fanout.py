@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from supervisor.arguments import comma_list, number_in
+from supervisor.service.probe_procs import json_result, wait_ready
 from supervisor.service.process import free_port
 
 PROBE = Path(__file__).with_name("fanout_probe.py")
@@ -96,24 +97,6 @@ def _spawn(python: str, role: str, *argv: str) -> subprocess.Popen[str]:
     )
 
 
-def _ready(proc: subprocess.Popen[str], what: str) -> None:
-    assert proc.stdout is not None
-    line = proc.stdout.readline().strip()
-    if line != "ready":
-        proc.kill()
-        _, err = proc.communicate(timeout=10)
-        raise RuntimeError(f"{what} did not start ({line!r}):\n{err[-2000:]}")
-
-
-def _result(proc: subprocess.Popen[str], what: str, timeout_s: float) -> dict[str, Any]:
-    out, err = proc.communicate(timeout=timeout_s)
-    lines = out.strip().splitlines()
-    if proc.returncode != 0 or not lines:
-        raise RuntimeError(f"{what} failed (exit {proc.returncode}):\n{err[-2000:]}")
-    result: dict[str, Any] = json.loads(lines[-1])
-    return result
-
-
 def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     relay_mode = mode.removesuffix("+in")
@@ -128,10 +111,10 @@ def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
     try:
         relay = _spawn(args.python, "relay", *relay_argv)
         procs.append(relay)
-        _ready(relay, "relay")
+        wait_ready(relay, "relay")
         recv = _spawn(args.python, "recv", *recv_argv)
         procs.append(recv)
-        _ready(recv, "receiver")
+        wait_ready(recv, "receiver")
         load = os.getloadavg()[0]
         send = _spawn(
             args.python, "send", "--connect", endpoint, "--drones", str(args.drones), "--rate",
@@ -139,12 +122,12 @@ def _one(keys: int, mode: str, args: argparse.Namespace) -> dict[str, Any]:
             str(args.inbound_keys),
         )  # fmt: skip
         procs.append(send)
-        sent = _result(send, "sender", 60 + 2 * args.duration)
+        sent = json_result(send, "sender", 60 + 2 * args.duration)
         time.sleep(DRAIN_S)
         for p in (relay, recv):
             p.terminate()
-        relayed = _result(relay, "relay", 30)
-        received = _result(recv, "receiver", 30)
+        relayed = json_result(relay, "relay", 30)
+        received = json_result(recv, "receiver", 30)
     finally:
         for p in procs:
             if p.poll() is None:

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from supervisor.arguments import comma_list, number_in
+from supervisor.service.probe_procs import json_result, wait_ready
 from supervisor.service.process import free_port
 
 PROBE = Path(__file__).with_name("floor_probe.py")
@@ -105,24 +106,6 @@ def _spawn(role: str, *argv: str) -> subprocess.Popen[str]:
     )  # fmt: skip
 
 
-def _ready(proc: subprocess.Popen[str], what: str) -> None:
-    assert proc.stdout is not None
-    line = proc.stdout.readline().strip()
-    if line != "ready":
-        proc.kill()
-        _, err = proc.communicate(timeout=10)
-        raise RuntimeError(f"{what} did not start ({line!r}):\n{err[-2000:]}")
-
-
-def _result(proc: subprocess.Popen[str], what: str, timeout_s: float) -> dict[str, Any]:
-    out, err = proc.communicate(timeout=timeout_s)
-    lines = out.strip().splitlines()
-    if proc.returncode != 0 or not lines:
-        raise RuntimeError(f"{what} failed (exit {proc.returncode}):\n{err[-2000:]}")
-    result: dict[str, Any] = json.loads(lines[-1])
-    return result
-
-
 def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict[str, Any]:
     role, *opts = variant.split("+")
     common = ["--endpoint", f"tcp/127.0.0.1:{free_port()}", "--drones", str(drones)]
@@ -131,13 +114,13 @@ def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict
     try:
         middle = _spawn(role, *middle_argv)
         procs.append(middle)
-        _ready(middle, role)
+        wait_ready(middle, role)
         recv = _spawn("recv", *common)
         procs.append(recv)
-        _ready(recv, "receiver")
+        wait_ready(recv, "receiver")
         send = _spawn("send", *common, "--rate", str(args.rate), "--pose-rate", str(args.pose_rate))
         procs.append(send)
-        _ready(send, "sender")
+        wait_ready(send, "sender")
         load = os.getloadavg()[0]
         line = f"{time.time_ns() + int(START_DELAY_S * 1e9)} {args.warm_s} {args.duration}\n"
         for p in procs:
@@ -145,9 +128,9 @@ def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict
             p.stdin.write(line)
             p.stdin.flush()
         timeout_s = 60 + 2 * (args.warm_s + args.duration)
-        sent = _result(send, "sender", timeout_s)
-        mid = _result(middle, role, timeout_s)
-        got = _result(recv, "receiver", timeout_s)
+        sent = json_result(send, "sender", timeout_s)
+        mid = json_result(middle, role, timeout_s)
+        got = json_result(recv, "receiver", timeout_s)
     finally:
         for p in procs:
             if p.poll() is None:
@@ -159,7 +142,7 @@ def _one(drones: int, variant: str, args: argparse.Namespace, log: Path) -> dict
             [sys.executable, str(WRITER), "verify", "--log", str(log)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
-        r["log"] = _result(verify, "verify", 120)
+        r["log"] = json_result(verify, "verify", 120)
     return r
 
 
