@@ -1,9 +1,12 @@
 """JSON payloads (application/json): decoded and validated on arrival, encoded for output.
 
 Validation is hand-written on top of `json.loads` (a pydantic model per message would cost more
-than the decision itself). Every refusal names the field and what was wrong. Unknown members are
-ignored, so a client may add its own; missing, ill-typed, non-finite, wrong-length and
-out-of-range members are refused, and so is a stamp too far ahead of its arrival.
+than the decision itself). Poses and commands, the per-drone high-rate inputs, are first
+offered to `json_native` (msgspec, in C, ~10× cheaper); whatever it does not accept takes the
+checked path here, which alone decides and names refusals. Every refusal names the field
+and what was wrong. Unknown members are ignored, so a client may add its own; missing,
+ill-typed, non-finite, wrong-length and out-of-range members are refused, and so is a stamp too
+far ahead of its arrival.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 from supervisor.core.inputs import Detections, Person, Pose, Quat, Vec3, VelocityCommand
-from supervisor.wire import limits
+from supervisor.wire import json_native, limits
 from supervisor.wire.errors import WireError
 
 
@@ -139,8 +142,9 @@ def stamp(obj: dict[str, Any], recv_ns: int, max_future_ns: int) -> int:
     if v < 0:
         raise WireError("stamp_ns", f"{v} is negative")
     if v > recv_ns + max_future_ns:
-        ahead_s = (v - recv_ns) * 1e-9
-        raise WireError("stamp_ns", f"{ahead_s:.3f} s in the future (clock not synchronized?)")
+        ahead_ns = v - recv_ns  # an integer of hundreds of digits is no float: say so
+        ahead = f"{ahead_ns * 1e-9:.3f} s" if ahead_ns < 10**18 else "more than 1e9 s"
+        raise WireError("stamp_ns", f"{ahead} in the future (clock not synchronized?)")
     return v
 
 
@@ -155,6 +159,24 @@ def quaternion(obj: dict[str, Any], name: str = "orientation_wxyz") -> Quat:
 def decode_pose(
     payload: bytes, drone_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
 ) -> Pose:
+    """The native path when it accepts (json_native), else the checked path, which refuses."""
+    fast = json_native.pose(payload)
+    if fast is not None:
+        stamp_ns, position_m, q, velocity_mps = fast
+        w, x, y, z = q
+        norm = math.sqrt(w * w + x * x + y * y + z * z)  # as `quaternion` computes it
+        if (
+            stamp_ns <= recv_ns + max_future_ns
+            and abs(norm - 1.0) <= limits.QUATERNION_NORM_TOLERANCE
+        ):
+            return Pose(drone_id, stamp_ns, position_m, q, velocity_mps)
+    return decode_pose_checked(payload, drone_id, recv_ns, max_future_ns)
+
+
+def decode_pose_checked(
+    payload: bytes, drone_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
+) -> Pose:
+    """`json.loads` and the hand-written checks: every refusal names its field."""
     obj = parse_object(payload)
     return Pose(
         drone_id=drone_id,
@@ -168,6 +190,18 @@ def decode_pose(
 def decode_command(
     payload: bytes, drone_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
 ) -> VelocityCommand:
+    """The native path when it accepts (json_native), else the checked path, which refuses."""
+    fast = json_native.command(payload)
+    if fast is not None and fast[0] <= recv_ns + max_future_ns:
+        stamp_ns, velocity_mps, yaw = fast
+        return VelocityCommand(drone_id, stamp_ns, velocity_mps, 0.0 if yaw is None else yaw)
+    return decode_command_checked(payload, drone_id, recv_ns, max_future_ns)
+
+
+def decode_command_checked(
+    payload: bytes, drone_id: str, recv_ns: int, max_future_ns: int = limits.DEFAULT_MAX_FUTURE_NS
+) -> VelocityCommand:
+    """`json.loads` and the hand-written checks: every refusal names its field."""
     obj = parse_object(payload)
     yaw = 0.0
     if obj.get("yaw_rate_rps") is not None:

@@ -205,3 +205,13 @@ def test_an_integer_beyond_float_is_refused_by_name() -> None:
     with pytest.raises(WireError) as e:
         json_codec.decode_command(cmd.encode(), "d1", NOW)
     assert e.value.field == "yaw_rate_rps" and "out of range" in str(e.value)
+
+
+def test_a_stamp_of_hundreds_of_digits_is_refused_as_in_the_future_not_an_overflow() -> None:
+    """Found by the native path's differential test: the refusal's text computed the seconds
+    ahead as a float, and an integer of 300 digits raised OverflowError (an "internal" error
+    that left the drone's command unanswered) instead of naming the stamp."""
+    body = {"stamp_ns": 10**300, "velocity_mps": [0.0, 0.0, 0.0]}
+    with pytest.raises(WireError, match="more than 1e9 s in the future") as err:
+        json_codec.decode_command(json.dumps(body).encode(), "d1", NOW)
+    assert err.value.field == "stamp_ns"
