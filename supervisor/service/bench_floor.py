@@ -16,6 +16,7 @@ writer's, and, per size and round, the ratio (minimal + writer) / relay. Variant
 - `+str`: `Session.put` with string keys; `+cb`: direct callbacks into a deque instead of rings;
 - `+item`: one writer frame per record; `+10ms`: a frame every 10 ms; `+norec`: no writer;
 - `+framechain`: the writer chains one link per frame instead of one per record;
+- `+native`: inputs decoded by msgspec's typed schemas (in C) instead of json and Python checks;
 - `+rx`, `+parse`: the minimal stops after receiving, or after parsing and validating, and
   republishes the command unchanged (the steps between the relay and the minimal).
 
@@ -48,6 +49,7 @@ OPTIONS = {
     "10ms": ["--handoff", "10ms"],
     "norec": ["--no-record"],
     "framechain": ["--chain", "frame"],
+    "native": ["--parse", "native"],
     "rx": ["--upto", "receive"],
     "parse": ["--upto", "parse"],
 }

@@ -19,6 +19,8 @@ relay on the same transport, measured the same way (docs/service.md, "The floor"
   writer process (floor_writer.py beside this file, fed marshalled batches through a pipe),
   which appends length-prefixed records with a SHA-256 chain per record to a file, zlib per
   chunk, a chunk written every 0.5 s.
+  `--parse native` decodes with msgspec's typed schemas instead (the probe's one import beyond
+  the standard library and zenoh, made only then).
 - steps: times each of minimal's steps in process, without zenoh.
 
 Middle roles listen (peer); send and recv connect as clients; multicast scouting is off. Each
@@ -49,6 +51,7 @@ import threading
 import time
 import timeit
 import zlib
+from collections.abc import Callable
 from typing import Any
 
 import zenoh
@@ -65,6 +68,7 @@ LIMITED = (
 )
 FRAME = struct.Struct("<I")  # a record's length, in the writer's chunks
 HANDOFF = struct.Struct("<II")  # a handoff frame's length and records: floor_writer.py reads it
+Parser = Callable[[bytes], "tuple[int, Any] | None"]  # (stamp_ns, position or velocity)
 WRITER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "floor_writer.py")
 # the C scanner, without json.loads' per-call set-up
 _SCAN = json.JSONDecoder().scan_once  # type: ignore[attr-defined]
@@ -261,8 +265,75 @@ class _Handoff:
         return dict(json.loads(out.decode().strip().splitlines()[-1]), frames=self.frames)
 
 
+def _json_parsers() -> tuple[Parser, Parser]:
+    """json's C scanner, then type, length and finiteness checks in Python."""
+
+    def pose_of(payload: bytes) -> tuple[int, list[float]] | None:
+        try:
+            m = _parse(payload)
+            st, p = m["stamp_ns"], m["position_m"]
+            ok = (
+                type(st) is int
+                and _vec(p, 3)
+                and _vec(m["orientation_wxyz"], 4)
+                and _vec(m["velocity_mps"], 3)
+            )
+        except (ValueError, KeyError, TypeError):
+            return None
+        return (st, p) if ok else None
+
+    def cmd_of(payload: bytes) -> tuple[int, list[float]] | None:
+        try:
+            m = _parse(payload)
+            st, v = m["stamp_ns"], m["velocity_mps"]
+            ok = type(st) is int and _vec(v, 3)
+        except (ValueError, KeyError, TypeError):
+            return None
+        return (st, v) if ok else None
+
+    return pose_of, cmd_of
+
+
+def _native_parsers() -> tuple[Parser, Parser]:
+    """msgspec (`--parse native`, the only import beyond the standard library and zenoh): the
+    same checks, typed schemas decoded in C. A bound of ±1e300 refuses what overflowed to inf."""
+    from typing import Annotated
+
+    import msgspec
+
+    finite = Annotated[float, msgspec.Meta(ge=-1e300, le=1e300)]
+
+    vec3, quat = tuple[finite, finite, finite], tuple[finite, finite, finite, finite]
+    pose_msg = msgspec.defstruct(  # built at run time: this module's annotations are strings
+        "PoseMsg",
+        [("stamp_ns", int), ("position_m", vec3), ("orientation_wxyz", quat),
+         ("velocity_mps", vec3)],
+    )  # fmt: skip
+    cmd_msg = msgspec.defstruct("CmdMsg", [("stamp_ns", int), ("velocity_mps", vec3)])
+    pose_dec: Any = msgspec.json.Decoder(pose_msg)  # Any: mypy cannot see defstruct's fields
+    cmd_dec: Any = msgspec.json.Decoder(cmd_msg)
+    refused = (msgspec.DecodeError, msgspec.ValidationError)
+
+    def pose_of(payload: bytes) -> tuple[int, Any] | None:
+        try:
+            m = pose_dec.decode(payload)
+        except refused:
+            return None
+        return m.stamp_ns, m.position_m
+
+    def cmd_of(payload: bytes) -> tuple[int, Any] | None:
+        try:
+            m = cmd_dec.decode(payload)
+        except refused:
+            return None
+        return m.stamp_ns, m.velocity_mps
+
+    return pose_of, cmd_of
+
+
 def minimal(args: argparse.Namespace) -> dict[str, Any]:
     n, upto = args.drones, args.upto
+    pose_of, cmd_of = _native_parsers() if args.parse == "native" else _json_parsers()
     rec = _Handoff(args) if args.record else None  # started before the session opens: no fork after
     pose_ns, pose_p = [0] * n, [[0.0, 0.0, 0.0]] * n
     counts = collections.Counter[str]()
@@ -296,21 +367,11 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
                     rec.add((0, i, now, payload))
                 if upto == "receive":
                     continue
-                try:
-                    m = _parse(payload)
-                    st, p = m["stamp_ns"], m["position_m"]
-                    ok = (
-                        type(st) is int
-                        and _vec(p, 3)
-                        and _vec(m["orientation_wxyz"], 4)
-                        and _vec(m["velocity_mps"], 3)
-                    )
-                except (ValueError, KeyError, TypeError):
-                    ok = False
-                if not ok:
+                got = pose_of(payload)
+                if got is None:
                     counts["pose_invalid"] += 1
-                elif st > pose_ns[i]:
-                    pose_ns[i], pose_p[i] = st, p
+                elif got[0] > pose_ns[i]:
+                    pose_ns[i], pose_p[i] = got
             newest: dict[int, tuple[int, list[float]] | None] = {}
             for key, payload in got_c:
                 i = cmd_at.get(key)
@@ -323,17 +384,12 @@ def minimal(args: argparse.Namespace) -> dict[str, Any]:
                     puts[i](payload)
                     served[0] += 1
                     continue
-                try:
-                    m = _parse(payload)
-                    st, v = m["stamp_ns"], m["velocity_mps"]
-                    ok = type(st) is int and _vec(v, 3)
-                except (ValueError, KeyError, TypeError):
-                    ok = False
+                cmd = cmd_of(payload)
                 if upto == "parse":
                     puts[i](payload)
-                    served[0] += ok
+                    served[0] += cmd is not None
                     continue
-                newest[i] = (st, v) if ok else None
+                newest[i] = cmd
             for i, cmd in newest.items():
                 cap, out, ps = 0.0, (0.0, 0.0, 0.0), pose_ns[i]
                 if cmd is None:
@@ -505,6 +561,12 @@ def main(argv: list[str] | None = None) -> int:
         choices=("receive", "parse", "full"),
         help="minimal: stop after receiving (republish commands unchanged), after parsing and "
         "validating (the same), or do everything",
+    )
+    p.add_argument(
+        "--parse",
+        default="json",
+        choices=("json", "native"),
+        help="minimal: json's C scanner and checks in Python, or msgspec's typed decoding",
     )
     p.add_argument("--no-record", dest="record", action="store_false")
     p.add_argument("--log", default="floor.log", help="minimal: the writer's log file")
