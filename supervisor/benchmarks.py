@@ -13,6 +13,7 @@ import importlib
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "core": ("supervisor.core.bench", "decisions/s of the pure core, drones x persons"),
     "e2e": ("supervisor.service.bench", "command-to-limited-command latency and throughput"),
+    "capacity": ("supervisor.service.bench_capacity", "fleet one supervisor sustains, and 2x it"),
     "loop": ("supervisor.service.bench_loop", "decision loop CPU per command, by batch size"),
     "record": ("replay.bench_record", "recording overhead, log size per drone-hour"),
     "audit": ("replay.bench_audit", "audit rate against plain MCAP iteration"),

@@ -196,7 +196,7 @@ HEADER = (
 )
 
 
-def _row(n: int, r: dict[str, Any], s: dict[str, Any]) -> str:
+def row_line(n: int, r: dict[str, Any], s: dict[str, Any]) -> str:
     cpu_ratio = _ratio(s["cpu_us"], r["cpu_main_us"])
     return (
         f"{n:>6} {s['offered_per_s']:>9.0f} | {r['answered']:>9.1%} {r['p50_ms']:>6.2f} "
@@ -236,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
             sups.append(supervisor_run(n, args))
         relay, sup = _median(relays), _median(sups)
         results.append({"drones": n, "relay": relay, "supervisor": sup, "runs": len(sups)})
-        print(_row(n, relay, sup), flush=True)
+        print(row_line(n, relay, sup), flush=True)
         line = _who_hovers(sup)
         if line:
             print(line, flush=True)

@@ -11,13 +11,15 @@ competes. Latency is arrival minus the command's own stamp (`cmd_stamp_ns` in a 
 reply, `stamp_ns` in a relayed command), on the host clock the sender stamped with. Counted
 in the window [A, B): served commands, fail-safe hovers (`pose_stale`, `command_stale`,
 `pose_invalid`, `command_invalid`, `input_nonfinite` bindings) by reason, and per drone,
-which drones were served and which hovered. Prints "ready" once subscribed, then one JSON
-line after U.
+which drones were served and which hovered, and the longest stretch of the window in which
+no drone was served (`fleet_served_gap_ms`: a whole-fleet hover shows there). Prints "ready"
+once subscribed, then one JSON line after U.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -41,6 +43,7 @@ def summarize(
     served_by: Counter[str] = Counter()
     hovered_by: Counter[str] = Counter()
     bindings: Counter[str] = Counter()
+    served_at: list[int] = []
     for t, key, payload in got:
         if not window[0] <= t < window[1]:
             continue
@@ -53,9 +56,14 @@ def summarize(
             hovered_by[drone] += 1
             continue
         served_by[drone] += 1
+        served_at.append(t)
         lat.append(t - msg.get("cmd_stamp_ns", msg.get("stamp_ns", t)))
     arr = np.array(lat, dtype=np.float64) * 1e-6
     drones = set(served_by) | set(hovered_by)
+    # the longest stretch of the window with no served reply to any drone: a whole-fleet hover
+    # (or silence) shows here however short the rest of the run makes it look
+    edges = [window[0], *sorted(served_at), window[1]]
+    fleet_gap_ms = max(b - a for a, b in itertools.pairwise(edges)) * 1e-6
     only_hover = sorted(d for d in drones if served_by[d] == 0)
     return {
         "served": len(lat),
@@ -71,6 +79,7 @@ def summarize(
         "drones_only_hovering": only_hover[:20],
         "drones_only_hovering_count": len(only_hover),
         "drones_with_hovers": len(hovered_by),
+        "fleet_served_gap_ms": fleet_gap_ms,
     }
 
 

@@ -1,0 +1,72 @@
+"""`fleetsafe bench capacity`: its bisection and what a run prints (figures, never asserted)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from supervisor.service.bench_capacity import bisect, sustained
+from supervisor.service.bench_recv import summarize
+
+
+@pytest.mark.parametrize("threshold", [1, 7, 100, 333, 999, 1000])
+def test_bisection_brackets_the_threshold_within_its_resolution(threshold: int) -> None:
+    calls: list[int] = []
+
+    def ok(n: int) -> bool:
+        calls.append(n)
+        return n <= threshold
+
+    best, failed = bisect(1, 1000, ok, 0.1)
+    if threshold >= 1000:
+        assert (best, failed) == (1000, None)
+        return
+    assert best is not None and failed is not None
+    assert best <= threshold < failed  # every size tried was judged by ok itself
+    assert failed - best <= max(1, -(-best // 10))  # within 10 % of the lower end
+    assert len(calls) <= 2 + 10  # two ends, then halving 999 sizes
+    assert len(set(calls)) == len(calls)  # no size run twice
+
+
+def test_bisection_says_when_even_the_smallest_fleet_fails() -> None:
+    assert bisect(50, 500, lambda n: False, 0.1) == (None, 50)
+
+
+def test_sustained_means_answered_enough_and_no_hover() -> None:
+    assert sustained({"answered": 0.99, "hovers": 0}, 0.98)
+    assert not sustained({"answered": 0.99, "hovers": 1}, 0.98)
+    assert not sustained({"answered": 0.97, "hovers": 0}, 0.98)
+
+
+def test_the_receiver_reports_the_longest_stretch_with_no_drone_served() -> None:
+    """A whole-fleet hover shows as a gap in served replies, window edges included."""
+    ms = 1_000_000
+    served = b'{"binding":"force","cmd_stamp_ns":0}'
+    hover = b'{"binding":"pose_stale","cmd_stamp_ns":0}'
+    key = "fleetsafe/drone/b{}/cmd_vel_limited"
+    got = [(10 * ms, key.format(0), served), (20 * ms, key.format(1), served)]
+    got += [(t * ms, key.format(0), hover) for t in range(30, 400, 10)]  # everyone hovers
+    got += [(400 * ms, key.format(1), served), (2000 * ms, key.format(0), served)]
+    out = summarize(got, (0, 1000 * ms), 1.0)
+    assert out["served"] == 3 and out["hovers"] == 37
+    assert out["fleet_served_gap_ms"] == pytest.approx(600.0)  # from 400 ms to the window's end
+
+
+@pytest.mark.slow
+def test_a_small_run_finds_a_capacity_and_prints_the_overload_row() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "supervisor.cli", "bench", "capacity", "--low", "2", "--high",
+         "4", "--duration-s", "0.5", "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr + out.stdout
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert [s["drones"] for s in result["steps"]][:2] == [2, 4]
+    over = result["overload"]
+    base = result["sustained"]
+    assert base in (2, 3, 4) and over["drones"] == max(base + 1, 2 * base)
+    assert over["supervisor"]["drones_heard"] == over["drones"]
+    assert "whole-fleet hover:" in out.stdout and "beside the relay" in out.stdout
