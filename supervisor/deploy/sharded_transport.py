@@ -101,6 +101,10 @@ class ShardedTransport:
     def poll(self) -> int:
         return self.inner.poll()
 
+    @property
+    def superseded(self) -> dict[str, int]:
+        return self.inner.superseded
+
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.inner.queryable(key, reply)
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from supervisor.core.state import NEVER
+from supervisor.wire import keys
 
 if TYPE_CHECKING:
     from supervisor.service.supervisor import Supervisor
@@ -44,12 +45,24 @@ class LoopStats:
         self.publish_ns_total += publish_ns
 
 
+_RING_KINDS = (
+    ("pose", keys.ALL_POSES),
+    ("cmd_vel", keys.ALL_COMMANDS),
+    ("detections", keys.ALL_DETECTIONS),
+)  # the supervisor's ring subscriptions (Supervisor.connect)
+
+
 def status_json(sup: Supervisor) -> bytes:
     s = sup.stats
     now = sup.clock.now_ns()
     it = max(s.iterations, 1)
     ages = [(now - int(t)) * 1e-6 for t in sup.fleet.pose_stamp_ns if t != NEVER]
     ages.sort()
+    # inputs the rings' drain superseded (newest per key) never reach the inbox: counted here
+    ring = sup.transport.superseded
+    received = dict(sup.inbox.received)
+    for kind, key_expr in _RING_KINDS:
+        received[kind] += ring.get(key_expr, 0)
     body = {
         "supervisor_id": sup.config.supervisor_id,
         "uptime_s": (now - sup.started_ns) * 1e-9,
@@ -59,7 +72,7 @@ def status_json(sup: Supervisor) -> bytes:
         "airframes": list(sup.loaded.model.airframe_ids),
         "profile_sha256": sup.loaded.hashes,
         "watchdog_hz": sup.config.watchdog_hz,
-        "received": dict(sup.inbox.received),
+        "received": received,
         "accepted": dict(sup.ingest.accepted),
         "rejected": sup.rejections.summary(),
         "published": {
@@ -87,7 +100,9 @@ def status_json(sup: Supervisor) -> bytes:
             "max_iteration_ms": s.max_iteration_ns * 1e-6,
             "iterations_over_50_ms": s.slow_iterations,
             "inbox_backlog": len(sup.inbox),
-            "inbox_superseded": sup.inbox.superseded,
+            # superseded by a newer input on the same key before decoding: in the rings'
+            # drain (transport) or waiting in the inbox
+            "inbox_superseded": sup.inbox.superseded + sum(ring.values()),
             "inbox_dropped": sup.inbox.dropped,
         },
     }

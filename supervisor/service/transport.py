@@ -27,7 +27,15 @@ class Transport(Protocol):
 
     def poll(self) -> int:
         """Deliver the samples that ring subscriptions hold to their callbacks, on the calling
-        thread; how many. A transport that delivers at once has none and returns 0."""
+        thread; how many. A transport that delivers at once has none and returns 0. It may
+        deliver only the newest of several samples on one key, counting the others in
+        `superseded`."""
+        ...
+
+    @property
+    def superseded(self) -> dict[str, int]:
+        """Per ring subscription (its key expression), the samples `poll` did not deliver
+        because a newer one on their key came with them."""
         ...
 
     def publisher(self, key: str, cdr: bool = False) -> Put:
@@ -121,6 +129,10 @@ class InMemoryTransport:
 
     def poll(self) -> int:
         return 0  # every sample was delivered on its publisher's thread
+
+    @property
+    def superseded(self) -> dict[str, int]:
+        return {}  # nothing waits, so nothing is superseded here
 
     def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
         with self.bus.lock:

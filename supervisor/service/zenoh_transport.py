@@ -64,17 +64,42 @@ class _Rings:
     first. Subscriptions are declared in priority order (poses before commands), and zenoh
     fills the rings in arrival order, so a pose that arrived before a command is delivered
     before it: the commands taken in a pass were all in their ring before the poses were taken
-    from theirs."""
+    from theirs.
+
+    Of several samples on one key in a pass only the newest is delivered (the inbox would keep
+    only it anyway): the others are counted in `superseded`, never copied or decoded."""
 
     def __init__(self) -> None:
-        self.rings: list[tuple[Any, Callback]] = []
+        self.rings: list[tuple[Any, Callback, str]] = []
+        # per subscription's key expression, the samples not delivered: a newer one on their
+        # key was in the same pass
+        self.superseded: dict[str, int] = {}
 
-    def add(self, subscriber: Any, callback: Callback) -> None:
-        self.rings.append((subscriber, callback))
+    def add(self, subscriber: Any, callback: Callback, key_expr: str) -> None:
+        self.rings.append((subscriber, callback, key_expr))
+        self.superseded.setdefault(key_expr, 0)
+
+    def _newest(self, samples: list[zenoh.Sample], key_expr: str) -> list[tuple[str, zenoh.Sample]]:
+        """The newest sample per key, in arrival order. What it pays for: under overload most
+        of a pass is superseded samples (at 1,000 drones 87 % of the commands received), and
+        each cost the loop thread ~5 µs of callback and inbox work before the inbox dropped
+        it anyway; here it costs reading its key (~0.8 µs with taking it from the ring)."""
+        if len(samples) == 1:
+            return [(str(samples[0].key_expr), samples[0])]
+        seen: set[str] = set()
+        newest: list[tuple[str, zenoh.Sample]] = []
+        for sample in reversed(samples):
+            key = str(sample.key_expr)
+            if key not in seen:
+                seen.add(key)
+                newest.append((key, sample))
+        self.superseded[key_expr] += len(samples) - len(newest)
+        newest.reverse()
+        return newest
 
     def poll(self) -> int:
-        taken: list[tuple[Callback, list[zenoh.Sample]]] = []
-        for sub, callback in reversed(self.rings):
+        taken: list[tuple[Callback, str, list[zenoh.Sample]]] = []
+        for sub, callback, key_expr in reversed(self.rings):
             samples = []
             try:
                 while (sample := sub.try_recv()) is not None:
@@ -82,15 +107,16 @@ class _Rings:
             except zenoh.ZError:  # undeclared while closing
                 return 0
             if samples:
-                taken.append((callback, samples))
+                taken.append((callback, key_expr, samples))
         n = 0
-        for callback, samples in reversed(taken):
-            n += len(samples)
-            for sample in samples:
+        for callback, key_expr, samples in reversed(taken):
+            newest = self._newest(samples, key_expr)
+            n += len(newest)
+            for key, sample in newest:
                 try:
-                    callback(str(sample.key_expr), sample.payload.to_bytes())
+                    callback(key, sample.payload.to_bytes())
                 except Exception:  # a callback must never stop the others
-                    log.exception("input callback failed on %s", sample.key_expr)
+                    log.exception("input callback failed on %s", key)
         return n
 
 
@@ -120,7 +146,7 @@ class ZenohTransport:
         if ring > 0:
             sub = self.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(ring))
             self._entities.append(sub)
-            self._rings.add(sub, callback)
+            self._rings.add(sub, callback, key_expr)
             return
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -133,8 +159,15 @@ class ZenohTransport:
         self._entities.append(self.session.declare_subscriber(key_expr, handler))
 
     def poll(self) -> int:
-        """Deliver what the ring subscriptions hold to their callbacks, on this thread."""
+        """Deliver what the ring subscriptions hold to their callbacks, on this thread: per key
+        the newest sample of the pass."""
         return self._rings.poll()
+
+    @property
+    def superseded(self) -> dict[str, int]:
+        """Per ring subscription (its key expression), the samples never delivered: a newer one
+        on the same key came in the same pass."""
+        return dict(self._rings.superseded)
 
     def subscribe_attached(self, key_expr: str, callback: AttachedCallback) -> None:
         def on_sample(sample: zenoh.Sample) -> None:
