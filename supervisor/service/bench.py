@@ -38,6 +38,11 @@ from supervisor.service.process import SupervisorProcess, free_port
 
 WARMUP_S = 1.5
 TARGET_CPU_RATIO = 2.0  # CPU per served command (decision process + writer) / relay's per message
+# the fleet target (issue 20): this many drones with at least this fraction answered by served
+# commands, no fail-safe hover, and p99 at most the relay's p99 at the same size plus the margin
+FLEET_TARGET_DRONES = 500
+TARGET_ANSWERED = 0.98
+TARGET_P99_MARGIN_MS = 5.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -207,6 +212,19 @@ def row_line(n: int, r: dict[str, Any], s: dict[str, Any]) -> str:
     )
 
 
+def fleet_target(s: dict[str, Any], r: dict[str, Any]) -> str:
+    """Issue 20's fleet target, judged on one row: each part met or missed."""
+    bound_ms = r["p99_ms"] + TARGET_P99_MARGIN_MS
+    parts = [
+        (f"≥ {TARGET_ANSWERED:.0%} answered", s["answered"] >= TARGET_ANSWERED),
+        ("0 fail-safe hovers", s["hovers"] == 0),
+        (f"p99 ≤ the relay's + {TARGET_P99_MARGIN_MS:g} ms ({bound_ms:.1f})",
+         s["p99_ms"] <= bound_ms),
+    ]  # fmt: skip
+    said = "; ".join(f"{text}: {'met' if ok else 'missed'}" for text, ok in parts)
+    return f"{FLEET_TARGET_DRONES}-drone target: {said}"
+
+
 def _who_hovers(s: dict[str, Any]) -> str:
     if not s["hovers"] and not s["drones_only_hovering_count"]:
         return ""
@@ -263,6 +281,8 @@ def run(args: argparse.Namespace) -> int:
             f"{s['answered']:.1%} answered, {s['hovers']:.0f} hovers, p99 {s['p99_ms']:.1f} ms "
             f"(relay {r['relay']['p99_ms']:.1f})"
         )
+        if r["drones"] == FLEET_TARGET_DRONES:
+            print("         " + fleet_target(s, r["relay"]))
     if args.json:
         print(json.dumps(results))
     return 0

@@ -21,3 +21,13 @@ def test_bench_e2e_smoke() -> None:
     assert relay["served_per_s"] > 0 and sup["served_per_s"] > 0
     assert sup["cpu_main_us"] > 0 and sup["cpu_children_us"] > 0  # recording on: a writer
     assert relay["cpu_main_us"] > 0
+
+
+def test_the_fleet_target_is_judged_part_by_part() -> None:
+    from supervisor.service.bench import fleet_target
+
+    relay = {"p99_ms": 4.0}
+    ok = fleet_target({"answered": 0.985, "hovers": 0, "p99_ms": 9.0}, relay)
+    assert ok.count(": met") == 3 and "(9.0)" in ok
+    bad = fleet_target({"answered": 0.97, "hovers": 2, "p99_ms": 9.5}, relay)
+    assert bad.count(": missed") == 3
