@@ -49,26 +49,57 @@ def norm3(v: Sequence[float]) -> float:
 
 
 def encode_pose(p: Pose, recv_ns: int, key: str = "") -> Record:
-    m = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=p.stamp_ns, drone_id=p.drone_id, key=key)
-    _set3(m.position_m, p.position_m)
+    return pose_record(key, recv_ns, p.drone_id, p.stamp_ns, p.position_m, p.orientation_wxyz,
+                       p.velocity_mps)  # fmt: skip
+
+
+def pose_record(
+    key: str,
+    recv_ns: int,
+    drone_id: str,
+    stamp_ns: int,
+    position_m: Sequence[float],
+    orientation_wxyz: Sequence[float],
+    velocity_mps: Sequence[float],
+) -> Record:
+    """A pose's record from its fields: the writer process encodes the tuples `transfer`
+    packs straight into the message, without building the `Pose` first. With `command_record`
+    it saves the writer ~1 µs of CPU per served command (16.0 -> 15.0 µs at 500 drones and 100
+    commands an iteration, its loop run on a stream recorded from `bench loop`'s rig): the
+    dataclass and the helper calls cost ~1.3 µs a command record."""
+    m = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=stamp_ns, drone_id=drone_id, key=key)
+    v = m.position_m
+    v.x, v.y, v.z = float(position_m[0]), float(position_m[1]), float(position_m[2])
     q = m.orientation_wxyz
-    q.w, q.x, q.y, q.z = (float(c) for c in p.orientation_wxyz)
-    _set3(m.velocity_mps, p.velocity_mps)
-    m.speed_mps = norm3(p.velocity_mps)
-    return pose_topic(p.drone_id), recv_ns, "Pose", m.SerializeToString()
+    q.w, q.x, q.y, q.z = (float(c) for c in orientation_wxyz)
+    x, y, z = float(velocity_mps[0]), float(velocity_mps[1]), float(velocity_mps[2])
+    v = m.velocity_mps
+    v.x, v.y, v.z = x, y, z
+    m.speed_mps = math.sqrt(x**2 + y**2 + z**2)  # norm3, inlined
+    return f"/drone/{drone_id}/pose", recv_ns, "Pose", m.SerializeToString()
 
 
 def encode_command(c: VelocityCommand, recv_ns: int, key: str = "") -> Record:
+    return command_record(key, recv_ns, c.drone_id, c.stamp_ns, c.velocity_mps, c.yaw_rate_rps)
+
+
+def command_record(
+    key: str,
+    recv_ns: int,
+    drone_id: str,
+    stamp_ns: int,
+    velocity_mps: Sequence[float],
+    yaw_rate_rps: float,
+) -> Record:
+    """A command's record from its fields (see `pose_record`)."""
     m = schemas.VelocityCommandMsg(
-        recv_ns=recv_ns,
-        stamp_ns=c.stamp_ns,
-        drone_id=c.drone_id,
-        yaw_rate_rps=c.yaw_rate_rps,
-        key=key,
+        recv_ns=recv_ns, stamp_ns=stamp_ns, drone_id=drone_id, yaw_rate_rps=yaw_rate_rps, key=key
     )
-    _set3(m.velocity_mps, c.velocity_mps)
-    m.speed_mps = norm3(c.velocity_mps)
-    return cmd_topic(c.drone_id), recv_ns, "VelocityCommand", m.SerializeToString()
+    x, y, z = float(velocity_mps[0]), float(velocity_mps[1]), float(velocity_mps[2])
+    v = m.velocity_mps
+    v.x, v.y, v.z = x, y, z
+    m.speed_mps = math.sqrt(x**2 + y**2 + z**2)  # norm3, inlined
+    return f"/drone/{drone_id}/cmd_vel", recv_ns, "VelocityCommand", m.SerializeToString()
 
 
 def encode_detections(d: Detections, recv_ns: int, key: str = "") -> Record:

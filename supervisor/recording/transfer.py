@@ -147,13 +147,10 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
         logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
         return encoding.encode_decision_rows(logged)
     key, recv_ns = item[1], item[2]
-    if tag == "P":
-        return [
-            encoding.encode_pose(Pose(item[3], item[4], item[5], item[6], item[7]), recv_ns, key)
-        ]
     if tag == "C":
-        cmd = VelocityCommand(item[3], item[4], item[5], item[6])
-        return [encoding.encode_command(cmd, recv_ns, key)]
+        return [encoding.command_record(*item[1:])]
+    if tag == "P":
+        return [encoding.pose_record(*item[1:])]
     if tag == "D":
         persons = tuple(Person(*p) for p in item[5])
         return [encoding.encode_detections(Detections(item[3], item[4], persons), recv_ns, key)]
