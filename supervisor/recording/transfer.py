@@ -15,7 +15,9 @@ StopEvent record, encoded here: rare and small), "B" a decision batch.
 
 from __future__ import annotations
 
+import array
 import marshal
+import sys
 from typing import Any
 
 import numpy as np
@@ -105,29 +107,60 @@ def pack_decisions(
             columns, names, closing, stop_index, list(batch.stop_labels))  # fmt: skip
 
 
-def _batch_of(item: Packed) -> DecisionBatch:
-    """The logged rows of a packed batch, as a DecisionBatch of their own."""
+def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
+    """The logged rows of a packed batch, as a DecisionBatch of their own: its columns numpy
+    arrays, or with `lists` Python lists (the vectors lists of (x, y, z)), which
+    `decision_columns.encode_batch` takes (its docstring has the figures)."""
     _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item[:12]
     stop_index, stop_labels = item[12:]
     k = len(rows)
-    arrays: dict[str, Any] = {
-        name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
-        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
-    }
+    arrays: dict[str, Any]
+    if lists:
+        arrays = {}
+        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True):
+            v = _values(data, dtype)
+            arrays[name] = list(zip(v[0::3], v[1::3], v[2::3], strict=True)) if width > 1 else v
+        arrays["stop_index"] = None if stop_index is None else _values(stop_index, "<i8")
+    else:
+        arrays = {
+            name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
+            for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
+        }
+        arrays["stop_index"] = None if stop_index is None else np.frombuffer(stop_index, "<i8")
     person_ids, person_sources, source_ids, region_ids, zone_ids = names
     return DecisionBatch(
         now_ns=now_ns, drone_ids=tuple(sel_ids), person_ids=tuple(person_ids),
         person_sources=tuple(person_sources), source_ids=tuple(source_ids),
         region_ids=tuple(region_ids), zone_ids=tuple(zone_ids), invalid_reason=tuple(invalid),
-        stop_index=None if stop_index is None else np.frombuffer(stop_index, "<i8"),
-        stop_labels=tuple(stop_labels), **arrays, **_closing_of(closing),
+        stop_labels=tuple(stop_labels), **arrays, **_closing_of(closing, lists),
     )  # fmt: skip
 
 
-def _closing_of(closing: tuple[str | tuple[str, ...], bytes, bytes] | None) -> dict[str, Any]:
+_ARRAY_CODES = {"<f8": "d", "<i8": "q"}
+_SWAP = sys.byteorder != "little"
+
+
+def _values(data: bytes, dtype: str) -> list[Any]:
+    """A little-endian column's bytes as a list (array.array: ~0.25 µs a column cheaper than
+    numpy's frombuffer and tolist)."""
+    a = array.array(_ARRAY_CODES[dtype], data)
+    if _SWAP:
+        a.byteswap()
+    return a.tolist()
+
+
+def _closing_of(
+    closing: tuple[str | tuple[str, ...], bytes, bytes] | None, lists: bool
+) -> dict[str, Any]:
     if closing is None:
         return {}
     model, person, cap = closing
+    if lists:
+        return {
+            "separation_model": model,
+            "closing_person": _values(person, "<i8"),
+            "closing_cap_mps": _values(cap, "<f8"),
+        }
     return {
         "separation_model": model,
         "closing_person": np.frombuffer(person, "<i8"),
@@ -141,9 +174,10 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
     tag = item[0]
     if tag == "B":
         _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
-        sub = _batch_of(item)
         if per_batch:
+            sub = _batch_of(item, lists=True)
             return [decision_columns.encode_batch(sub, rows, fleet_rows, batch_seq, size, subset)]
+        sub = _batch_of(item)
         logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
         return encoding.encode_decision_rows(logged)
     key, recv_ns = item[1], item[2]
