@@ -17,12 +17,13 @@ from __future__ import annotations
 from collections import namedtuple
 from collections.abc import Sequence
 from itertools import chain, repeat
+from math import sqrt
 from typing import Any, NamedTuple
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.reasons import Binding, flag_labels
 from supervisor.recording import schemas
-from supervisor.recording.encoding import Record, norm3
+from supervisor.recording.encoding import Record
 
 DECISIONS_TOPIC = "/fleetsafe/decisions"
 
@@ -69,7 +70,7 @@ def encode_batch(
     lim = b.limited_velocity_mps
     m.limited_velocity_mps.extend(chain.from_iterable(lim))
     m.limited_yaw_rate_rps.extend(b.limited_yaw_rate_rps)
-    m.limited_speed_mps.extend([norm3(v) for v in lim])
+    m.limited_speed_mps.extend([sqrt(x**2 + y**2 + z**2) for x, y, z in lim])  # norm3 of floats
     m.command_velocity_mps.extend(chain.from_iterable(b.command_velocity_mps))
     m.command_stamp_ns.extend(b.command_stamp_ns)
     m.pose_stamp_ns.extend(b.pose_stamp_ns)
