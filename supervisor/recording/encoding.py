@@ -49,11 +49,12 @@ def norm3(v: Sequence[float]) -> float:
 
 
 def encode_pose(p: Pose, recv_ns: int, key: str = "") -> Record:
-    return pose_record(key, recv_ns, p.drone_id, p.stamp_ns, p.position_m, p.orientation_wxyz,
-                       p.velocity_mps)  # fmt: skip
+    return pose_record(schemas.PoseMsg(), key, recv_ns, p.drone_id, p.stamp_ns, p.position_m,
+                       p.orientation_wxyz, p.velocity_mps)  # fmt: skip
 
 
 def pose_record(
+    m: Any,
     key: str,
     recv_ns: int,
     drone_id: str,
@@ -62,12 +63,17 @@ def pose_record(
     orientation_wxyz: Sequence[float],
     velocity_mps: Sequence[float],
 ) -> Record:
-    """A pose's record from its fields: the writer process encodes the tuples `transfer`
-    packs straight into the message, without building the `Pose` first. With `command_record`
-    it saves the writer ~1 µs of CPU per served command (16.0 -> 15.0 µs at 500 drones and 100
-    commands an iteration, its loop run on a stream recorded from `bench loop`'s rig): the
-    dataclass and the helper calls cost ~1.3 µs a command record."""
-    m = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=stamp_ns, drone_id=drone_id, key=key)
+    """A pose's record from its fields, through `m`, a `PoseMsg` fresh or reused: every field
+    is assigned, so a reused message keeps nothing of the record before (its vectors are
+    present either way: assigning a field of a fresh one makes it present, zeros too).
+
+    What it pays for in the writer process (its loop run on a stream recorded from `bench
+    loop`'s rig, 500 drones, 100 commands an iteration): encoding the tuples `transfer` packs
+    straight into the message, without building the `Pose` or `VelocityCommand` first, cut its
+    CPU per served command 16.0 -> 15.0 µs (the dataclass and the helper calls were ~1.3 µs a
+    command record); reusing one message per writer (`transfer.Unpacker`) instead of building
+    one per record, 2.4 -> 1.6 µs a command record."""
+    m.recv_ns, m.stamp_ns, m.drone_id, m.key = recv_ns, stamp_ns, drone_id, key
     v = m.position_m
     v.x, v.y, v.z = float(position_m[0]), float(position_m[1]), float(position_m[2])
     q, o = m.orientation_wxyz, orientation_wxyz  # by index, no generator: 3.8 -> 3.3 µs a pose
@@ -80,10 +86,12 @@ def pose_record(
 
 
 def encode_command(c: VelocityCommand, recv_ns: int, key: str = "") -> Record:
-    return command_record(key, recv_ns, c.drone_id, c.stamp_ns, c.velocity_mps, c.yaw_rate_rps)
+    return command_record(schemas.VelocityCommandMsg(), key, recv_ns, c.drone_id, c.stamp_ns,
+                          c.velocity_mps, c.yaw_rate_rps)  # fmt: skip
 
 
 def command_record(
+    m: Any,
     key: str,
     recv_ns: int,
     drone_id: str,
@@ -91,10 +99,10 @@ def command_record(
     velocity_mps: Sequence[float],
     yaw_rate_rps: float,
 ) -> Record:
-    """A command's record from its fields (see `pose_record`)."""
-    m = schemas.VelocityCommandMsg(
-        recv_ns=recv_ns, stamp_ns=stamp_ns, drone_id=drone_id, yaw_rate_rps=yaw_rate_rps, key=key
-    )
+    """A command's record from its fields, through `m`, a `VelocityCommandMsg` fresh or reused
+    (see `pose_record`)."""
+    m.recv_ns, m.stamp_ns, m.drone_id, m.key = recv_ns, stamp_ns, drone_id, key
+    m.yaw_rate_rps = yaw_rate_rps
     x, y, z = float(velocity_mps[0]), float(velocity_mps[1]), float(velocity_mps[2])
     v = m.velocity_mps
     v.x, v.y, v.z = x, y, z

@@ -24,7 +24,7 @@ import numpy as np
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
-from supervisor.recording import decision_columns, encoding
+from supervisor.recording import decision_columns, encoding, schemas
 from supervisor.recording.encoding import Record
 from supervisor.stops.record import STOP_TOPIC, StopRecord
 
@@ -182,9 +182,9 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
         return encoding.encode_decision_rows(logged)
     key, recv_ns = item[1], item[2]
     if tag == "C":
-        return [encoding.command_record(*item[1:])]
+        return [encoding.command_record(schemas.VelocityCommandMsg(), *item[1:])]
     if tag == "P":
-        return [encoding.pose_record(*item[1:])]
+        return [encoding.pose_record(schemas.PoseMsg(), *item[1:])]
     if tag == "D":
         persons = tuple(Person(*p) for p in item[5])
         return [encoding.encode_detections(Detections(item[3], item[4], persons), recv_ns, key)]
@@ -194,6 +194,25 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
     if tag == "S":
         return [(STOP_TOPIC, recv_ns, "StopEvent", item[3])]
     raise ValueError(f"unknown item tag {tag!r}")
+
+
+class Unpacker:
+    """`unpack` as the writer's loop runs it: commands and poses, the most frequent records,
+    through one reused message each (`encoding.pose_record` has the figures). One per thread
+    that writes: a protobuf message is not shared between threads."""
+
+    def __init__(self, per_batch: bool = False) -> None:
+        self.per_batch = per_batch
+        self._command = schemas.VelocityCommandMsg()
+        self._pose = schemas.PoseMsg()
+
+    def unpack(self, item: Packed) -> list[Record]:
+        tag = item[0]
+        if tag == "C":
+            return [encoding.command_record(self._command, *item[1:])]
+        if tag == "P":
+            return [encoding.pose_record(self._pose, *item[1:])]
+        return unpack(item, self.per_batch)
 
 
 def dumps(message: Any) -> bytes:

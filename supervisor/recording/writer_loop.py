@@ -131,7 +131,7 @@ class _Loop:
         self.conn = conn
         self.writer = writer
         self.interval_s = config.flush_interval_s
-        self.per_batch = config.decision_records == "per_batch"
+        self.unpack = transfer.Unpacker(config.decision_records == "per_batch").unpack
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told
         self.now_at = monotonic_s()
@@ -164,10 +164,9 @@ class _Loop:
         if self.error is not None:
             return
         try:
-            write = self.writer.write
-            per_batch = self.per_batch
+            write, unpack = self.writer.write, self.unpack
             for item in items:
-                for rec in transfer.unpack(item, per_batch):
+                for rec in unpack(item):
                     write(rec)
                 self.items += 1
         except Exception as exc:

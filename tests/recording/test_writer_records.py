@@ -141,6 +141,8 @@ ODD_NAMES = ("d7", "", "drone-ü-東", "a/b")
 
 def _vec(k: int) -> tuple[Any, Any, Any]:
     n = len(ODD_FLOATS)
+    if k % 9 == 4:
+        return 0.0, 0.0, 0.0
     return ODD_FLOATS[k % n], ODD_FLOATS[(k // n) % n], ODD_FLOATS[(k * 7 + 3) % n]
 
 
@@ -165,15 +167,47 @@ def _odd_inputs() -> list[tuple[str, str, int, Any]]:
 
 
 def test_inputs_with_odd_values_round_trip() -> None:
+    """Through `unpack`, and through one `Unpacker` for the whole stream as the writer's loop
+    runs it (its messages reused from record to record: a value left over from the record
+    before, a zero after a non-zero, would show here)."""
     encoders = {
         "pose": encoding.encode_pose,
         "cmd_vel": encoding.encode_command,
         "detections": encoding.encode_detections,
     }
+    for per_batch in (True, False):
+        unpacker = transfer.Unpacker(per_batch)
+        for kind, key, recv_ns, value in _odd_inputs():
+            item = transfer.loads(transfer.dumps(transfer.pack_input(kind, key, recv_ns, value)))
+            if kind == "rejected":
+                direct = encoding.encode_rejected(kind, value, recv_ns)
+            else:
+                direct = encoders[kind](value, recv_ns, key)
+            assert transfer.unpack(item) == [direct], (kind, value)
+            assert unpacker.unpack(item) == [direct], (kind, value)
+
+
+def test_the_in_process_encoders_are_fresh_messages() -> None:
+    """The reference the writer is held to: `encode_pose` and `encode_command` give what a
+    message built field by field with the generated classes gives."""
     for kind, key, recv_ns, value in _odd_inputs():
-        item = transfer.loads(transfer.dumps(transfer.pack_input(kind, key, recv_ns, value)))
-        if kind == "rejected":
-            direct = encoding.encode_rejected(kind, value, recv_ns)
-        else:
-            direct = encoders[kind](value, recv_ns, key)
-        assert transfer.unpack(item) == [direct], (kind, value)
+        if kind == "pose":
+            m: Any = schemas.PoseMsg(recv_ns=recv_ns, stamp_ns=value.stamp_ns,
+                                     drone_id=value.drone_id, key=key)  # fmt: skip
+            _set(m.position_m, value.position_m)
+            _set(m.velocity_mps, value.velocity_mps)
+            q = m.orientation_wxyz
+            q.w, q.x, q.y, q.z = (float(c) for c in value.orientation_wxyz)
+            m.speed_mps = math.sqrt(sum(float(c) ** 2 for c in value.velocity_mps))
+            assert encoding.encode_pose(value, recv_ns, key)[3] == m.SerializeToString()
+        elif kind == "cmd_vel":
+            m = schemas.VelocityCommandMsg(recv_ns=recv_ns, stamp_ns=value.stamp_ns,
+                                           drone_id=value.drone_id, key=key,
+                                           yaw_rate_rps=value.yaw_rate_rps)  # fmt: skip
+            _set(m.velocity_mps, value.velocity_mps)
+            m.speed_mps = math.sqrt(sum(float(c) ** 2 for c in value.velocity_mps))
+            assert encoding.encode_command(value, recv_ns, key)[3] == m.SerializeToString()
+
+
+def _set(v: Any, xyz: Any) -> None:
+    v.x, v.y, v.z = (float(c) for c in xyz)
