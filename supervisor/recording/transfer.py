@@ -66,6 +66,15 @@ _ARRAYS = (
 )  # fmt: skip
 
 
+_DTYPES = tuple((name, np.dtype(dtype)) for name, dtype, _ in _ARRAYS)
+
+
+def _bytes(a: Any, dtype: np.dtype[Any]) -> bytes:
+    """`np.ascontiguousarray(a, dtype).tobytes()`, without its call when `a` has the dtype
+    already (tobytes is C order either way): 8.7 -> 4.3 µs for a batch's 20 columns (10 rows)."""
+    return bytes(a.tobytes() if a.dtype == dtype else a.astype(dtype).tobytes())
+
+
 def pack_decisions(
     batch: DecisionBatch,
     rows: tuple[int, ...],
@@ -73,23 +82,25 @@ def pack_decisions(
     fleet_index: dict[str, int],
     fleet_ids: tuple[str, ...],
 ) -> Packed:
+    """A batch as the writer needs it. Its cost is the decision process's, per batch at 500
+    drones (batches recorded from `bench loop`'s rig): 15.1 -> 10.6 µs for 10 commands, 26.8 ->
+    22.0 for 100 (`_bytes`, and no 500-row list built to find a batch of 10 a subset)."""
     n = len(batch.drone_ids)
     ids = batch.drone_ids
     if ids == fleet_ids:  # the whole fleet in fleet order: no lookups
         subset, fleet_rows = None, list(rows)
     else:
         all_rows = [fleet_index[d] for d in ids]
-        subset = all_rows if all_rows != list(range(len(fleet_index))) else None
+        whole = len(all_rows) == len(fleet_index) and all_rows == list(range(len(all_rows)))
+        subset = None if whole else all_rows
         fleet_rows = [all_rows[i] for i in rows]
     if rows == tuple(range(n)):
-        columns = [np.ascontiguousarray(getattr(batch, name), dtype).tobytes()
-                   for name, dtype, _ in _ARRAYS]  # fmt: skip
+        columns = [_bytes(getattr(batch, name), dtype) for name, dtype in _DTYPES]
         sel_ids, invalid = list(ids), list(batch.invalid_reason)
         stop_index = None if batch.stop_index is None else batch.stop_index.tobytes()
     else:
         idx = np.asarray(rows, dtype=np.int64)
-        columns = [np.ascontiguousarray(getattr(batch, name)[idx], dtype).tobytes()
-                   for name, dtype, _ in _ARRAYS]  # fmt: skip
+        columns = [_bytes(getattr(batch, name)[idx], dtype) for name, dtype in _DTYPES]
         sel_ids = [ids[i] for i in rows]
         invalid = [batch.invalid_reason[i] for i in rows]
         si = batch.stop_index

@@ -211,3 +211,21 @@ def test_the_in_process_encoders_are_fresh_messages() -> None:
 
 def _set(v: Any, xyz: Any) -> None:
     v.x, v.y, v.z = (float(c) for c in xyz)
+
+
+def test_columns_of_other_dtypes_pack_as_little_endian_64_bit(batches: Any) -> None:
+    """A column in int32, big-endian or non-contiguous crosses as its 64-bit little-endian
+    values, as the native one does."""
+    fleet, bs = batches
+    index = {d: i for i, d in enumerate(fleet.ids)}
+    b = bs[250]
+    odd = dataclasses.replace(
+        b,
+        binding=b.binding.astype(np.int32),
+        cap_mps=b.cap_mps.astype(">f8"),
+        limited_velocity_mps=np.asfortranarray(b.limited_velocity_mps),
+        command_stamp_ns=b.command_stamp_ns.astype(">i8"),
+    )
+    for rows in ((0, 1, 2, 3, 4), (1, 3)):
+        native = transfer.pack_decisions(b, rows, 3, index, tuple(fleet.ids))
+        assert transfer.pack_decisions(odd, rows, 3, index, tuple(fleet.ids)) == native
