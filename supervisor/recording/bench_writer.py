@@ -1,0 +1,163 @@
+"""The recorder's writer loop on a recorded stream: CPU per served command, both sides of the pipe.
+
+`python -m supervisor.recording.bench_writer --drones 500 --batch 100`
+
+What `fleetsafe bench loop --record` runs, without the supervisor around it: the sink calls of
+`bench loop`'s rig (N JSON drones, K commands an iteration, a pose every fifth command, a
+detector frame at 10 Hz) are captured once, then packed and marshalled as the recorder's
+sender does (the decision process's side), and unmarshalled and written by the writer's own
+loop (`writer_loop._Loop._write`, a `LogWriter` flushed every 8 messages) into a fixed
+directory. It prints the CPU µs per served command of each side, best of `--repeat`, and the
+SHA-256 of the files written: the same stream gives the same digest, so two versions of the
+code that print the same digest wrote the same bytes (records, chain, checkpoints, chunks).
+The figures in `encoding.pose_record`, `decision_columns.encode_batch` and `transfer` were
+measured with it (issue 20).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from supervisor.core.decision import DecisionBatch
+from supervisor.recording import transfer, writer_loop
+from supervisor.recording.service_hook import artifacts, recorder_config
+from supervisor.recording.session import SessionInfo
+from supervisor.recording.writer import LogWriter
+from supervisor.service import bench_loop, setup
+
+ITEMS_PER_MESSAGE = 300  # about what the sender packs every 10 ms at 25,000 commands/s
+FLUSH_EVERY = 8  # messages
+
+
+class _Capture:
+    def __init__(self) -> None:
+        self.calls: list[tuple[Any, ...]] = []
+
+    def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
+        self.calls.append((kind, key, recv_ns, value))
+
+    def on_decisions(self, batch: DecisionBatch, rows: Any) -> None:
+        if len(rows):
+            self.calls.append((batch, tuple(rows)))
+
+    def close(self) -> None:
+        return None
+
+    def health(self) -> dict[str, object]:
+        return {"kind": "capture"}
+
+
+def capture(n: int, k: int, commands: int) -> tuple[int, list[tuple[Any, ...]]]:
+    """(served commands, the sink calls) of `commands` commands, K an iteration, after a
+    warm-up that poses every drone."""
+    sink = _Capture()
+    rig = bench_loop._Rig(n, sink, bench_loop.fleet_config(n, None))
+    rig.cpu_per_command_us(n, 5 * n)
+    sink.calls.clear()
+    served = rig.served
+    rig.cpu_per_command_us(k, commands)
+    return rig.served - served, sink.calls
+
+
+def pack(calls: list[tuple[Any, ...]], ids: tuple[str, ...]) -> list[Any]:
+    index = {d: i for i, d in enumerate(ids)}
+    out, seq = [], 0
+    for c in calls:
+        if isinstance(c[0], DecisionBatch):
+            seq += 1
+            out.append(transfer.pack_decisions(c[0], c[1], seq, index, ids))
+        else:
+            out.append(transfer.pack_input(*c))
+    return out
+
+
+def messages(packed: list[Any], now_ns: int) -> list[bytes]:
+    return [
+        transfer.dumps(("I", now_ns, 0, packed[i : i + ITEMS_PER_MESSAGE]))
+        for i in range(0, len(packed), ITEMS_PER_MESSAGE)
+    ]
+
+
+def write(blobs: list[bytes], directory: Path, fleet: Any, session: SessionInfo, per: str) -> str:
+    """Write the stream with the writer's loop; the SHA-256 of the files written."""
+    t0 = bench_loop.T0_NS
+    shutil.rmtree(directory, ignore_errors=True)
+    config = recorder_config(fleet).model_copy(
+        update={"directory": directory, "decision_records": per}
+    )
+    w = LogWriter(config, session, "bench-writer", t0, None)
+    w.open_next(t0)
+    loop = writer_loop._Loop(None, w, config, t0, lambda: 0.0)  # type: ignore[arg-type]
+    for j, blob in enumerate(blobs):
+        loop._write(transfer.loads(blob)[3])
+        if j % FLUSH_EVERY == FLUSH_EVERY - 1:
+            w.flush(t0 + j * 1000, 0)
+    w.close(t0 + 10**9, 0)
+    if loop.error is not None:
+        raise RuntimeError(loop.error)
+    return hashlib.sha256(b"".join(f.read_bytes() for f in w.files)).hexdigest()
+
+
+def best_cpu_s(fn: Any, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - c0)
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--drones", type=int, default=500)
+    p.add_argument("--batch", type=int, default=100, help="commands an iteration")
+    p.add_argument("--commands", type=int, default=20_000)
+    p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--decision-records", choices=("per_batch", "per_drone"), default="per_batch")
+    p.add_argument(
+        "--directory", type=Path, default=Path(tempfile.gettempdir()),
+        help="the log is written to DIRECTORY/fleetsafe-bench-writer and removed again; its "
+        "path is in the Session record, so digests compare between runs with the same one",
+    )  # fmt: skip
+    args = p.parse_args(argv)
+    served, calls = capture(args.drones, args.batch, args.commands)
+    directory = args.directory / "fleetsafe-bench-writer"
+    fleet = bench_loop.fleet_config(args.drones, directory)
+    loaded = setup.load_model(fleet)
+    session = SessionInfo.from_core(
+        fleet.supervisor_id, loaded.model, setup.new_fleet(fleet, loaded),
+        setup.new_detections(fleet), loaded.timeouts, artifacts(fleet),
+        fleet.model_dump(mode="json"),
+    )  # fmt: skip
+    ids = session.drone_ids
+    packed = pack(calls, ids)
+    blobs = messages(packed, bench_loop.T0_NS)
+    pack_s = best_cpu_s(lambda: messages(pack(calls, ids), bench_loop.T0_NS), args.repeat)
+    digest = ""
+
+    def run() -> None:
+        nonlocal digest
+        digest = write(blobs, directory, fleet, session, args.decision_records)
+
+    write_s = best_cpu_s(run, args.repeat)
+    shutil.rmtree(directory, ignore_errors=True)
+    us = 1e6 / max(served, 1)
+    print(
+        f"bench writer: {args.drones} drones, {args.batch} commands an iteration, {served} "
+        f"served, {len(calls)} sink calls, {args.decision_records}; CPU per served command, "
+        f"best of {args.repeat}"
+    )
+    print(f"  decision process (pack + marshal): {pack_s * us:6.2f} µs")
+    print(f"  writer (unmarshal + encode + chain + MCAP): {write_s * us:6.2f} µs")
+    print(f"  files sha256 {digest}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
