@@ -51,7 +51,7 @@ def encode_batch(
     decodes them (`transfer`): a protobuf column extends from a list at once, and
     `DecisionBatch.reason` indexes a list ~0.8 µs a row faster than a numpy array (2.9 -> 2.1
     µs a row at 500 drones; with the lists' decoding, the writer's CPU per served command went
-    15.0 -> 13.9 µs at 100 commands an iteration, on a stream recorded from `bench loop`)."""
+    15.0 -> 13.9 µs at 100 commands an iteration, `supervisor/recording/bench_writer.py`)."""
     m = schemas.DecisionsMsg(stamp_ns=b.now_ns, batch_seq=batch_seq, batch_size=size)
     if subset is not None:
         m.subset_rows.extend(subset)

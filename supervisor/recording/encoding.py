@@ -67,8 +67,9 @@ def pose_record(
     is assigned, so a reused message keeps nothing of the record before (its vectors are
     present either way: assigning a field of a fresh one makes it present, zeros too).
 
-    What it pays for in the writer process (its loop run on a stream recorded from `bench
-    loop`'s rig, 500 drones, 100 commands an iteration): encoding the tuples `transfer` packs
+    What it pays for in the writer process (`python -m supervisor.recording.bench_writer`: its
+    loop on a stream recorded from `bench loop`'s rig, 500 drones, 100 commands an iteration):
+    encoding the tuples `transfer` packs
     straight into the message, without building the `Pose` or `VelocityCommand` first, cut its
     CPU per served command 16.0 -> 15.0 µs (the dataclass and the helper calls were ~1.3 µs a
     command record); reusing one message per writer (`transfer.Unpacker`) instead of building

@@ -83,8 +83,9 @@ def pack_decisions(
     fleet_ids: tuple[str, ...],
 ) -> Packed:
     """A batch as the writer needs it. Its cost is the decision process's, per batch at 500
-    drones (batches recorded from `bench loop`'s rig): 15.1 -> 10.6 µs for 10 commands, 26.8 ->
-    22.0 for 100 (`_bytes`, and no 500-row list built to find a batch of 10 a subset)."""
+    drones (batches recorded by `bench_writer` from `bench loop`'s rig): 15.1 -> 10.6 µs for
+    10 commands, 26.8 -> 22.0 for 100 (`_bytes`, and no 500-row list built to find a batch of
+    10 a subset)."""
     n = len(batch.drone_ids)
     ids = batch.drone_ids
     if ids == fleet_ids:  # the whole fleet in fleet order: no lookups
