@@ -15,14 +15,16 @@ StopEvent record, encoded here: rare and small), "B" a decision batch.
 
 from __future__ import annotations
 
+import array
 import marshal
+import sys
 from typing import Any
 
 import numpy as np
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
-from supervisor.recording import decision_columns, encoding
+from supervisor.recording import decision_columns, encoding, schemas
 from supervisor.recording.encoding import Record
 from supervisor.stops.record import STOP_TOPIC, StopRecord
 
@@ -64,6 +66,15 @@ _ARRAYS = (
 )  # fmt: skip
 
 
+_DTYPES = tuple((name, np.dtype(dtype)) for name, dtype, _ in _ARRAYS)
+
+
+def _bytes(a: Any, dtype: np.dtype[Any]) -> bytes:
+    """`np.ascontiguousarray(a, dtype).tobytes()`, without its call when `a` has the dtype
+    already (tobytes is C order either way): 8.7 -> 4.3 µs for a batch's 20 columns (10 rows)."""
+    return bytes(a.tobytes() if a.dtype == dtype else a.astype(dtype).tobytes())
+
+
 def pack_decisions(
     batch: DecisionBatch,
     rows: tuple[int, ...],
@@ -71,23 +82,26 @@ def pack_decisions(
     fleet_index: dict[str, int],
     fleet_ids: tuple[str, ...],
 ) -> Packed:
+    """A batch as the writer needs it. Its cost is the decision process's, per batch at 500
+    drones (batches recorded by `bench_writer` from `bench loop`'s rig): 15.1 -> 10.6 µs for
+    10 commands, 26.8 -> 22.0 for 100 (`_bytes`, and no 500-row list built to find a batch of
+    10 a subset)."""
     n = len(batch.drone_ids)
     ids = batch.drone_ids
     if ids == fleet_ids:  # the whole fleet in fleet order: no lookups
         subset, fleet_rows = None, list(rows)
     else:
         all_rows = [fleet_index[d] for d in ids]
-        subset = all_rows if all_rows != list(range(len(fleet_index))) else None
+        whole = len(all_rows) == len(fleet_index) and all_rows == list(range(len(all_rows)))
+        subset = None if whole else all_rows
         fleet_rows = [all_rows[i] for i in rows]
     if rows == tuple(range(n)):
-        columns = [np.ascontiguousarray(getattr(batch, name), dtype).tobytes()
-                   for name, dtype, _ in _ARRAYS]  # fmt: skip
+        columns = [_bytes(getattr(batch, name), dtype) for name, dtype in _DTYPES]
         sel_ids, invalid = list(ids), list(batch.invalid_reason)
         stop_index = None if batch.stop_index is None else batch.stop_index.tobytes()
     else:
         idx = np.asarray(rows, dtype=np.int64)
-        columns = [np.ascontiguousarray(getattr(batch, name)[idx], dtype).tobytes()
-                   for name, dtype, _ in _ARRAYS]  # fmt: skip
+        columns = [_bytes(getattr(batch, name)[idx], dtype) for name, dtype in _DTYPES]
         sel_ids = [ids[i] for i in rows]
         invalid = [batch.invalid_reason[i] for i in rows]
         si = batch.stop_index
@@ -105,29 +119,60 @@ def pack_decisions(
             columns, names, closing, stop_index, list(batch.stop_labels))  # fmt: skip
 
 
-def _batch_of(item: Packed) -> DecisionBatch:
-    """The logged rows of a packed batch, as a DecisionBatch of their own."""
+def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
+    """The logged rows of a packed batch, as a DecisionBatch of their own: its columns numpy
+    arrays, or with `lists` Python lists (the vectors lists of (x, y, z)), which
+    `decision_columns.encode_batch` takes (its docstring has the figures)."""
     _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item[:12]
     stop_index, stop_labels = item[12:]
     k = len(rows)
-    arrays: dict[str, Any] = {
-        name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
-        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
-    }
+    arrays: dict[str, Any]
+    if lists:
+        arrays = {}
+        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True):
+            v = _values(data, dtype)
+            arrays[name] = list(zip(v[0::3], v[1::3], v[2::3], strict=True)) if width > 1 else v
+        arrays["stop_index"] = None if stop_index is None else _values(stop_index, "<i8")
+    else:
+        arrays = {
+            name: np.frombuffer(data, dtype).reshape((k, width) if width > 1 else (k,))
+            for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True)
+        }
+        arrays["stop_index"] = None if stop_index is None else np.frombuffer(stop_index, "<i8")
     person_ids, person_sources, source_ids, region_ids, zone_ids = names
     return DecisionBatch(
         now_ns=now_ns, drone_ids=tuple(sel_ids), person_ids=tuple(person_ids),
         person_sources=tuple(person_sources), source_ids=tuple(source_ids),
         region_ids=tuple(region_ids), zone_ids=tuple(zone_ids), invalid_reason=tuple(invalid),
-        stop_index=None if stop_index is None else np.frombuffer(stop_index, "<i8"),
-        stop_labels=tuple(stop_labels), **arrays, **_closing_of(closing),
+        stop_labels=tuple(stop_labels), **arrays, **_closing_of(closing, lists),
     )  # fmt: skip
 
 
-def _closing_of(closing: tuple[str | tuple[str, ...], bytes, bytes] | None) -> dict[str, Any]:
+_ARRAY_CODES = {"<f8": "d", "<i8": "q"}
+_SWAP = sys.byteorder != "little"
+
+
+def _values(data: bytes, dtype: str) -> list[Any]:
+    """A little-endian column's bytes as a list (array.array: ~0.25 µs a column cheaper than
+    numpy's frombuffer and tolist)."""
+    a = array.array(_ARRAY_CODES[dtype], data)
+    if _SWAP:
+        a.byteswap()
+    return a.tolist()
+
+
+def _closing_of(
+    closing: tuple[str | tuple[str, ...], bytes, bytes] | None, lists: bool
+) -> dict[str, Any]:
     if closing is None:
         return {}
     model, person, cap = closing
+    if lists:
+        return {
+            "separation_model": model,
+            "closing_person": _values(person, "<i8"),
+            "closing_cap_mps": _values(cap, "<f8"),
+        }
     return {
         "separation_model": model,
         "closing_person": np.frombuffer(person, "<i8"),
@@ -141,19 +186,17 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
     tag = item[0]
     if tag == "B":
         _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
-        sub = _batch_of(item)
         if per_batch:
+            sub = _batch_of(item, lists=True)
             return [decision_columns.encode_batch(sub, rows, fleet_rows, batch_seq, size, subset)]
+        sub = _batch_of(item)
         logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
         return encoding.encode_decision_rows(logged)
     key, recv_ns = item[1], item[2]
-    if tag == "P":
-        return [
-            encoding.encode_pose(Pose(item[3], item[4], item[5], item[6], item[7]), recv_ns, key)
-        ]
     if tag == "C":
-        cmd = VelocityCommand(item[3], item[4], item[5], item[6])
-        return [encoding.encode_command(cmd, recv_ns, key)]
+        return [encoding.command_record(schemas.VelocityCommandMsg(), *item[1:])]
+    if tag == "P":
+        return [encoding.pose_record(schemas.PoseMsg(), *item[1:])]
     if tag == "D":
         persons = tuple(Person(*p) for p in item[5])
         return [encoding.encode_detections(Detections(item[3], item[4], persons), recv_ns, key)]
@@ -163,6 +206,25 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
     if tag == "S":
         return [(STOP_TOPIC, recv_ns, "StopEvent", item[3])]
     raise ValueError(f"unknown item tag {tag!r}")
+
+
+class Unpacker:
+    """`unpack` as the writer's loop runs it: commands and poses, the most frequent records,
+    through one reused message each (`encoding.pose_record` has the figures). One per thread
+    that writes: a protobuf message is not shared between threads."""
+
+    def __init__(self, per_batch: bool = False) -> None:
+        self.per_batch = per_batch
+        self._command = schemas.VelocityCommandMsg()
+        self._pose = schemas.PoseMsg()
+
+    def unpack(self, item: Packed) -> list[Record]:
+        tag = item[0]
+        if tag == "C":
+            return [encoding.command_record(self._command, *item[1:])]
+        if tag == "P":
+            return [encoding.pose_record(self._pose, *item[1:])]
+        return unpack(item, self.per_batch)
 
 
 def dumps(message: Any) -> bytes:
