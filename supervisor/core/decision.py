@@ -12,7 +12,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from supervisor.core.reasons import Binding, flag_labels
+from supervisor.core.reasons import (
+    B_CLOSING,
+    B_COMMAND_STALE,
+    B_FORCE,
+    B_PLATFORM,
+    B_POSE_STALE,
+    B_SEPARATION,
+    B_STOP,
+    B_STOP_LAND,
+    B_ZONE,
+    Binding,
+    flag_labels,
+)
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -145,30 +157,41 @@ class DecisionBatch:
     def __len__(self) -> int:
         return len(self.drone_ids)
 
-    def reason(self, i: int) -> str:
-        b = _BINDING_OF[int(self.binding[i])]
-        cap = float(self.cap_mps[i])
-        if b == Binding.PLATFORM:
+    def lists(self) -> RowLists:
+        """The columns a limited command and its reason read, as Python lists: for a caller
+        that spells out rows of one batch one by one (the service's outputs)."""
+        return RowLists(self)
+
+    def reason(self, i: int, lists: RowLists | None = None) -> str:
+        """Why row `i` came out as it did. With `lists` (this batch's `lists()`), the row's
+        values are read from them: the same text, from Python values rather than numpy scalars
+        (each scalar read costs ~0.1 µs). In the fleet of `fleetsafe bench loop` (500 drones,
+        100 commands per iteration, mostly separation-bound) this method took ~3.5 µs per
+        served command; ~2.6 µs now from the arrays, ~1.6 µs from `lists`."""
+        c: Any = self if lists is None else lists
+        code = c.binding[i]
+        b = _BINDING_OF[code]  # an unknown code fails here
+        # compared as plain ints: comparing enum members costs ~0.1 µs each, `in` a pair ~0.4
+        cap = c.cap_mps[i]
+        if code == B_PLATFORM:
             return f"platform max speed {cap:.2f} m/s"
-        if b == Binding.ZONE:
-            z = self.zone_ids[int(self.zone_index[i])]
+        if code == B_ZONE:
+            z = self.zone_ids[c.zone_index[i]]
             return f"zone {z} limit {cap:.2f} m/s" + (" (no-fly)" if cap == 0.0 else "")
-        if b in (Binding.STOP, Binding.STOP_LAND):
-            what = "land" if b == Binding.STOP_LAND else "hold"
-            return f"stop {self.stop_of(i)}: {what}"
-        region = self.region_ids[int(self.region_index[i])]
-        if b == Binding.CLOSING:
-            return self._closing_reason(i)
-        if b in (Binding.FORCE, Binding.SEPARATION):
-            who = self._who(i)
-            kind = "contact-force cap" if b == Binding.FORCE else "separation cap"
-            return (
-                f"{kind} {cap:.2f} m/s for {region} at tilt model {self.impact_tilt_deg[i]:g}°{who}"
-            )
+        if code in (B_STOP, B_STOP_LAND):
+            what = "land" if code == B_STOP_LAND else "hold"
+            return f"stop {self.stop_of(i, lists)}: {what}"
+        region = self.region_ids[c.region_index[i]]
+        if code == B_CLOSING:
+            return self._closing_reason(i, lists)
+        if code in (B_FORCE, B_SEPARATION):
+            who = self._who(i, c)
+            kind = "contact-force cap" if code == B_FORCE else "separation cap"
+            return f"{kind} {cap:.2f} m/s for {region} at tilt model {c.impact_tilt_deg[i]:g}°{who}"
         detail = self.invalid_reason[i]
-        if b == Binding.POSE_STALE:
+        if code == B_POSE_STALE:
             return "pose stale: hover"
-        if b == Binding.COMMAND_STALE:
+        if code == B_COMMAND_STALE:
             return "command stale: zero sent"
         return f"{b.label}: {detail or 'non-finite input'}: hover"
 
@@ -176,32 +199,33 @@ class DecisionBatch:
         m = self.separation_model
         return m if isinstance(m, str) else m[i]
 
-    def closing_of(self, i: int) -> tuple[int, float]:
+    def closing_of(self, i: int, lists: RowLists | None = None) -> tuple[int, float]:
         """(person index, closing cap) of the person whose closing component bound row i, or
-        (-1, inf)."""
+        (-1, inf). `lists`: as in `reason`."""
         if self.closing_person is None or self.closing_cap_mps is None:
             return -1, float("inf")
+        if lists is not None:
+            return lists.closing_person[i], lists.closing_cap_mps[i]
         return int(self.closing_person[i]), float(self.closing_cap_mps[i])
 
-    def _closing_reason(self, i: int) -> str:
-        p, c = self.closing_of(i)
+    def _closing_reason(self, i: int, lists: RowLists | None) -> str:
+        p, c = self.closing_of(i, lists)
         who = f"{self.person_sources[p]}/{self.person_ids[p]}" if p >= 0 else "a person"
+        cap = self.cap_mps[i] if lists is None else lists.cap_mps[i]
         return (
             f"closing-speed cap {c:.2f} m/s towards person {who}: the command's component "
-            f"towards them limited, the rest kept (speed cap {float(self.cap_mps[i]):.2f} m/s)"
+            f"towards them limited, the rest kept (speed cap {float(cap):.2f} m/s)"
         )
 
-    def _who(self, i: int) -> str:
-        s = int(self.stale_source[i])
-        p = int(self.nearest_person[i])
-        if s >= 0 and (p < 0 or self.nearest_distance_m[i] <= 0.0):
+    def _who(self, i: int, c: Any) -> str:
+        s = c.stale_source[i]
+        p = c.nearest_person[i]
+        distance_m = c.nearest_distance_m[i]
+        if s >= 0 and (p < 0 or distance_m <= 0.0):
             return f", source {self.source_ids[s]} stale: person assumed anywhere it covers"
         if p >= 0:
-            return (
-                f", person {self.person_sources[p]}/{self.person_ids[p]} at "
-                f"{self.nearest_distance_m[i]:.2f} m"
-            )
-        if self.nearest_distance_m[i] == 0.0:
+            return f", person {self.person_sources[p]}/{self.person_ids[p]} at {distance_m:.2f} m"
+        if distance_m == 0.0:
             return ", no detection source: person assumed anywhere"
         return ""
 
@@ -241,14 +265,57 @@ class DecisionBatch:
             closing_cap_mps=cc if cp >= 0 else None,
         )
 
-    def stop_of(self, i: int) -> str | None:
-        """The stop binding row `i` (its label), or None."""
-        if self.stop_index is None or int(self.stop_index[i]) < 0:
+    def stop_of(self, i: int, lists: RowLists | None = None) -> str | None:
+        """The stop binding row `i` (its label), or None. `lists`: as in `reason`."""
+        if self.stop_index is None:
             return None
-        return self.stop_labels[int(self.stop_index[i])]
+        k = int(self.stop_index[i]) if lists is None else lists.stop_index[i]
+        return None if k < 0 else self.stop_labels[k]
 
     def rows(self) -> list[Decision]:
         return [self.row(i) for i in range(len(self))]
+
+
+class RowLists:
+    """The columns of a `DecisionBatch` that every limited command and its reason read, as
+    Python lists (`batch.lists()`): `tolist` costs ~0.1 µs per column for a few rows, reading a
+    list item a fraction of reading a numpy scalar and converting it (measured on `fleetsafe
+    bench loop`, see `DecisionBatch.reason`). The batch must not change while they are in use
+    (nothing changes a batch once made)."""
+
+    __slots__ = (
+        "binding",
+        "cap_mps",
+        "closing_cap_mps",
+        "closing_person",
+        "command_stamp_ns",
+        "impact_tilt_deg",
+        "limited_velocity_mps",
+        "limited_yaw_rate_rps",
+        "nearest_distance_m",
+        "nearest_person",
+        "region_index",
+        "stale_source",
+        "stop_index",
+        "zone_index",
+    )
+
+    def __init__(self, batch: DecisionBatch) -> None:
+        self.binding: list[int] = batch.binding.tolist()
+        self.cap_mps: list[float] = batch.cap_mps.tolist()
+        self.limited_velocity_mps: list[list[float]] = batch.limited_velocity_mps.tolist()
+        self.limited_yaw_rate_rps: list[float] = batch.limited_yaw_rate_rps.tolist()
+        self.command_stamp_ns: list[int] = batch.command_stamp_ns.tolist()
+        self.nearest_person: list[int] = batch.nearest_person.tolist()
+        self.nearest_distance_m: list[float] = batch.nearest_distance_m.tolist()
+        self.region_index: list[int] = batch.region_index.tolist()
+        self.impact_tilt_deg: list[float] = batch.impact_tilt_deg.tolist()
+        self.zone_index: list[int] = batch.zone_index.tolist()
+        self.stale_source: list[int] = batch.stale_source.tolist()
+        si, cp, cc = batch.stop_index, batch.closing_person, batch.closing_cap_mps
+        self.stop_index: list[int] = [] if si is None else si.tolist()  # read only if set
+        self.closing_person: list[int] = [] if cp is None else cp.tolist()
+        self.closing_cap_mps: list[float] = [] if cc is None else cc.tolist()
 
 
 def _vec(v: F64) -> tuple[float, float, float]:

@@ -12,13 +12,14 @@ Rows: `k` indexes the `DecisionBatch` (which may cover a subset of the fleet), `
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Sequence
 from json.encoder import encode_basestring  # what json.dumps(str, ensure_ascii=False) returns
 
 import numpy as np
 
-from supervisor.core.decision import DecisionBatch
+from supervisor.core.decision import DecisionBatch, RowLists
 from supervisor.core.reasons import Binding
 from supervisor.core.state import NEVER
 from supervisor.service.caps_body import caps_body
@@ -54,22 +55,6 @@ def _unsigned_limited(
         f'"stamp_ns":{now},"supervisor_id":{sid_json},'
         f'"velocity_mps":[{vel[0]!r},{vel[1]!r},{vel[2]!r}],"yaw_rate_rps":{yaw!r}}}'
     ).encode()
-
-
-class _Columns:
-    """A batch's columns that every limited command reads, as Python lists, built once per
-    batch: indexing a list is several times cheaper than reading a numpy scalar and converting
-    it, and a limited command reads five of them (~1.5 µs per served command, on the decision
-    thread that bounds the fleet size a core serves)."""
-
-    __slots__ = ("binding", "cap_mps", "cmd_stamp_ns", "velocity_mps", "yaw_rate_rps")
-
-    def __init__(self, batch: DecisionBatch) -> None:
-        self.velocity_mps: list[list[float]] = batch.limited_velocity_mps.tolist()
-        self.yaw_rate_rps: list[float] = batch.limited_yaw_rate_rps.tolist()
-        self.binding: list[int] = batch.binding.tolist()
-        self.cmd_stamp_ns: list[int] = batch.command_stamp_ns.tolist()
-        self.cap_mps: list[float] = batch.cap_mps.tolist()
 
 
 def _attaching(put: AttachedPut, source: AttachmentSource) -> Put:
@@ -110,9 +95,12 @@ class Outputs:
         self.caps_interval_ns = round(config.caps_interval_s * 1e9)
         self.caps_keepalive_ns = round(config.caps_keepalive_s * 1e9)
         self.hover_repeat_ns = round(config.hover_repeat_s * 1e9)
-        self.last_caps_ns = np.full(n, NEVER, dtype=np.int64)
-        self.last_caps_binding = np.full(n, -1, dtype=np.int64)
-        self.last_caps_mps = np.full(n, np.nan)
+        # per drone, of the last caps sent: Python lists, read per served command (`_caps_due`
+        # took ~0.45 µs per command reading numpy scalars, ~0.2 from lists), made arrays only
+        # per watchdog tick
+        self.last_caps_ns: list[int] = [NEVER] * n
+        self.last_caps_binding: list[int] = [-1] * n
+        self.last_caps_mps: list[float] = [math.nan] * n
         self.last_hover_ns = np.full(n, NEVER, dtype=np.int64)
         self.last_binding = np.full(n, -1, dtype=np.int64)  # of the last limited command sent
         self.seq_limited = 0
@@ -120,25 +108,25 @@ class Outputs:
         self.published_limited = 0
         self.published_caps = 0
 
-    def _limited(self, batch: DecisionBatch, cols: _Columns, k: int, i: int) -> None:
-        vel: list[float] = cols.velocity_mps[k]
-        yaw: float = cols.yaw_rate_rps[k]
-        code: int = cols.binding[k]
+    def _limited(self, batch: DecisionBatch, cols: RowLists, k: int, i: int) -> None:
+        """The limited command of batch row `k` (fleet row `i`); the caller records its binding
+        in `last_binding` (one array write per batch, not per command)."""
+        vel: list[float] = cols.limited_velocity_mps[k]
+        yaw: float = cols.limited_yaw_rate_rps[k]
         self.published_limited += 1
-        self.last_binding[i] = code
         if self.ros[i]:
             self.limited[i](ros2.encode_limited_twist((vel[0], vel[1], vel[2]), yaw))
             return
         self.seq_limited += 1
-        cmd_stamp: int = cols.cmd_stamp_ns[k]
+        cmd_stamp: int = cols.command_stamp_ns[k]
         cmd_stamp = cmd_stamp if cmd_stamp != NEVER else 0
         cap: float = cols.cap_mps[k]
-        binding = _LABELS[code]
+        binding = _LABELS[cols.binding[k]]
         key = self.keys[i]
         if key is None:
             payload = _unsigned_limited(
                 self._ids_json[i], self._sid_json, self.seq_limited, batch.now_ns, cmd_stamp,
-                vel, yaw, cap, binding, batch.reason(k),
+                vel, yaw, cap, binding, batch.reason(k, cols),
             )  # fmt: skip
         else:
             fields = {
@@ -151,14 +139,14 @@ class Outputs:
                 "yaw_rate_rps": yaw,
                 "cap_mps": cap,
                 "binding": binding,
-                "reason": batch.reason(k),
+                "reason": batch.reason(k, cols),
             }
             payload = envelope.seal(fields, key, envelope.KIND_LIMITED)
         self.limited[i](payload)
 
-    def _caps(self, batch: DecisionBatch, k: int, i: int) -> None:
+    def _caps(self, batch: DecisionBatch, cols: RowLists, k: int, i: int) -> None:
         self.seq_caps += 1
-        body = caps_body(batch, k, self.supervisor_id, self.seq_caps)
+        body = caps_body(batch, k, self.supervisor_id, self.seq_caps, cols)
         key = self.keys[i]
         if key is None:
             payload = _CAPS_JSON(body).encode()
@@ -166,11 +154,11 @@ class Outputs:
             payload = envelope.seal(body, key, envelope.KIND_CAPS)
         self.caps[i](payload)
         self.last_caps_ns[i] = batch.now_ns
-        self.last_caps_binding[i] = int(batch.binding[k])
-        self.last_caps_mps[i] = float(batch.cap_mps[k])
+        self.last_caps_binding[i] = cols.binding[k]
+        self.last_caps_mps[i] = cols.cap_mps[k]
         self.published_caps += 1
 
-    def _caps_due(self, cols: _Columns, k: int, i: int, now: int) -> bool:
+    def _caps_due(self, cols: RowLists, k: int, i: int, now: int) -> bool:
         """Binding changed: now. Cap moved by more than CAPS_CHANGE (relative, at least
         CAPS_CHANGE_MIN_MPS): at most every caps_interval_s. Otherwise every keepalive."""
         if self.last_caps_binding[i] != cols.binding[k]:
@@ -181,24 +169,27 @@ class Outputs:
         if age < self.caps_interval_ns:
             return False
         last, cap = self.last_caps_mps[i], cols.cap_mps[k]
-        return bool(abs(cap - last) > max(CAPS_CHANGE * last, CAPS_CHANGE_MIN_MPS))
+        return abs(cap - last) > max(CAPS_CHANGE * last, CAPS_CHANGE_MIN_MPS)
 
     def serve(
         self, batch: DecisionBatch, batch_rows: Sequence[int], drone_rows: Sequence[int]
     ) -> None:
         """Answer the commands of `drone_rows` (batch rows `batch_rows`): a limited command
         each, and caps when due."""
+        if not len(drone_rows):
+            return
         now = batch.now_ns
-        cols = _Columns(batch)
+        cols = batch.lists()
         for k, i in zip(batch_rows, drone_rows, strict=True):
             self._limited(batch, cols, k, i)
             if self._caps_due(cols, k, i, now):
-                self._caps(batch, k, i)
-        if len(drone_rows):
-            idx = np.asarray(drone_rows, dtype=np.int64)
-            stops = IS_STOP[batch.binding[np.asarray(batch_rows, dtype=np.int64)]]
-            self.last_hover_ns[idx[stops]] = now
-            self.last_hover_ns[idx[~stops]] = NEVER
+                self._caps(batch, cols, k, i)
+        idx = np.asarray(drone_rows, dtype=np.int64)
+        codes = batch.binding[np.asarray(batch_rows, dtype=np.int64)]
+        self.last_binding[idx] = codes
+        stops = IS_STOP[codes]
+        self.last_hover_ns[idx[stops]] = now
+        self.last_hover_ns[idx[~stops]] = NEVER
 
     def hovering(self, limit: int = 50) -> dict[str, object]:
         """Drones whose last limited command was a hover or zero, by reason (status)."""
@@ -221,23 +212,25 @@ class Outputs:
         heard = (batch.pose_stamp_ns != NEVER) | (batch.command_stamp_ns != NEVER)
         stops = IS_STOP[batch.binding] & heard
         hover_due = stops & (now - self.last_hover_ns >= self.hover_repeat_ns)
+        last_caps_ns = np.array(self.last_caps_ns, dtype=np.int64)
         caps_due = heard & (
-            (now - self.last_caps_ns >= self.caps_keepalive_ns)
-            | (self.last_caps_binding != batch.binding)
+            (now - last_caps_ns >= self.caps_keepalive_ns)
+            | (np.array(self.last_caps_binding, dtype=np.int64) != batch.binding)
         )
         if len(served):
             hover_due[np.asarray(served)] = False
             caps_due[np.asarray(served)] = False
         out = []
         due = np.flatnonzero(hover_due | caps_due).tolist()
-        cols = _Columns(batch) if due else None
+        cols = batch.lists() if due else None
         for i in due:
+            assert cols is not None
             if hover_due[i]:
-                assert cols is not None
                 self._limited(batch, cols, i, i)
                 self.last_hover_ns[i] = now
+                self.last_binding[i] = cols.binding[i]
             if caps_due[i]:
-                self._caps(batch, i, i)
+                self._caps(batch, cols, i, i)
             out.append(i)
         self.last_hover_ns[~stops] = NEVER  # the next stop is sent at once
         return out
