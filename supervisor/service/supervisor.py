@@ -33,7 +33,7 @@ from supervisor.core.engine import decide
 from supervisor.core.stopped import apply_stops
 from supervisor.service import setup
 from supervisor.service.config import FleetConfig
-from supervisor.service.inbox import Inbox
+from supervisor.service.inbox import Inbox, Inputs, RingCallback
 from supervisor.service.ingest import Ingest
 from supervisor.service.outputs import Outputs
 from supervisor.service.rejections import Rejections
@@ -113,10 +113,17 @@ class Supervisor:
         t.expect(self._input_keys())  # cached routes for every input key (zenoh_transport)
         # high-rate streams: rings that keep the newest samples (poses first: see _Pump)
         ring = ring_size(len(self.config.drones))
-        t.subscribe(keys.ALL_POSES, lambda k, p: push("pose", k, p), ring)
-        t.subscribe(keys.ALL_COMMANDS, self.on_command, ring)
+        # A ring's whole pass goes to `push_many` where the transport delivers passes: on the
+        # loop's thread, where `on_command` only queues (what `push_many` does).
+        many = self.inbox.push_many
+        poses = RingCallback(lambda k, p: push("pose", k, p), lambda ps: many("pose", ps))
+        t.subscribe(keys.ALL_POSES, poses, ring)
+        t.subscribe(keys.ALL_COMMANDS, RingCallback(self.on_command, self._ring_commands), ring)
         sources_ring = ring_size(2 * len(self.config.sources))
-        t.subscribe(keys.ALL_DETECTIONS, lambda k, p: push("detections", k, p), sources_ring)
+        frames = RingCallback(
+            lambda k, p: push("detections", k, p), lambda ps: many("detections", ps)
+        )
+        t.subscribe(keys.ALL_DETECTIONS, frames, sources_ring)
         for d in self.config.drones:
             if d.codec == "ros2" and d.ros_namespace:
                 t.subscribe(keys.ros_odom(d.ros_namespace), lambda k, p: push("pose", k, p))
@@ -174,6 +181,11 @@ class Supervisor:
             t1 = time.perf_counter_ns()
             self._direct_after_ns = t1 + round((t1 - t0) * (1.0 / DIRECT_DUTY - 1.0))
             self._lock.release()
+
+    def _ring_commands(self, inputs: Inputs) -> None:
+        """A pass of the commands ring (the transport's `poll`, on the loop's thread): queued,
+        as `on_command` queues every command there; the loop runs next."""
+        self.inbox.push_many("cmd_vel", inputs)
 
     def _on_stop_change(self) -> None:
         """A stop latched or released (receive thread): a whole-fleet tick at once."""

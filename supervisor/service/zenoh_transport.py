@@ -36,6 +36,7 @@ from supervisor.zenoh_session import open_session
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR = zenoh.Encoding.APPLICATION_CDR
+Many = Callable[[list[tuple[str, bytes]]], None]  # a ring's pass of (key, payload), in order
 
 
 def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
@@ -67,14 +68,15 @@ class _Rings:
     from theirs."""
 
     def __init__(self) -> None:
-        self.rings: list[tuple[Any, Callback]] = []
+        self.rings: list[tuple[Any, Callback, Many | None]] = []
 
     def add(self, subscriber: Any, callback: Callback) -> None:
-        self.rings.append((subscriber, callback))
+        # a callback with `many` (inbox.RingCallback) takes a whole pass in one call
+        self.rings.append((subscriber, callback, getattr(callback, "many", None)))
 
     def poll(self) -> int:
-        taken: list[tuple[Callback, list[zenoh.Sample]]] = []
-        for sub, callback in reversed(self.rings):
+        taken: list[tuple[Callback, Any, list[zenoh.Sample]]] = []
+        for sub, callback, many in reversed(self.rings):
             samples = []
             try:
                 while (sample := sub.try_recv()) is not None:
@@ -82,16 +84,32 @@ class _Rings:
             except zenoh.ZError:  # undeclared while closing
                 return 0
             if samples:
-                taken.append((callback, samples))
+                taken.append((callback, many, samples))
         n = 0
-        for callback, samples in reversed(taken):
+        for callback, many, samples in reversed(taken):
             n += len(samples)
+            if many is not None:
+                self._deliver_many(many, samples)
+                continue
             for sample in samples:
                 try:
                     callback(str(sample.key_expr), sample.payload.to_bytes())
                 except Exception:  # a callback must never stop the others
                     log.exception("input callback failed on %s", sample.key_expr)
         return n
+
+    @staticmethod
+    def _deliver_many(many: Many, samples: list[Any]) -> None:
+        inputs = []
+        for sample in samples:
+            try:
+                inputs.append((str(sample.key_expr), sample.payload.to_bytes()))
+            except Exception:  # one bad sample never stops the others
+                log.exception("input sample unreadable on %s", sample.key_expr)
+        try:
+            many(inputs)
+        except Exception:
+            log.exception("input callback failed on %d samples", len(inputs))
 
 
 class ZenohTransport:
