@@ -114,7 +114,8 @@ class Recorder:
         self._pending_flush: dict[int, _Flush] = {}
         # per key, the last accepted input and the last refusal, with the order they came in: a
         # restarted writer starts its file with the state snapshot they make (writer_loop)
-        self._state: dict[str, tuple[int, transfer.Packed]] = {}
+        self._accepted: dict[str, tuple[int, transfer.Packed]] = {}
+        self._refused: dict[str, tuple[int, transfer.Packed]] = {}
         self._observed = 0
         self._writer_closed = False
         self._thread = threading.Thread(target=self._run, name="fleetsafe-recorder", daemon=True)
@@ -128,20 +129,25 @@ class Recorder:
 
     # ------------------------------------------------------------------ the sink (hot path)
 
-    def _put(self, item: Any) -> None:
+    # Both calls queue a tuple (the sender tells inputs from batches by their length) and are
+    # written out rather than sharing a helper: a call less per input, ~0.1 µs of the decision
+    # thread per input (~30,000 inputs/s at 500 drones).
+    def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
         if len(self._queue) >= self._max or self._closed:
             self._dropped += 1
         else:
-            self._queue.append(item)  # deque.append is atomic: no lock
+            self._queue.append((kind, key, recv_ns, value))  # deque.append is atomic: no lock
             self._enqueued += 1
-
-    def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
-        self._put((kind, key, recv_ns, value))
 
     def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
         self._batch_seq += 1
-        if len(drone_indices):
-            self._put((batch, tuple(drone_indices), self._batch_seq))
+        if not len(drone_indices):
+            return
+        if len(self._queue) >= self._max or self._closed:
+            self._dropped += 1
+        else:
+            self._queue.append((batch, tuple(drone_indices), self._batch_seq))
+            self._enqueued += 1
 
     def close(self) -> None:
         if self._closed:
@@ -256,20 +262,27 @@ class Recorder:
             return False
 
     def _pack(self, items: list[Any]) -> list[transfer.Packed]:
-        out = []
+        """The items as `transfer` packs them, noting each input in the state a restarted
+        writer starts from (local names, two dicts by key: ~0.75 -> ~0.6 µs per command with
+        the inputs of 500 drones, on the sender thread that shares the decision thread's
+        interpreter)."""
+        out: list[transfer.Packed] = []
+        append = out.append
         index, pack_in, pack_dec = self._fleet_index, transfer.pack_input, transfer.pack_decisions
-        state, ids = self._state, self._session.drone_ids
+        accepted, refused, ids = self._accepted, self._refused, self._session.drone_ids
+        observed = self._observed
         for item in items:
-            if isinstance(item[0], DecisionBatch):
-                out.append(pack_dec(item[0], item[1], item[2], index, ids))
+            if len(item) == 3:  # (batch, rows, batch seq); an input is (kind, key, recv, value)
+                append(pack_dec(item[0], item[1], item[2], index, ids))
                 continue
             packed = pack_in(*item)
-            out.append(packed)
-            self._observed += 1
+            append(packed)
+            observed += 1
             if packed[0] != "R":
-                state["A" + packed[1]] = (self._observed, packed)
+                accepted[packed[1]] = (observed, packed)
             elif packed[4] in index or packed[5] is not None:  # it concerns a drone or source
-                state["R" + packed[1]] = (self._observed, packed)
+                refused[packed[1]] = (observed, packed)
+        self._observed = observed
         return out
 
     def _send(self, message: Any, n_items: int = 0) -> bool:
@@ -306,7 +319,8 @@ class Recorder:
             return
         self._restarts += 1
         prev_file = Path(self._files[-1]).name if self._files else ""
-        state = [packed for _, packed in sorted(self._state.values(), key=lambda e: e[0])]
+        observed = [*self._accepted.values(), *self._refused.values()]
+        state = [packed for _, packed in sorted(observed, key=lambda e: e[0])]
         resume = writer_loop.Resume(
             self._session_start_ns, int(p[4]), bytes(p[3]), prev_file, lost, self._flush_ns, why,
             state,
