@@ -83,12 +83,15 @@ class FleetState:
         sub.invalid_reason = self.invalid_reason.copy()
         return sub
 
+    # apply_pose and apply_command run per input on the decision thread (~30,000 a second at
+    # 500 drones): min(stamp, recv) is spelled out, a builtin call less (~0.15 µs each).
     def apply_pose(self, pose: Pose, recv_ns: int) -> int:
         i = self.index[pose.drone_id]
         self.position_m[i] = pose.position_m
         self.orientation_wxyz[i] = pose.orientation_wxyz
         self.velocity_mps[i] = pose.velocity_mps
-        self.pose_stamp_ns[i] = min(pose.stamp_ns, recv_ns)
+        stamp_ns = pose.stamp_ns
+        self.pose_stamp_ns[i] = stamp_ns if stamp_ns < recv_ns else recv_ns
         self.pose_invalid[i] = False
         if not self.cmd_invalid[i]:
             self.invalid_reason[i] = None
@@ -98,7 +101,8 @@ class FleetState:
         i = self.index[cmd.drone_id]
         self.cmd_velocity_mps[i] = cmd.velocity_mps
         self.cmd_yaw_rate_rps[i] = cmd.yaw_rate_rps
-        self.cmd_stamp_ns[i] = min(cmd.stamp_ns, recv_ns)
+        stamp_ns = cmd.stamp_ns
+        self.cmd_stamp_ns[i] = stamp_ns if stamp_ns < recv_ns else recv_ns
         self.cmd_invalid[i] = False
         if not self.pose_invalid[i]:
             self.invalid_reason[i] = None
