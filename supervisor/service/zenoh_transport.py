@@ -36,6 +36,7 @@ from supervisor.zenoh_session import open_session
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR = zenoh.Encoding.APPLICATION_CDR
+Many = Callable[[list[tuple[str, bytes]]], None]  # a ring's pass of (key, payload), in order
 
 
 def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
@@ -70,13 +71,15 @@ class _Rings:
     only it anyway): the others are counted in `superseded`, never copied or decoded."""
 
     def __init__(self) -> None:
-        self.rings: list[tuple[Any, Callback, str]] = []
+        # (subscriber, callback, its `many` or None, the subscription's key expression)
+        self.rings: list[tuple[Any, Callback, Many | None, str]] = []
         # per subscription's key expression, the samples not delivered: a newer one on their
         # key was in the same pass
         self.superseded: dict[str, int] = {}
 
     def add(self, subscriber: Any, callback: Callback, key_expr: str) -> None:
-        self.rings.append((subscriber, callback, key_expr))
+        # a callback with `many` (inbox.RingCallback) takes a whole pass in one call
+        self.rings.append((subscriber, callback, getattr(callback, "many", None), key_expr))
         self.superseded.setdefault(key_expr, 0)
 
     def _newest(self, samples: list[zenoh.Sample], key_expr: str) -> list[tuple[str, zenoh.Sample]]:
@@ -98,8 +101,8 @@ class _Rings:
         return newest
 
     def poll(self) -> int:
-        taken: list[tuple[Callback, str, list[zenoh.Sample]]] = []
-        for sub, callback, key_expr in reversed(self.rings):
+        taken: list[tuple[Callback, Many | None, str, list[zenoh.Sample]]] = []
+        for sub, callback, many, key_expr in reversed(self.rings):
             samples = []
             try:
                 while (sample := sub.try_recv()) is not None:
@@ -107,17 +110,33 @@ class _Rings:
             except zenoh.ZError:  # undeclared while closing
                 return 0
             if samples:
-                taken.append((callback, key_expr, samples))
+                taken.append((callback, many, key_expr, samples))
         n = 0
-        for callback, key_expr, samples in reversed(taken):
+        for callback, many, key_expr, samples in reversed(taken):
             newest = self._newest(samples, key_expr)
             n += len(newest)
+            if many is not None:
+                self._deliver_many(many, newest)
+                continue
             for key, sample in newest:
                 try:
                     callback(key, sample.payload.to_bytes())
                 except Exception:  # a callback must never stop the others
                     log.exception("input callback failed on %s", key)
         return n
+
+    @staticmethod
+    def _deliver_many(many: Many, newest: list[tuple[str, zenoh.Sample]]) -> None:
+        inputs = []
+        for key, sample in newest:
+            try:
+                inputs.append((key, sample.payload.to_bytes()))
+            except Exception:  # one bad sample never stops the others
+                log.exception("input sample unreadable on %s", key)
+        try:
+            many(inputs)
+        except Exception:
+            log.exception("input callback failed on %d samples", len(inputs))
 
 
 class ZenohTransport:
