@@ -65,12 +65,16 @@ class FleetState:
     def take(self, rows: npt.ArrayLike) -> FleetState:
         """A copy holding only `rows` (drone indices), for deciding a subset of the fleet."""
         idx = np.asarray(rows, dtype=np.int64)
+        # the per-row lookups over Python ints (`tolist`), not numpy scalars: 250 rows of a
+        # 500-drone fleet in 57 µs instead of 81 (every subset `decide` takes its rows here)
+        rows_list: list[int] = idx.tolist()
         sub = object.__new__(FleetState)
-        sub.ids = tuple(self.ids[i] for i in idx)
+        ids, reasons = self.ids, self.invalid_reason
+        sub.ids = tuple([ids[i] for i in rows_list])
         sub.index = {d: i for i, d in enumerate(sub.ids)}
         for name in ROW_ARRAYS:
             setattr(sub, name, getattr(self, name)[idx])
-        sub.invalid_reason = [self.invalid_reason[i] for i in idx]
+        sub.invalid_reason = [reasons[i] for i in rows_list]
         return sub
 
     def copy(self) -> FleetState:
