@@ -7,7 +7,8 @@ input as a tuple of its fields, each decision batch as the raw bytes of its arra
 rows with its name tables, all serialized with `marshal` (plain tuples, lists, strings, bytes
 and numbers; several times cheaper than pickling the frozen dataclasses and arrays they came
 from). Spelling decisions out (reasons, labels, per-field lists) is the writer's work: it
-costs ~20 µs a row, and the decision process pays ~1.5 µs per array per batch instead.
+costs ~4.5 µs a row in the per-batch format (`bench_writer`), and the decision process pays
+~0.2 µs per array per batch instead.
 
 Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "S" a stop event (its
 StopEvent record, encoded here: rare and small), "B" a decision batch.
