@@ -39,6 +39,10 @@ from supervisor.service.supervisor import Supervisor
 from supervisor.service.zenoh_transport import ZenohTransport
 from supervisor.zenoh_session import open_session
 
+# samples each per-drone input key's ring holds between two of the loop's polls: only the newest
+# is used; polling an empty one costs ~0.12 µs (300 in 36 µs, per idle look every 0.5 ms)
+DRONE_RING = 4
+
 
 class SessionTransport(ZenohTransport):
     """The service's zenoh transport over a session opened with a deployment document."""
@@ -182,7 +186,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"fleetsafe shard: {exc}", file=sys.stderr)
         return 2
     if args.subscribe == "per-drone":
-        subs.append(ShardSubscriptions(transport.session, membership, clock))
+        # per-drone rings drained by the decision loop (shard_subscriptions.py: with direct
+        # callbacks a busy shard's inputs queued behind the interpreter until all were stale)
+        subs.append(ShardSubscriptions(transport.session, membership, clock, ring=DRONE_RING))
     sharded = ShardedTransport(
         transport, membership, clock, drone_resolver(ros), subs[0] if subs else None
     )

@@ -6,10 +6,20 @@ the fleet, not with the shard. This declares one zenoh subscriber per served dro
 key instead, so the router delivers each input to the shards that serve that drone, and
 re-declares them on a worker thread when the membership changes (never from zenoh's callback
 thread). A drone lost to another shard keeps its subscriptions through the handoff.
+
+With `ring` > 0 (what `fleetsafe shard` uses) each subscriber holds its samples in a zenoh
+`RingChannel` of that many, and `poll` (the shard's decision loop, through ShardedTransport)
+takes them on the loop's thread, the newest per key, the others counted in `superseded`. With
+direct callbacks (`ring` = 0), zenoh's receive thread waited for the interpreter per sample:
+once a shard was busy, the router's queue towards it grew, every input arrived older than its
+timeout, and the shard answered every command with a fail-safe hover (`fleetsafe bench scale
+--shards 1 --drones 300`, 18 Dec: 0 % answered, 58,050 hovers). A ring drops the oldest
+samples instead, with no Python work, and the receive thread never waits.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -19,15 +29,28 @@ from supervisor.deploy.membership import ShardMembership
 
 Callback = Callable[[str, bytes], None]
 SYNC_PERIOD_S = 0.05  # handoffs end on this grid at the latest
+log = logging.getLogger("fleetsafe.shard")
+
+
+def _kind(key: str) -> str:
+    """A drone's input key's kind: "pose" (fleetsafe's pose, a ROS 2 odometry) or "cmd_vel"."""
+    return "pose" if key.endswith(("/pose", "/odom")) else "cmd_vel"
 
 
 class ShardSubscriptions:
-    def __init__(self, session: Any, membership: ShardMembership, clock: Clock) -> None:
+    def __init__(
+        self, session: Any, membership: ShardMembership, clock: Clock, ring: int = 0
+    ) -> None:
         self.session = session
         self.membership = membership
         self._clock = clock
+        self.ring = ring
         self._wanted: dict[str, list[tuple[str, Callback]]] = {}  # drone -> (key, callback)
         self._active: dict[tuple[str, int], Any] = {}  # (key, callback id) -> subscriber
+        # ring mode: what `poll` drains, poses before commands (replaced whole on a change,
+        # so the loop reads it without a lock); superseded samples per input kind
+        self._rings: tuple[tuple[Any, Callback], ...] = ()
+        self.superseded: dict[str, int] = {}
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -70,25 +93,72 @@ class ShardSubscriptions:
                 if d in served
                 for key, cb in subs
             }
-        for ident in [i for i in self._active if i not in wanted]:
-            self._active.pop(ident).undeclare()
+        gone = [i for i in self._active if i not in wanted]
+        if gone and self.ring > 0:  # out of what the loop polls before they are undeclared
+            self._rings = tuple((s, cb) for i, (s, cb) in self._ring_entries() if i not in gone)
+        for ident in gone:
+            sub = self._active.pop(ident)
+            (sub[0] if self.ring > 0 else sub).undeclare()
             self.undeclared += 1
+        added = False
         for ident, cb in wanted.items():
             if ident in self._active:
                 continue
+            if self.ring > 0:
+                channel: Any = zenoh.handlers.RingChannel(self.ring)
+                self._active[ident] = (self.session.declare_subscriber(ident[0], channel), cb)
+                added = True
+            else:
 
-            def on_sample(sample: zenoh.Sample, cb: Callback = cb) -> None:
-                cb(str(sample.key_expr), sample.payload.to_bytes())
+                def on_sample(sample: zenoh.Sample, cb: Callback = cb) -> None:
+                    cb(str(sample.key_expr), sample.payload.to_bytes())
 
-            handler = zenoh.handlers.Callback(on_sample, indirect=False)
-            self._active[ident] = self.session.declare_subscriber(ident[0], handler)
+                handler = zenoh.handlers.Callback(on_sample, indirect=False)
+                self._active[ident] = self.session.declare_subscriber(ident[0], handler)
             self.declared += 1
+        if added:
+            self._rings = tuple((s, cb) for _, (s, cb) in self._ring_entries())
+
+    def _ring_entries(self) -> list[tuple[tuple[str, int], tuple[Any, Callback]]]:
+        """The active ring subscribers, poses first (a pose and a command that arrived in one
+        pass are applied in that order, as ZenohTransport's rings do)."""
+        entries = list(self._active.items())
+        entries.sort(key=lambda e: _kind(e[0][0]) != "pose")
+        return entries
+
+    def poll(self) -> int:
+        """Ring mode, on the decision loop's thread: per subscriber, its newest sample to its
+        callback (commands' rings taken first, delivered after the poses'); how many."""
+        import zenoh
+
+        rings = self._rings
+        taken = []
+        for sub, cb in reversed(rings):
+            newest, n = None, 0
+            try:
+                while (sample := sub.try_recv()) is not None:
+                    newest, n = sample, n + 1
+            except zenoh.ZError:  # undeclared by a handoff since this pass began
+                continue
+            if newest is not None:
+                taken.append((cb, newest, n - 1))
+        for cb, sample, superseded in reversed(taken):
+            key = str(sample.key_expr)
+            if superseded:
+                kind = _kind(key)
+                self.superseded[kind] = self.superseded.get(kind, 0) + superseded
+            try:
+                cb(key, sample.payload.to_bytes())
+            except Exception:  # a callback must never stop the others
+                log.exception("input callback failed on %s", key)
+        return len(taken)
 
     def close(self) -> None:
         self._stop.set()
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        self._rings = ()
         for sub in self._active.values():
-            sub.undeclare()
+            (sub[0] if self.ring > 0 else sub).undeclare()
         self._active.clear()

@@ -59,8 +59,8 @@ class ShardedTransport:
         self.dropped_outputs = 0
 
     def subscribe(self, key_expr: str, callback: Callback, ring: int = 0) -> None:
-        """Per-drone subscriptions (when `subscriptions` is set) are direct; the others keep
-        the `ring` asked for."""
+        """Per-drone subscriptions (when `subscriptions` is set) are the subscriptions' own
+        (rings drained by `poll`, or direct callbacks); the others keep the `ring` asked for."""
         serves, now, drone_of = self.membership.serves, self._clock.now_ns, self._drone_of
 
         def filtered(key: str, payload: bytes) -> None:
@@ -99,11 +99,20 @@ class ShardedTransport:
         self.inner.expect(keys)
 
     def poll(self) -> int:
-        return self.inner.poll()
+        subs = self.subscriptions
+        own = subs.poll() if subs is not None and subs.ring > 0 else 0
+        return self.inner.poll() + own
 
     @property
     def superseded(self) -> dict[str, int]:
-        return self.inner.superseded
+        """The inner transport's, with the per-drone rings' under the wildcards they stand for
+        (the status counts them as received and superseded)."""
+        out = self.inner.superseded
+        subs = self.subscriptions
+        if subs is not None:
+            for kind, wildcard in (("pose", keys.ALL_POSES), ("cmd_vel", keys.ALL_COMMANDS)):
+                out[wildcard] = out.get(wildcard, 0) + subs.superseded.get(kind, 0)
+        return out
 
     def queryable(self, key: str, reply: Callable[[], bytes]) -> None:
         self.inner.queryable(key, reply)

@@ -72,3 +72,61 @@ def test_subscriptions_follow_the_shard():
             publish_all()
         assert heard() == mine
         subs.close()
+
+
+def test_ring_mode_delivers_the_newest_per_key_on_poll_and_follows_the_shard():
+    """`fleetsafe shard`'s mode: nothing reaches the callback until the loop polls; then each
+    served key's newest sample, poses before commands; a handoff undeclares without breaking
+    a poll."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    clock = ManualClock(0)
+    m = ShardMembership("s1", DRONES, clock, handoff_s=0.1)
+    got: list[tuple[str, bytes]] = []
+
+    def on_input(key: str, payload: bytes) -> None:
+        got.append((key, payload))
+
+    with zenoh.open(_conf(listen=endpoint)) as shard, zenoh.open(_conf(connect=endpoint)) as pub:
+        subs = ShardSubscriptions(shard, m, clock, ring=4)
+        for d in DRONES:
+            subs.add(d, keys.cmd_vel(d), on_input)
+            subs.add(d, keys.pose(d), on_input)
+        subs.sync()
+        assert subs.declared == 2 * len(DRONES)
+
+        def probe() -> bool:
+            pub.put(keys.cmd_vel("d0"), b"probe")
+            time.sleep(0.05)
+            subs.poll()
+            return any(p == b"probe" for _, p in got)
+
+        assert wait_for(probe, 5.0)
+        time.sleep(0.1)
+        subs.poll()
+        got.clear()
+        for n in range(3):  # three commands and a pose per drone, the pose last
+            for d in DRONES:
+                pub.put(keys.cmd_vel(d), b"c%d" % n)
+        for d in DRONES:
+            pub.put(keys.pose(d), b"p")
+        time.sleep(0.3)
+        assert got == []  # ring mode: only a poll delivers
+        assert subs.poll() == 2 * len(DRONES)
+        assert sorted(k for k, _ in got[: len(DRONES)]) == sorted(keys.pose(d) for d in DRONES)
+        assert {k: p for k, p in got[len(DRONES) :]} == {keys.cmd_vel(d): b"c2" for d in DRONES}
+        assert subs.superseded == {"cmd_vel": 2 * len(DRONES)}
+        # a handoff: the lost drones' rings leave the poll before they are undeclared
+        m.joined("s2", now_ns=0)
+        mine = m.owned_ids()
+        clock.set(200_000_000)
+        subs.sync()
+        assert subs.undeclared == 2 * (len(DRONES) - len(mine))
+        time.sleep(0.3)
+        got.clear()
+        for d in DRONES:
+            pub.put(keys.cmd_vel(d), b"after")
+        time.sleep(0.3)
+        subs.poll()
+        assert {keys.drone_id_of(k) for k, _ in got} == mine
+        subs.close()
+        assert subs.poll() == 0  # closed: nothing left to poll
