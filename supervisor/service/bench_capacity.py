@@ -128,15 +128,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"sustained: {best} drones ({failed} were not)")
     over = max(best + 1, round(best * args.factor))
     relay, sup = bench.relay_run(over, args), bench.supervisor_run(over, args)
+    reasons = f" {sup['hovers_by_reason']}" if sup["hovers"] else ""
     print(f"at {over} drones ({over / best:.2f}× the sustained fleet), beside the relay:")
     print(bench.HEADER)
     print(bench.row_line(over, relay, sup))
     print(
         f"         served {sup['answered']:.1%} of the commands sent (p99 of served "
         f"{sup['p99_ms']:.1f} ms); {sup['drones_served']:.0f} of {sup['drones_heard']:.0f} "
-        f"drones heard were served at least once; {sup['hovers']:.0f} fail-safe hovers "
-        f"{sup['hovers_by_reason'] or ''} from {sup['drones_with_hovers']:.0f} drones; the "
-        f"longest stretch with no drone served: {sup['fleet_served_gap_ms']:.0f} ms",
+        f"drones heard were served at least once; {sup['hovers']:.0f} fail-safe hovers"
+        f"{reasons} from "
+        f"{sup['drones_with_hovers']:.0f} drones; the longest stretch with no drone served: "
+        f"{sup['fleet_served_gap_ms']:.0f} ms",
         flush=True,
     )
     whole_fleet = sup["drones_served"] == 0 or sup["fleet_served_gap_ms"] > 1000.0
