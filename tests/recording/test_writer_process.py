@@ -129,9 +129,12 @@ def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path
                 session.put(keys.detections("cam"), json.dumps({"stamp_ns": now, "persons": []}))
                 time.sleep(0.02)
             assert sp.proc is not None
-            kill_ns = time.time_ns()
             os.kill(sp.proc.pid, signal.SIGKILL)
             sp.proc.wait(10)
+            # taken once it is dead: a time read just before the kill could precede the
+            # supervisor's last records by as long as this process was preempted in between
+            # (5.7 ms once, 18 Dec), so the loss is measured from here, an upper bound
+            dead_ns = time.time_ns()
         finally:
             session.close()
     for _ in range(100):  # the writer dies with its parent (PR_SET_PDEATHSIG)
@@ -148,8 +151,8 @@ def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path
         n = sum(1 for _ in reader.messages())
     rep = reader.report
     assert n > 100 and rep.last_log_time_ns is not None
-    loss_s = (kill_ns - rep.last_log_time_ns) / 1e9
-    print(f"\nSIGKILL of the supervisor: last recorded stamp {loss_s:.3f} s before the kill")
+    loss_s = (dead_ns - rep.last_log_time_ns) / 1e9
+    print(f"\nSIGKILL of the supervisor: last recorded stamp {loss_s:.3f} s before its death")
     assert 0.0 <= loss_s <= 1.0
     result = audit_logs([log])
     assert result.report["hash_chain"]["ok"], result.report["hash_chain"]
