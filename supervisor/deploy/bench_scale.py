@@ -3,12 +3,12 @@
 For each shard count, a router (`fleetsafe router`) and that many shards
 (`python -m supervisor.deploy.shard`) start on loopback; once every shard sees all the others,
 the service's load generator (`bench e2e`'s sender and receiver, each its own process) drives N
-drones at `--rate` through the router, and the CPU time of the shards (with their writers) and
-of the router is read over the measured window. A size is *served* when the limited commands
-that come back reach `--min-served` of the commands sent and their p99 latency (arrival minus
-the command's stamp) stays under `--p99-ms`. Every size is tried for every shard count (a
-loaded machine can fail a small size and pass a larger one); the largest size served is
-reported.
+drones at `--rate` through the router, and the CPU time of the shards (with their writers: each
+records unless `--no-record`) and of the router is read over the measured window. A size is
+*served* when the limited commands that come back reach `--min-served` of the commands sent
+and their p99 latency (arrival minus the command's stamp) stays under `--p99-ms`. Every size is
+tried for every shard count (a loaded machine can fail a small size and pass a larger one); the
+largest size served is reported.
 
 Every process shares this machine's cores, the load generator and the router included, so the
 figures are the machine's, not a shard's. Speed goals are printed, never asserted in tests.
@@ -64,6 +64,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--subscribe", choices=["per-drone", "wildcard"], default="per-drone",
         help="how shards subscribe to inputs (see supervisor.deploy.shard_subscriptions)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--no-record", action="store_true",
+        help="run the shards without recording (by default each records, as deployed)",
     )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
 
@@ -131,6 +135,8 @@ def trial(shards: int, drones: int, args: argparse.Namespace, tmp: Path) -> dict
         for sid in ids:
             cmd = ["-m", "supervisor.cli", "shard", "--config", str(path), "--supervisor-id",
                    sid, "--connect", endpoint, "--subscribe", args.subscribe]  # fmt: skip
+            if not args.no_record:  # each shard's log and its writer process, as deployed
+                cmd += ["--record", str(tmp / "logs")]  # the shard logs to logs/<its id>
             children.append(_Child(cmd, tmp / f"{sid}.log"))
         deadline = time.monotonic() + 60 + drones / 100
         for child in children[1:]:  # every shard sees all: its last event lists them all
@@ -157,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         f"fleetsafe bench scale: {args.rate:g} Hz commands, served = >= "
         f"{args.min_served:.0%} returned with p99 <= {args.p99_ms:g} ms; "
         f"{os.cpu_count()} CPUs shared by router, shards and load generator; "
-        f"{args.subscribe} subscriptions"
+        f"{args.subscribe} subscriptions; recording {'off' if args.no_record else 'on'}"
     )
     print(
         f"{'shards':>6} {'drones':>6} {'offered/s':>9} {'answered':>8} {'hovers':>6} "

@@ -125,8 +125,10 @@ def test_frozen_supervisor_is_covered_by_its_replica(tmp_path):
                 assert wait_for(lambda: _converged(side, 2), 30.0), side.owners_since(0)
                 time.sleep(0.5)
                 victim = SIDS[0]
-                recent = side.owners_since(time.monotonic_ns() - 250 * MS)
-                involved = [d for d, o in recent.items() if victim in o]
+                # the victim's drones by the assignment itself: which of them it happened to
+                # command in the last moments depends on the host's scheduling (once, 18 Dec,
+                # under a loaded suite, none in 250 ms)
+                involved = [d for d in DRONES if victim in rendezvous.owners(list(SIDS), d, 2)]
                 t_stop, wall_stop = time.monotonic_ns(), time.time_ns()
                 shards[victim].signal(signal.SIGSTOP)
                 change = shards[SIDS[1]].next_event("change", 2 * LEASE_MS / 1000 + 2)
