@@ -19,6 +19,7 @@ once subscribed, then one JSON line after U.
 from __future__ import annotations
 
 import argparse
+import gc
 import itertools
 import json
 import sys
@@ -94,6 +95,12 @@ def main() -> int:
     def on_reply(sample: zenoh.Sample) -> None:  # the least work per sample: parsed later
         append((now(), sample))
 
+    # Every reply is kept until the window ends (25,000 a second at 500 drones): the garbage
+    # collector's full passes over them stalled this process's receive thread for longer and
+    # longer as a run went on, so zenoh queued and dropped replies to it, and a 60 s run read as
+    # a slower relay and supervisor than a 10 s one (18 Dec: relay p99 262 ms, supervisor 74 %
+    # answered, against 4 ms and 99 % over 10 s). Nothing here makes reference cycles.
+    gc.disable()
     with open_session(client_config(args.connect)) as s:
         sub = s.declare_subscriber(
             keys.ALL_LIMITED, zenoh.handlers.Callback(on_reply, indirect=False)
