@@ -24,6 +24,8 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+import zenoh
+
 from supervisor.core.clock import Clock
 from supervisor.deploy.membership import ShardMembership
 
@@ -82,8 +84,6 @@ class ShardSubscriptions:
 
     def sync(self) -> None:
         """Declare what is served and not yet subscribed; undeclare what is no longer served."""
-        import zenoh
-
         mask = self.membership.served_mask(self._clock.now_ns())
         served = {d for d, s in zip(self.membership.drone_ids, mask, strict=True) if s}
         with self._lock:
@@ -129,8 +129,6 @@ class ShardSubscriptions:
     def poll(self) -> int:
         """Ring mode, on the decision loop's thread: per subscriber, its newest sample to its
         callback (commands' rings taken first, delivered after the poses'); how many."""
-        import zenoh
-
         rings = self._rings
         taken = []
         for sub, cb in reversed(rings):

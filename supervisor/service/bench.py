@@ -45,13 +45,22 @@ TARGET_ANSWERED = 0.98
 TARGET_P99_MARGIN_MS = 5.0
 
 
+def add_load_arguments(parser: argparse.ArgumentParser) -> None:
+    """The load generator's rates and the supervisor's recording: shared by the benches that
+    drive `fleetsafe run` with `drive` (this one and bench_capacity)."""
+    parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
+    parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
+    parser.add_argument(
+        "--no-record", action="store_true", help="run the supervisor without its recorder"
+    )
+    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--drones", type=comma_list(number_in(1, 100_000, integer=True)), nargs="+",
         action=Flatten, help="fleet sizes, comma-separated (default 10,100,1000)",
     )  # fmt: skip
-    parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
     parser.add_argument(
         "--duration-s", "--duration", dest="duration", type=float, default=5.0,
         help="measured seconds per run (--duration: the old spelling)",
@@ -60,10 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--repeat", type=number_in(1, 100, integer=True), default=1,
         help="interleaved relay/supervisor runs per size (median)",
     )  # fmt: skip
-    parser.add_argument(
-        "--no-record", action="store_true", help="run the supervisor without its recorder"
-    )
-    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+    add_load_arguments(parser)
 
 
 def fleet_config(n: int, port: int) -> FleetConfig:

@@ -53,16 +53,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--factor", type=number_in(1.0, 100.0), default=2.0,
         help="the overload run's fleet, as a multiple of the sustained one",
     )  # fmt: skip
-    parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
     parser.add_argument(
         "--duration-s", dest="duration", type=number_in(0.2, 600.0), default=6.0,
         help="measured seconds per run",
     )  # fmt: skip
-    parser.add_argument(
-        "--no-record", action="store_true", help="run the supervisor without its recorder"
-    )
-    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+    bench.add_load_arguments(parser)
 
 
 def sustained(r: dict[str, Any], min_answered: float) -> bool:

@@ -148,9 +148,15 @@ def stamp(obj: dict[str, Any], recv_ns: int, max_future_ns: int) -> int:
     return v
 
 
+def _quat_norm(q: tuple[float, ...]) -> float:
+    """The norm that both paths judge a quaternion by (within QUATERNION_NORM_TOLERANCE of 1)."""
+    w, x, y, z = q
+    return math.sqrt(w * w + x * x + y * y + z * z)
+
+
 def quaternion(obj: dict[str, Any], name: str = "orientation_wxyz") -> Quat:
     w, x, y, z = _vector(obj, name, name, 4, 2.0)
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    norm = _quat_norm((w, x, y, z))
     if abs(norm - 1.0) > limits.QUATERNION_NORM_TOLERANCE:
         raise WireError(name, f"norm {norm:.4f} is not 1 (expected a unit quaternion w, x, y, z)")
     return (w, x, y, z)
@@ -163,11 +169,9 @@ def decode_pose(
     fast = json_native.pose(payload)
     if fast is not None:
         stamp_ns, position_m, q, velocity_mps = fast
-        w, x, y, z = q
-        norm = math.sqrt(w * w + x * x + y * y + z * z)  # as `quaternion` computes it
         if (
             stamp_ns <= recv_ns + max_future_ns
-            and abs(norm - 1.0) <= limits.QUATERNION_NORM_TOLERANCE
+            and abs(_quat_norm(q) - 1.0) <= limits.QUATERNION_NORM_TOLERANCE
         ):
             return Pose(drone_id, stamp_ns, position_m, q, velocity_mps)
     return decode_pose_checked(payload, drone_id, recv_ns, max_future_ns)
