@@ -66,6 +66,12 @@ def summarize(
     edges = [window[0], *sorted(served_at), window[1]]
     fleet_gap_ms = max(b - a for a, b in itertools.pairwise(edges)) * 1e-6
     only_hover = sorted(d for d in drones if served_by[d] == 0)
+    # served replies per whole second of the window: a long run's loss as a steady shortfall
+    # or as dips (a stall) shows here where the run's total cannot tell them apart
+    n_s = max(int((window[1] - window[0]) // 1_000_000_000), 1)
+    per_second = np.bincount(
+        (np.array(served_at, dtype=np.int64) - window[0]) // 1_000_000_000, minlength=n_s
+    )[:n_s].tolist()
     return {
         "served": len(lat),
         "served_per_s": len(lat) / seconds,
@@ -81,6 +87,7 @@ def summarize(
         "drones_only_hovering_count": len(only_hover),
         "drones_with_hovers": len(hovered_by),
         "fleet_served_gap_ms": fleet_gap_ms,
+        "served_each_s": per_second,
     }
 
 

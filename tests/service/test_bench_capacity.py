@@ -53,6 +53,7 @@ def test_the_receiver_reports_the_longest_stretch_with_no_drone_served() -> None
     out = summarize(got, (0, 1000 * ms), 1.0)
     assert out["served"] == 3 and out["hovers"] == 37
     assert out["fleet_served_gap_ms"] == pytest.approx(600.0)  # from 400 ms to the window's end
+    assert out["served_each_s"] == [3]  # the one whole second of the window: 10, 20, 400 ms
 
 
 @pytest.mark.slow
