@@ -17,6 +17,7 @@ import time
 from collections.abc import Sequence
 from json.encoder import encode_basestring  # what json.dumps(str, ensure_ascii=False) returns
 
+import msgspec
 import numpy as np
 
 from supervisor.core.decision import DecisionBatch, RowLists
@@ -44,16 +45,55 @@ CAPS_CHANGE_MIN_MPS = 0.01  # ... and at least 1 cm/s
 _CAPS_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
 
+class _Limited(msgspec.Struct):
+    """An unsigned limited command, its fields in the canonical form's (sorted) order."""
+
+    binding: str
+    cap_mps: float
+    cmd_stamp_ns: int
+    drone_id: str
+    reason: str
+    seq: int
+    stamp_ns: int
+    supervisor_id: str
+    velocity_mps: Sequence[float]
+    yaw_rate_rps: float
+
+
+_ENCODE = msgspec.json.Encoder().encode
+
+
 def _unsigned_limited(
-    drone_json: str, sid_json: str, seq: int, now: int, cmd_stamp: int,
+    drone_id: str, supervisor_id: str, seq: int, now: int, cmd_stamp: int,
     vel: Sequence[float], yaw: float, cap: float, binding: str, reason: str,
 ) -> bytes:  # fmt: skip
-    """The unsigned limited command, keys sorted like the envelope's canonical form."""
+    """The unsigned limited command in the envelope's canonical form (`envelope.seal` with no
+    key: `json.dumps`, keys sorted, no whitespace, `ensure_ascii=False`).
+
+    msgspec writes it in ~0.9 µs where the f-string below takes ~3.1 (`python -m
+    supervisor.service.outputs`), once per served command: ~2 µs of the decision thread's
+    ~35 per command at 500 drones (issue 20). Its strings are escaped exactly as `json.dumps`
+    escapes them and its floats are the same shortest round-trip digits, but it writes an
+    exponent as `1e16` and `1e-7` where Python writes `1e+16` and `1e-07`, so a float that
+    Python would write with an exponent (0 < |x| < 1e-4 or |x| >= 1e16, or not finite) takes
+    the f-string, which is Python's own `repr` (tests/service/test_outputs.py holds both paths
+    to `envelope.seal`)."""
+    v0, v1, v2 = vel[0], vel[1], vel[2]
+    if (
+        (1e-4 <= abs(v0) < 1e16 or v0 == 0.0)
+        and (1e-4 <= abs(v1) < 1e16 or v1 == 0.0)
+        and (1e-4 <= abs(v2) < 1e16 or v2 == 0.0)
+        and (1e-4 <= abs(yaw) < 1e16 or yaw == 0.0)
+        and (1e-4 <= abs(cap) < 1e16 or cap == 0.0)
+    ):
+        return _ENCODE(
+            _Limited(binding, cap, cmd_stamp, drone_id, reason, seq, now, supervisor_id, vel, yaw)
+        )
     return (
         f'{{"binding":"{binding}","cap_mps":{cap!r},"cmd_stamp_ns":{cmd_stamp},'
-        f'"drone_id":{drone_json},"reason":{encode_basestring(reason)},"seq":{seq},'
-        f'"stamp_ns":{now},"supervisor_id":{sid_json},'
-        f'"velocity_mps":[{vel[0]!r},{vel[1]!r},{vel[2]!r}],"yaw_rate_rps":{yaw!r}}}'
+        f'"drone_id":{encode_basestring(drone_id)},"reason":{encode_basestring(reason)},'
+        f'"seq":{seq},"stamp_ns":{now},"supervisor_id":{encode_basestring(supervisor_id)},'
+        f'"velocity_mps":[{v0!r},{v1!r},{v2!r}],"yaw_rate_rps":{yaw!r}}}'
     ).encode()
 
 
@@ -70,9 +110,7 @@ class Outputs:
         """`rmw`: the GIDs of the rmw_zenoh drones' publishers (required if there are any)."""
         n = len(config.drones)
         self.supervisor_id = config.supervisor_id
-        self._sid_json = json.dumps(config.supervisor_id)
         self.ids = [d.id for d in config.drones]
-        self._ids_json = [json.dumps(d) for d in self.ids]
         self.keys: list[bytes | None] = [
             None if d.key_file is None else load_key(d.key_file) for d in config.drones
         ]
@@ -125,7 +163,7 @@ class Outputs:
         key = self.keys[i]
         if key is None:
             payload = _unsigned_limited(
-                self._ids_json[i], self._sid_json, self.seq_limited, batch.now_ns, cmd_stamp,
+                self.ids[i], self.supervisor_id, self.seq_limited, batch.now_ns, cmd_stamp,
                 vel, yaw, cap, binding, batch.reason(k, cols),
             )  # fmt: skip
         else:
@@ -234,3 +272,20 @@ class Outputs:
             out.append(i)
         self.last_hover_ns[~stops] = NEVER  # the next stop is sent at once
         return out
+
+
+def _main() -> None:  # pragma: no cover - prints this machine's figures
+    import timeit
+
+    args = ("b17", "bench", 123456, 1_800_000_000_000_000_000, 1_799_999_999_990_000_000,
+            [0.8123456789, -0.25, 0.0], 0.125, 1.2345678901234, "separation",
+            "separation cap 1.23 m/s for torso at tilt model 0° (person p3 at 2.41 m)")  # fmt: skip
+    slow = (*args[:5], [1.5e-7, -0.25, 0.0], *args[6:])  # an exponent: the f-string
+    for name, a in (("msgspec", args), ("f-string", slow)):
+        n = 200_000
+        best = min(timeit.repeat(lambda a=a: _unsigned_limited(*a), number=n, repeat=5))
+        print(f"{name:>8}: {best / n * 1e6:.2f} µs per limited command")
+
+
+if __name__ == "__main__":
+    _main()

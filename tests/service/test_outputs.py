@@ -17,6 +17,7 @@ from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Person, Pose, VelocityCommand
 from supervisor.core.reasons import Binding
 from supervisor.core.state import DetectionState, FleetState, Source
+from supervisor.service import outputs
 from supervisor.service.caps_body import caps_body
 from supervisor.service.outputs import _CAPS_JSON, _unsigned_limited
 from supervisor.shim import envelope
@@ -72,8 +73,8 @@ def test_unsigned_limited_is_the_envelope_canonical_form(batch: DecisionBatch) -
         "reason": 'odd "quotes" and ° signs',
     }
     ours = _unsigned_limited(
-        '"a"',
-        '"sup"',
+        "a",
+        "sup",
         3,
         NOW,
         NOW,
@@ -131,9 +132,51 @@ def test_unsigned_limited_equals_the_canonical_form_over_random_inputs(
         "reason": reason,
     }
     ours = _unsigned_limited(
-        json.dumps(drone), json.dumps(sid), seq, stamps[0], stamps[1], list(vel), yaw, cap,
-        binding, reason,
-    )  # fmt: skip
+        drone, sid, seq, stamps[0], stamps[1], list(vel), yaw, cap, binding, reason
+    )
+    assert ours == envelope.seal(fields, None)
+
+
+# floats Python writes without an exponent (0, or 1e-4 <= |x| < 1e16): msgspec writes them
+_plain = st.sampled_from([0.0, -0.0, 1e-4, -1e-4, 9999999999999998.0]) | st.floats(
+    1e-4, 9.999999999999998e15
+).flatmap(lambda x: st.sampled_from([x, -x]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seq=st.integers(0, 2**63),
+    stamps=st.tuples(st.integers(0, 2**63), st.integers(0, 2**63)),
+    vel=st.tuples(_plain, _plain, _plain),
+    yaw=_plain,
+    cap=_plain,
+    binding=st.sampled_from([b.label for b in Binding]),
+    reason=st.text(),
+)
+def test_the_msgspec_path_writes_the_canonical_form_for_every_float_without_an_exponent(
+    seq: int,
+    stamps: tuple[int, int],
+    vel: tuple[float, float, float],
+    yaw: float,
+    cap: float,
+    binding: str,
+    reason: str,
+) -> None:
+    """Served commands' values take the msgspec encoder (checked: it is the one called), and
+    it writes what `envelope.seal` writes, strings escaped and floats spelled alike."""
+    fields = {
+        "drone_id": "d-7", "supervisor_id": "s.1", "seq": seq, "stamp_ns": stamps[0],
+        "cmd_stamp_ns": stamps[1], "velocity_mps": list(vel), "yaw_rate_rps": yaw,
+        "cap_mps": cap, "binding": binding, "reason": reason,
+    }  # fmt: skip
+    calls: list[object] = []
+    real = outputs._ENCODE
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(outputs, "_ENCODE", lambda obj: calls.append(obj) or real(obj))
+        ours = _unsigned_limited(
+            "d-7", "s.1", seq, stamps[0], stamps[1], list(vel), yaw, cap, binding, reason
+        )
+    assert len(calls) == 1
     assert ours == envelope.seal(fields, None)
 
 
@@ -141,3 +184,21 @@ def test_caps_encoder_equals_json_dumps(batch: DecisionBatch) -> None:
     for k in range(len(batch)):
         body = caps_body(batch, k, "sup", 7)
         assert _CAPS_JSON(body) == json.dumps(body, separators=(",", ":"), allow_nan=False)
+
+
+@pytest.mark.parametrize(
+    "x", [1e16, -1e16, 1.5e16, 9.999999999999999e-5, -9.999999999999999e-5, 5e-324, 1e-300, 1e300]
+)
+def test_a_float_python_writes_with_an_exponent_takes_the_f_string(x: float) -> None:
+    """At the edges of the msgspec path, in every float member: Python's spelling."""
+    for where in range(5):
+        vals = [0.5, -0.5, 0.0, 0.25, 1.0]
+        vals[where] = x
+        fields = {
+            "drone_id": "d", "supervisor_id": "s", "seq": 1, "stamp_ns": 2, "cmd_stamp_ns": 3,
+            "velocity_mps": vals[:3], "yaw_rate_rps": vals[3], "cap_mps": vals[4],
+            "binding": "force", "reason": "r",
+        }  # fmt: skip
+        ours = _unsigned_limited("d", "s", 1, 2, 3, vals[:3], vals[3], vals[4], "force", "r")
+        assert ours == envelope.seal(fields, None)
+        assert repr(x).encode() in ours
