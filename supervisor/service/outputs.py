@@ -276,6 +276,7 @@ class Outputs:
 
 def _main() -> None:  # pragma: no cover - prints this machine's figures
     import timeit
+    from functools import partial
 
     args = ("b17", "bench", 123456, 1_800_000_000_000_000_000, 1_799_999_999_990_000_000,
             [0.8123456789, -0.25, 0.0], 0.125, 1.2345678901234, "separation",
@@ -283,7 +284,7 @@ def _main() -> None:  # pragma: no cover - prints this machine's figures
     slow = (*args[:5], [1.5e-7, -0.25, 0.0], *args[6:])  # an exponent: the f-string
     for name, a in (("msgspec", args), ("f-string", slow)):
         n = 200_000
-        best = min(timeit.repeat(lambda a=a: _unsigned_limited(*a), number=n, repeat=5))
+        best = min(timeit.repeat(partial(_unsigned_limited, *a), number=n, repeat=5))
         print(f"{name:>8}: {best / n * 1e6:.2f} µs per limited command")
 
 
