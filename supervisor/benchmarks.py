@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from collections.abc import Sequence
 
 # name -> module exposing add_arguments(parser) and run(args) -> int
 BENCHMARKS: dict[str, tuple[str, str]] = {
@@ -28,11 +29,21 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
 }
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> None:
+    """Every benchmark's subcommand; only the one named in `argv` (the words after `bench`) is
+    imported and given its arguments, as `fleetsafe` itself imports only the command it runs:
+    importing them all (scipy, rerun, the trials pipeline) took ~3 s before any benchmark
+    started. When `argv` names none (or is not given), every benchmark is imported, so the
+    parser parses any of them."""
+    words = list(argv or ())
+    after = words[words.index("bench") + 1 :] if "bench" in words else []
+    chosen = next((w for w in after if not w.startswith("-")), None)
     sub = parser.add_subparsers(dest="bench", metavar="NAME", required=True)
     for name, (mod_name, help_text) in BENCHMARKS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_bench_module=mod_name)
+        if chosen is not None and name != chosen:
+            continue
         try:
             importlib.import_module(mod_name).add_arguments(p)
         except ModuleNotFoundError as exc:

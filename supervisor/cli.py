@@ -137,7 +137,10 @@ def build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object |
         p = sub.add_parser(name, help=help_text, description=help_text)
         if name == chosen:
             module = importlib.import_module(mod_name)
-            module.add_arguments(p)
+            if name == "bench":  # it too imports only what is named: the benchmark
+                module.add_arguments(p, argv)
+            else:
+                module.add_arguments(p)
     return parser, module
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import re
+import subprocess
+import sys
 
 import pytest
 
@@ -102,3 +104,17 @@ def test_help_formatter_keeps_percent_signs() -> None:
     p = Parser(prog="x")
     p.add_argument("--level", default="95%", help="a level")
     assert re.search(r"\(default: 95%\)", p.format_help())
+
+
+def test_a_benchmark_imports_only_itself() -> None:
+    """`fleetsafe bench e2e` builds its parser without importing every other benchmark (scipy,
+    rerun and the trials pipeline took ~3 s), and still parses its own arguments."""
+    code = (
+        "import sys; from supervisor.cli import build_parser; "
+        "argv = ['bench', 'e2e', '--drones', '10']; p, _ = build_parser(argv); "
+        "a = p.parse_args(argv); "
+        "m = sys.modules; "
+        "print(a.drones, 'replay.bench_view' in m, 'profiles.trials.benchmark' in m)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["[10]", "False", "False"]
