@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from supervisor.core.inputs import Rejected
+from supervisor.core.inputs import Rejected, VelocityCommand
 from supervisor.core.state import DetectionState, FleetState
 from supervisor.service.config import FleetConfig
 from supervisor.service.inbox import Item
@@ -22,6 +22,10 @@ from supervisor.wire.errors import WireError
 # Sources not in the config are accepted (their persons count); this many at most, so that a
 # flood of made-up source ids cannot grow the state without bound.
 MAX_UNCONFIGURED_SOURCES = 64
+# An iteration's valid commands are written to the state together, once its inputs are all
+# decoded: with at least this many, as one array write per field (`apply_command_rows`, ~0.3
+# µs a command at 300 commands against ~1.5 for `apply_command` each); fewer, one by one.
+APPLY_ROWS_MIN = 16
 
 
 class Ingest:
@@ -65,23 +69,52 @@ class Ingest:
         self.accepted = {"pose": 0, "cmd_vel": 0, "detections": 0}
         self.max_sources = len(config.sources) + MAX_UNCONFIGURED_SOURCES
         self.errors = 0  # inputs whose decoding raised something other than WireError
+        # valid commands decoded but not yet written to the state: fleet row -> (command,
+        # recv_ns), the newest per drone (see `_apply_commands`)
+        self._commands: dict[int, tuple[VelocityCommand, int]] = {}
 
     def process(self, items: Sequence[Item]) -> list[int]:
         """Apply `items` in arrival order; the rows of drones that got a valid command."""
         served: list[int] = []
-        for kind, key, payload, recv_ns, attachment in items:
-            try:
-                if kind == "detections":
-                    self._detections(key, payload, recv_ns)
+        try:
+            for kind, key, payload, recv_ns, attachment in items:
+                try:
+                    if kind == "detections":
+                        self._detections(key, payload, recv_ns)
+                        continue
+                    i = self._drone_input(kind, key, payload, recv_ns, attachment)
+                except Exception as exc:  # a codec bug must cost one input, never the iteration
+                    self.errors += 1
+                    self.rejections.record(kind, key, "internal", f"{type(exc).__name__}", recv_ns)
                     continue
-                i = self._drone_input(kind, key, payload, recv_ns, attachment)
-            except Exception as exc:  # a codec bug must cost one input, never the iteration
-                self.errors += 1
-                self.rejections.record(kind, key, "internal", f"{type(exc).__name__}", recv_ns)
-                continue
-            if i is not None:
-                served.append(i)
+                if i is not None:
+                    served.append(i)
+        finally:
+            self._apply_commands()
         return list(dict.fromkeys(served))
+
+    def _apply_commands(self) -> None:
+        """Write the valid commands held back by `process` to the state. Deferring them to the
+        end of the items leaves the state as applying each in turn would: a command writes
+        only its drone's command fields and validity, which no pose or detection reads or
+        writes, except the drone's `invalid_reason`, which ends the same in either order (a
+        refused command of a drone with one held back writes that one first)."""
+        held = self._commands
+        if not held:
+            return
+        self._commands = {}
+        fleet = self.fleet
+        if len(held) < APPLY_ROWS_MIN:
+            for cmd, recv_ns in held.values():
+                fleet.apply_command(cmd, recv_ns)
+            return
+        pairs = list(held.values())
+        fleet.apply_command_rows(
+            list(held),
+            [c.velocity_mps for c, _ in pairs],
+            [c.yaw_rate_rps for c, _ in pairs],
+            [c.stamp_ns if c.stamp_ns < r else r for c, r in pairs],  # as apply_command
+        )
 
     def _refuse(
         self, kind: str, key: str, drone: str | None, src: str | None, e: WireError, now: int
@@ -128,11 +161,14 @@ class Ingest:
             if kind == "pose":
                 self.fleet.reject_pose(drone_id, str(e))
             else:
+                if self.fleet.index[drone_id] in self._commands:  # its valid one first
+                    self._apply_commands()
                 self.fleet.reject_command(drone_id, str(e))
             self._refuse(kind, key, drone_id, None, e, recv_ns)
             # a refused command is still answered (with a zero), like any command
             return None if kind == "pose" else self.fleet.index[drone_id]
-        i = self.fleet.apply_command(cmd, recv_ns)
+        i = self.fleet.index[drone_id]
+        self._commands[i] = (cmd, recv_ns)  # written to the state by `_apply_commands`
         self.accepted["cmd_vel"] += 1
         self.sink.on_input("cmd_vel", key, recv_ns, cmd)
         return i

@@ -193,10 +193,12 @@ def test_a_pose_decodes_as_the_checked_path_decodes_it(payload: bytes) -> None:
 
 def test_the_examples_cover_both_paths_and_both_answers() -> None:
     """The differential tests above are only worth something if their payloads reach every
-    branch: accepted natively, refused natively but accepted by the checked path, refused."""
+    branch: accepted natively, refused natively but accepted by the checked path, refused.
+    Derandomized, with room: the middle branch is ~1 % of the examples (3 to 16 in 600 over
+    five runs), so 600 random ones missed it once in a while."""
     seen: set[tuple[bool, str]] = set()
 
-    @settings(max_examples=600, deadline=None, database=None)
+    @settings(max_examples=1000, deadline=None, database=None, derandomize=True)
     @given(_COMMAND)
     def sample(payload: bytes) -> None:
         native = json_native.command(payload) is not None
