@@ -141,10 +141,20 @@ class Outputs:
         self.last_caps_mps: list[float] = [math.nan] * n
         self.last_hover_ns = np.full(n, NEVER, dtype=np.int64)
         self.last_binding = np.full(n, -1, dtype=np.int64)  # of the last limited command sent
+        self._lists_of: DecisionBatch | None = None  # the batch `_cols` were read from
+        self._cols: RowLists | None = None
         self.seq_limited = 0
         self.seq_caps = 0
         self.published_limited = 0
         self.published_caps = 0
+
+    def _lists(self, batch: DecisionBatch) -> RowLists:
+        """`batch.lists()`, once per batch: a watchdog tick's batch is read by `serve` and then
+        by `watchdog` (~120 µs for 500 rows each time, at 50 ticks a second)."""
+        if self._lists_of is not batch:
+            self._lists_of, self._cols = batch, batch.lists()
+        assert self._cols is not None
+        return self._cols
 
     def _limited(self, batch: DecisionBatch, cols: RowLists, k: int, i: int) -> None:
         """The limited command of batch row `k` (fleet row `i`); the caller records its binding
@@ -217,7 +227,7 @@ class Outputs:
         if not len(drone_rows):
             return
         now = batch.now_ns
-        cols = batch.lists()
+        cols = self._lists(batch)
         for k, i in zip(batch_rows, drone_rows, strict=True):
             self._limited(batch, cols, k, i)
             if self._caps_due(cols, k, i, now):
@@ -260,7 +270,7 @@ class Outputs:
             caps_due[np.asarray(served)] = False
         out = []
         due = np.flatnonzero(hover_due | caps_due).tolist()
-        cols = batch.lists() if due else None
+        cols = self._lists(batch) if due else None
         for i in due:
             assert cols is not None
             if hover_due[i]:
