@@ -25,7 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -120,11 +120,13 @@ def drive(
     n: int,
     args: argparse.Namespace,
     other_pids: Sequence[int] = (),
+    status: Callable[[], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """One measured run against servers already listening behind `endpoint`. The sender and the
     receiver start, say they are ready, and only then are told when the run begins. CPU:
     `server_pids` (and their child processes, the writers) per served command; `other_pids`
-    (a router) apart."""
+    (a router) apart. `status`: the server's status, read at both ends of the window for the
+    decision loop's busy fraction (`loop_busy`)."""
     recv = _start("bench_recv", "--connect", endpoint)
     send = _start(
         "bench_send", "--connect", endpoint, "--drones", str(n), "--rate", str(args.rate),
@@ -140,9 +142,11 @@ def drive(
     time.sleep(max(0.0, (w0 - time.time_ns()) / 1e9))
     before = [c.sample() for c in cpus]
     before_other = sum(c.sample().main_s for c in others)
+    st0 = status() if status is not None else {}
     time.sleep(max(0.0, (w1 - time.time_ns()) / 1e9))
     after = [c.sample() for c in cpus]
     after_other = sum(c.sample().main_s for c in others)
+    st1 = status() if status is not None else {}
     timeout = 60.0 + args.duration
     sent = _json_line(send, timeout)
     got = _json_line(recv, timeout)
@@ -160,7 +164,18 @@ def drive(
     got["cpu_children_us"] = got["cpu_children_s"] / served * 1e6
     got["cpu_us"] = got["cpu_main_us"] + got["cpu_children_us"]
     got["answered"] = got["served"] / max(sent["sent_in_window"], 1)
+    got["loop_busy"] = loop_busy(st0, st1)
     return got
+
+
+def loop_busy(before: dict[str, Any], after: dict[str, Any]) -> float:
+    """The decision loop's busy fraction between two status reads (NaN without both)."""
+    try:
+        busy_s = after["loop"]["busy_s"] - before["loop"]["busy_s"]
+        wall_s = after["uptime_s"] - before["uptime_s"]
+    except (KeyError, TypeError):
+        return float("nan")
+    return busy_s / wall_s if wall_s > 0 else float("nan")
 
 
 def relay_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
@@ -180,7 +195,7 @@ def supervisor_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
         with SupervisorProcess(fleet_config(n, free_port()), extra_args=argv) as sp:
             sp.open_client().close()  # wait until it serves
             assert sp.proc is not None
-            result = drive(sp.endpoint, [sp.proc.pid], n, args)
+            result = drive(sp.endpoint, [sp.proc.pid], n, args, status=sp.status)
             result["status"] = sp.status()
         if record is not None:
             result["log_bytes"] = sum(f.stat().st_size for f in record.glob("*.mcap"))
@@ -266,7 +281,8 @@ def run(args: argparse.Namespace) -> int:
             print(line, flush=True)
         print(
             f"         load generator used {relay['load_cores']:.2f} / {sup['load_cores']:.2f} "
-            f"cores (relay run / supervisor run) of {os.cpu_count()}",
+            f"cores (relay run / supervisor run) of {os.cpu_count()}; the decision loop busy "
+            f"{sup['loop_busy']:.0%} of the window",
             flush=True,
         )
     print(
@@ -275,7 +291,9 @@ def run(args: argparse.Namespace) -> int:
         "arrival − command stamp, same host clock. µs/msg, µs/cmd: CPU time (utime + stime, all\n"
         "threads) of the relay per relayed message, of the supervisor's decision process per\n"
         "served command; +writer: its recorder's writer process. ×: supervisor / relay; cpu× is\n"
-        "(decision process + writer) / relay.\n"
+        "(decision process + writer) / relay. busy: the decision loop's wall time in its work\n"
+        "over the window (status `loop.busy_s`): near 100 % every input waits for a whole\n"
+        "iteration, whatever the CPU per command.\n"
         f"Target: cpu× ≤ {TARGET_CPU_RATIO:g} (safety costs no more than one more transport hop)."
     )
     for r in results:

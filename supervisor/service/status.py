@@ -30,6 +30,9 @@ class LoopStats:
     decide_ns_total: int = 0
     publish_ns_total: int = 0
     max_iteration_ns: int = 0  # the longest iteration, ingest to published (wall clock)
+    # wall time spent taking inputs from the rings and in iterations (`Supervisor._run`): a
+    # counter whose rate is the decision loop's busy fraction, how near its capacity it runs
+    busy_ns_total: int = 0
     slow_iterations: int = 0  # iterations longer than SLOW_ITERATION_NS
 
     def record(
@@ -37,6 +40,7 @@ class LoopStats:
     ) -> None:
         self.iterations += 1
         self.max_iteration_ns = max(self.max_iteration_ns, total_ns)
+        self.busy_ns_total += total_ns
         self.slow_iterations += total_ns > SLOW_ITERATION_NS
         self.inputs += n_inputs
         self.commands_served += n_served
@@ -99,6 +103,8 @@ def status_json(sup: Supervisor) -> bytes:
             "mean_publish_ms": s.publish_ns_total / it * 1e-6,
             "max_iteration_ms": s.max_iteration_ns * 1e-6,
             "iterations_over_50_ms": s.slow_iterations,
+            # a counter: busy_s over uptime_s between two reads is the loop's busy fraction
+            "busy_s": s.busy_ns_total * 1e-9,
             "inbox_backlog": len(sup.inbox),
             # superseded by a newer input on the same key before decoding: in the rings'
             # drain (transport) or waiting in the inbox

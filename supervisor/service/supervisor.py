@@ -221,8 +221,11 @@ class Supervisor:
     def _run(self) -> None:
         self._loop_ident = threading.get_ident()
         poll = self.transport.poll
+        stats = self.stats
         while not self._stop.is_set():
+            t0 = time.perf_counter_ns()
             polled = poll()  # the rings' inputs into the inbox, on this thread (_Rings)
+            stats.busy_ns_total += time.perf_counter_ns() - t0
             if not polled and not len(self.inbox) and not self._stop_tick:
                 wait_s = self._next_tick - time.monotonic()
                 if wait_s > 0.0:

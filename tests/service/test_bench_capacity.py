@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -71,3 +72,12 @@ def test_a_small_run_finds_a_capacity_and_prints_the_overload_row() -> None:
     assert base in (2, 3, 4) and over["drones"] == max(base + 1, 2 * base)
     assert over["supervisor"]["drones_heard"] == over["drones"]
     assert "whole-fleet hover:" in out.stdout and "beside the relay" in out.stdout
+
+
+def test_the_loops_busy_fraction_is_read_between_two_status_replies() -> None:
+    from supervisor.service.bench import loop_busy
+
+    before = {"uptime_s": 10.0, "loop": {"busy_s": 2.0}}
+    after = {"uptime_s": 14.0, "loop": {"busy_s": 5.0}}
+    assert loop_busy(before, after) == pytest.approx(0.75)
+    assert math.isnan(loop_busy({}, after))  # a status that did not answer: unknown, not 0

@@ -318,6 +318,8 @@ def test_liveliness_token_and_status(fleet: Fleet) -> None:
     assert reply.ok is not None
     status = json.loads(reply.ok.payload.to_bytes())
     assert status["drones"] == 8 and status["policy"] == "default"  # e1-e6, r1, the witness
+    # the running loop counts its busy wall time: some, and never more than it has run
+    assert 0.0 < status["loop"]["busy_s"] < status["uptime_s"]
 
 
 @pytest.fixture(scope="module")

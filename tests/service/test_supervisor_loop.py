@@ -295,3 +295,5 @@ def test_status_reports_the_longest_iteration_and_the_slow_ones(rig: Rig, monkey
     loop = json.loads(rig.sup.status())["loop"]
     assert loop["iterations_over_50_ms"] == before["iterations_over_50_ms"] + 1
     assert loop["max_iteration_ms"] >= 60.0
+    # the busy counter took the stalled iteration whole (its rate is the loop's busy fraction)
+    assert loop["busy_s"] - before["busy_s"] >= 0.06
