@@ -103,18 +103,25 @@ class Ingest:
         if not held:
             return
         self._commands = {}
-        fleet = self.fleet
-        if len(held) < APPLY_ROWS_MIN:
-            for cmd, recv_ns in held.values():
-                fleet.apply_command(cmd, recv_ns)
-            return
         pairs = list(held.values())
-        fleet.apply_command_rows(
-            list(held),
-            [c.velocity_mps for c, _ in pairs],
-            [c.yaw_rate_rps for c, _ in pairs],
-            [c.stamp_ns if c.stamp_ns < r else r for c, r in pairs],  # as apply_command
-        )
+        if len(held) >= APPLY_ROWS_MIN:
+            try:
+                self.fleet.apply_command_rows(
+                    list(held),
+                    [c.velocity_mps for c, _ in pairs],
+                    [c.yaw_rate_rps for c, _ in pairs],
+                    [c.stamp_ns if c.stamp_ns < r else r for c, r in pairs],  # apply_command's
+                )
+                return
+            except Exception:  # a value the arrays refuse: found below, one by one
+                pass
+        for cmd, recv_ns in pairs:
+            try:
+                self.fleet.apply_command(cmd, recv_ns)
+            except Exception as exc:  # a codec bug must cost one input, never the iteration
+                self.errors += 1
+                key = keys.cmd_vel(cmd.drone_id)
+                self.rejections.record("cmd_vel", key, "internal", type(exc).__name__, recv_ns)
 
     def _refuse(
         self, kind: str, key: str, drone: str | None, src: str | None, e: WireError, now: int

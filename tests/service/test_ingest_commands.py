@@ -105,3 +105,32 @@ def test_the_rows_write_is_apply_command_for_each() -> None:
     )  # fmt: skip
     assert _state(rows_fleet) == _state(each_fleet)
     assert np.array_equal(rows_fleet.cmd_stamp_ns[[2, 0]], [T0, T0 - 5])
+
+
+def test_a_command_the_arrays_refuse_costs_only_itself() -> None:
+    """A decoded value the state's arrays cannot take (a codec bug) fails the rows write; the
+    held commands are then written one by one and only the bad one is lost, as an internal
+    error, as when commands were written as they were decoded."""
+    config = parse_config(
+        {"supervisor_id": "s", "drones": [{"id": f"d{i}"} for i in range(20)], "sources": []},
+        "<test>",
+    )
+    sup = Supervisor(config, InMemoryTransport(), ManualClock(T0))
+    real = ingest_module.json_codec.decode_command
+
+    def decode(payload: bytes, drone_id: str, *args: int) -> VelocityCommand:
+        cmd = real(payload, drone_id, *args)
+        if drone_id != "d7":
+            return cmd
+        return VelocityCommand(drone_id, cmd.stamp_ns, (1.0, 2.0), 0.0)  # type: ignore[arg-type]
+
+    items = [("cmd_vel", keys.cmd_vel(f"d{i}"), _payload("cmd_vel", True, T0, 0.5), T0, None)
+             for i in range(20)]  # fmt: skip
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(ingest_module.json_codec, "decode_command", decode)
+        sup.ingest.process(items)
+    assert sup.ingest.errors == 1
+    assert sup.rejections.summary()["by_field"] == {"cmd_vel:internal": 1}
+    ok = [i for i in range(20) if i != 7]
+    assert (sup.fleet.cmd_stamp_ns[ok] == T0).all() and sup.fleet.cmd_stamp_ns[7] != T0
+    assert sup.fleet.cmd_velocity_mps[ok].tolist() == [[0.5, -0.5, 0.1]] * 19
