@@ -258,6 +258,19 @@ def _who_hovers(s: dict[str, Any]) -> str:
     )
 
 
+def _over_time(s: dict[str, Any], offered_per_s: float) -> str:
+    """For a run of 10 s or more: the answered fraction second by second, worst and median, so
+    a long run's shortfall shows as steady or as dips."""
+    each = s.get("served_each_s") or []
+    if len(each) < 10 or offered_per_s <= 0:
+        return ""
+    frac = sorted(x / offered_per_s for x in each)
+    return (
+        f"         answered second by second: worst {frac[0]:.1%}, median "
+        f"{frac[len(frac) // 2]:.1%}, best {frac[-1]:.1%} ({len(frac)} s)"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     sizes = [int(x) for x in args.drones or (10, 100, 1000)]
     print(
@@ -277,6 +290,9 @@ def run(args: argparse.Namespace) -> int:
         results.append({"drones": n, "relay": relay, "supervisor": sup, "runs": len(sups)})
         print(row_line(n, relay, sup), flush=True)
         line = _who_hovers(sup)
+        if line:
+            print(line, flush=True)
+        line = _over_time(sup, n * args.rate)
         if line:
             print(line, flush=True)
         print(

@@ -81,3 +81,12 @@ def test_the_loops_busy_fraction_is_read_between_two_status_replies() -> None:
     after = {"uptime_s": 14.0, "loop": {"busy_s": 5.0}}
     assert loop_busy(before, after) == pytest.approx(0.75)
     assert math.isnan(loop_busy({}, after))  # a status that did not answer: unknown, not 0
+
+
+def test_a_long_run_prints_its_answered_fraction_second_by_second() -> None:
+    from supervisor.service.bench import _over_time
+
+    each = [1000] * 8 + [500, 900]  # 1,000 commands offered a second; one dip
+    line = _over_time({"served_each_s": each}, 1000.0)
+    assert "worst 50.0%" in line and "median 100.0%" in line and "(10 s)" in line
+    assert _over_time({"served_each_s": each[:9]}, 1000.0) == ""  # a short run: nothing
