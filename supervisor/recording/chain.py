@@ -21,6 +21,8 @@ import struct
 GENESIS_TAG = b"fleetsafe-chain-v1"
 CHECKPOINT_TAG = b"fleetsafe-checkpoint-v1"
 _U32 = struct.Struct("<I")
+_U64 = 0xFFFFFFFFFFFFFFFF
+_sha256 = hashlib.sha256
 _LINK = struct.Struct("<IHQ")  # seq, topic length, log time; then topic, data length, data
 
 
@@ -33,11 +35,30 @@ def genesis(session_id: str, file_seq: int, prev_hash: bytes) -> bytes:
 def link(prev: bytes, seq: int, topic: str, log_time_ns: int, data: bytes) -> bytes:
     t = topic.encode()
     h = hashlib.sha256(prev)
-    h.update(_LINK.pack(seq, len(t), log_time_ns & 0xFFFFFFFFFFFFFFFF))
+    h.update(_LINK.pack(seq, len(t), log_time_ns & _U64))
     h.update(t)
     h.update(_U32.pack(len(data)))
     h.update(data)
     return h.digest()
+
+
+class TopicLink:
+    """A topic's part of every link on it, prepared once per topic: its UTF-8 bytes and one
+    struct packing (seq, topic length, log time, topic, data length), so a link is one
+    `struct.pack` and one `sha256` call over the joined bytes (`HashChain.add_on`) instead of
+    a `topic.encode()`, two packs and five hashlib calls. Same bytes hashed, same head.
+
+    What it pays for (`python -m supervisor.recording.bench_writer --batch 100`, 500 drones):
+    a link 1.08 -> 0.88 µs (timeit, a command record's 90 bytes, `link` against `add_on`),
+    part of the writer's fused record path in `LogWriter.write` (figures there)."""
+
+    __slots__ = ("data", "size", "struct", "topic")
+
+    def __init__(self, topic: str) -> None:
+        self.topic = topic
+        self.data = topic.encode()
+        self.size = len(self.data)
+        self.struct = struct.Struct(f"<IHQ{self.size}sI")
 
 
 def checkpoint_mac(key: bytes, record_count: int, chain_hash: bytes, final: bool) -> bytes:
@@ -57,4 +78,12 @@ class HashChain:
         seq = self.count
         self.head = link(self.head, seq, topic, log_time_ns, data)
         self.count += 1
+        return seq
+
+    def add_on(self, topic: TopicLink, log_time_ns: int, data: bytes) -> int:
+        """`add` with the topic's part prepared (`TopicLink`): the same link, cheaper."""
+        seq = self.count
+        t = topic.struct.pack(seq, topic.size, log_time_ns & _U64, topic.data, len(data))
+        self.head = _sha256(self.head + t + data).digest()
+        self.count = seq + 1
         return seq

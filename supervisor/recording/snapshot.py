@@ -21,6 +21,7 @@ sources' states are independent of each other). Refusals are placed by
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from supervisor.core.inputs import Rejected, rejection_effect
@@ -40,6 +41,16 @@ class _Drone:
     cmd_invalid: bool = False
     reason: Entry | None = None  # the refusal the invalid reason comes from
 
+    def accept_pose(self, e: Entry) -> None:
+        self.pose, self.pose_refused, self.pose_invalid = e, None, False
+        if not self.cmd_invalid:
+            self.reason = None
+
+    def accept_command(self, e: Entry) -> None:
+        self.cmd, self.cmd_refused, self.cmd_invalid = e, None, False
+        if not self.pose_invalid:
+            self.reason = None
+
     def entries(self) -> list[Entry]:
         kept = {e[4:]: e for e in (self.pose, self.cmd, self.pose_refused, self.cmd_refused,
                                    self.reason) if e is not None}  # fmt: skip
@@ -50,6 +61,9 @@ class _Drone:
 class _Source:
     frame: Entry | None = None
     refused: Entry | None = None
+
+    def accept(self, e: Entry) -> None:
+        self.frame, self.refused = e, None
 
     def entries(self) -> list[Entry]:
         return [e for e in (self.frame, self.refused) if e is not None]
@@ -84,23 +98,40 @@ class StateSnapshot:
         """One record as written (called for every record; the common case is one lookup)."""
         message = e[2]
         if message == "Pose" or message == "VelocityCommand":
-            _kind, drone = self._where(e[0])
-            d = self.drones.get(drone) or self.drones.setdefault(drone, _Drone())
+            d = self._drone(self._where(e[0])[1])
             if message == "Pose":
-                d.pose, d.pose_refused, d.pose_invalid = e, None, False
-                if not d.cmd_invalid:
-                    d.reason = None
+                d.accept_pose(e)
             else:
-                d.cmd, d.cmd_refused, d.cmd_invalid = e, None, False
-                if not d.pose_invalid:
-                    d.reason = None
+                d.accept_command(e)
         elif message == "Detections":
-            s = self._source(self._where(e[0])[1])
-            s.frame, s.refused = e, None
+            self._source(self._where(e[0])[1]).accept(e)
         elif message == "Rejected":
             self._refused(e)
         elif message == "StopEvent" and _latches(e):
             self.stops.append(e)
+
+    def observer(self, topic: str, message: str) -> Callable[[Entry], None] | None:
+        """What `observe` does with a record of `message` on `topic`, looked up once for the
+        topic: a pose's or command's drone, a frame's source, or None for the records it
+        ignores (decisions, checkpoints, sessions). `LogWriter` keeps it per topic, so a
+        record costs one call instead of `observe`'s comparisons and two lookups (its figure
+        is `LogWriter.write`'s). Called when the topic's first record is written, so drones and
+        sources are met in the same order as through `observe`."""
+        if message == "Pose":
+            return self._drone(self._where(topic)[1]).accept_pose
+        if message == "VelocityCommand":
+            return self._drone(self._where(topic)[1]).accept_command
+        if message == "Detections":
+            return self._source(self._where(topic)[1]).accept
+        if message == "Rejected" or message == "StopEvent":
+            return self.observe
+        return None
+
+    def _drone(self, drone_id: str) -> _Drone:
+        d = self.drones.get(drone_id)
+        if d is None:
+            d = self.drones[drone_id] = _Drone()
+        return d
 
     def _source(self, source_id: str) -> _Source:
         s = self.sources.get(source_id)
@@ -123,7 +154,7 @@ class StateSnapshot:
         if kind == "detections":
             self._source(target).refused = e
             return
-        d = self.drones.get(target) or self.drones.setdefault(target, _Drone())
+        d = self._drone(target)
         if kind == "pose":
             d.pose_refused, d.pose_invalid = e, True
         else:

@@ -10,6 +10,7 @@ previous file's final hash, so a set of rotated files audits as one.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
@@ -22,7 +23,7 @@ from supervisor.recording.encoding import CHECKPOINT_TOPIC, SESSION_TOPIC, SNAPS
 from supervisor.recording.mcap_out import ChunkedWriter
 from supervisor.recording.session import SessionInfo
 from supervisor.recording.signing import SCHEME, Signer, signed_message
-from supervisor.recording.snapshot import StateSnapshot
+from supervisor.recording.snapshot import Entry, StateSnapshot
 
 PROFILE = "fleetsafe"
 
@@ -35,6 +36,26 @@ def utc_stamp(ns: int) -> str:
 
 def file_name(prefix: str, session_start_ns: int, seq: int) -> str:
     return f"{prefix}-{utc_stamp(session_start_ns)}-{seq:05d}.mcap"
+
+
+class _Topic:
+    """What `LogWriter.write` keeps per topic: its chain link's prepared part, the message
+    name and snapshot observer of its first record, the log time last written on it and its
+    channel id in file `file_seq` (registered again at its first record in a later file)."""
+
+    __slots__ = ("channel", "file_seq", "last_ns", "link", "message", "observe")
+
+    def __init__(
+        self,
+        link: chain.TopicLink,
+        message: str,
+        observe: Callable[[Entry], None] | None,
+        last_ns: int,
+        channel: int,
+        file_seq: int,
+    ) -> None:
+        self.link, self.message, self.observe = link, message, observe
+        self.last_ns, self.channel, self.file_seq = last_ns, channel, file_seq
 
 
 class LogWriter:
@@ -65,12 +86,11 @@ class LogWriter:
         self._stream: IO[bytes] | None = None
         self._mcap: ChunkedWriter | None = None
         self._chain = chain.HashChain(b"")
-        self._channels: dict[str, int] = {}
-        self._schemas: dict[str, int] = {}
-        # topic -> the log time last written on it: MCAP log times never go backwards on a
-        # channel (a refusal stamped before the previous one is written at that one's time;
-        # its own recv_ns field keeps when it arrived)
-        self._channel_time: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}  # this file's, by message name
+        # topic -> what `write` keeps for it, across files. MCAP log times never go backwards
+        # on a channel: a refusal stamped before the previous one is written at that one's
+        # time (its own recv_ns field keeps when it arrived)
+        self._topics: dict[str, _Topic] = {}
         self._file_start_ns = start_ns
         self._resumed_from = ""
         self.snapshot = StateSnapshot()  # what the records written so far leave in the core
@@ -127,8 +147,7 @@ class LogWriter:
             message_index=self.config.message_index,
         )
         self._mcap.start(profile=PROFILE, library="fleetsafe-recorder")
-        self._channels.clear()
-        self._schemas.clear()
+        self._schemas.clear()  # and every topic's channel: registered at its first record
         self._chain = chain.HashChain(chain.genesis(self.session_id, self._seq, self._prev_hash))
         self._file_start_ns = now_ns
         prev = self.files[-1].name if self.files else self._resumed_from
@@ -195,32 +214,60 @@ class LogWriter:
     # ------------------------------------------------------------------ records
 
     def _channel(self, topic: str, message: str) -> int:
-        ch = self._channels.get(topic)
-        if ch is None:
-            assert self._mcap is not None
-            sid = self._schemas.get(message)
-            if sid is None:
-                sid = self._mcap.register_schema(
-                    schemas.full_name(message), "protobuf", schemas.SCHEMA_DATA
-                )
-                self._schemas[message] = sid
-            ch = self._mcap.register_channel(topic, "protobuf", sid)
-            self._channels[topic] = ch
-        return ch
+        """Register `topic`'s channel in this file (and its schema, at its first channel)."""
+        assert self._mcap is not None
+        sid = self._schemas.get(message)
+        if sid is None:
+            sid = self._mcap.register_schema(
+                schemas.full_name(message), "protobuf", schemas.SCHEMA_DATA
+            )
+            self._schemas[message] = sid
+        return self._mcap.register_channel(topic, "protobuf", sid)
 
     def write(self, record: Record) -> None:
+        """Chain `record`, add it to the chunk in progress and to the snapshot's state.
+
+        Everything kept per topic is one `_Topic`, found with one lookup per record: the log
+        time last written on it, its channel in this file, its chain link's prepared part
+        (`chain.TopicLink`) and the snapshot's observer for it (`StateSnapshot.observer`),
+        where this took five lookups, a `topic.encode()` and the snapshot's dispatch per
+        record. Same records, links and chunks: the files' SHA-256 is unchanged.
+        What it pays for, the writer's CPU per served command (`python -m
+        supervisor.recording.bench_writer --batch K`, 500 drones, best of 5; figures in
+        docs/recording.md, "Writer CPU")."""
         topic, log_time_ns, message, data = record
-        last = self._channel_time.get(topic)
-        if last is not None and log_time_ns < last:
-            log_time_ns = last
+        tp = self._topics.get(topic)
+        if tp is None:
+            self._write_first(record)
+            return
+        if log_time_ns < tp.last_ns:  # never backwards on a channel (see _topics)
+            log_time_ns = tp.last_ns
         else:
-            self._channel_time[topic] = log_time_ns
-        ch = self._channel(topic, message)
-        seq = self._chain.add(topic, log_time_ns, data)
-        assert self._mcap is not None
-        self._mcap.add_message(ch, log_time_ns, data, seq)
+            tp.last_ns = log_time_ns
+        if tp.file_seq != self._seq:  # its first record in this file
+            tp.channel, tp.file_seq = self._channel(topic, message), self._seq
+        seq = self._chain.add_on(tp.link, log_time_ns, data)
+        mcap = self._mcap
+        assert mcap is not None
+        mcap.add_message(tp.channel, log_time_ns, data, seq)
         self.records_written += 1
-        self.snapshot.observe((topic, log_time_ns, message, data, self._seq, seq))
+        observe = tp.observe if message == tp.message else self.snapshot.observer(topic, message)
+        if observe is not None:
+            observe((topic, log_time_ns, message, data, self._seq, seq))
+
+    def _write_first(self, record: Record) -> None:
+        """`write` of a topic's first record: its `_Topic` made, after the record is written."""
+        topic, log_time_ns, message, data = record
+        channel = self._channel(topic, message)
+        link = chain.TopicLink(topic)
+        seq = self._chain.add_on(link, log_time_ns, data)
+        assert self._mcap is not None
+        self._mcap.add_message(channel, log_time_ns, data, seq)
+        self.records_written += 1
+        observe = self.snapshot.observer(topic, message)
+        self._topics[topic] = _Topic(link, message, observe, log_time_ns, channel, self._seq)
+        if observe is not None:
+            observe((topic, log_time_ns, message, data, self._seq, seq))
 
     def checkpoint(self, now_ns: int, dropped: int, final: bool = False) -> None:
         count, head = self._chain.count, self._chain.head
