@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 from collections.abc import Sequence
-from itertools import chain, repeat
+from itertools import repeat
 from math import sqrt
 from typing import Any, NamedTuple
 
@@ -47,8 +47,9 @@ def encode_batch(
     logged as rows `numbers` of that batch, whose drones are at `fleet_rows` of the fleet;
     `subset`: the whole batch's fleet rows when it covered part of the fleet or another order.
 
-    `b`'s columns are Python lists, the vectors lists of (x, y, z), as the writer process
-    decodes them (`transfer`): a protobuf column extends from a list at once, and
+    `b`'s columns are Python lists, the vectors flat (x, y, z of each row in turn), as the
+    writer process decodes them (`transfer`): a protobuf column extends from a list at once
+    (the vectors with no (x, y, z) tuples built and flattened again: FIGURE), and
     `DecisionBatch.reason` indexes a list ~0.8 µs a row faster than a numpy array (2.9 -> 2.1
     µs a row at 500 drones; with the lists' decoding, the writer's CPU per served command went
     15.0 -> 13.9 µs at 100 commands an iteration, `supervisor/recording/bench_writer.py`)."""
@@ -67,12 +68,13 @@ def encode_batch(
     m.zone_cap_mps.extend(b.zone_cap_mps)
     m.force_cap_mps.extend(b.force_cap_mps)
     m.separation_cap_mps.extend(b.separation_cap_mps)
-    lim = b.limited_velocity_mps
-    m.limited_velocity_mps.extend(chain.from_iterable(lim))
+    lim: list[float] = b.limited_velocity_mps  # type: ignore[assignment]  # flat, see above
+    m.limited_velocity_mps.extend(lim)
     m.limited_yaw_rate_rps.extend(b.limited_yaw_rate_rps)
     # norm3 of floats, inlined: 4.63 -> 4.49 µs a row for the whole record
-    m.limited_speed_mps.extend([sqrt(x**2 + y**2 + z**2) for x, y, z in lim])
-    m.command_velocity_mps.extend(chain.from_iterable(b.command_velocity_mps))
+    xyz = zip(lim[0::3], lim[1::3], lim[2::3], strict=True)
+    m.limited_speed_mps.extend([sqrt(x**2 + y**2 + z**2) for x, y, z in xyz])
+    m.command_velocity_mps.extend(b.command_velocity_mps)
     m.command_stamp_ns.extend(b.command_stamp_ns)
     m.pose_stamp_ns.extend(b.pose_stamp_ns)
     person: list[int] = b.nearest_person  # type: ignore[assignment]

@@ -78,8 +78,11 @@ class ChunkedWriter:
         self._chunk_start = 0
         self._chunk_end = 0
         self._index: dict[int, list[tuple[int, int]]] = {}  # channel -> (log time, offset)
-        self._schemas: list[Schema] = []
-        self._channels: list[Channel] = []
+        # the schema and channel records' bytes, in id order: written again in the summary
+        # (serialized once: a file opens with one channel per drone and stream, so this was
+        # half of a file's channel work; the writer's figure is in `finish`)
+        self._schemas: list[bytes] = []
+        self._channels: list[bytes] = []
         self._chunk_indexes: list[ChunkIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -102,8 +105,9 @@ class ChunkedWriter:
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
-        self._schemas.append(schema)
-        self._into_chunk(_bytes(schema))
+        rec = _bytes(schema)
+        self._schemas.append(rec)
+        self._into_chunk(rec)
         return schema.id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
@@ -111,8 +115,9 @@ class ChunkedWriter:
             id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
             metadata={}, schema_id=schema_id,
         )  # fmt: skip
-        self._channels.append(channel)
-        self._into_chunk(_bytes(channel))
+        rec = _bytes(channel)
+        self._channels.append(rec)
+        self._into_chunk(rec)
         return channel.id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, sequence: int) -> None:
@@ -214,35 +219,37 @@ class ChunkedWriter:
         self._close_chunk()
         self._write(_bytes(DataEnd(data_section_crc=0)))
         summary_start = self._pos
-        groups: list[tuple[int, list[McapRecord]]] = [
-            (0x03, list(self._schemas)),
-            (0x04, list(self._channels)),
+        groups: list[tuple[int, list[bytes]]] = [
+            (0x03, self._schemas),
+            (0x04, self._channels),
             (
                 0x0B,
                 [
-                    Statistics(
-                        message_count=self._messages,
-                        schema_count=len(self._schemas),
-                        channel_count=len(self._channels),
-                        attachment_count=len(self._attachment_indexes),
-                        metadata_count=len(self._metadata_indexes),
-                        chunk_count=self._chunks,
-                        message_start_time=self._start,
-                        message_end_time=self._end,
-                        channel_message_counts=dict(self._counts),
+                    _bytes(
+                        Statistics(
+                            message_count=self._messages,
+                            schema_count=len(self._schemas),
+                            channel_count=len(self._channels),
+                            attachment_count=len(self._attachment_indexes),
+                            metadata_count=len(self._metadata_indexes),
+                            chunk_count=self._chunks,
+                            message_start_time=self._start,
+                            message_end_time=self._end,
+                            channel_message_counts=dict(self._counts),
+                        )
                     )
                 ],
             ),
-            (0x08, list(self._chunk_indexes)),
-            (0x0A, list(self._attachment_indexes)),
-            (0x0D, list(self._metadata_indexes)),
+            (0x08, [_bytes(r) for r in self._chunk_indexes]),
+            (0x0A, [_bytes(r) for r in self._attachment_indexes]),
+            (0x0D, [_bytes(r) for r in self._metadata_indexes]),
         ]
         summary = bytearray()
         offsets: list[SummaryOffset] = []
         for opcode, records in groups:
             if not records:
                 continue
-            group = b"".join(_bytes(r) for r in records)
+            group = b"".join(records)
             at = summary_start + len(summary)
             offsets.append(
                 SummaryOffset(group_opcode=opcode, group_start=at, group_length=len(group))

@@ -19,6 +19,7 @@ from __future__ import annotations
 import array
 import marshal
 import sys
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -122,7 +123,7 @@ def pack_decisions(
 
 def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     """The logged rows of a packed batch, as a DecisionBatch of their own: its columns numpy
-    arrays, or with `lists` Python lists (the vectors lists of (x, y, z)), which
+    arrays, or with `lists` Python lists (the vectors flat, x, y, z of each row in turn), which
     `decision_columns.encode_batch` takes (its docstring has the figures)."""
     _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item[:12]
     stop_index, stop_labels = item[12:]
@@ -130,9 +131,8 @@ def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     arrays: dict[str, Any]
     if lists:
         arrays = {}
-        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True):
-            v = _values(data, dtype)
-            arrays[name] = list(zip(v[0::3], v[1::3], v[2::3], strict=True)) if width > 1 else v
+        for (name, dtype, _), data in zip(_ARRAYS, columns, strict=True):
+            arrays[name] = _values(data, dtype)  # a vector column flat: x, y, z, x, ...
         arrays["stop_index"] = None if stop_index is None else _values(stop_index, "<i8")
     else:
         arrays = {
@@ -212,19 +212,21 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
 class Unpacker:
     """`unpack` as the writer's loop runs it: commands and poses, the most frequent records,
     through one reused message each (`encoding.pose_record` has the figures). One per thread
-    that writes: a protobuf message is not shared between threads."""
+    that writes: a protobuf message is not shared between threads. `command(*item[1:])` and
+    `pose(*item[1:])` are the record of a "C" and a "P" item, for a loop that dispatches on
+    the tag itself (`writer_loop._Loop._write`)."""
 
     def __init__(self, per_batch: bool = False) -> None:
         self.per_batch = per_batch
-        self._command = schemas.VelocityCommandMsg()
-        self._pose = schemas.PoseMsg()
+        self.command = partial(encoding.command_record, schemas.VelocityCommandMsg())
+        self.pose = partial(encoding.pose_record, schemas.PoseMsg())
 
     def unpack(self, item: Packed) -> list[Record]:
         tag = item[0]
         if tag == "C":
-            return [encoding.command_record(self._command, *item[1:])]
+            return [self.command(*item[1:])]
         if tag == "P":
-            return [encoding.pose_record(self._pose, *item[1:])]
+            return [self.pose(*item[1:])]
         return unpack(item, self.per_batch)
 
 

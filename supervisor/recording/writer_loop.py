@@ -131,7 +131,7 @@ class _Loop:
         self.conn = conn
         self.writer = writer
         self.interval_s = config.flush_interval_s
-        self.unpack = transfer.Unpacker(config.decision_records == "per_batch").unpack
+        self.unpacker = transfer.Unpacker(config.decision_records == "per_batch")
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told
         self.now_at = monotonic_s()
@@ -161,16 +161,30 @@ class _Loop:
         self._reply(("flushed", token, self._progress()))
 
     def _write(self, items: list[Any]) -> None:
+        """Write the records of `items`. Commands and poses, nearly every item, are encoded
+        and written here without `Unpacker.unpack`'s call and one-record list, and the count
+        is kept in a local: the writer's CPU per served command (`python -m
+        supervisor.recording.bench_writer --batch 100`, 500 drones) FIGURE."""
         if self.error is not None:
             return
+        done = 0
         try:
-            write, unpack = self.writer.write, self.unpack
+            write, unpacker = self.writer.write, self.unpacker
+            command, pose, unpack = unpacker.command, unpacker.pose, unpacker.unpack
             for item in items:
-                for rec in unpack(item):
-                    write(rec)
-                self.items += 1
+                tag = item[0]
+                if tag == "C":
+                    write(command(*item[1:]))
+                elif tag == "P":
+                    write(pose(*item[1:]))
+                else:
+                    for rec in unpack(item):
+                        write(rec)
+                done += 1
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self.items += done
 
     def run(self) -> None:
         deadline = self.mono() + self.interval_s
