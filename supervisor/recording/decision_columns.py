@@ -35,6 +35,39 @@ def _names(table: Sequence[str], index: list[int]) -> list[str]:
     return [table[i] if i >= 0 else "" for i in index]
 
 
+# The `Decisions` columns of doubles that are a DecisionBatch column each under the same name
+# (`limited_speed_mps`, computed here, is the other one)
+DOUBLES = (
+    "cap_mps", "platform_cap_mps", "zone_cap_mps", "force_cap_mps", "separation_cap_mps",
+    "limited_velocity_mps", "limited_yaw_rate_rps", "command_velocity_mps",
+    "nearest_distance_m", "impact_tilt_deg", "tilt_deg",
+)  # fmt: skip
+
+
+def _varint(v: int) -> bytes:
+    out = bytearray()
+    while v > 0x7F:
+        out.append((v & 0x7F) | 0x80)
+        v >>= 7
+    out.append(v)
+    return bytes(out)
+
+
+# a packed repeated field's key: field number, wire type 2 (length-delimited)
+_KEYS = {
+    f.name: _varint(f.number << 3 | 2) for f in schemas.DecisionsMsg.DESCRIPTOR.fields
+}  # fmt: skip
+
+
+def packed_doubles(columns: dict[str, bytes]) -> bytes:
+    """Repeated double fields of a `Decisions` record in protobuf's wire form, from each
+    column's little-endian float64 bytes (a packed double field is those bytes behind its key
+    and length), for `encode_batch` to parse in one call."""
+    return b"".join(
+        _KEYS[name] + _varint(len(data)) + data for name, data in columns.items() if data
+    )
+
+
 def encode_batch(
     b: DecisionBatch,
     numbers: Sequence[int],
@@ -42,14 +75,21 @@ def encode_batch(
     batch_seq: int,
     size: int,
     subset: list[int] | None,
+    doubles: dict[str, bytes],
 ) -> Record:
     """Every row of `b` (the logged rows of a batch of `size` rows, as a batch of their own),
     logged as rows `numbers` of that batch, whose drones are at `fleet_rows` of the fleet;
     `subset`: the whole batch's fleet rows when it covered part of the fleet or another order.
 
-    `b`'s columns are Python lists, the vectors flat (x, y, z of each row in turn), as the
-    writer process decodes them (`transfer`): a protobuf column extends from a list at once
-    (the vectors with no (x, y, z) tuples built and flattened again: FIGURE), and
+    `doubles`: the bytes (little-endian float64) of `b`'s `DOUBLES` columns, which go into
+    the record as they are, parsed from their wire form in one call (`packed_doubles`)
+    instead of decoded into lists and extended column by column; of those, `b` holds as
+    lists only the ones a reason reads (cap_mps, nearest_distance_m, impact_tilt_deg) and
+    limited_velocity_mps (flat: x, y, z of each row in turn), whose norm is limited_speed_mps.
+    The same doubles in the same fields: the record's bytes are unchanged (FIGURE).
+
+    The other columns are Python lists, as the
+    writer process decodes them (`transfer`): a protobuf column extends from a list at once, and
     `DecisionBatch.reason` indexes a list ~0.8 µs a row faster than a numpy array (2.9 -> 2.1
     µs a row at 500 drones; with the lists' decoding, the writer's CPU per served command went
     15.0 -> 13.9 µs at 100 commands an iteration, `supervisor/recording/bench_writer.py`)."""
@@ -63,27 +103,17 @@ def encode_batch(
     m.binding_code.extend(codes)
     m.binding.extend([_BINDING_LABELS[c] for c in codes])
     m.reason.extend([b.reason(i) for i in range(len(codes))])
-    m.cap_mps.extend(b.cap_mps)
-    m.platform_cap_mps.extend(b.platform_cap_mps)
-    m.zone_cap_mps.extend(b.zone_cap_mps)
-    m.force_cap_mps.extend(b.force_cap_mps)
-    m.separation_cap_mps.extend(b.separation_cap_mps)
     lim: list[float] = b.limited_velocity_mps  # type: ignore[assignment]  # flat, see above
-    m.limited_velocity_mps.extend(lim)
-    m.limited_yaw_rate_rps.extend(b.limited_yaw_rate_rps)
     # norm3 of floats, inlined: 4.63 -> 4.49 µs a row for the whole record
     xyz = zip(lim[0::3], lim[1::3], lim[2::3], strict=True)
     m.limited_speed_mps.extend([sqrt(x**2 + y**2 + z**2) for x, y, z in xyz])
-    m.command_velocity_mps.extend(b.command_velocity_mps)
+    m.MergeFromString(packed_doubles(doubles))
     m.command_stamp_ns.extend(b.command_stamp_ns)
     m.pose_stamp_ns.extend(b.pose_stamp_ns)
     person: list[int] = b.nearest_person  # type: ignore[assignment]
     m.nearest_person_id.extend(_names(b.person_ids, person))
     m.nearest_source_id.extend(_names(b.person_sources, person))
-    m.nearest_distance_m.extend(b.nearest_distance_m)
     m.body_region.extend([b.region_ids[r] for r in b.region_index])
-    m.impact_tilt_deg.extend(b.impact_tilt_deg)
-    m.tilt_deg.extend(b.tilt_deg)
     m.zone_id.extend(_names(b.zone_ids, b.zone_index))  # type: ignore[arg-type]
     m.stale_source_id.extend(_names(b.source_ids, b.stale_source))  # type: ignore[arg-type]
     m.flags.extend(b.flags)

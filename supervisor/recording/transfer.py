@@ -132,7 +132,9 @@ def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     if lists:
         arrays = {}
         for (name, dtype, _), data in zip(_ARRAYS, columns, strict=True):
-            arrays[name] = _values(data, dtype)  # a vector column flat: x, y, z, x, ...
+            # a vector column flat: x, y, z, x, ...; the record's double columns that no
+            # reason reads are copied from their bytes (`encode_batch`), so left empty here
+            arrays[name] = [] if name in _UNREAD else _values(data, dtype)
         arrays["stop_index"] = None if stop_index is None else _values(stop_index, "<i8")
     else:
         arrays = {
@@ -149,6 +151,15 @@ def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     )  # fmt: skip
 
 
+# the `Decisions` double columns that `encode_batch` copies from their bytes and neither
+# `DecisionBatch.reason` nor the record's limited_speed_mps reads
+_UNREAD = frozenset(decision_columns.DOUBLES) - {
+    "cap_mps",
+    "nearest_distance_m",
+    "impact_tilt_deg",
+    "limited_velocity_mps",
+}
+_ARRAY_NAMES = tuple(name for name, _, _ in _ARRAYS)
 _ARRAY_CODES = {"<f8": "d", "<i8": "q"}
 _SWAP = sys.byteorder != "little"
 
@@ -189,7 +200,13 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
         _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
         if per_batch:
             sub = _batch_of(item, lists=True)
-            return [decision_columns.encode_batch(sub, rows, fleet_rows, batch_seq, size, subset)]
+            named = dict(zip(_ARRAY_NAMES, item[9], strict=True))
+            doubles = {name: named[name] for name in decision_columns.DOUBLES}
+            return [
+                decision_columns.encode_batch(
+                    sub, rows, fleet_rows, batch_seq, size, subset, doubles
+                )
+            ]
         sub = _batch_of(item)
         logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
         return encoding.encode_decision_rows(logged)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 from typing import Any
 
 import numpy as np
@@ -135,6 +136,39 @@ def test_subset_batches_in_both_formats(batches: Any) -> None:
 
 
 ODD_FLOATS = (0.0, -0.0, 1.5, -2.25, math.nan, math.inf, -math.inf, 1e-310, 3, 0, -7)
+# a NaN with a payload and a negative NaN: copied as bytes or spelled as floats, the same bits
+ODD_NANS = tuple(struct.unpack("<d", struct.pack("<Q", q))[0]
+                 for q in (0x7FF8_0000_0000_0123, 0xFFF8_0000_0000_0000))  # fmt: skip
+
+
+def test_a_batch_record_keeps_odd_doubles_bit_for_bit(batches: Any) -> None:
+    """The `Decisions` record's double columns are copied from the packed bytes
+    (`decision_columns.packed_doubles`), not extended from floats: every one of them, with
+    -0.0, NaNs (a payload, a sign), infinities and a subnormal in it, gives the record that
+    the per-drone records of its rows laid out as columns give."""
+    fleet, bs = batches
+    index = {d: i for i, d in enumerate(fleet.ids)}
+    odd = (*ODD_FLOATS, *ODD_NANS)
+    for seq, batch in enumerate(bs[::40]):
+        b = _every_binding(batch)
+        n = len(b.drone_ids)
+        changes = {}
+        for j, name in enumerate(decision_columns.DOUBLES):
+            width = 3 if name in VECTORS else 1
+            values = [float(odd[(seq + j + k) % len(odd)]) for k in range(n * width)]
+            column = np.array(values, dtype=np.float64)
+            changes[name] = column.reshape(n, 3) if width == 3 else column
+        b = dataclasses.replace(b, **changes)
+        rows = tuple(range(n))
+        per_drone = [r[3] for r in encoding.encode_decisions(b, rows, seq, index)]
+        packed = transfer.pack_decisions(b, rows, seq, index, tuple(fleet.ids))
+        item = transfer.loads(transfer.dumps(packed))
+        assert transfer.unpack(item, True)[0][3] == _columns(per_drone, seq, n)
+        m = schemas.DecisionsMsg.FromString(transfer.unpack(item, True)[0][3])
+        for name, column in changes.items():
+            assert np.array(getattr(m, name), dtype=np.float64).tobytes() == column.tobytes()
+
+
 ODD_STAMPS = (0, 1, -1, 2**63 - 1, -(2**63), 1_765_600_000_123_456_789)
 ODD_NAMES = ("d7", "", "drone-ü-東", "a/b")
 
