@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 from collections.abc import Sequence
+from functools import cache
 from itertools import repeat
 from math import sqrt
 from typing import Any, NamedTuple
@@ -59,12 +60,18 @@ _KEYS = {
 }  # fmt: skip
 
 
+@cache
+def _length(n: int) -> bytes:
+    """A length's varint, once per length (a batch's columns have a few: 8 and 24 bytes a row)."""
+    return _varint(n)
+
+
 def packed_doubles(columns: dict[str, bytes]) -> bytes:
     """Repeated double fields of a `Decisions` record in protobuf's wire form, from each
     column's little-endian float64 bytes (a packed double field is those bytes behind its key
     and length), for `encode_batch` to parse in one call."""
     return b"".join(
-        _KEYS[name] + _varint(len(data)) + data for name, data in columns.items() if data
+        _KEYS[name] + _length(len(data)) + data for name, data in columns.items() if data
     )
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import array
 import marshal
 import sys
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -228,22 +227,22 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
 
 class Unpacker:
     """`unpack` as the writer's loop runs it: commands and poses, the most frequent records,
-    through one reused message each (`encoding.pose_record` has the figures). One per thread
-    that writes: a protobuf message is not shared between threads. `command(*item[1:])` and
-    `pose(*item[1:])` are the record of a "C" and a "P" item, for a loop that dispatches on
-    the tag itself (`writer_loop._Loop._write`)."""
+    through one reused message per key (`encoding.KeyedRecords` has the figures). One per
+    thread that writes: a protobuf message is not shared between threads. `command(item)` and
+    `pose(item)` are the record of a "C" and a "P" item, for a loop that dispatches on the tag
+    itself (`writer_loop._Loop._write`)."""
 
     def __init__(self, per_batch: bool = False) -> None:
         self.per_batch = per_batch
-        self.command = partial(encoding.command_record, schemas.VelocityCommandMsg())
-        self.pose = partial(encoding.pose_record, schemas.PoseMsg())
+        keyed = encoding.KeyedRecords()
+        self.command, self.pose = keyed.command, keyed.pose
 
     def unpack(self, item: Packed) -> list[Record]:
         tag = item[0]
         if tag == "C":
-            return [self.command(*item[1:])]
+            return [self.command(item)]
         if tag == "P":
-            return [self.pose(*item[1:])]
+            return [self.pose(item)]
         return unpack(item, self.per_batch)
 
 

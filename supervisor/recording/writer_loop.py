@@ -174,9 +174,9 @@ class _Loop:
             for item in items:
                 tag = item[0]
                 if tag == "C":
-                    write(command(*item[1:]))
+                    write(command(item))
                 elif tag == "P":
-                    write(pose(*item[1:]))
+                    write(pose(item))
                 else:
                     for rec in unpack(item):
                         write(rec)

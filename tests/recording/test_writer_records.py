@@ -263,3 +263,22 @@ def test_columns_of_other_dtypes_pack_as_little_endian_64_bit(batches: Any) -> N
     for rows in ((0, 1, 2, 3, 4), (1, 3)):
         native = transfer.pack_decisions(b, rows, 3, index, tuple(fleet.ids))
         assert transfer.pack_decisions(odd, rows, 3, index, tuple(fleet.ids)) == native
+
+
+def test_keyed_messages_follow_their_key_and_drone(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`encoding.KeyedRecords` keeps one message per key with its drone id: a key that
+    another drone's input arrives on, a drone on two keys, and a writer that meets more keys
+    than it keeps (it forgets them and starts again) still give a fresh message's bytes."""
+    monkeypatch.setattr(encoding.KeyedRecords, "MAX_KEYS", 3)
+    unpacker = transfer.Unpacker()
+    for k in range(60):
+        drone, key = ("a", "b", "c")[k % 3], ("k1", "k2", "k3", "k4", "k5")[k % 5 if k > 30 else 0]
+        stamp = 1_765_600_000_000_000_000 + k
+        cmd = VelocityCommand(drone, stamp, _vec(k), ODD_FLOATS[k % len(ODD_FLOATS)])
+        pose = Pose(drone, stamp, _vec(k + 1), (*_vec(k + 2), ODD_FLOATS[k % 4]), _vec(k + 3))
+        for kind, value, direct in (
+            ("cmd_vel", cmd, encoding.encode_command(cmd, stamp + 1, key)),
+            ("pose", pose, encoding.encode_pose(pose, stamp + 1, key)),
+        ):
+            item = transfer.loads(transfer.dumps(transfer.pack_input(kind, key, stamp + 1, value)))
+            assert unpacker.unpack(item) == [direct], (k, kind)
