@@ -10,6 +10,8 @@ loop (`writer_loop._Loop._write`, a `LogWriter` flushed every 8 messages) into a
 directory. It prints the CPU µs per served command of each side, best of `--repeat`, and the
 SHA-256 of the files written: the same stream gives the same digest, so two versions of the
 code that print the same digest wrote the same bytes (records, chain, checkpoints, chunks).
+`--configs` adds the digests of the same stream written rotated, lz4 with message indexes,
+uncompressed, and signed with an HMAC and an Ed25519 key (fixed keys), for the same comparison.
 The figures in `encoding.pose_record`, `decision_columns.encode_batch` and `transfer` were
 measured with it (issue 20).
 """
@@ -23,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from supervisor.core.decision import DecisionBatch
 from supervisor.recording import transfer, writer_loop
@@ -84,24 +88,49 @@ def messages(packed: list[Any], now_ns: int) -> list[bytes]:
     ]
 
 
-def write(blobs: list[bytes], directory: Path, fleet: Any, session: SessionInfo, per: str) -> str:
-    """Write the stream with the writer's loop; the SHA-256 of the files written."""
+# --configs: recorder configs whose files a change could write differently from the default's
+# (rotation, so Snapshot records and chains across files; lz4 and message indexes; no
+# compression; checkpoints signed with an HMAC key and with an Ed25519 key), each with its
+# signing key (fixed, so the digests compare between runs)
+CONFIGS: dict[str, tuple[dict[str, Any], Any]] = {
+    "rotated, lz4, message index, HMAC": (
+        {"compression": "lz4", "message_index": True, "rotate_max_bytes": 64 * 1024,
+         "chunk_size_bytes": 4096}, b"k" * 32),
+    "rotated, uncompressed, Ed25519": (
+        {"compression": "none", "rotate_max_bytes": 100_000},
+        Ed25519PrivateKey.from_private_bytes(bytes(range(32)))),
+}  # fmt: skip
+
+
+def write(
+    blobs: list[bytes],
+    directory: Path,
+    fleet: Any,
+    session: SessionInfo,
+    per: str,
+    updates: dict[str, Any] | None = None,
+    key: Any = None,
+) -> tuple[str, int]:
+    """Write the stream with the writer's loop (a flush and a rotation check every
+    FLUSH_EVERY messages, as its periodic flush does); (the SHA-256 of the files written,
+    how many). `updates`: recorder config fields; `key`: the signing key, if any."""
     t0 = bench_loop.T0_NS
     shutil.rmtree(directory, ignore_errors=True)
     config = recorder_config(fleet).model_copy(
-        update={"directory": directory, "decision_records": per}
+        update={"directory": directory, "decision_records": per, **(updates or {})}
     )
-    w = LogWriter(config, session, "bench-writer", t0, None)
+    w = LogWriter(config, session, "bench-writer", t0, key)
     w.open_next(t0)
     loop = writer_loop._Loop(None, w, config, t0, lambda: 0.0)  # type: ignore[arg-type]
     for j, blob in enumerate(blobs):
         loop._write(transfer.loads(blob)[3])
         if j % FLUSH_EVERY == FLUSH_EVERY - 1:
             w.flush(t0 + j * 1000, 0)
+            w.maybe_rotate(t0 + j * 1000, 0)
     w.close(t0 + 10**9, 0)
     if loop.error is not None:
         raise RuntimeError(loop.error)
-    return hashlib.sha256(b"".join(f.read_bytes() for f in w.files)).hexdigest()
+    return hashlib.sha256(b"".join(f.read_bytes() for f in w.files)).hexdigest(), len(w.files)
 
 
 def best_cpu_s(fn: Any, repeat: int) -> float:
@@ -120,6 +149,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--commands", type=int, default=20_000)
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--decision-records", choices=("per_batch", "per_drone"), default="per_batch")
+    p.add_argument(
+        "--configs", action="store_true",
+        help="also write the stream rotated, lz4 with message indexes, uncompressed, HMAC- and "
+        "Ed25519-signed, and print each one's digest (not timed)",
+    )  # fmt: skip
     p.add_argument(
         "--directory", type=Path, default=Path(tempfile.gettempdir()),
         help="the log is written to DIRECTORY/fleetsafe-bench-writer and removed again; its "
@@ -143,9 +177,13 @@ def main(argv: list[str] | None = None) -> int:
 
     def run() -> None:
         nonlocal digest
-        digest = write(blobs, directory, fleet, session, args.decision_records)
+        digest = write(blobs, directory, fleet, session, args.decision_records)[0]
 
     write_s = best_cpu_s(run, args.repeat)
+    others = [
+        (name, *write(blobs, directory, fleet, session, args.decision_records, updates, key))
+        for name, (updates, key) in (CONFIGS.items() if args.configs else ())
+    ]
     shutil.rmtree(directory, ignore_errors=True)
     us = 1e6 / max(served, 1)
     print(
@@ -156,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  decision process (pack + marshal): {pack_s * us:6.2f} µs")
     print(f"  writer (unmarshal + encode + chain + MCAP): {write_s * us:6.2f} µs")
     print(f"  files sha256 {digest}")
+    for name, other, files in others:
+        print(f"  {name} ({files} files): sha256 {other}")
     return 0
 
 

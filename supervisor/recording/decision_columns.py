@@ -109,7 +109,7 @@ def encode_batch(
     codes: list[int] = b.binding  # type: ignore[assignment]  # a list here, see above
     m.binding_code.extend(codes)
     m.binding.extend([_BINDING_LABELS[c] for c in codes])
-    m.reason.extend([b.reason(i) for i in range(len(codes))])
+    m.reason.extend(list(map(b.reason, range(len(codes)))))
     lim: list[float] = b.limited_velocity_mps  # type: ignore[assignment]  # flat, see above
     # norm3 of floats, inlined: 4.63 -> 4.49 µs a row for the whole record
     xyz = zip(lim[0::3], lim[1::3], lim[2::3], strict=True)
