@@ -10,8 +10,9 @@ loop (`writer_loop._Loop._write`, a `LogWriter` flushed every 8 messages) into a
 directory. It prints the CPU µs per served command of each side, best of `--repeat`, and the
 SHA-256 of the files written: the same stream gives the same digest, so two versions of the
 code that print the same digest wrote the same bytes (records, chain, checkpoints, chunks).
-`--configs` adds the digests of the same stream written rotated, lz4 with message indexes,
-uncompressed, and signed with an HMAC and an Ed25519 key (fixed keys), for the same comparison.
+`--stages` adds the writer's CPU by stage (`stages`). `--configs` adds the digests of the
+same stream written rotated, lz4 with message indexes, uncompressed, and signed with an HMAC
+and an Ed25519 key (fixed keys), for the same comparison.
 The figures in `encoding.pose_record`, `decision_columns.encode_batch` and `transfer` were
 measured with it (issue 20).
 """
@@ -133,6 +134,43 @@ def write(
     return hashlib.sha256(b"".join(f.read_bytes() for f in w.files)).hexdigest(), len(w.files)
 
 
+def stages(
+    blobs: list[bytes], directory: Path, fleet: Any, session: SessionInfo, per: str, repeat: int
+) -> dict[str, float]:
+    """The writer's CPU by stage, best of `repeat` each (s): the records of the inputs
+    (commands and poses, as the loop makes them), the records of the decision batches, and
+    `LogWriter.write` of all the records made beforehand (chain, MCAP, snapshot; flushed as
+    `write` flushes). What is left of the whole is unmarshalling and the loop itself."""
+    items = [item for blob in blobs for item in transfer.loads(blob)[3]]
+    u = transfer.Unpacker(per == "per_batch")
+    inputs = [it for it in items if it[0] in ("C", "P")]
+    batches = [it for it in items if it[0] == "B"]
+    records = [[r for it in transfer.loads(blob)[3] for r in u.unpack(it)] for blob in blobs]
+    config = recorder_config(fleet).model_copy(
+        update={"directory": directory, "decision_records": per}
+    )
+
+    def write_all() -> None:
+        t0 = bench_loop.T0_NS
+        shutil.rmtree(directory, ignore_errors=True)
+        w = LogWriter(config, session, "bench-writer", t0, None)
+        w.open_next(t0)
+        for j, message in enumerate(records):
+            for r in message:
+                w.write(r)
+            if j % FLUSH_EVERY == FLUSH_EVERY - 1:
+                w.flush(t0 + j * 1000, 0)
+        w.close(t0 + 10**9, 0)
+
+    return {
+        "inputs' records": best_cpu_s(
+            lambda: [u.command(it) if it[0] == "C" else u.pose(it) for it in inputs], repeat
+        ),
+        "batches' records": best_cpu_s(lambda: [u.unpack(it) for it in batches], repeat),
+        "LogWriter.write": best_cpu_s(write_all, repeat),
+    }
+
+
 def best_cpu_s(fn: Any, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
@@ -153,6 +191,10 @@ def main(argv: list[str] | None = None) -> int:
         "--configs", action="store_true",
         help="also write the stream rotated, lz4 with message indexes, uncompressed, HMAC- and "
         "Ed25519-signed, and print each one's digest (not timed)",
+    )  # fmt: skip
+    p.add_argument(
+        "--stages", action="store_true",
+        help="also the writer's CPU by stage: inputs' records, batches' records, LogWriter.write",
     )  # fmt: skip
     p.add_argument(
         "--directory", type=Path, default=Path(tempfile.gettempdir()),
@@ -184,6 +226,11 @@ def main(argv: list[str] | None = None) -> int:
         (name, *write(blobs, directory, fleet, session, args.decision_records, updates, key))
         for name, (updates, key) in (CONFIGS.items() if args.configs else ())
     ]
+    by_stage = (
+        stages(blobs, directory, fleet, session, args.decision_records, args.repeat)
+        if args.stages
+        else {}
+    )
     shutil.rmtree(directory, ignore_errors=True)
     us = 1e6 / max(served, 1)
     print(
@@ -193,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"  decision process (pack + marshal): {pack_s * us:6.2f} µs")
     print(f"  writer (unmarshal + encode + chain + MCAP): {write_s * us:6.2f} µs")
+    for name, stage_s in by_stage.items():
+        print(f"    of which {name}: {stage_s * us:6.2f} µs")
     print(f"  files sha256 {digest}")
     for name, other, files in others:
         print(f"  {name} ({files} files): sha256 {other}")

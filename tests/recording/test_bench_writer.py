@@ -16,6 +16,7 @@ def test_the_bench_prints_both_sides_and_a_stable_digest(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     args = ["--drones", "6", "--batch", "3", "--commands", "60", "--repeat", "2", "--configs"]
+    args += ["--stages"]
     args += ["--directory", str(tmp_path / "bench")]
     digests = []
     for _ in range(2):
@@ -23,6 +24,8 @@ def test_the_bench_prints_both_sides_and_a_stable_digest(
         out = capsys.readouterr().out
         assert re.search(r"decision process \(pack \+ marshal\): +\d+\.\d+ µs", out), out
         assert re.search(r"writer \(unmarshal \+ encode \+ chain \+ MCAP\): +\d+\.\d+ µs", out)
+        for stage in ("inputs' records", "batches' records", "LogWriter.write"):
+            assert re.search(rf"of which {stage}: +\d+\.\d+ µs", out), (stage, out)
         digests.append(re.findall(r"sha256 ([0-9a-f]{64})", out))
     # the default config's and each of `bench_writer.CONFIGS`', all different, all stable
     assert digests[0] == digests[1]
