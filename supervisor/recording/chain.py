@@ -50,7 +50,7 @@ class TopicLink:
 
     What it pays for (`python -m supervisor.recording.bench_writer --batch 100`, 500 drones):
     a link 1.08 -> 0.88 µs (timeit, a command record's 90 bytes, `link` against `add_on`),
-    part of the writer's fused record path in `LogWriter.write` (figures there)."""
+    part of what `LogWriter.write` saves (figures there)."""
 
     __slots__ = ("data", "size", "struct", "topic")
 

@@ -93,7 +93,12 @@ def encode_batch(
     instead of decoded into lists and extended column by column; of those, `b` holds as
     lists only the ones a reason reads (cap_mps, nearest_distance_m, impact_tilt_deg) and
     limited_velocity_mps (flat: x, y, z of each row in turn), whose norm is limited_speed_mps.
-    The same doubles in the same fields: the record's bytes are unchanged (FIGURE).
+    The same doubles in the same fields: the record's bytes are unchanged
+    (test_writer_records holds NaN payloads, -0.0, infinities and subnormals to the bit). With
+    the vectors kept flat and the reasons mapped, the writer's "batches' records" went 3.9 /
+    4.1 -> 3.3 / 3.3 µs per served command at 100 commands an iteration, 3.4 / 3.5 -> 2.8 /
+    2.7 at 500, 7.3 / 7.4 -> 6.9 / 7.0 at 10 (`python -m supervisor.recording.bench_writer
+    --batch K --stages`, 500 drones, best of 5, two interleaved rounds).
 
     The other columns are Python lists, as the
     writer process decodes them (`transfer`): a protobuf column extends from a list at once, and

@@ -119,9 +119,11 @@ class KeyedRecords:
     time, as in `pose_record`, so the bytes are those of a fresh message (test_writer_records
     holds them to `encode_pose` and `encode_command` with odd values, keys reused).
 
-    What it pays for, in the writer's CPU per served command (`python -m
-    supervisor.recording.bench_writer --batch 100`, 500 drones): ~0.4 µs a command record
-    (timeit: two string fields, an f-string topic and a slice less), FIGURE. Memory: a message
+    What it pays for: with the loop's direct calls (`writer_loop._Loop._write`), the writer's
+    "inputs' records" went 3.5 / 3.5 -> 2.7 / 2.8 µs per served command (two string fields,
+    an f-string topic, an argument tuple and a one-record list less a record; `python -m
+    supervisor.recording.bench_writer --batch 100 --stages`, 500 drones, best of 5, two
+    interleaved rounds; the same at 10 and 500 commands an iteration). Memory: a message
     per key with an accepted pose or command (the fleet's keys); a writer that meets more than
     MAX_KEYS forgets them all and starts again."""
 

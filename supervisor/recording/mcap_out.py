@@ -79,8 +79,9 @@ class ChunkedWriter:
         self._chunk_end = 0
         self._index: dict[int, list[tuple[int, int]]] = {}  # channel -> (log time, offset)
         # the schema and channel records' bytes, in id order: written again in the summary
-        # (serialized once: a file opens with one channel per drone and stream, so this was
-        # half of a file's channel work; the writer's figure is in `finish`)
+        # (serialized once: a file has a channel per drone and stream, 1,000 at 500 drones,
+        # and serializing one with mcap's classes costs ~3.8 µs, timeit; part of what
+        # `LogWriter.write`'s figure pays for)
         self._schemas: list[bytes] = []
         self._channels: list[bytes] = []
         self._chunk_indexes: list[ChunkIndex] = []

@@ -232,9 +232,11 @@ class LogWriter:
         (`chain.TopicLink`) and the snapshot's observer for it (`StateSnapshot.observer`),
         where this took five lookups, a `topic.encode()` and the snapshot's dispatch per
         record. Same records, links and chunks: the files' SHA-256 is unchanged.
-        What it pays for, the writer's CPU per served command (`python -m
-        supervisor.recording.bench_writer --batch K`, 500 drones, best of 5; figures in
-        docs/recording.md, "Writer CPU")."""
+        What it pays for: with the one-call links (`chain.TopicLink`) and channel records
+        serialized once (`mcap_out.ChunkedWriter`), the writer's "LogWriter.write" went 5.1 /
+        5.0 -> 4.3 / 4.2 µs per served command at 100 commands an iteration, 4.8 / 5.4 -> 4.1
+        / 4.3 at 500 (`python -m supervisor.recording.bench_writer --batch K --stages`, 500
+        drones, best of 5, two interleaved rounds)."""
         topic, log_time_ns, message, data = record
         tp = self._topics.get(topic)
         if tp is None:

@@ -162,9 +162,13 @@ class _Loop:
 
     def _write(self, items: list[Any]) -> None:
         """Write the records of `items`. Commands and poses, nearly every item, are encoded
-        and written here without `Unpacker.unpack`'s call and one-record list, and the count
-        is kept in a local: the writer's CPU per served command (`python -m
-        supervisor.recording.bench_writer --batch 100`, 500 drones) FIGURE."""
+        (`encoding.KeyedRecords`) and written here without `Unpacker.unpack`'s call and
+        one-record list, and the count is kept in a local. With the rest of issue 20's writer
+        changes (figures in `LogWriter.write`, `KeyedRecords`, `decision_columns.encode_batch`)
+        the writer's CPU per served command went 13.7 / 14.7 -> 11.7 / 12.7 µs at 100 commands
+        an iteration, 13.6 / 13.1 -> 11.0 / 10.9 at 500, 19.7 / 19.7 -> 17.9 / 19.5 at 10
+        (`python -m supervisor.recording.bench_writer --batch K --stages`, 500 drones, best of
+        5, two interleaved rounds, the same digests)."""
         if self.error is not None:
             return
         done = 0
