@@ -114,33 +114,48 @@ def command_record(
 class KeyedRecords:
     """Pose and command records of `transfer`'s packed "P" and "C" items, through one reused
     message per input key: the message keeps its drone id and key from one record to the next
-    on that key (and the record's topic is kept with it), so a record assigns only what
-    changes, from the item itself (no argument tuple). Every other field is assigned every
-    time, as in `pose_record`, so the bytes are those of a fresh message (test_writer_records
-    holds them to `encode_pose` and `encode_command` with odd values, keys reused).
+    on that key (and the record's topic and its vectors' submessages are kept with it), so a
+    record assigns only what changes, from the item itself (no argument tuple). Every other
+    field is assigned every time, as in `pose_record`, so the bytes are those of a fresh
+    message (test_writer_records holds them to `encode_pose` and `encode_command` with odd
+    values, keys reused).
 
     What it pays for: with the loop's direct calls (`writer_loop._Loop._write`), the writer's
     "inputs' records" went 3.5 / 3.5 -> 2.7 / 2.8 µs per served command (two string fields,
     an f-string topic, an argument tuple and a one-record list less a record; `python -m
     supervisor.recording.bench_writer --batch 100 --stages`, 500 drones, best of 5, two
-    interleaved rounds; the same at 10 and 500 commands an iteration). Memory: a message
-    per key with an accepted pose or command (the fleet's keys); a writer that meets more than
-    MAX_KEYS forgets them all and starts again."""
+    interleaved rounds; the same at 10 and 500 commands an iteration); keeping the vectors'
+    submessages, 2.61 / 2.74 -> 2.35 / 2.30 (same command, two interleaved rounds). Memory: a
+    message per key with an accepted pose or command (the fleet's keys); a writer that meets
+    more than MAX_KEYS forgets them all and starts again."""
 
     MAX_KEYS = 65_536
 
     def __init__(self) -> None:
-        self._commands: dict[str, tuple[Any, str, str]] = {}  # key -> (message, drone, topic)
-        self._poses: dict[str, tuple[Any, str, str]] = {}
+        # key -> (message, drone, topic, its vectors' submessages)
+        self._commands: dict[str, tuple[Any, ...]] = {}
+        self._poses: dict[str, tuple[Any, ...]] = {}
 
     @staticmethod
     def _fresh(
-        table: dict[str, tuple[Any, str, str]], m: Any, key: str, drone_id: str, topic: str
-    ) -> tuple[Any, str, str]:
+        table: dict[str, tuple[Any, ...]],
+        m: Any,
+        key: str,
+        drone_id: str,
+        topic: str,
+        vectors: tuple[str, ...],
+    ) -> tuple[Any, ...]:
+        """A message for `key`'s records, its drone id and key set, and its vectors made
+        present (as every record's are) and kept: getting a submessage costs ~0.3 µs."""
         if len(table) >= KeyedRecords.MAX_KEYS:
             table.clear()
         m.drone_id, m.key = drone_id, key
-        hit = table[key] = (m, drone_id, topic)
+        subs = []
+        for name in vectors:
+            sub = getattr(m, name)
+            sub.SetInParent()
+            subs.append(sub)
+        hit = table[key] = (m, drone_id, topic, *subs)
         return hit
 
     def command(self, item: Sequence[Any]) -> Record:
@@ -149,11 +164,10 @@ class KeyedRecords:
         hit = self._commands.get(key)
         if hit is None or hit[1] != drone_id:
             hit = self._fresh(self._commands, schemas.VelocityCommandMsg(), key, drone_id,
-                              cmd_topic(drone_id))  # fmt: skip
-        m = hit[0]
+                              cmd_topic(drone_id), ("velocity_mps",))  # fmt: skip
+        m, _, _, v = hit
         m.recv_ns, m.stamp_ns, m.yaw_rate_rps = recv_ns, stamp_ns, yaw_rate_rps
         x, y, z = float(velocity_mps[0]), float(velocity_mps[1]), float(velocity_mps[2])
-        v = m.velocity_mps
         v.x, v.y, v.z = x, y, z
         m.speed_mps = math.sqrt(x**2 + y**2 + z**2)  # norm3, inlined
         return hit[2], recv_ns, "VelocityCommand", m.SerializeToString()
@@ -164,15 +178,13 @@ class KeyedRecords:
         _, key, recv_ns, drone_id, stamp_ns, position_m, o, velocity_mps = item
         hit = self._poses.get(key)
         if hit is None or hit[1] != drone_id:
-            hit = self._fresh(self._poses, schemas.PoseMsg(), key, drone_id, pose_topic(drone_id))
-        m = hit[0]
+            hit = self._fresh(self._poses, schemas.PoseMsg(), key, drone_id, pose_topic(drone_id),
+                              ("position_m", "orientation_wxyz", "velocity_mps"))  # fmt: skip
+        m, _, _, p, q, v = hit
         m.recv_ns, m.stamp_ns = recv_ns, stamp_ns
-        v = m.position_m
-        v.x, v.y, v.z = float(position_m[0]), float(position_m[1]), float(position_m[2])
-        q = m.orientation_wxyz
+        p.x, p.y, p.z = float(position_m[0]), float(position_m[1]), float(position_m[2])
         q.w, q.x, q.y, q.z = float(o[0]), float(o[1]), float(o[2]), float(o[3])
         x, y, z = float(velocity_mps[0]), float(velocity_mps[1]), float(velocity_mps[2])
-        v = m.velocity_mps
         v.x, v.y, v.z = x, y, z
         m.speed_mps = math.sqrt(x**2 + y**2 + z**2)  # norm3, inlined
         return hit[2], recv_ns, "Pose", m.SerializeToString()
