@@ -165,8 +165,8 @@ class _Loop:
         (`encoding.KeyedRecords`) and written here without `Unpacker.unpack`'s call and
         one-record list, and the count is kept in a local. With the rest of issue 20's writer
         changes (figures in `LogWriter.write`, `KeyedRecords`, `decision_columns.encode_batch`)
-        the writer's CPU per served command went 13.7 / 14.7 -> 11.7 / 12.7 µs at 100 commands
-        an iteration, 13.6 / 13.1 -> 11.0 / 10.9 at 500, 19.7 / 19.7 -> 17.9 / 19.5 at 10
+        the writer's CPU per served command went 14.6 / 13.9 -> 12.0 / 11.1 µs at 100 commands
+        an iteration, 13.2 / 12.5 -> 10.2 / 10.3 at 500, 20.6 / 21.3 -> 19.2 / 17.7 at 10
         (`python -m supervisor.recording.bench_writer --batch K --stages`, 500 drones, best of
         5, two interleaved rounds, the same digests)."""
         if self.error is not None:
