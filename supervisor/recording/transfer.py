@@ -122,7 +122,7 @@ def pack_decisions(
 
 def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     """The logged rows of a packed batch, as a DecisionBatch of their own: its columns numpy
-    arrays, or with `lists` Python lists (the vectors lists of (x, y, z)), which
+    arrays, or with `lists` Python lists (the vectors flat, x, y, z of each row in turn), which
     `decision_columns.encode_batch` takes (its docstring has the figures)."""
     _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item[:12]
     stop_index, stop_labels = item[12:]
@@ -130,9 +130,10 @@ def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     arrays: dict[str, Any]
     if lists:
         arrays = {}
-        for (name, dtype, width), data in zip(_ARRAYS, columns, strict=True):
-            v = _values(data, dtype)
-            arrays[name] = list(zip(v[0::3], v[1::3], v[2::3], strict=True)) if width > 1 else v
+        for (name, dtype, _), data in zip(_ARRAYS, columns, strict=True):
+            # a vector column flat: x, y, z, x, ...; the record's double columns that no
+            # reason reads are copied from their bytes (`encode_batch`), so left empty here
+            arrays[name] = [] if name in _UNREAD else _values(data, dtype)
         arrays["stop_index"] = None if stop_index is None else _values(stop_index, "<i8")
     else:
         arrays = {
@@ -149,6 +150,15 @@ def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     )  # fmt: skip
 
 
+# the `Decisions` double columns that `encode_batch` copies from their bytes and neither
+# `DecisionBatch.reason` nor the record's limited_speed_mps reads
+_UNREAD = frozenset(decision_columns.DOUBLES) - {
+    "cap_mps",
+    "nearest_distance_m",
+    "impact_tilt_deg",
+    "limited_velocity_mps",
+}
+_ARRAY_NAMES = tuple(name for name, _, _ in _ARRAYS)
 _ARRAY_CODES = {"<f8": "d", "<i8": "q"}
 _SWAP = sys.byteorder != "little"
 
@@ -189,7 +199,13 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
         _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
         if per_batch:
             sub = _batch_of(item, lists=True)
-            return [decision_columns.encode_batch(sub, rows, fleet_rows, batch_seq, size, subset)]
+            named = dict(zip(_ARRAY_NAMES, item[9], strict=True))
+            doubles = {name: named[name] for name in decision_columns.DOUBLES}
+            return [
+                decision_columns.encode_batch(
+                    sub, rows, fleet_rows, batch_seq, size, subset, doubles
+                )
+            ]
         sub = _batch_of(item)
         logged = encoding.rows_of(sub, range(len(rows)), rows, fleet_rows, batch_seq, size, subset)
         return encoding.encode_decision_rows(logged)
@@ -211,20 +227,22 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
 
 class Unpacker:
     """`unpack` as the writer's loop runs it: commands and poses, the most frequent records,
-    through one reused message each (`encoding.pose_record` has the figures). One per thread
-    that writes: a protobuf message is not shared between threads."""
+    through one reused message per key (`encoding.KeyedRecords` has the figures). One per
+    thread that writes: a protobuf message is not shared between threads. `command(item)` and
+    `pose(item)` are the record of a "C" and a "P" item, for a loop that dispatches on the tag
+    itself (`writer_loop._Loop._write`)."""
 
     def __init__(self, per_batch: bool = False) -> None:
         self.per_batch = per_batch
-        self._command = schemas.VelocityCommandMsg()
-        self._pose = schemas.PoseMsg()
+        keyed = encoding.KeyedRecords()
+        self.command, self.pose = keyed.command, keyed.pose
 
     def unpack(self, item: Packed) -> list[Record]:
         tag = item[0]
         if tag == "C":
-            return [encoding.command_record(self._command, *item[1:])]
+            return [self.command(item)]
         if tag == "P":
-            return [encoding.pose_record(self._pose, *item[1:])]
+            return [self.pose(item)]
         return unpack(item, self.per_batch)
 
 

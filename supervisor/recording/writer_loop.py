@@ -131,7 +131,7 @@ class _Loop:
         self.conn = conn
         self.writer = writer
         self.interval_s = config.flush_interval_s
-        self.unpack = transfer.Unpacker(config.decision_records == "per_batch").unpack
+        self.unpacker = transfer.Unpacker(config.decision_records == "per_batch")
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told
         self.now_at = monotonic_s()
@@ -161,16 +161,34 @@ class _Loop:
         self._reply(("flushed", token, self._progress()))
 
     def _write(self, items: list[Any]) -> None:
+        """Write the records of `items`. Commands and poses, nearly every item, are encoded
+        (`encoding.KeyedRecords`) and written here without `Unpacker.unpack`'s call and
+        one-record list, and the count is kept in a local. With the rest of issue 20's writer
+        changes (figures in `LogWriter.write`, `KeyedRecords`, `decision_columns.encode_batch`)
+        the writer's CPU per served command went 14.6 / 13.9 -> 12.0 / 11.1 µs at 100 commands
+        an iteration, 13.2 / 12.5 -> 10.2 / 10.3 at 500, 20.6 / 21.3 -> 19.2 / 17.7 at 10
+        (`python -m supervisor.recording.bench_writer --batch K --stages`, 500 drones, best of
+        5, two interleaved rounds, the same digests)."""
         if self.error is not None:
             return
+        done = 0
         try:
-            write, unpack = self.writer.write, self.unpack
+            write, unpacker = self.writer.write, self.unpacker
+            command, pose, unpack = unpacker.command, unpacker.pose, unpacker.unpack
             for item in items:
-                for rec in unpack(item):
-                    write(rec)
-                self.items += 1
+                tag = item[0]
+                if tag == "C":
+                    write(command(item))
+                elif tag == "P":
+                    write(pose(item))
+                else:
+                    for rec in unpack(item):
+                        write(rec)
+                done += 1
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self.items += done
 
     def run(self) -> None:
         deadline = self.mono() + self.interval_s

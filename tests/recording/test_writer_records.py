@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 from typing import Any
 
 import numpy as np
@@ -135,6 +136,39 @@ def test_subset_batches_in_both_formats(batches: Any) -> None:
 
 
 ODD_FLOATS = (0.0, -0.0, 1.5, -2.25, math.nan, math.inf, -math.inf, 1e-310, 3, 0, -7)
+# a NaN with a payload and a negative NaN: copied as bytes or spelled as floats, the same bits
+ODD_NANS = tuple(struct.unpack("<d", struct.pack("<Q", q))[0]
+                 for q in (0x7FF8_0000_0000_0123, 0xFFF8_0000_0000_0000))  # fmt: skip
+
+
+def test_a_batch_record_keeps_odd_doubles_bit_for_bit(batches: Any) -> None:
+    """The `Decisions` record's double columns are copied from the packed bytes
+    (`decision_columns.packed_doubles`), not extended from floats: every one of them, with
+    -0.0, NaNs (a payload, a sign), infinities and a subnormal in it, gives the record that
+    the per-drone records of its rows laid out as columns give."""
+    fleet, bs = batches
+    index = {d: i for i, d in enumerate(fleet.ids)}
+    odd = (*ODD_FLOATS, *ODD_NANS)
+    for seq, batch in enumerate(bs[::40]):
+        b = _every_binding(batch)
+        n = len(b.drone_ids)
+        changes = {}
+        for j, name in enumerate(decision_columns.DOUBLES):
+            width = 3 if name in VECTORS else 1
+            values = [float(odd[(seq + j + k) % len(odd)]) for k in range(n * width)]
+            column = np.array(values, dtype=np.float64)
+            changes[name] = column.reshape(n, 3) if width == 3 else column
+        b = dataclasses.replace(b, **changes)
+        rows = tuple(range(n))
+        per_drone = [r[3] for r in encoding.encode_decisions(b, rows, seq, index)]
+        packed = transfer.pack_decisions(b, rows, seq, index, tuple(fleet.ids))
+        item = transfer.loads(transfer.dumps(packed))
+        assert transfer.unpack(item, True)[0][3] == _columns(per_drone, seq, n)
+        m = schemas.DecisionsMsg.FromString(transfer.unpack(item, True)[0][3])
+        for name, column in changes.items():
+            assert np.array(getattr(m, name), dtype=np.float64).tobytes() == column.tobytes()
+
+
 ODD_STAMPS = (0, 1, -1, 2**63 - 1, -(2**63), 1_765_600_000_123_456_789)
 ODD_NAMES = ("d7", "", "drone-ü-東", "a/b")
 
@@ -229,3 +263,22 @@ def test_columns_of_other_dtypes_pack_as_little_endian_64_bit(batches: Any) -> N
     for rows in ((0, 1, 2, 3, 4), (1, 3)):
         native = transfer.pack_decisions(b, rows, 3, index, tuple(fleet.ids))
         assert transfer.pack_decisions(odd, rows, 3, index, tuple(fleet.ids)) == native
+
+
+def test_keyed_messages_follow_their_key_and_drone(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`encoding.KeyedRecords` keeps one message per key with its drone id: a key that
+    another drone's input arrives on, a drone on two keys, and a writer that meets more keys
+    than it keeps (it forgets them and starts again) still give a fresh message's bytes."""
+    monkeypatch.setattr(encoding.KeyedRecords, "MAX_KEYS", 3)
+    unpacker = transfer.Unpacker()
+    for k in range(60):
+        drone, key = ("a", "b", "c")[k % 3], ("k1", "k2", "k3", "k4", "k5")[k % 5 if k > 30 else 0]
+        stamp = 1_765_600_000_000_000_000 + k
+        cmd = VelocityCommand(drone, stamp, _vec(k), ODD_FLOATS[k % len(ODD_FLOATS)])
+        pose = Pose(drone, stamp, _vec(k + 1), (*_vec(k + 2), ODD_FLOATS[k % 4]), _vec(k + 3))
+        for kind, value, direct in (
+            ("cmd_vel", cmd, encoding.encode_command(cmd, stamp + 1, key)),
+            ("pose", pose, encoding.encode_pose(pose, stamp + 1, key)),
+        ):
+            item = transfer.loads(transfer.dumps(transfer.pack_input(kind, key, stamp + 1, value)))
+            assert unpacker.unpack(item) == [direct], (k, kind)
