@@ -87,6 +87,8 @@ def status_json(sup: Supervisor) -> bytes:
         # drones whose last limited command was a fail-safe hover or zero, and why
         "hovering": sup.outputs.hovering(),
         "stops": sup.stops.status(),
+        # the garbage collector's pauses while the loop ran: a long one stalls every thread
+        "gc": sup.gc_pauses.status(),
         "pose_age_ms": {
             "median": ages[len(ages) // 2] if ages else None,
             "max": ages[-1] if ages else None,

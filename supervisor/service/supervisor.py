@@ -33,6 +33,7 @@ from supervisor.core.engine import decide
 from supervisor.core.stopped import apply_stops
 from supervisor.service import setup
 from supervisor.service.config import FleetConfig
+from supervisor.service.gc_pauses import GcPauses
 from supervisor.service.inbox import Inbox, Inputs, RingCallback
 from supervisor.service.ingest import Ingest
 from supervisor.service.outputs import Outputs
@@ -94,6 +95,7 @@ class Supervisor:
         self.stops = ServiceStops(config, self.loaded.model, wall_ns=self.clock.now_ns)
         self._stop_tick = False  # a stop or release arrived: decide the whole fleet now
         self.stats = LoopStats()
+        self.gc_pauses = GcPauses()  # timed while the loop runs (start to stop)
         self.period_s = 1.0 / config.watchdog_hz
         self.started_ns = self.clock.now_ns()
         self._stop = threading.Event()
@@ -194,6 +196,7 @@ class Supervisor:
 
     def start(self) -> None:
         self.connect()
+        self.gc_pauses.install()
         self._direct = self.config.direct_commands
         self._next_tick = time.monotonic() + self.period_s
         self._thread = threading.Thread(target=self._run, name="fleetsafe-decide", daemon=True)
@@ -216,6 +219,7 @@ class Supervisor:
             self._thread = None
         with self._lock:  # a direct iteration in progress finishes before the sink does
             self.sink.close()
+        self.gc_pauses.uninstall()
 
     # ------------------------------------------------------------------ the loop
     def _run(self) -> None:
