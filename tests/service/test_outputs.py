@@ -95,6 +95,22 @@ _floats = st.floats(allow_nan=False, allow_infinity=False) | st.sampled_from([0.
 _ids = st.from_regex(r"\A[A-Za-z0-9_\-.]{1,64}\Z")
 
 
+def _ours_and_sealed(
+    drone: str, sid: str, seq: int, stamps: tuple[int, int], vel: tuple[float, float, float],
+    yaw: float, cap: float, binding: str, reason: str,
+) -> tuple[bytes, bytes]:  # fmt: skip
+    """`_unsigned_limited` of these values, and `envelope.seal` of the same fields."""
+    fields = {
+        "drone_id": drone, "supervisor_id": sid, "seq": seq, "stamp_ns": stamps[0],
+        "cmd_stamp_ns": stamps[1], "velocity_mps": list(vel), "yaw_rate_rps": yaw,
+        "cap_mps": cap, "binding": binding, "reason": reason,
+    }  # fmt: skip
+    ours = _unsigned_limited(
+        drone, sid, seq, stamps[0], stamps[1], list(vel), yaw, cap, binding, reason
+    )
+    return ours, envelope.seal(fields, None)
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     drone=_ids,
@@ -119,22 +135,8 @@ def test_unsigned_limited_equals_the_canonical_form_over_random_inputs(
     reason: str,
 ) -> None:
     """The template encoder against `envelope.seal` (json.dumps, sorted, ensure_ascii=False)."""
-    fields = {
-        "drone_id": drone,
-        "supervisor_id": sid,
-        "seq": seq,
-        "stamp_ns": stamps[0],
-        "cmd_stamp_ns": stamps[1],
-        "velocity_mps": list(vel),
-        "yaw_rate_rps": yaw,
-        "cap_mps": cap,
-        "binding": binding,
-        "reason": reason,
-    }
-    ours = _unsigned_limited(
-        drone, sid, seq, stamps[0], stamps[1], list(vel), yaw, cap, binding, reason
-    )
-    assert ours == envelope.seal(fields, None)
+    ours, sealed = _ours_and_sealed(drone, sid, seq, stamps, vel, yaw, cap, binding, reason)
+    assert ours == sealed
 
 
 # floats Python writes without an exponent (0, or 1e-4 <= |x| < 1e16): msgspec writes them
@@ -164,20 +166,13 @@ def test_the_msgspec_path_writes_the_canonical_form_for_every_float_without_an_e
 ) -> None:
     """Served commands' values take the msgspec encoder (checked: it is the one called), and
     it writes what `envelope.seal` writes, strings escaped and floats spelled alike."""
-    fields = {
-        "drone_id": "d-7", "supervisor_id": "s.1", "seq": seq, "stamp_ns": stamps[0],
-        "cmd_stamp_ns": stamps[1], "velocity_mps": list(vel), "yaw_rate_rps": yaw,
-        "cap_mps": cap, "binding": binding, "reason": reason,
-    }  # fmt: skip
     calls: list[object] = []
     real = outputs._ENCODE
     with pytest.MonkeyPatch.context() as m:
         m.setattr(outputs, "_ENCODE", lambda obj: calls.append(obj) or real(obj))
-        ours = _unsigned_limited(
-            "d-7", "s.1", seq, stamps[0], stamps[1], list(vel), yaw, cap, binding, reason
-        )
+        ours, sealed = _ours_and_sealed("d-7", "s.1", seq, stamps, vel, yaw, cap, binding, reason)
     assert len(calls) == 1
-    assert ours == envelope.seal(fields, None)
+    assert ours == sealed
 
 
 def test_caps_encoder_equals_json_dumps(batch: DecisionBatch) -> None:
@@ -194,11 +189,7 @@ def test_a_float_python_writes_with_an_exponent_takes_the_f_string(x: float) -> 
     for where in range(5):
         vals = [0.5, -0.5, 0.0, 0.25, 1.0]
         vals[where] = x
-        fields = {
-            "drone_id": "d", "supervisor_id": "s", "seq": 1, "stamp_ns": 2, "cmd_stamp_ns": 3,
-            "velocity_mps": vals[:3], "yaw_rate_rps": vals[3], "cap_mps": vals[4],
-            "binding": "force", "reason": "r",
-        }  # fmt: skip
-        ours = _unsigned_limited("d", "s", 1, 2, 3, vals[:3], vals[3], vals[4], "force", "r")
-        assert ours == envelope.seal(fields, None)
+        vel = (vals[0], vals[1], vals[2])
+        ours, sealed = _ours_and_sealed("d", "s", 1, (2, 3), vel, vals[3], vals[4], "force", "r")
+        assert ours == sealed
         assert repr(x).encode() in ours
