@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -111,31 +112,22 @@ def _ours_and_sealed(
     return ours, envelope.seal(fields, None)
 
 
+def _limited_args(floats: st.SearchStrategy[float]) -> st.SearchStrategy[tuple[Any, ...]]:
+    """`_ours_and_sealed`'s arguments, its float members drawn from `floats`."""
+    stamp = st.integers(0, 2**63)
+    return st.tuples(
+        _ids, _ids, stamp, st.tuples(stamp, stamp), st.tuples(floats, floats, floats), floats,
+        floats, st.sampled_from([b.label for b in Binding]), st.text(),
+    )  # fmt: skip
+
+
 @settings(max_examples=300, deadline=None)
-@given(
-    drone=_ids,
-    sid=_ids,
-    seq=st.integers(0, 2**63),
-    stamps=st.tuples(st.integers(0, 2**63), st.integers(0, 2**63)),
-    vel=st.tuples(_floats, _floats, _floats),
-    yaw=_floats,
-    cap=_floats,
-    binding=st.sampled_from([b.label for b in Binding]),
-    reason=st.text(),
-)
+@given(args=_limited_args(_floats))
 def test_unsigned_limited_equals_the_canonical_form_over_random_inputs(
-    drone: str,
-    sid: str,
-    seq: int,
-    stamps: tuple[int, int],
-    vel: tuple[float, float, float],
-    yaw: float,
-    cap: float,
-    binding: str,
-    reason: str,
+    args: tuple[Any, ...],
 ) -> None:
     """The template encoder against `envelope.seal` (json.dumps, sorted, ensure_ascii=False)."""
-    ours, sealed = _ours_and_sealed(drone, sid, seq, stamps, vel, yaw, cap, binding, reason)
+    ours, sealed = _ours_and_sealed(*args)
     assert ours == sealed
 
 
@@ -146,23 +138,9 @@ _plain = st.sampled_from([0.0, -0.0, 1e-4, -1e-4, 9999999999999998.0]) | st.floa
 
 
 @settings(max_examples=300, deadline=None)
-@given(
-    seq=st.integers(0, 2**63),
-    stamps=st.tuples(st.integers(0, 2**63), st.integers(0, 2**63)),
-    vel=st.tuples(_plain, _plain, _plain),
-    yaw=_plain,
-    cap=_plain,
-    binding=st.sampled_from([b.label for b in Binding]),
-    reason=st.text(),
-)
+@given(args=_limited_args(_plain))
 def test_the_msgspec_path_writes_the_canonical_form_for_every_float_without_an_exponent(
-    seq: int,
-    stamps: tuple[int, int],
-    vel: tuple[float, float, float],
-    yaw: float,
-    cap: float,
-    binding: str,
-    reason: str,
+    args: tuple[Any, ...],
 ) -> None:
     """Served commands' values take the msgspec encoder (checked: it is the one called), and
     it writes what `envelope.seal` writes, strings escaped and floats spelled alike."""
@@ -170,7 +148,7 @@ def test_the_msgspec_path_writes_the_canonical_form_for_every_float_without_an_e
     real = outputs._ENCODE
     with pytest.MonkeyPatch.context() as m:
         m.setattr(outputs, "_ENCODE", lambda obj: calls.append(obj) or real(obj))
-        ours, sealed = _ours_and_sealed("d-7", "s.1", seq, stamps, vel, yaw, cap, binding, reason)
+        ours, sealed = _ours_and_sealed(*args)
     assert len(calls) == 1
     assert ours == sealed
 
