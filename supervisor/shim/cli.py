@@ -157,7 +157,9 @@ def run(args: argparse.Namespace) -> int:
         )
         try:
             status = node.run(settings.duration_s)
+            # the final status before the sessions close: closing them waits for zenoh, and
+            # whoever reads this (a service manager, a test) should not wait for that too
+            print(json.dumps(status, sort_keys=True), flush=True)
         finally:
             node.close()
-    print(json.dumps(status, sort_keys=True), flush=True)
     return 0
