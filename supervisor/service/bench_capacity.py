@@ -87,7 +87,8 @@ def _step_line(n: int, r: dict[str, Any], passed: bool) -> str:
     return (
         f"  {n:>6} drones: {r['answered']:>6.1%} answered, {r['hovers']:>5.0f} hovers, "
         f"p99 {r['p99_ms']:>7.1f} ms, {r['cpu_main_us']:.1f} + {r['cpu_children_us']:.1f} µs "
-        f"per served command -> {'sustained' if passed else 'not sustained'}"
+        f"per served command, loop busy {r['loop_busy']:.0%} -> "
+        f"{'sustained' if passed else 'not sustained'}"
     )
 
 
@@ -133,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
         f"drones heard were served at least once; {sup['hovers']:.0f} fail-safe hovers"
         f"{reasons} from "
         f"{sup['drones_with_hovers']:.0f} drones; the longest stretch with no drone served: "
-        f"{sup['fleet_served_gap_ms']:.0f} ms",
+        f"{sup['fleet_served_gap_ms']:.0f} ms; the decision loop busy {sup['loop_busy']:.0%} "
+        "of the window",
         flush=True,
     )
     whole_fleet = sup["drones_served"] == 0 or sup["fleet_served_gap_ms"] > 1000.0

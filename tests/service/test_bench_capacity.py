@@ -72,6 +72,9 @@ def test_a_small_run_finds_a_capacity_and_prints_the_overload_row() -> None:
     assert base in (2, 3, 4) and over["drones"] == max(base + 1, 2 * base)
     assert over["supervisor"]["drones_heard"] == over["drones"]
     assert "whole-fleet hover:" in out.stdout and "beside the relay" in out.stdout
+    # the loop's busy fraction over each window, read from the supervisor's status
+    assert "loop busy" in out.stdout and "the decision loop busy" in out.stdout
+    assert all(s["supervisor"]["loop_busy"] > 0.0 for s in result["steps"])
 
 
 def test_the_loops_busy_fraction_is_read_between_two_status_replies() -> None:
