@@ -136,11 +136,7 @@ class FleetState:
     def apply_commands(self, rows: I64, velocity_mps: F64, stamp_ns: int, recv_ns: int) -> None:
         """Valid commands (no yaw rate) of the drones at fleet `rows`, all stamped `stamp_ns`
         and received at `recv_ns`: what `apply_command` does for each, as array writes."""
-        self.cmd_velocity_mps[rows] = velocity_mps
-        self.cmd_yaw_rate_rps[rows] = 0.0
-        self.cmd_stamp_ns[rows] = min(stamp_ns, recv_ns)
-        self.cmd_invalid[rows] = False
-        self._clear_reasons(rows, self.pose_invalid)
+        self._write_commands(rows, velocity_mps, 0.0, min(stamp_ns, recv_ns))
 
     def apply_command_rows(
         self,
@@ -156,14 +152,23 @@ class FleetState:
         n = len(rows)
         if len(set(rows)) != n:
             raise ValueError("apply_command_rows: a drone's row appears twice")
-        idx = np.fromiter(rows, np.int64, n)
-        self.cmd_velocity_mps[idx] = np.fromiter(
-            chain.from_iterable(velocity_mps), np.float64, 3 * n
-        ).reshape(n, 3)
-        self.cmd_yaw_rate_rps[idx] = np.fromiter(yaw_rate_rps, np.float64, n)
-        self.cmd_stamp_ns[idx] = np.fromiter(stamp_ns, np.int64, n)
-        self.cmd_invalid[idx] = False
-        self._clear_reasons(idx, self.pose_invalid)
+        self._write_commands(
+            np.fromiter(rows, np.int64, n),
+            np.fromiter(chain.from_iterable(velocity_mps), np.float64, 3 * n).reshape(n, 3),
+            np.fromiter(yaw_rate_rps, np.float64, n),
+            np.fromiter(stamp_ns, np.int64, n),
+        )
+
+    def _write_commands(
+        self, rows: I64, velocity_mps: F64, yaw_rate_rps: F64 | float, stamp_ns: I64 | int
+    ) -> None:
+        """Valid commands' fields and validity at fleet `rows`: the one array form of what
+        `apply_command` does (stamps already min(stamp, recv))."""
+        self.cmd_velocity_mps[rows] = velocity_mps
+        self.cmd_yaw_rate_rps[rows] = yaw_rate_rps
+        self.cmd_stamp_ns[rows] = stamp_ns
+        self.cmd_invalid[rows] = False
+        self._clear_reasons(rows, self.pose_invalid)
 
     def _clear_reasons(self, rows: I64, other_invalid: npt.NDArray[np.bool_]) -> None:
         reasons = self.invalid_reason
