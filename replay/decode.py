@@ -6,7 +6,6 @@ file, as any third-party reader would.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
@@ -16,7 +15,14 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
 
 from replay.reader import LogReader
-from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
+from supervisor.core.inputs import (
+    Detections,
+    Person,
+    Pose,
+    Rejected,
+    VelocityCommand,
+    slot_setters,
+)
 from supervisor.stops.latch import ZONE, Scope
 from supervisor.stops.record import StopRecord
 
@@ -79,16 +85,12 @@ def _v3(m: Any) -> tuple[float, float, float]:
 Decoded = tuple[str, int, InputValue]
 
 
-def _slot_setters(cls: type) -> tuple[Callable[[Any, Any], None], ...]:
-    return tuple(getattr(cls, f.name).__set__ for f in dataclasses.fields(cls))
-
-
 # A frozen dataclass's __init__ sets each field through object.__setattr__; these build the
 # same value (the classes validate nothing) by the slots' own setters, at half the cost: a log
 # holds a pose and a command per drone per tick.
 _NEW = object.__new__
-_P0, _P1, _P2, _P3, _P4 = _slot_setters(Pose)
-_C0, _C1, _C2, _C3 = _slot_setters(VelocityCommand)
+_P0, _P1, _P2, _P3, _P4 = slot_setters(Pose)
+_C0, _C1, _C2, _C3 = slot_setters(VelocityCommand)
 
 
 def _pose(m: Any) -> Decoded:

@@ -1,8 +1,9 @@
 """`Recorder`: the service's `DecisionSink` that writes the compliance log elsewhere.
 
-The decision loop only enqueues (one deque append per call, no lock, no wake-up). A sender
-thread packs what was queued into plain values (`transfer`) every `POLL_S` and hands them, as one
-message, to the writer (`writer_loop.serve`), which encodes, hash-chains, compresses and writes.
+The decision loop packs each item into plain values (`transfer`) and enqueues it (one deque
+append per call, no lock, no wake-up). A sender thread takes what was queued every `POLL_S`
+and hands it, as one message, to the writer (`writer_loop.serve`), which encodes, hash-chains,
+compresses and writes.
 Where the writer runs is the `placement`:
 
 - "process" (what `fleetsafe run` uses): a writer process of its own (`python -m
@@ -33,6 +34,7 @@ import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import repeat, starmap
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Literal
@@ -117,6 +119,9 @@ class Recorder:
         self._accepted: dict[str, tuple[int, transfer.Packed]] = {}
         self._refused: dict[str, tuple[int, transfer.Packed]] = {}
         self._observed = 0
+        self._markers = 0  # flush and stop markers queued, and those the sender has met
+        self._markers_met = 0
+        self._marker_lock = threading.Lock()
         self._writer_closed = False
         self._thread = threading.Thread(target=self._run, name="fleetsafe-recorder", daemon=True)
         self._thread.start()
@@ -129,15 +134,31 @@ class Recorder:
 
     # ------------------------------------------------------------------ the sink (hot path)
 
-    # Both calls queue a tuple (the sender tells inputs from batches by their length) and are
-    # written out rather than sharing a helper: a call less per input, ~0.1 µs of the decision
-    # thread per input (~30,000 inputs/s at 500 drones).
+    # Both calls pack their item here, on the caller's thread (the decision loop), and the
+    # sender thread only drains, marshals and sends (`_run`). Why not pack on the sender: it
+    # shares the decision thread's interpreter, and on a loaded box the OS preempts it while it
+    # holds the interpreter, so the decision loop waited for it longer than it ran. Under
+    # `bench e2e --drones 500` the decision thread spent 28 % of its wall time waiting for the
+    # interpreter, as long as the sender ran (py-spy --native, 18 Dec); packed here, the same
+    # work costs the loop its CPU time and no wait (figures in docs/recording.md). The two
+    # calls are written out rather than sharing a helper: a call less per input.
     def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
         if len(self._queue) >= self._max or self._closed:
             self._dropped += 1
-        else:
-            self._queue.append((kind, key, recv_ns, value))  # deque.append is atomic: no lock
-            self._enqueued += 1
+            return
+        try:
+            packed = transfer.pack_input(kind, key, recv_ns, value)
+        except Exception:  # a value the log cannot hold: counted as lost, never raised
+            self._dropped += 1
+            return
+        # per key, the last accepted input and the last refusal, for a restarted writer
+        self._observed += 1
+        if packed[0] != "R":
+            self._accepted[key] = (self._observed, packed)
+        elif packed[4] in self._fleet_index or packed[5] is not None:  # a drone's or source's
+            self._refused[key] = (self._observed, packed)
+        self._queue.append(packed)  # deque.append is atomic: no lock
+        self._enqueued += 1
 
     def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
         self._batch_seq += 1
@@ -145,15 +166,23 @@ class Recorder:
             return
         if len(self._queue) >= self._max or self._closed:
             self._dropped += 1
-        else:
-            self._queue.append((batch, tuple(drone_indices), self._batch_seq))
-            self._enqueued += 1
+            return
+        try:
+            packed = transfer.pack_decisions(
+                batch, tuple(drone_indices), self._batch_seq, self._fleet_index,
+                self._session.drone_ids,
+            )  # fmt: skip
+        except Exception:  # as in on_input
+            self._dropped += 1
+            return
+        self._queue.append(packed)
+        self._enqueued += 1
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        self._queue.append(_STOP)
+        self._queue_marker(_STOP)
         self._wake.set()
         self._thread.join()
 
@@ -191,9 +220,17 @@ class Recorder:
     def flush(self, timeout_s: float = 5.0) -> bool:
         """Write out everything queued so far and flush it to the OS (tests, scenarios)."""
         marker = _Flush()
-        self._queue.append(marker)
+        self._queue_marker(marker)
         self._wake.set()
         return marker.done.wait(timeout_s)
+
+    def _queue_marker(self, marker: object) -> None:
+        """Queue a flush or stop marker, counted first (under a lock: these come from any
+        thread): the sender walks the items one by one while a marker is counted and not yet
+        met (`_take`), so a marker is never sent as an item."""
+        with self._marker_lock:
+            self._markers += 1
+            self._queue.append(marker)
 
     # ------------------------------------------------------------------ the sender thread
 
@@ -261,30 +298,6 @@ class Recorder:
         except (EOFError, OSError):
             return False
 
-    def _pack(self, items: list[Any]) -> list[transfer.Packed]:
-        """The items as `transfer` packs them, noting each input in the state a restarted
-        writer starts from (local names, two dicts by key: ~0.75 -> ~0.6 µs per command with
-        the inputs of 500 drones, on the sender thread that shares the decision thread's
-        interpreter)."""
-        out: list[transfer.Packed] = []
-        append = out.append
-        index, pack_in, pack_dec = self._fleet_index, transfer.pack_input, transfer.pack_decisions
-        accepted, refused, ids = self._accepted, self._refused, self._session.drone_ids
-        observed = self._observed
-        for item in items:
-            if len(item) == 3:  # (batch, rows, batch seq); an input is (kind, key, recv, value)
-                append(pack_dec(item[0], item[1], item[2], index, ids))
-                continue
-            packed = pack_in(*item)
-            append(packed)
-            observed += 1
-            if packed[0] != "R":
-                accepted[packed[1]] = (observed, packed)
-            elif packed[4] in index or packed[5] is not None:  # it concerns a drone or source
-                refused[packed[1]] = (observed, packed)
-        self._observed = observed
-        return out
-
     def _send(self, message: Any, n_items: int = 0) -> bool:
         if self._conn is None:
             self._lost += n_items
@@ -319,6 +332,7 @@ class Recorder:
             return
         self._restarts += 1
         prev_file = Path(self._files[-1]).name if self._files else ""
+        # the decision thread writes these dicts: each is copied in one C call (list.extend)
         observed = [*self._accepted.values(), *self._refused.values()]
         state = [packed for _, packed in sorted(observed, key=lambda e: e[0])]
         resume = writer_loop.Resume(
@@ -342,9 +356,11 @@ class Recorder:
         while not stopping:
             self._wake.wait(POLL_S)
             self._wake.clear()
-            items: list[Any] = []
-            while self._queue:
-                item = self._queue.popleft()
+            taken, marked = self._take()
+            items: list[Any] = [] if marked else taken  # unmarked: only packed items
+            for item in taken if marked else ():
+                if isinstance(item, _Flush) or item is _STOP:
+                    self._markers_met += 1
                 if item is _STOP:
                     stopping = True
                     break
@@ -386,9 +402,16 @@ class Recorder:
     def _answered(self, token: int) -> Callable[[], bool]:
         return lambda: token not in self._pending_flush
 
+    def _take(self) -> tuple[list[Any], bool]:
+        """Everything queued now, in order, popped without a Python step per item (starmap
+        calls `popleft` from C), and whether a flush or stop marker may be among it (one was
+        queued and not yet met): then `_run` walks the items one by one."""
+        popleft = self._queue.popleft
+        items = list(starmap(popleft, repeat((), len(self._queue))))
+        return items, self._markers != self._markers_met
+
     def _send_items(self, items: list[Any]) -> None:
         if not items:
             return
-        packed = self._pack(items)
-        if not self._send(("I", self._clock.now_ns(), self._dropped_total(), packed), len(packed)):
+        if not self._send(("I", self._clock.now_ns(), self._dropped_total(), items), len(items)):
             self._replace_writer("the writer's pipe closed")

@@ -17,7 +17,16 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from supervisor.core.inputs import Detections, Person, Pose, Quat, Vec3, VelocityCommand
+from supervisor.core.inputs import (
+    Detections,
+    Person,
+    Pose,
+    Quat,
+    Vec3,
+    VelocityCommand,
+    new_command,
+    new_pose,
+)
 from supervisor.wire import json_native, limits
 from supervisor.wire.errors import WireError
 
@@ -173,7 +182,7 @@ def decode_pose(
             stamp_ns <= recv_ns + max_future_ns
             and abs(_quat_norm(q) - 1.0) <= limits.QUATERNION_NORM_TOLERANCE
         ):
-            return Pose(drone_id, stamp_ns, position_m, q, velocity_mps)
+            return new_pose(drone_id, stamp_ns, position_m, q, velocity_mps)
     return decode_pose_checked(payload, drone_id, recv_ns, max_future_ns)
 
 
@@ -198,7 +207,7 @@ def decode_command(
     fast = json_native.command(payload)
     if fast is not None and fast[0] <= recv_ns + max_future_ns:
         stamp_ns, velocity_mps, yaw = fast
-        return VelocityCommand(drone_id, stamp_ns, velocity_mps, 0.0 if yaw is None else yaw)
+        return new_command(drone_id, stamp_ns, velocity_mps, 0.0 if yaw is None else yaw)
     return decode_command_checked(payload, drone_id, recv_ns, max_future_ns)
 
 

@@ -186,3 +186,69 @@ def test_mcap_reader_decodes_a_per_batch_log_with_its_schemas(tmp_path: Path) ->
     assert topics["/fleetsafe/decisions"] == 150 and rows == {"d00": 150, "d01": 150}
     assert not any(t.endswith("/decision") for t in topics)
     assert topics["/drone/d00/pose"] == 150 and topics["/detections/cam"] == 30
+
+
+def _commands_logged(files: tuple[Path, ...]) -> list[int]:
+    """The recv_ns of every command record in `files`, in file order."""
+    from replay.reader import LogReader
+    from supervisor.recording.schemas import VelocityCommandMsg
+
+    out = []
+    for path in files:
+        with open(path, "rb") as f:
+            for m in LogReader(f).messages():
+                if m.schema.endswith(".VelocityCommand"):
+                    out.append(VelocityCommandMsg.FromString(m.data).recv_ns)
+    return out
+
+
+def test_a_value_the_log_cannot_hold_is_counted_as_dropped_and_the_rest_is_written(
+    tmp_path: Path,
+) -> None:
+    """The decision thread packs each item as it queues it: a value no record holds is a loss
+    the checkpoints count, never an exception in the service's loop."""
+    from supervisor.core.inputs import VelocityCommand
+
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
+    rec = Recorder(RecorderConfig(directory=tmp_path), fleet.session_info())
+    key = "fleetsafe/drone/d0/cmd_vel"
+    rec.on_input("cmd_vel", key, START_NS, VelocityCommand("d0", START_NS, (0.1, 0.0, 0.0)))
+    rec.on_input("cmd_vel", key, START_NS + 1, object())  # type: ignore[arg-type]
+    rec.on_input("cmd_vel", key, START_NS + 2, VelocityCommand("d0", START_NS, (0.2, 0.0, 0.0)))
+    rec.close()
+    assert rec.stats().dropped == 1
+    assert _commands_logged(rec.stats().files) == [START_NS, START_NS + 2]
+
+
+def test_flushes_from_another_thread_keep_a_stream_whole_and_in_order(tmp_path: Path) -> None:
+    """The sender drains the queue without a Python step per item and walks it item by item
+    only while a flush or stop marker is queued: flushes asked from another thread in the
+    middle of a stream each come back, and every input is written once, in order."""
+    import threading
+
+    from supervisor.core.inputs import VelocityCommand
+
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
+    cfg = RecorderConfig(directory=tmp_path, queue_max_records=1_000_000)
+    rec = Recorder(cfg, fleet.session_info())
+    key, n = "fleetsafe/drone/d0/cmd_vel", 30_000
+    flushed: list[bool] = []
+
+    def flusher() -> None:
+        for _ in range(20):
+            flushed.append(rec.flush(timeout_s=10.0))
+            if not flushed[-1]:
+                return
+
+    t = threading.Thread(target=flusher)
+    t.start()
+    for k in range(n):
+        rec.on_input("cmd_vel", key, START_NS + k, VelocityCommand("d0", START_NS, (0.0, 0.0, 0.0)))
+    t.join()
+    closing = threading.Thread(target=rec.close, daemon=True)  # a lost stop marker: no hang
+    closing.start()
+    closing.join(30.0)
+    assert not closing.is_alive(), "the recorder did not close"
+    assert flushed == [True] * 20
+    assert rec.stats().dropped == 0
+    assert _commands_logged(rec.stats().files) == [START_NS + k for k in range(n)]
