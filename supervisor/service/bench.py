@@ -152,6 +152,7 @@ def drive(
     got = _json_line(recv, timeout)
     got["offered_per_s"] = sent["sent_in_window"] / args.duration
     got["host_p99_ms"] = sent["host_p99_ms"]
+    got["host_max_ms"] = sent["host_max_ms"]
     got["load_cores"] = sent["cpu_per_s"] + got["cpu_per_s"]  # the load generator's own share
     got["cpu_main_s"] = sum(a.main_s - b.main_s for a, b in zip(after, before, strict=True))
     got["cpu_children_s"] = sum(
@@ -297,8 +298,9 @@ def run(args: argparse.Namespace) -> int:
             print(line, flush=True)
         print(
             f"         load generator used {relay['load_cores']:.2f} / {sup['load_cores']:.2f} "
-            f"cores (relay run / supervisor run) of {os.cpu_count()}; the decision loop busy "
-            f"{sup['loop_busy']:.0%} of the window",
+            f"cores (relay run / supervisor run) of {os.cpu_count()}, its sender at worst "
+            f"{relay['host_max_ms']:.0f} / {sup['host_max_ms']:.0f} ms late; the decision "
+            f"loop busy {sup['loop_busy']:.0%} of the window",
             flush=True,
         )
     print(

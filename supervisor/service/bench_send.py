@@ -8,8 +8,9 @@ wall time T (ns), for S seconds, counting sends from wall time W (ns) on: comman
 `--pose-rate`, a 10 Hz detector heartbeat with one person. Every payload carries its own
 wall-clock stamp; the receiver (bench_recv, another process) measures arrival minus that
 stamp. Puts use string keys (`Session.put`), the way a fleet of separate drones would publish.
-Prints one JSON line: what was sent, and `host_p99_ms`, how late this process itself woke for
-its 2 ms ticks (the host's scheduling noise, a floor under any latency measured here).
+Prints one JSON line: what was sent, and `host_p99_ms` and `host_max_ms`, how late this
+process itself woke for its 2 ms ticks (the host's scheduling noise, a floor under any latency
+measured here; the longest, a stall in which no pose or command was sent).
 """
 
 from __future__ import annotations
@@ -103,6 +104,9 @@ def main() -> int:
                 "late_ticks": late,
                 "cpu_per_s": cpu_s / args.seconds,  # cores this process used while sending
                 "host_p99_ms": float(np.percentile(late_ms, 99)) if len(late_ms) else 0.0,
+                # its longest stall: a drone whose pose fell due in it may be decided with a
+                # pose over 0.2 s old (a `pose_stale` hover the supervisor did not cause)
+                "host_max_ms": float(late_ms.max()) if len(late_ms) else 0.0,
             }
         ),
         flush=True,

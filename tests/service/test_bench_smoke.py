@@ -21,6 +21,9 @@ def test_bench_e2e_smoke() -> None:
     assert relay["served_per_s"] > 0 and sup["served_per_s"] > 0
     assert sup["cpu_main_us"] > 0 and sup["cpu_children_us"] > 0  # recording on: a writer
     assert relay["cpu_main_us"] > 0
+    for run in (relay, sup):  # the sender's longest late wake-up, beside its p99
+        assert run["host_max_ms"] >= run["host_p99_ms"] >= 0.0
+    assert "ms late; the decision loop busy" in out.stdout
 
 
 def test_the_fleet_target_is_judged_part_by_part() -> None:
