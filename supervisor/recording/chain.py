@@ -73,15 +73,9 @@ class HashChain:
         self.head = start
         self.count = 0
 
-    def add(self, topic: str, log_time_ns: int, data: bytes) -> int:
-        """Chain one record; returns its sequence number."""
-        seq = self.count
-        self.head = link(self.head, seq, topic, log_time_ns, data)
-        self.count += 1
-        return seq
-
     def add_on(self, topic: TopicLink, log_time_ns: int, data: bytes) -> int:
-        """`add` with the topic's part prepared (`TopicLink`): the same link, cheaper."""
+        """Chain one record on `topic` (its part prepared, `TopicLink`); returns its sequence
+        number. The link is `link(head, seq, topic, log_time_ns, data)`, computed in one call."""
         seq = self.count
         t = topic.struct.pack(seq, topic.size, log_time_ns & _U64, topic.data, len(data))
         self.head = _sha256(self.head + t + data).digest()
