@@ -49,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action=Flatten,
         help="fleet sizes, comma-separated (default: 50,100,150,200,300,400)",
     )
-    parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
+    rate = number_in(0.0, 10_000.0, low_open=True)
+    parser.add_argument("--rate", type=rate, default=50.0, help="commands per drone per second")
+    parser.add_argument("--pose-rate", type=rate, default=10.0, help="poses per drone per second")
     parser.add_argument(
         "--duration-s",
         "--duration",  # the old spelling, kept for scripts

@@ -48,8 +48,9 @@ TARGET_P99_MARGIN_MS = 5.0
 def add_load_arguments(parser: argparse.ArgumentParser) -> None:
     """The load generator's rates and the supervisor's recording: shared by the benches that
     drive `fleetsafe run` with `drive` (this one and bench_capacity)."""
-    parser.add_argument("--rate", type=float, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=float, default=10.0, help="poses per drone per second")
+    rate = number_in(0.0, 10_000.0, low_open=True)
+    parser.add_argument("--rate", type=rate, default=50.0, help="commands per drone per second")
+    parser.add_argument("--pose-rate", type=rate, default=10.0, help="poses per drone per second")
     parser.add_argument(
         "--no-record", action="store_true", help="run the supervisor without its recorder"
     )
@@ -62,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action=Flatten, help="fleet sizes, comma-separated (default 10,100,1000)",
     )  # fmt: skip
     parser.add_argument(
-        "--duration-s", "--duration", dest="duration", type=float, default=5.0,
+        "--duration-s", "--duration", dest="duration", default=5.0,
+        type=number_in(0.0, 3600.0, low_open=True),
         help="measured seconds per run (--duration: the old spelling)",
     )  # fmt: skip
     parser.add_argument(
