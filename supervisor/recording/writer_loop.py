@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
+from supervisor import heap
 from supervisor.recording import transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import GAP_TOPIC
@@ -76,7 +77,7 @@ def process_main(fd: int, parent_pid: int) -> None:
     conn = Connection(fd)
     config_json, session, session_id, start_ns, resume = pickle.loads(conn.recv_bytes())
     config = RecorderConfig.model_validate_json(config_json)
-    serve(conn, config, session, session_id, start_ns, resume)
+    serve(conn, config, session, session_id, start_ns, resume, freeze_heap=True)
 
 
 def serve(
@@ -87,7 +88,11 @@ def serve(
     start_ns: int,
     resume: Resume | None = None,
     monotonic_s: Callable[[], float] = time.monotonic,
+    freeze_heap: bool = False,
 ) -> None:
+    """Open the log and write what `conn` brings until a stop or EOF. `freeze_heap`: the
+    writer process's own collector settings (`heap.freeze_startup_heap`), once the log is
+    open; a thread in another's process leaves them alone."""
     try:
         first_ns = start_ns if resume is None else resume.session_start_ns
         writer = LogWriter(config, session, session_id, first_ns, config.load_signing_key())
@@ -105,6 +110,8 @@ def serve(
         conn.send_bytes(transfer.dumps(("failed", f"{type(exc).__name__}: {exc}")))
         return
     conn.send_bytes(transfer.dumps(("ready", str(first))))
+    if freeze_heap:
+        heap.freeze_startup_heap()
     _Loop(conn, writer, config, start_ns, monotonic_s).run()
 
 

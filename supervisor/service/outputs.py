@@ -12,6 +12,7 @@ Rows: `k` indexes the `DecisionBatch` (which may cover a subset of the fleet), `
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections.abc import Sequence
@@ -39,6 +40,7 @@ IS_STOP = np.array(
     dtype=bool,
 )
 _LABELS = {int(b): b.label for b in Binding}
+log = logging.getLogger("fleetsafe.outputs")
 CAPS_CHANGE = 0.02  # a cap change worth a caps message before the keepalive: 2 % ...
 CAPS_CHANGE_MIN_MPS = 0.01  # ... and at least 1 cm/s
 # json.dumps(body, separators=(",", ":"), allow_nan=False) without building an encoder per call
@@ -97,6 +99,24 @@ def _unsigned_limited(
     ).encode()
 
 
+def _caps_payload(body: dict[str, object]) -> bytes:
+    """An unsigned caps message: `body` as JSON, members in its order.
+
+    msgspec writes it in ~1.0 µs where the json module's encoder takes ~8.1 (timeit, a
+    separation-bound body), once per caps message: ~10 a second per drone near a person, and
+    at 500 drones several thousand a second on the decision thread (figures in docs/service.md,
+    "The fourth round"). The same JSON values: strings in UTF-8 rather than ASCII escapes (as in
+    the signed caps' canonical form, `envelope.seal`), floats in the same shortest round-trip
+    digits, with an exponent spelled `1e-7` where Python writes `1e-07`
+    (tests/service/test_outputs.py holds the two to the same values bit for bit). Every float
+    but `cap_mps` is finite or None by construction (`caps_body`); a non-finite `cap_mps`, which
+    the core never gives, is refused by the json encoder as before, not written as null."""
+    cap = body["cap_mps"]
+    if isinstance(cap, float) and math.isfinite(cap):
+        return _ENCODE(body)
+    return _CAPS_JSON(body).encode()
+
+
 def _attaching(put: AttachedPut, source: AttachmentSource) -> Put:
     """rmw_zenoh's attachment on every sample: the next sequence number, the wall clock at
     publication (epoch ns, as rmw_zenoh's `source_timestamp`) and the publisher's GID."""
@@ -147,6 +167,9 @@ class Outputs:
         self.seq_caps = 0
         self.published_limited = 0
         self.published_caps = 0
+        # outputs that raised (an encoder or the transport), by drone id: that drone's message
+        # is lost (its shim's TTL then holds it), the rest of the iteration is still published
+        self.failed: dict[str, int] = {}
 
     def _lists(self, batch: DecisionBatch) -> RowLists:
         """`batch.lists()`, once per batch: a watchdog tick's batch is read by `serve` and then
@@ -161,9 +184,9 @@ class Outputs:
         in `last_binding` (one array write per batch, not per command)."""
         vel: list[float] = cols.limited_velocity_mps[k]
         yaw: float = cols.limited_yaw_rate_rps[k]
-        self.published_limited += 1
         if self.ros[i]:
             self.limited[i](ros2.encode_limited_twist((vel[0], vel[1], vel[2]), yaw))
+            self.published_limited += 1
             return
         self.seq_limited += 1
         cmd_stamp: int = cols.command_stamp_ns[k]
@@ -191,13 +214,14 @@ class Outputs:
             }
             payload = envelope.seal(fields, key, envelope.KIND_LIMITED)
         self.limited[i](payload)
+        self.published_limited += 1
 
     def _caps(self, batch: DecisionBatch, cols: RowLists, k: int, i: int) -> None:
         self.seq_caps += 1
         body = caps_body(batch, k, self.supervisor_id, self.seq_caps, cols)
         key = self.keys[i]
         if key is None:
-            payload = _CAPS_JSON(body).encode()
+            payload = _caps_payload(body)
         else:
             payload = envelope.seal(body, key, envelope.KIND_CAPS)
         self.caps[i](payload)
@@ -229,15 +253,26 @@ class Outputs:
         now = batch.now_ns
         cols = self._lists(batch)
         for k, i in zip(batch_rows, drone_rows, strict=True):
-            self._limited(batch, cols, k, i)
-            if self._caps_due(cols, k, i, now):
-                self._caps(batch, cols, k, i)
+            try:
+                self._limited(batch, cols, k, i)
+                if self._caps_due(cols, k, i, now):
+                    self._caps(batch, cols, k, i)
+            except Exception:
+                self._failure(i)
         idx = np.asarray(drone_rows, dtype=np.int64)
         codes = batch.binding[np.asarray(batch_rows, dtype=np.int64)]
         self.last_binding[idx] = codes
         stops = IS_STOP[codes]
         self.last_hover_ns[idx[stops]] = now
         self.last_hover_ns[idx[~stops]] = NEVER
+
+    def _failure(self, i: int) -> None:
+        """An output of fleet row `i` raised: counted, logged on the drone's first failure and
+        then every 1,000th, and never allowed to stop the other drones' outputs."""
+        drone = self.ids[i]
+        n = self.failed[drone] = self.failed.get(drone, 0) + 1
+        if n == 1 or n % 1000 == 0:
+            log.exception("output for drone %s failed (%d so far)", drone, n)
 
     def hovering(self, limit: int = 50) -> dict[str, object]:
         """Drones whose last limited command was a hover or zero, by reason (status)."""
@@ -273,12 +308,15 @@ class Outputs:
         cols = self._lists(batch) if due else None
         for i in due:
             assert cols is not None
-            if hover_due[i]:
-                self._limited(batch, cols, i, i)
-                self.last_hover_ns[i] = now
-                self.last_binding[i] = cols.binding[i]
-            if caps_due[i]:
-                self._caps(batch, cols, i, i)
+            try:
+                if hover_due[i]:
+                    self._limited(batch, cols, i, i)
+                    self.last_hover_ns[i] = now
+                    self.last_binding[i] = cols.binding[i]
+                if caps_due[i]:
+                    self._caps(batch, cols, i, i)
+            except Exception:
+                self._failure(i)
             out.append(i)
         self.last_hover_ns[~stops] = NEVER  # the next stop is sent at once
         return out

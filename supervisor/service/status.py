@@ -82,6 +82,8 @@ def status_json(sup: Supervisor) -> bytes:
         "published": {
             "cmd_vel_limited": sup.outputs.published_limited,
             "caps": sup.outputs.published_caps,
+            # outputs that raised, per drone (the others were still published)
+            "failed": dict(sup.outputs.failed),
         },
         "recording": sup.sink.health(),
         # drones whose last limited command was a fail-safe hover or zero, and why

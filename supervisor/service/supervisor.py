@@ -60,7 +60,9 @@ DIRECT_DUTY = 0.25
 RING_SLACK = 256
 RING_MIN = 16384
 # With nothing waiting, the loop looks at the rings again after this long: the added latency
-# of an input that arrives meanwhile, at ~2,000 idle looks a second (a few µs each).
+# of an input that arrives meanwhile, at ~2,000 idle looks a second. Each costs the loop's
+# thread ~16-17 µs of CPU on the 2-core test box, nearly all of it the kernel's sleep and
+# wake-up (`Doorbell`), so an idle supervisor spends ~3 % of a core looking.
 POLL_IDLE_S = 0.0005
 
 

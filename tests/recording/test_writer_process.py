@@ -7,16 +7,24 @@ takes the writer with it and loses at most what the last flush had not written.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
+import pickle
 import signal
+import socket
+import subprocess
+import sys
 import time
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 from replay.audit.run import audit_logs
 from replay.reader import LogReader
 from replay.scenario import ScenarioSpec, SyntheticFleet
 from supervisor.core.clock import ManualClock, SystemClock
+from supervisor.heap import GEN0_THRESHOLD
+from supervisor.recording import transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import CHECKPOINT_TOPIC, GAP_TOPIC, SESSION_TOPIC
 from supervisor.recording.recorder import Recorder
@@ -158,3 +166,50 @@ def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path
     assert result.report["hash_chain"]["ok"], result.report["hash_chain"]
     assert result.report["command_compliance"]["recomputed_different"] == 0
     assert result.verdict == "WARN"
+
+
+def test_the_writer_process_sets_its_collector_as_the_decision_process_does(
+    tmp_path: Path,
+) -> None:
+    """Once its log is open, the writer process freezes its start-up heap and raises its
+    youngest generation's threshold (`heap.freeze_startup_heap`); a writer thread leaves its
+    host process's collector alone."""
+    ours, theirs = socket.socketpair()
+    code = (
+        "import gc, sys; from supervisor.recording import writer_loop; "
+        "writer_loop.process_main(int(sys.argv[1]), int(sys.argv[2])); "
+        "print(gc.get_threshold()[0], gc.get_freeze_count() > 0)"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(theirs.fileno()), str(os.getpid())],
+        pass_fds=(theirs.fileno(),),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    theirs.close()
+    conn = Connection(ours.detach())
+    try:
+        fleet = SyntheticFleet(ScenarioSpec(n_drones=1), START_NS)
+        cfg = RecorderConfig(directory=tmp_path / "process")
+        setup = (cfg.model_dump_json(), fleet.session_info(), "s", START_NS, None)
+        conn.send_bytes(pickle.dumps(setup))
+        assert transfer.loads(conn.recv_bytes())[0] == "ready"
+        conn.send_bytes(transfer.dumps(("S", START_NS, 0)))
+        assert transfer.loads(conn.recv_bytes())[0] == "closed"
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        conn.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert out.split() == [str(GEN0_THRESHOLD), "True"]
+
+    before = gc.get_threshold()
+    clock = ManualClock(START_NS)
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=1), START_NS)
+    cfg = RecorderConfig(directory=tmp_path / "thread")
+    rec = Recorder(cfg, fleet.session_info(), clock, session_id="t", placement="thread")
+    fleet.step(rec, clock.now_ns())
+    rec.close()
+    assert gc.get_threshold() == before

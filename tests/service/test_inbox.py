@@ -2,7 +2,7 @@ import threading
 import time
 
 from supervisor.core.clock import ManualClock
-from supervisor.service.inbox import Inbox
+from supervisor.service.inbox import Doorbell, Inbox
 
 
 def test_newest_per_key_in_first_arrival_order() -> None:
@@ -51,3 +51,42 @@ def test_wait_returns_when_items_arrive() -> None:
     assert time.monotonic() - t0 < 2.0  # woken by the push, not by the timeout
     timer.join()
     assert len(inbox) == 1
+
+
+def test_the_doorbell_is_an_event_for_one_waiter() -> None:
+    bell = Doorbell()
+    assert not bell.is_set()
+    t0 = time.monotonic()
+    bell.wait_and_clear(0.05)  # nobody rang: the timeout
+    assert time.monotonic() - t0 >= 0.04 and not bell.is_set()
+    bell.set()
+    bell.set()  # ringing twice is ringing once, and never raises
+    assert bell.is_set()
+    t0 = time.monotonic()
+    bell.wait_and_clear(5.0)  # rung before the wait: no sleep, and the ring is taken
+    assert time.monotonic() - t0 < 1.0 and not bell.is_set()
+    bell.set()
+    bell.clear()
+    assert not bell.is_set()
+    bell.wait_and_clear(-1.0)  # a deadline already passed: no wait, no error
+    assert not bell.is_set()
+
+
+def test_a_ring_from_another_thread_ends_the_wait_and_none_is_lost() -> None:
+    bell = Doorbell()
+    for _ in range(200):  # a ring racing the start of the wait is never lost
+        ringer = threading.Thread(target=bell.set)
+        ringer.start()
+        t0 = time.monotonic()
+        bell.wait_and_clear(3.0)
+        assert time.monotonic() - t0 < 2.0  # woken by the ring, not by the timeout
+        ringer.join()
+        assert not bell.is_set()
+
+
+def test_wait_with_an_input_pending_does_not_sleep() -> None:
+    inbox = Inbox(ManualClock())
+    inbox.push("pose", "k", b"x")
+    t0 = time.monotonic()
+    inbox.wait(5.0)
+    assert time.monotonic() - t0 < 1.0 and len(inbox) == 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from typing import Any
 
 import numpy as np
@@ -20,8 +21,9 @@ from supervisor.core.reasons import Binding
 from supervisor.core.state import DetectionState, FleetState, Source
 from supervisor.service import outputs
 from supervisor.service.caps_body import caps_body
-from supervisor.service.outputs import _CAPS_JSON, _unsigned_limited
+from supervisor.service.outputs import _CAPS_JSON, _caps_payload, _unsigned_limited
 from supervisor.shim import envelope
+from tests.core.test_decision_lists import _batches
 
 NOW = 10**18
 
@@ -171,3 +173,51 @@ def test_a_float_python_writes_with_an_exponent_takes_the_f_string(x: float) -> 
         ours, sealed = _ours_and_sealed("d", "s", 1, (2, 3), vel, vals[3], vals[4], "force", "r")
         assert ours == sealed
         assert repr(x).encode() in ours
+
+
+def _bits(obj: object) -> object:
+    """A JSON value with every float as its 64 bits: equal only if each float is the same
+    double, -0.0 and 0.0 apart."""
+    if isinstance(obj, float):
+        return ("f", struct.pack("<d", obj))
+    if isinstance(obj, dict):
+        return {k: _bits(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_bits(v) for v in obj]
+    return obj
+
+
+def _payload_or_error(encode: Any, body: dict[str, Any]) -> object:
+    try:
+        return _bits(json.loads(encode(body)))
+    except ValueError as e:
+        return f"ValueError: {e}"
+
+
+@settings(max_examples=400, deadline=None)
+@given(b=_batches())
+def test_caps_payload_holds_the_json_modules_values_bit_for_bit(b: DecisionBatch) -> None:
+    """Any binding, person, source, zone, stop and closing person, with odd floats (-0.0,
+    subnormal-small, exponents both ways, infinities): the same members in the same order and
+    the same doubles as `json.dumps` of the body, and an infinite cap_mps refused alike."""
+    lists = b.lists()
+    for i in range(len(b)):
+        body = caps_body(b, i, "sup", 9, lists)
+        ours = _payload_or_error(_caps_payload, body)
+        assert ours == _payload_or_error(_CAPS_JSON, body)
+        if not isinstance(ours, str):
+            assert list(json.loads(_caps_payload(body))) == list(body)
+
+
+def test_caps_payload_takes_msgspec_and_writes_utf8(batch: DecisionBatch) -> None:
+    """A served caps message takes the msgspec encoder (checked: it is the one called); its
+    reason's degree sign is UTF-8, as in the signed caps' canonical form."""
+    calls: list[object] = []
+    real = outputs._ENCODE
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(outputs, "_ENCODE", lambda obj: calls.append(obj) or real(obj))
+        payloads = [_caps_payload(caps_body(batch, k, "sup", 7)) for k in range(len(batch))]
+    assert len(calls) == len(batch)
+    assert any("°".encode() in p for p in payloads)
+    assert all(json.loads(p) == json.loads(_CAPS_JSON(caps_body(batch, k, "sup", 7)))
+               for k, p in enumerate(payloads))  # fmt: skip

@@ -185,6 +185,39 @@ def test_malformed_payload_on_one_drone_leaves_others_served(rig: Rig) -> None:
     assert status["recording"]["kind"] == "test"  # the sink's health is part of the status
 
 
+def test_an_output_that_raises_costs_its_drone_alone(
+    rig: Rig, caplog: pytest.LogCaptureFixture
+) -> None:
+    """d2's publisher raises (a transport gone bad): d1 and d3 still get their limited
+    commands and caps in that iteration and the next, the batch is still logged, and the
+    status counts d2's failures, logged once, not as a failed iteration."""
+    calls = 0
+
+    def broken(payload: bytes) -> None:
+        nonlocal calls
+        calls += 1
+        raise RuntimeError("publisher closed")
+
+    rig.sup.outputs.limited[1] = broken
+    rig.persons(50.0)
+    for _ in range(2):
+        for d in ("d1", "d2", "d3"):
+            rig.pose(d)
+            rig.cmd(d, 1.0)
+        with caplog.at_level("ERROR", logger="fleetsafe.outputs"):
+            assert rig.sup.step(tick=True) == [0, 1, 2]
+        rig.clock.advance(20 * MS)
+    assert calls == 2
+    assert [len(rig.limited(d)) for d in ("d1", "d2", "d3")] == [2, 0, 2]
+    assert len(rig.caps("d1")) >= 1 and len(rig.caps("d3")) >= 1
+    assert [rows for _, rows in rig.sink.batches] == [[0, 1, 2], [0, 1, 2]]
+    assert rig.sup.stats.errors == 0 and rig.sup.outputs.published_limited == 4
+    assert sum("drone d2" in r.getMessage() for r in caplog.records) == 1
+    status = json.loads(rig.sup.status())
+    assert status["published"]["failed"] == {"d2": 2}
+    assert status["published"]["cmd_vel_limited"] == 4
+
+
 def test_ros2_twist_round_trip() -> None:
     """A ROS 2 drone's twist comes back scaled to the force cap (no detection source: a person
     may be anywhere), the cap a JSON drone at the same altitude gets, direction and yaw kept."""
