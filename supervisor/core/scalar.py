@@ -147,8 +147,11 @@ def _inputs(fleet: FleetState, rows: Sequence[int]) -> tuple[list[Any], ...] | N
     arrays = [getattr(fleet, name) for name in _READ]
     if isinstance(rows, range) and rows == range(len(fleet)):
         columns = [a.tolist() for a in arrays]
-    else:  # a few served rows of a larger fleet: read just those
-        columns = [[a[i].tolist() for i in rows] for a in arrays]
+    else:  # a few served rows of a larger fleet: read just those, one take per array
+        # (a read per row and array cost 9.0 / 21.6 / 39.9 / 133 µs for 1 / 4 / 8 / 30 rows,
+        # one take 8.4 / 9.8 / 12.6 / 25.3: timeit, 100 drones; the same values)
+        idx = np.array(rows, dtype=np.intp)
+        columns = [a[idx].tolist() for a in arrays]
     pos, quat, vel, cmd, yaw, af, pose_stamp, pose_invalid, cmd_stamp, cmd_invalid = columns
     clipped = []
     for (px, py, pz), (qw, qx, qy, qz), (vx, vy, vz), (cx, cy, cz), y in zip(
