@@ -165,7 +165,14 @@ def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path
     result = audit_logs([log])
     assert result.report["hash_chain"]["ok"], result.report["hash_chain"]
     assert result.report["command_compliance"]["recomputed_different"] == 0
-    assert result.verdict == "WARN"
+    if rep.complete:
+        # The kernel closes a dying process's sockets before it sends the death signal, so
+        # now and then the writer reads the end of its socket first and finishes the file as
+        # a stop would (18 Dec: 12 ms lost, footer written): a whole file, nothing to warn of
+        assert result.verdict == "PASS", result.reasons
+    else:  # the usual end: cut, warned of, nothing failed
+        assert result.verdict == "WARN", result.reasons
+        assert any("cut at byte" in r or "no footer" in r for r in result.reasons)
 
 
 def test_the_writer_process_sets_its_collector_as_the_decision_process_does(
