@@ -21,7 +21,8 @@ from supervisor.core.inputs import (
     Pose,
     Rejected,
     VelocityCommand,
-    slot_setters,
+    new_command,
+    new_pose,
 )
 from supervisor.stops.latch import ZONE, Scope
 from supervisor.stops.record import StopRecord
@@ -85,32 +86,17 @@ def _v3(m: Any) -> tuple[float, float, float]:
 Decoded = tuple[str, int, InputValue]
 
 
-# A frozen dataclass's __init__ sets each field through object.__setattr__; these build the
-# same value (the classes validate nothing) by the slots' own setters, at half the cost: a log
-# holds a pose and a command per drone per tick.
-_NEW = object.__new__
-_P0, _P1, _P2, _P3, _P4 = slot_setters(Pose)
-_C0, _C1, _C2, _C3 = slot_setters(VelocityCommand)
-
-
+# Built by their slots (`inputs.new_pose`, `new_command`, at about half a constructor's cost):
+# a log holds a pose and a command per drone per tick.
 def _pose(m: Any) -> Decoded:
     p, q, v = m.position_m, m.orientation_wxyz, m.velocity_mps
-    pose = _NEW(Pose)
-    _P0(pose, m.drone_id)
-    _P1(pose, m.stamp_ns)
-    _P2(pose, (p.x, p.y, p.z))
-    _P3(pose, (q.w, q.x, q.y, q.z))
-    _P4(pose, (v.x, v.y, v.z))
+    pose = new_pose(m.drone_id, m.stamp_ns, (p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z))
     return "pose", m.recv_ns, pose
 
 
 def _command(m: Any) -> Decoded:
     v = m.velocity_mps
-    cmd = _NEW(VelocityCommand)
-    _C0(cmd, m.drone_id)
-    _C1(cmd, m.stamp_ns)
-    _C2(cmd, (v.x, v.y, v.z))
-    _C3(cmd, m.yaw_rate_rps)
+    cmd = new_command(m.drone_id, m.stamp_ns, (v.x, v.y, v.z), m.yaw_rate_rps)
     return "cmd_vel", m.recv_ns, cmd
 
 

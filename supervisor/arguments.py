@@ -168,6 +168,14 @@ class Flatten(argparse.Action):
         setattr(namespace, self.dest, items)
 
 
+def add_rate_arguments(parser: argparse.ArgumentParser) -> None:
+    """`--rate` and `--pose-rate` of the benches that drive a load generator: per drone per
+    second, refused outside (0, 10,000]."""
+    rate = number_in(0.0, 10_000.0, low_open=True)
+    parser.add_argument("--rate", type=rate, default=50.0, help="commands per drone per second")
+    parser.add_argument("--pose-rate", type=rate, default=10.0, help="poses per drone per second")
+
+
 def comma_list(item: Callable[[str], object]) -> Callable[[str], list[object]]:
     """`1,10,100` -> [1, 10, 100]; each item parsed (and checked) by `item`. Declare the option
     with `nargs="+", action=Flatten` so the old spelling `1 10 100` still works."""

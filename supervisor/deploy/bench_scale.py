@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from supervisor.arguments import Flatten, comma_list, number_in
+from supervisor.arguments import Flatten, add_rate_arguments, comma_list, number_in
 from supervisor.service.bench import drive
 from supervisor.service.config import parse_config
 from supervisor.service.process import free_port, write_config
@@ -49,9 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action=Flatten,
         help="fleet sizes, comma-separated (default: 50,100,150,200,300,400)",
     )
-    rate = number_in(0.0, 10_000.0, low_open=True)
-    parser.add_argument("--rate", type=rate, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=rate, default=10.0, help="poses per drone per second")
+    add_rate_arguments(parser)
     parser.add_argument(
         "--duration-s",
         "--duration",  # the old spelling, kept for scripts

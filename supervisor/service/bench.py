@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from supervisor.arguments import Flatten, comma_list, number_in
+from supervisor.arguments import Flatten, add_rate_arguments, comma_list, number_in
 from supervisor.service.config import FleetConfig, parse_config
 from supervisor.service.proc_cpu import ProcessCpu
 from supervisor.service.process import SupervisorProcess, free_port
@@ -48,9 +48,7 @@ TARGET_P99_MARGIN_MS = 5.0
 def add_load_arguments(parser: argparse.ArgumentParser) -> None:
     """The load generator's rates and the supervisor's recording: shared by the benches that
     drive `fleetsafe run` with `drive` (this one and bench_capacity)."""
-    rate = number_in(0.0, 10_000.0, low_open=True)
-    parser.add_argument("--rate", type=rate, default=50.0, help="commands per drone per second")
-    parser.add_argument("--pose-rate", type=rate, default=10.0, help="poses per drone per second")
+    add_rate_arguments(parser)
     parser.add_argument(
         "--no-record", action="store_true", help="run the supervisor without its recorder"
     )
