@@ -1,9 +1,11 @@
 """The probes' measuring processes, as `bench fanout` and `bench floor` drive them: each prints
-`ready` once declared, and one JSON line of figures when it ends."""
+`ready` once declared, and one JSON line of figures when it ends. Standard library only:
+floor_compare.py imports this file by its path when it runs without fleetsafe."""
 
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 from typing import Any
 
@@ -26,3 +28,10 @@ def json_result(proc: subprocess.Popen[str], what: str, timeout_s: float) -> dic
         raise RuntimeError(f"{what} failed (exit {proc.returncode}):\n{err[-2000:]}")
     result: dict[str, Any] = json.loads(lines[-1])
     return result
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (bind to port 0 and release)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

@@ -7,7 +7,6 @@ from a process that has a zenoh session open, and stopped with SIGTERM like a re
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import tempfile
@@ -21,15 +20,9 @@ import tomli_w
 import zenoh
 
 from supervisor.service.config import FleetConfig
+from supervisor.service.probe_procs import free_port as free_port  # re-exported: its old home
 from supervisor.wire import keys
 from supervisor.zenoh_session import open_session
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (bind to port 0 and release)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def write_config(config: FleetConfig, path: Path) -> Path:

@@ -2,6 +2,7 @@
 
 import ast
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -70,3 +71,44 @@ def test_bench_floor_prints_a_row_per_variant_and_reads_its_log_back() -> None:
         assert m["log"]["records"] == m["writer"]["records"] > m["handled"]
         assert m["bindings"].get("pose_invalid", 0) == 0  # both parsers accept the sender's
         assert m["bindings"].get("command_invalid", 0) == 0
+
+
+# Run inside the test's interpreter by the copied floor_compare.py: any import of fleetsafe's
+# packages fails, and at the end none of them may be loaded.
+_STANDALONE = """
+import importlib.abc, runpy, sys
+OURS = ("supervisor", "profiles", "replay")
+class Refuse(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in OURS:
+            raise ImportError(f"the standalone floor imported {name}")
+        return None
+sys.meta_path.insert(0, Refuse())
+sys.path.insert(0, ".")  # as running the file by its path puts its folder first
+sys.argv = ["floor_compare.py", "--drones", "3", "--duration-s", "0.4", "--warm-s", "0.3",
+            "--variants", "relay,minimal", "--json"]
+try:
+    runpy.run_path("floor_compare.py", run_name="__main__")
+except SystemExit as exc:
+    assert exc.code == 0, exc.code
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in OURS)
+assert not loaded, loaded
+"""
+
+
+def test_the_comparison_runs_from_its_four_files_copied_alone(tmp_path: Path) -> None:
+    """The reproduction that can go upstream: floor_compare.py, floor_probe.py, floor_writer.py
+    and probe_procs.py copied into an empty directory run the comparison with nothing of
+    fleetsafe imported (the probe and the writer are held to that above)."""
+    for f in ("floor_compare.py", "floor_probe.py", "floor_writer.py", "probe_procs.py"):
+        shutil.copy(Path(bench_floor.__file__).with_name(f), tmp_path / f)
+    out = subprocess.run(
+        [sys.executable, "-I", "-c", _STANDALONE],
+        cwd=tmp_path, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    assert "Python" in lines[0] and "eclipse-zenoh" in lines[0]
+    relay, minimal = json.loads(lines[-1])
+    assert relay["variant"] == "relay" and relay["received_served"] > 0
+    assert minimal["log"]["chain_ok"] and minimal["log"]["records"] > minimal["handled"] > 0
