@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from supervisor.core.state import NEVER
+from supervisor.service import proc_cpu
 from supervisor.wire import keys
 
 if TYPE_CHECKING:
@@ -56,6 +58,23 @@ _RING_KINDS = (
 )  # the supervisor's ring subscriptions (Supervisor.connect)
 
 
+def cpu_counters(recording: dict[str, object]) -> dict[str, object]:
+    """CPU seconds so far, counters like `loop.busy_s`: between two reads, their change over
+    the change of `loop.commands_served` is the CPU per served command, and over the change of
+    `uptime_s` the cores used. `process_s`: this process, every thread (user + system).
+    `writer_s`: the recorder's writer process, read from /proc (Linux; 0 elsewhere), plus the
+    writers that exited before it (this process's waited-for children); 0 with a writer thread,
+    whose time is in `process_s`."""
+    t = os.times()
+    pid = recording.get("writer_pid")
+    writer_s = proc_cpu.cpu_s(pid) if isinstance(pid, int) else 0.0
+    return {
+        "process_s": t.user + t.system,
+        "writer_s": writer_s + t.children_user + t.children_system,
+        "cores": os.cpu_count(),
+    }
+
+
 def status_json(sup: Supervisor) -> bytes:
     s = sup.stats
     now = sup.clock.now_ns()
@@ -67,6 +86,7 @@ def status_json(sup: Supervisor) -> bytes:
     received = dict(sup.inbox.received)
     for kind, key_expr in _RING_KINDS:
         received[kind] += ring.get(key_expr, 0)
+    recording = sup.sink.health()
     body = {
         "supervisor_id": sup.config.supervisor_id,
         "uptime_s": (now - sup.started_ns) * 1e-9,
@@ -85,7 +105,9 @@ def status_json(sup: Supervisor) -> bytes:
             # outputs that raised, per drone (the others were still published)
             "failed": dict(sup.outputs.failed),
         },
-        "recording": sup.sink.health(),
+        "recording": recording,
+        # what serving costs in CPU: per served command and in cores, from two reads
+        "cpu": cpu_counters(recording),
         # drones whose last limited command was a fail-safe hover or zero, and why
         "hovering": sup.outputs.hovering(),
         "stops": sup.stops.status(),

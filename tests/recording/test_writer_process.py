@@ -18,6 +18,7 @@ import sys
 import time
 from multiprocessing.connection import Connection
 from pathlib import Path
+from typing import Any
 
 from replay.audit.run import audit_logs
 from replay.reader import LogReader
@@ -28,6 +29,7 @@ from supervisor.recording import transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import CHECKPOINT_TOPIC, GAP_TOPIC, SESSION_TOPIC
 from supervisor.recording.recorder import Recorder
+from supervisor.service import proc_cpu
 from supervisor.service.config import parse_config
 from supervisor.service.process import SupervisorProcess, free_port
 from supervisor.wire import keys
@@ -220,3 +222,57 @@ def test_the_writer_process_sets_its_collector_as_the_decision_process_does(
     fleet.step(rec, clock.now_ns())
     rec.close()
     assert gc.get_threshold() == before
+
+
+def _serve(session: Any, seconds: float) -> None:
+    """50 Hz commands and poses for drones d1 and d2, for `seconds`."""
+    pose = {
+        "position_m": [5.0, 5.0, 1.2],
+        "orientation_wxyz": [1, 0, 0, 0],
+        "velocity_mps": [0, 0, 0],
+    }
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        now = time.time_ns()
+        for d in ("d1", "d2"):
+            session.put(keys.pose(d), json.dumps({"stamp_ns": now, **pose}))
+            session.put(keys.cmd_vel(d), json.dumps({"stamp_ns": now, "velocity_mps": [1, 0, 0]}))
+        time.sleep(0.02)
+
+
+def test_status_counts_the_cpu_of_the_supervisor_and_of_its_writer(tmp_path: Path) -> None:
+    """`cpu` in status: the supervisor process's CPU and its writer process's, counters that
+    grow while commands are served, from which CPU per served command follows."""
+    port = free_port()
+    config = parse_config(
+        {
+            "supervisor_id": "cpu",
+            "drones": [{"id": "d1"}, {"id": "d2"}],
+            "sources": [{"id": "cam"}],
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+            "recording": {"directory": str(tmp_path / "logs"), "flush_interval_s": 0.2},
+        },
+        "<test>",
+    )
+    with SupervisorProcess(config) as sp:
+        session = sp.open_client()
+        try:
+            _serve(session, 0.5)
+            first = sp.status()
+            _serve(session, 1.0)
+            second = sp.status()
+            writer_pid = second["recording"]["writer_pid"]
+            assert isinstance(writer_pid, int)
+            writer_now_s = proc_cpu.cpu_s(writer_pid)  # read after the status: at least as much
+        finally:
+            session.close()
+    a, b = first["cpu"], second["cpu"]
+    assert b["cores"] == os.cpu_count()
+    assert 0.0 < a["process_s"] < b["process_s"]
+    assert 0.0 < a["writer_s"] < b["writer_s"] <= writer_now_s
+    served = second["loop"]["commands_served"] - first["loop"]["commands_served"]
+    assert served > 50  # 2 drones at 50 Hz for 1 s, less what the loop superseded
+    per_command_us = (
+        1e6 * (b["process_s"] + b["writer_s"] - a["process_s"] - a["writer_s"]) / served
+    )
+    assert 0.0 < per_command_us < float("inf")
