@@ -30,7 +30,7 @@ from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import CHECKPOINT_TOPIC, GAP_TOPIC, SESSION_TOPIC
 from supervisor.recording.recorder import Recorder
 from supervisor.service import proc_cpu
-from supervisor.service.config import parse_config
+from supervisor.service.config import FleetConfig, parse_config
 from supervisor.service.process import SupervisorProcess, free_port
 from supervisor.wire import keys
 from tests.replay.conftest import START_NS
@@ -107,37 +107,49 @@ def test_a_killed_writer_is_restarted_and_its_loss_recorded(tmp_path: Path) -> N
     assert both.report["hash_chain"]["files"][1]["dropped_by_recorder"] == stats.dropped
 
 
-def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path: Path) -> None:
-    port = free_port()
-    config = parse_config(
+def _recording_supervisor(sid: str, directory: Path, flush_interval_s: float) -> FleetConfig:
+    """A supervisor of drones d1 and d2 and source cam on a free loopback port, recording into
+    `directory`, its writer a process of its own."""
+    return parse_config(
         {
-            "supervisor_id": "kill",
+            "supervisor_id": sid,
             "drones": [{"id": "d1"}, {"id": "d2"}],
             "sources": [{"id": "cam"}],
-            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
-            "recording": {"directory": str(tmp_path / "logs"), "flush_interval_s": 0.5},
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{free_port()}"]},
+            "recording": {"directory": str(directory), "flush_interval_s": flush_interval_s},
         },
         "<test>",
     )
+
+
+def _serve(session: Any, seconds: float, heartbeat: bool = False) -> None:
+    """Poses and commands for drones d1 and d2 every 20 ms for `seconds`, and with `heartbeat`
+    an empty detection frame from source cam each time."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        now = time.time_ns()
+        for d in ("d1", "d2"):
+            pose = {
+                "stamp_ns": now,
+                "position_m": [5.0, 5.0, 1.2],
+                "orientation_wxyz": [1, 0, 0, 0],
+                "velocity_mps": [0, 0, 0],
+            }
+            session.put(keys.pose(d), json.dumps(pose))
+            cmd = {"stamp_ns": now, "velocity_mps": [1.0, 0.0, 0.0]}
+            session.put(keys.cmd_vel(d), json.dumps(cmd))
+        if heartbeat:
+            session.put(keys.detections("cam"), json.dumps({"stamp_ns": now, "persons": []}))
+        time.sleep(0.02)
+
+
+def test_sigkill_of_the_supervisor_takes_its_writer_and_bounds_the_loss(tmp_path: Path) -> None:
+    config = _recording_supervisor("kill", tmp_path / "logs", flush_interval_s=0.5)
     with SupervisorProcess(config) as sp:
         session = sp.open_client()
         try:
             writer_pid = sp.status()["recording"]["writer_pid"]
-            deadline = time.monotonic() + 2.0
-            while time.monotonic() < deadline:  # 50 Hz commands, 10 Hz poses, a heartbeat
-                now = time.time_ns()
-                for d in ("d1", "d2"):
-                    pose = {
-                        "stamp_ns": now,
-                        "position_m": [5.0, 5.0, 1.2],
-                        "orientation_wxyz": [1, 0, 0, 0],
-                        "velocity_mps": [0, 0, 0],
-                    }
-                    session.put(keys.pose(d), json.dumps(pose))
-                    cmd = {"stamp_ns": now, "velocity_mps": [1.0, 0.0, 0.0]}
-                    session.put(keys.cmd_vel(d), json.dumps(cmd))
-                session.put(keys.detections("cam"), json.dumps({"stamp_ns": now, "persons": []}))
-                time.sleep(0.02)
+            _serve(session, 2.0, heartbeat=True)
             assert sp.proc is not None
             os.kill(sp.proc.pid, signal.SIGKILL)
             sp.proc.wait(10)
@@ -224,36 +236,10 @@ def test_the_writer_process_sets_its_collector_as_the_decision_process_does(
     assert gc.get_threshold() == before
 
 
-def _serve(session: Any, seconds: float) -> None:
-    """50 Hz commands and poses for drones d1 and d2, for `seconds`."""
-    pose = {
-        "position_m": [5.0, 5.0, 1.2],
-        "orientation_wxyz": [1, 0, 0, 0],
-        "velocity_mps": [0, 0, 0],
-    }
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        now = time.time_ns()
-        for d in ("d1", "d2"):
-            session.put(keys.pose(d), json.dumps({"stamp_ns": now, **pose}))
-            session.put(keys.cmd_vel(d), json.dumps({"stamp_ns": now, "velocity_mps": [1, 0, 0]}))
-        time.sleep(0.02)
-
-
 def test_status_counts_the_cpu_of_the_supervisor_and_of_its_writer(tmp_path: Path) -> None:
     """`cpu` in status: the supervisor process's CPU and its writer process's, counters that
     grow while commands are served, from which CPU per served command follows."""
-    port = free_port()
-    config = parse_config(
-        {
-            "supervisor_id": "cpu",
-            "drones": [{"id": "d1"}, {"id": "d2"}],
-            "sources": [{"id": "cam"}],
-            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
-            "recording": {"directory": str(tmp_path / "logs"), "flush_interval_s": 0.2},
-        },
-        "<test>",
-    )
+    config = _recording_supervisor("cpu", tmp_path / "logs", flush_interval_s=0.2)
     with SupervisorProcess(config) as sp:
         session = sp.open_client()
         try:
