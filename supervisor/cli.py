@@ -48,6 +48,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "stop": ("supervisor.stops.console", "stop the fleet, a zone or a drone (latched, signed)"),
     "release": ("supervisor.stops.console", "release the stops of exactly one scope (signed)"),
     "stops": ("supervisor.stops.console", "list the active stops every holder reports"),
+    "status": ("supervisor.service.status_console", "how running supervisors serve, CPU cost"),
     "estop": ("supervisor.stops.interlock", "a facility interlock: input to signed stops"),
     "bench": ("supervisor.benchmarks", "benchmarks that print figures (core, e2e, ...)"),
 }

@@ -1,5 +1,6 @@
 """README's tour as a test: `fleetsafe run --record` on a starter fleet from `fleetsafe init`,
-`fleetsafe demo --connect` flying against it, then the log audited and replayed. Real processes
+`fleetsafe demo --connect` flying against it, `fleetsafe status` asking it how it served, then
+the log audited and replayed. Real processes
 throughout; the verdict must not be FAIL (a WARN is allowed only for gaps in the traffic, which
 a starved simulator on a loaded host produces) and every decision must replay identically."""
 
@@ -31,8 +32,16 @@ def test_demo_connect_gives_run_record_an_auditable_log(tmp_path: Path) -> None:
              "--connect", endpoint, "--duration-s", "3", "--quiet"],
             capture_output=True, text=True, timeout=120,
         )  # fmt: skip
+        status = subprocess.run(  # the tour's `fleetsafe status`, after the demo's traffic
+            [sys.executable, "-m", "supervisor.cli", "status", "--connect", endpoint],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
     assert out.returncode == 0, out.stdout + out.stderr
     assert f"supervisor up on {endpoint} (sup-1)" in out.stdout
+    assert status.returncode == 0, status.stderr
+    assert (
+        status.stdout.startswith("sup-1: 3 drones, ") and "µs per served command" in status.stdout
+    )
     files = sorted(logs.glob("*.mcap"))
     assert files, "the supervisor recorded nothing"
     result = audit_logs(files)

@@ -262,3 +262,32 @@ def test_status_counts_the_cpu_of_the_supervisor_and_of_its_writer(tmp_path: Pat
         1e6 * (b["process_s"] + b["writer_s"] - a["process_s"] - a["writer_s"]) / served
     )
     assert 0.0 < per_command_us < float("inf")
+
+
+def test_fleetsafe_status_reads_the_load_and_its_cpu_from_a_running_supervisor(
+    tmp_path: Path,
+) -> None:
+    """`fleetsafe status --every`: its first read averages since the start, the next one gives
+    the rates since the first, CPU per served command split between supervisor and writer."""
+    config = _recording_supervisor("watched", tmp_path / "logs", flush_interval_s=0.2)
+    with SupervisorProcess(config) as sp:
+        session = sp.open_client()
+        try:
+            _serve(session, 0.3)
+            watcher = subprocess.Popen(
+                [sys.executable, "-m", "supervisor.cli", "status", "--connect",
+                 config.zenoh.listen[0], "--every", "0.8", "--count", "2", "--json"],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+            _serve(session, 2.5)
+            out, err = watcher.communicate(timeout=60)
+        finally:
+            session.close()
+    assert watcher.returncode == 0, err
+    first, second = (json.loads(line) for line in out.strip().splitlines())
+    assert first["supervisor_id"] == second["supervisor_id"] == "watched"
+    assert first["since_start"] and not second["since_start"]
+    assert 0.7 < second["window_s"] < 5.0 and second["drones"] == 2
+    assert 50 < second["served_per_s"] < 150  # 2 drones at 50 Hz
+    assert second["process_us_per_cmd"] > 0 and second["writer_us_per_cmd"] > 0
+    assert second["cores"] > 0 and second["hovering"] == 0 and second["dropped"] == 0

@@ -1,0 +1,105 @@
+"""What a supervisor's status says about its load: rates between two reads, or since its start.
+
+The status reply (`status.status_json`) holds counters: commands served, the loop's busy wall
+time, CPU seconds of the process and of its writer, records dropped, inputs refused. One read
+gives their averages since the supervisor started (start-up included); two reads of the same
+supervisor give their rates over the time between them, which is what an operator plans with.
+`load(after, before)` computes either. It is pure: the console (`status_console`) does the
+asking.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Load:
+    supervisor_id: str
+    window_s: float  # the time between the two reads, or the uptime for one
+    since_start: bool  # one read: averages since the supervisor started
+    drones: int
+    served_per_s: float
+    busy_fraction: float  # the decision loop's busy wall time over the window
+    process_us_per_cmd: float  # CPU per served command: the supervisor process
+    writer_us_per_cmd: float  # and its recorder's writer process
+    cores: float  # CPU cores in use, process and writer together
+    cores_available: int | None
+    hovering: int  # drones whose last limited command was a hover or zero, now
+    hovering_by_reason: dict[str, int]
+    dropped: int  # records the recorder dropped or lost, in the window
+    rejected: int  # inputs refused, in the window
+
+    @property
+    def us_per_cmd(self) -> float:
+        return self.process_us_per_cmd + self.writer_us_per_cmd
+
+
+def _get(status: dict[str, Any], *path: str) -> float:
+    """A counter at `path`, 0.0 where the reply has none (an older supervisor's, or no writer)."""
+    value: Any = status
+    for key in path:
+        value = value.get(key) if isinstance(value, dict) else None
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else 0.0
+
+
+def _section(status: dict[str, Any], key: str) -> dict[str, Any]:
+    """`status[key]` where it is an object, else an empty one."""
+    value = status.get(key)
+    return value if isinstance(value, dict) else {}
+
+
+def _per(amount: float, count: float) -> float:
+    return amount / count if count > 0 else math.nan
+
+
+def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
+    """The load shown by `after`, over the time since `before` (the same supervisor's earlier
+    reply) or, without it, since the supervisor started."""
+    since_start = before is None
+    base: dict[str, Any] = {} if before is None else before
+
+    def delta(*path: str) -> float:
+        return _get(after, *path) - _get(base, *path)
+
+    window_s = delta("uptime_s")
+    served = delta("loop", "commands_served")
+    process_s, writer_s = delta("cpu", "process_s"), delta("cpu", "writer_s")
+    by_reason = _section(_section(after, "hovering"), "by_reason")
+    cores = _section(after, "cpu").get("cores")
+    return Load(
+        supervisor_id=str(after.get("supervisor_id", "?")),
+        window_s=window_s,
+        since_start=since_start,
+        drones=int(_get(after, "drones")),
+        served_per_s=_per(served, window_s),
+        busy_fraction=_per(delta("loop", "busy_s"), window_s),
+        process_us_per_cmd=1e6 * _per(process_s, served),
+        writer_us_per_cmd=1e6 * _per(writer_s, served),
+        cores=_per(process_s + writer_s, window_s),
+        cores_available=cores if isinstance(cores, int) else None,
+        hovering=int(_get(after, "hovering", "count")),
+        hovering_by_reason={str(k): int(v) for k, v in by_reason.items()},
+        dropped=int(delta("recording", "dropped")),
+        rejected=int(delta("rejected", "total")),
+    )
+
+
+def describe(x: Load) -> str:
+    """Two lines for a person: what it serves and what that costs."""
+    span = f"since start ({x.window_s:.0f} s)" if x.since_start else f"over {x.window_s:.1f} s"
+    of = f" of {x.cores_available}" if x.cores_available else ""
+    if math.isnan(x.us_per_cmd):
+        cost = f"no command served, {x.cores:.2f} cores{of}"
+    else:
+        split = f"{x.process_us_per_cmd:.1f} supervisor + {x.writer_us_per_cmd:.1f} writer"
+        cost = f"{x.us_per_cmd:.1f} µs per served command ({split}), {x.cores:.2f} cores{of}"
+    why = ", ".join(f"{k} {n}" for k, n in sorted(x.hovering_by_reason.items()))
+    return (
+        f"{x.supervisor_id}: {x.drones} drones, {x.served_per_s:,.0f} commands served/s {span}; "
+        f"loop busy {100 * x.busy_fraction:.0f} %; CPU {cost}\n"
+        f"  hovering now: {x.hovering}{f' ({why})' if why else ''}; records dropped "
+        f"{x.dropped}; inputs refused {x.rejected}"
+    )
