@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+SHOWN = 10  # hovering drones named in `describe`
+
 
 @dataclass(frozen=True)
 class Load:
@@ -29,6 +31,7 @@ class Load:
     cores_available: int | None
     hovering: int  # drones whose last limited command was a hover or zero, now
     hovering_by_reason: dict[str, int]
+    hovering_drones: tuple[str, ...]  # their ids, as many as the status lists (50)
     dropped: int  # records the recorder dropped or lost, in the window
     rejected: int  # inputs refused, in the window
 
@@ -67,7 +70,9 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
     window_s = delta("uptime_s")
     served = delta("loop", "commands_served")
     process_s, writer_s = delta("cpu", "process_s"), delta("cpu", "writer_s")
-    by_reason = _section(_section(after, "hovering"), "by_reason")
+    hovering = _section(after, "hovering")
+    by_reason = _section(hovering, "by_reason")
+    listed = hovering.get("drones")
     cores = _section(after, "cpu").get("cores")
     return Load(
         supervisor_id=str(after.get("supervisor_id", "?")),
@@ -82,6 +87,7 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
         cores_available=cores if isinstance(cores, int) else None,
         hovering=int(_get(after, "hovering", "count")),
         hovering_by_reason={str(k): int(v) for k, v in by_reason.items()},
+        hovering_drones=tuple(map(str, listed)) if isinstance(listed, list) else (),
         dropped=int(delta("recording", "dropped")),
         rejected=int(delta("rejected", "total")),
     )
@@ -97,9 +103,12 @@ def describe(x: Load) -> str:
         split = f"{x.process_us_per_cmd:.1f} supervisor + {x.writer_us_per_cmd:.1f} writer"
         cost = f"{x.us_per_cmd:.1f} µs per served command ({split}), {x.cores:.2f} cores{of}"
     why = ", ".join(f"{k} {n}" for k, n in sorted(x.hovering_by_reason.items()))
+    who = ", ".join(x.hovering_drones[:SHOWN])
+    if x.hovering > SHOWN:
+        who += f" and {x.hovering - SHOWN} more"
     return (
         f"{x.supervisor_id}: {x.drones} drones, {x.served_per_s:,.0f} commands served/s {span}; "
         f"loop busy {100 * x.busy_fraction:.0f} %; CPU {cost}\n"
-        f"  hovering now: {x.hovering}{f' ({why})' if why else ''}; records dropped "
+        f"  hovering now: {x.hovering}{f' ({why}: {who})' if why else ''}; records dropped "
         f"{x.dropped}; inputs refused {x.rejected}"
     )

@@ -15,7 +15,11 @@ def _status(uptime_s: float, served: int, busy_s: float, process_s: float, write
         "cpu": {"process_s": process_s, "writer_s": writer_s, "cores": 2},
         "recording": {"dropped": dropped},
         "rejected": {"total": rejected},
-        "hovering": {"count": hovering, "by_reason": {"pose_stale": hovering} if hovering else {}},
+        "hovering": {
+            "count": hovering,
+            "by_reason": {"pose_stale": hovering} if hovering else {},
+            "drones": [f"d{i}" for i in range(min(hovering, 50))],
+        },
     }
 
 
@@ -33,7 +37,11 @@ def test_two_reads_give_the_rates_between_them() -> None:
     text = status_rates.describe(x)
     assert "25,000 commands served/s over 10.0 s" in text and "loop busy 90 %" in text
     assert "50.0 µs per served command (34.0 supervisor + 16.0 writer), 1.25 cores of 2" in text
-    assert "hovering now: 2 (pose_stale 2); records dropped 2; inputs refused 1" in text
+    assert "hovering now: 2 (pose_stale 2: d0, d1); records dropped 2; inputs refused 1" in text
+    many = status_rates.load(_status(1.0, 10, 0.5, 0.1, 0.1, hovering=120))
+    assert many.hovering_drones == tuple(f"d{i}" for i in range(50))
+    line = status_rates.describe(many).splitlines()[1]
+    assert "(pose_stale 120: d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 and 110 more)" in line
 
 
 def test_one_read_gives_the_averages_since_the_start() -> None:
