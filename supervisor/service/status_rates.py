@@ -60,7 +60,10 @@ def _per(amount: float, count: float) -> float:
 
 def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
     """The load shown by `after`, over the time since `before` (the same supervisor's earlier
-    reply) or, without it, since the supervisor started."""
+    reply) or, without it, since the supervisor started. A supervisor restarted between the
+    two (its uptime went back) counts from its new start."""
+    if before is not None and _get(after, "uptime_s") < _get(before, "uptime_s"):
+        before = None
     since_start = before is None
     base: dict[str, Any] = {} if before is None else before
 

@@ -60,3 +60,10 @@ def test_nothing_served_and_an_older_reply_without_cpu_do_not_raise() -> None:
     x = status_rates.load(old)
     assert x.served_per_s == 2.0 and x.us_per_cmd == 0.0 and x.cores_available is None
     assert x.hovering == 0 and x.dropped == 0
+
+
+def test_a_supervisor_restarted_between_two_reads_counts_from_its_new_start() -> None:
+    before = _status(1000.0, 9_000_000, 500.0, 600.0, 200.0)
+    x = status_rates.load(_status(10.0, 20_000, 2.0, 1.5, 0.5), before)
+    assert x.since_start and x.window_s == 10.0 and x.served_per_s == 2_000.0
+    assert math.isclose(x.us_per_cmd, 100.0)
