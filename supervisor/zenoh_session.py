@@ -6,12 +6,14 @@ outlive the session. A process that has opened a session must never fork ("never
 opening a session"): the child would copy their locks mid-state. Looking for the threads cannot
 tell that reliably (they may not have appeared yet), so every opener in the project goes through
 `open_session`, which sets a process-wide flag *before* calling `zenoh.open`; `session_opened()`
-reads it and is never reset. This module does not import zenoh until a session is opened, so
-asking costs a process nothing.
+reads it and is never reset. This module does not import zenoh until a session or a client config is
+made, so asking costs a process nothing.
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -33,3 +35,15 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
 def session_opened() -> bool:
     """Whether `open_session` was ever called in this process."""
     return _opened
+
+
+def client_config(endpoint: str, base_file: str | Path | None = None) -> zenoh.Config:
+    """A zenoh client that connects to `endpoint` only (multicast scouting off), laid over the
+    JSON5 file `base_file` when given (TLS certificates, user/password)."""
+    import zenoh
+
+    conf = zenoh.Config.from_file(str(base_file)) if base_file else zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    return conf

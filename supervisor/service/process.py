@@ -22,6 +22,7 @@ import zenoh
 from supervisor.service.config import FleetConfig
 from supervisor.service.probe_procs import free_port as free_port  # re-exported: its old home
 from supervisor.wire import keys
+from supervisor.zenoh_session import client_config as client_config  # re-exported
 from supervisor.zenoh_session import open_session
 
 
@@ -29,15 +30,6 @@ def write_config(config: FleetConfig, path: Path) -> Path:
     data = config.model_dump(mode="json", exclude_none=True)
     path.write_text(tomli_w.dumps(data), encoding="utf-8")
     return path
-
-
-def client_config(endpoint: str) -> zenoh.Config:
-    """A zenoh client session that connects to `endpoint` only (no scouting)."""
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", f'["{endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    return conf
 
 
 class SupervisorProcess:

@@ -99,15 +99,9 @@ def _scope(args: argparse.Namespace, geometry: bool) -> Scope:
 
 
 def _session(args: argparse.Namespace) -> Any:
-    import zenoh
+    from supervisor.zenoh_session import client_config, open_session
 
-    from supervisor.zenoh_session import open_session
-
-    conf = zenoh.Config.from_file(str(args.zenoh_config)) if args.zenoh_config else zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    return open_session(conf)
+    return open_session(client_config(args.connect, args.zenoh_config))
 
 
 def _holders(session: Any, wait_s: float) -> dict[str, list[str]]:
