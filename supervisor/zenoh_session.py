@@ -6,8 +6,8 @@ outlive the session. A process that has opened a session must never fork ("never
 opening a session"): the child would copy their locks mid-state. Looking for the threads cannot
 tell that reliably (they may not have appeared yet), so every opener in the project goes through
 `open_session`, which sets a process-wide flag *before* calling `zenoh.open`; `session_opened()`
-reads it and is never reset. This module does not import zenoh until a session or a client config is
-made, so asking costs a process nothing.
+reads it and is never reset. This module does not import zenoh until a session is opened or a
+client config made, so asking costs a process nothing.
 """
 
 from __future__ import annotations

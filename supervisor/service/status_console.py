@@ -29,6 +29,7 @@ from supervisor.arguments import UsageError, endpoint, identifier, input_file, n
 from supervisor.service import status_rates
 from supervisor.stops.console import DEFAULT_CONNECT
 from supervisor.wire import keys
+from supervisor.zenoh_session import client_config, open_session
 
 
 def _supervisor(text: str) -> str:
@@ -44,12 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--every", type=number_in(0.5, 3600.0), metavar="S", help="read again every S seconds")
     a("--count", type=number_in(1, 1_000_000, integer=True), help="reads in all (with --every)")
     a("--json", action="store_true", help="one JSON object per supervisor and read, no prose")
-
-
-def _session(args: argparse.Namespace) -> Any:
-    from supervisor.zenoh_session import client_config, open_session
-
-    return open_session(client_config(args.connect, args.zenoh_config))
 
 
 def ask(session: Any, supervisor_id: str, wait_s: float) -> dict[str, dict[str, Any]]:
@@ -80,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     if args.count is not None and args.every is None:
         raise UsageError("--count: give --every too (the time between reads)")
     reads = 1 if args.every is None else args.count  # None: until interrupted
-    session = _session(args)
+    session = open_session(client_config(args.connect, args.zenoh_config))
     try:
         last: dict[str, dict[str, Any]] = {}
         n = 0
