@@ -70,6 +70,12 @@ def test_the_supervisor_binds_the_stop_and_reads_it_back_after_a_restart(tmp_pat
 
         try:
             assert wait_for(lambda: any(not s["hover"] for s in setpoints_since(0)), 30.0), logs()
+            # the supervisor's own read-back hold (a stop too, by the supervisor) must have
+            # ended at the shim's answer before the operator's stop, or the first stop-bound
+            # command may still be that hold (seen in CI under load)
+            assert wait_for(lambda: any(m["binding"] != "stop" for m in limited_since(0)), 30.0), (
+                logs()
+            )
             t0 = time.monotonic_ns()
             hub.put(env.STOP_KEY, stop_payload(op_key, "desk-stop"))
             assert wait_for(lambda: any(m["binding"] == "stop" for m in limited_since(t0)), 5.0)
