@@ -28,6 +28,7 @@ from supervisor import zenoh_session
 from supervisor.arguments import endpoint, mcap_file, number_in
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
+from supervisor.recording import command_columns
 from supervisor.wire import json_codec, keys
 
 Put = Callable[[str, bytes], None]
@@ -50,8 +51,17 @@ def inputs(paths: list[Path], stats: PlayStats | None = None) -> Iterator[tuple[
         if stats is not None:
             stats.undecodable += 1
 
-    wanted = ("Pose", "VelocityCommand", "Detections", "Rejected")
+    wanted = ("Pose", "VelocityCommand", "Commands", "Detections", "Rejected")
     for name, m in decoded_records(paths, wanted, undecodable):
+        if name == "Commands":  # a run of commands as columns: each in turn
+            try:
+                runs = command_columns.inputs(m)
+            except command_columns.ColumnsError:
+                undecodable()
+                continue
+            for _, recv_ns, cmd in runs:
+                yield recv_ns, cmd
+            continue
         inp = to_input(name, m)
         if inp is not None:
             yield inp[1], inp[2]

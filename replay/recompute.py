@@ -27,7 +27,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.instants import Instant, decide_stacked
 from supervisor.core.stopped import apply_stops
-from supervisor.recording import decision_columns
+from supervisor.recording import command_columns, decision_columns
 
 __all__ = [
     "FIELDS",
@@ -99,9 +99,12 @@ class Visitor:
 STACK_BATCHES = 50
 
 # How a schema's records are handled. Codes below _DECISION can be the split record.
-# _DECISIONS: a batch's rows as columns (the per-batch format), handled as its `Decision` rows.
-_INPUT, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = 0, 1, 2, 3, 4, 5, 6
+# _DECISIONS: a batch's rows as columns (the per-batch format), handled as its `Decision` rows;
+# _COMMANDS: a run of commands as columns, handled as its `VelocityCommand` records.
+_INPUT, _COMMANDS, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = range(8)
+_APPLY_COMMAND = BY_SCHEMA["VelocityCommand"]
 _CODES = {
+    "Commands": _COMMANDS,
     "Session": _SESSION,
     "Decision": _DECISION,
     "Decisions": _DECISIONS,
@@ -200,7 +203,12 @@ class LogReplay:
                         try:
                             m = kind[1](msg[4])
                             rows = decision_columns.rows(m) if code == _DECISIONS else (m,)
-                        except (DecodeError, decision_columns.ColumnsError) as exc:
+                            commands = command_columns.inputs(m) if code == _COMMANDS else ()
+                        except (
+                            DecodeError,
+                            decision_columns.ColumnsError,
+                            command_columns.ColumnsError,
+                        ) as exc:
                             self.undecodable += 1
                             if feed:
                                 on_message(msg, None)
@@ -215,6 +223,14 @@ class LogReplay:
                                     kind[3](core, recv_ns, value)  # type: ignore[misc]
                                 if inputs_seen:
                                     on_input(what, recv_ns, value, core)
+                        elif code == _COMMANDS:
+                            if core is not None:
+                                applies = phase < 2 or not head
+                                for what, recv_ns, value in commands:  # each as its record
+                                    if applies:
+                                        _APPLY_COMMAND(core, recv_ns, value)
+                                    if inputs_seen:
+                                        on_input(what, recv_ns, value, core)
                         elif code in (_DECISION, _DECISIONS):
                             for m in rows:  # a Decisions record: each of its rows in turn
                                 bseq = m.batch_seq

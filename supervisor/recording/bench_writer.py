@@ -108,18 +108,16 @@ def write(
     directory: Path,
     fleet: Any,
     session: SessionInfo,
-    per: str,
-    updates: dict[str, Any] | None = None,
+    updates: dict[str, Any],
     key: Any = None,
 ) -> tuple[str, int]:
     """Write the stream with the writer's loop (a flush and a rotation check every
     FLUSH_EVERY messages, as its periodic flush does); (the SHA-256 of the files written,
-    how many). `updates`: recorder config fields; `key`: the signing key, if any."""
+    how many). `updates`: recorder config fields (the record formats among them); `key`: the
+    signing key, if any."""
     t0 = bench_loop.T0_NS
     shutil.rmtree(directory, ignore_errors=True)
-    config = recorder_config(fleet).model_copy(
-        update={"directory": directory, "decision_records": per, **(updates or {})}
-    )
+    config = recorder_config(fleet).model_copy(update={"directory": directory, **updates})
     w = LogWriter(config, session, "bench-writer", t0, key)
     w.open_next(t0)
     loop = writer_loop._Loop(None, w, config, t0, lambda: 0.0)  # type: ignore[arg-type]
@@ -134,21 +132,44 @@ def write(
     return hashlib.sha256(b"".join(f.read_bytes() for f in w.files)).hexdigest(), len(w.files)
 
 
+class _Collect:
+    """A stand-in for `LogWriter` that keeps the records the loop makes."""
+
+    def __init__(self) -> None:
+        self.records: list[Any] = []
+        self.write = self.records.append
+
+
 def stages(
-    blobs: list[bytes], directory: Path, fleet: Any, session: SessionInfo, per: str, repeat: int
+    blobs: list[bytes],
+    directory: Path,
+    fleet: Any,
+    session: SessionInfo,
+    updates: dict[str, Any],
+    repeat: int,
 ) -> dict[str, float]:
     """The writer's CPU by stage, best of `repeat` each (s): the records of the inputs
-    (commands and poses, as the loop makes them), the records of the decision batches, and
-    `LogWriter.write` of all the records made beforehand (chain, MCAP, snapshot; flushed as
-    `write` flushes). What is left of the whole is unmarshalling and the loop itself."""
-    items = [item for blob in blobs for item in transfer.loads(blob)[3]]
-    u = transfer.Unpacker(per == "per_batch")
-    inputs = [it for it in items if it[0] in ("C", "P")]
-    batches = [it for it in items if it[0] == "B"]
-    records = [[r for it in transfer.loads(blob)[3] for r in u.unpack(it)] for blob in blobs]
-    config = recorder_config(fleet).model_copy(
-        update={"directory": directory, "decision_records": per}
-    )
+    (commands and poses, made by the writer's loop from each message's input items; with
+    commands per batch, a run ends at a pose or at the message's end), the records of the
+    decision batches, and `LogWriter.write` of all the records made beforehand (chain, MCAP,
+    snapshot; flushed as `write` flushes). What is left of the whole is unmarshalling and the
+    loop itself."""
+    config = recorder_config(fleet).model_copy(update={"directory": directory, **updates})
+    messages = [transfer.loads(blob)[3] for blob in blobs]
+    inputs = [[it for it in items if it[0] in ("C", "P")] for items in messages]
+    batches = [[it for it in items if it[0] == "B"] for items in messages]
+
+    def records_of(parts: list[list[Any]]) -> list[list[Any]]:
+        out = []
+        collect = _Collect()  # one loop for the stream, as the writer has
+        loop = writer_loop._Loop(None, collect, config, 0, lambda: 0.0)  # type: ignore[arg-type]
+        for items in parts:
+            loop._write(items)
+            out.append(collect.records[:])
+            collect.records.clear()
+        return out
+
+    records = records_of(messages)
 
     def write_all() -> None:
         t0 = bench_loop.T0_NS
@@ -163,10 +184,8 @@ def stages(
         w.close(t0 + 10**9, 0)
 
     return {
-        "inputs' records": best_cpu_s(
-            lambda: [u.command(it) if it[0] == "C" else u.pose(it) for it in inputs], repeat
-        ),
-        "batches' records": best_cpu_s(lambda: [u.unpack(it) for it in batches], repeat),
+        "inputs' records": best_cpu_s(lambda: records_of(inputs), repeat),
+        "batches' records": best_cpu_s(lambda: records_of(batches), repeat),
         "LogWriter.write": best_cpu_s(write_all, repeat),
     }
 
@@ -187,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--commands", type=int, default=20_000)
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--decision-records", choices=("per_batch", "per_drone"), default="per_batch")
+    p.add_argument("--command-records", choices=("per_batch", "per_command"), default="per_batch")
     p.add_argument(
         "--configs", action="store_true",
         help="also write the stream rotated, lz4 with message indexes, uncompressed, HMAC- and "
@@ -217,25 +237,27 @@ def main(argv: list[str] | None = None) -> int:
     pack_s = best_cpu_s(lambda: messages(pack(calls, ids), bench_loop.T0_NS), args.repeat)
     digest = ""
 
+    formats = {
+        "decision_records": args.decision_records,
+        "command_records": args.command_records,
+    }
+
     def run() -> None:
         nonlocal digest
-        digest = write(blobs, directory, fleet, session, args.decision_records)[0]
+        digest = write(blobs, directory, fleet, session, formats)[0]
 
     write_s = best_cpu_s(run, args.repeat)
     others = [
-        (name, *write(blobs, directory, fleet, session, args.decision_records, updates, key))
+        (name, *write(blobs, directory, fleet, session, {**formats, **updates}, key))
         for name, (updates, key) in (CONFIGS.items() if args.configs else ())
     ]
-    by_stage = (
-        stages(blobs, directory, fleet, session, args.decision_records, args.repeat)
-        if args.stages
-        else {}
-    )
+    by_stage = stages(blobs, directory, fleet, session, formats, args.repeat) if args.stages else {}
     shutil.rmtree(directory, ignore_errors=True)
     us = 1e6 / max(served, 1)
     print(
         f"bench writer: {args.drones} drones, {args.batch} commands an iteration, {served} "
-        f"served, {len(calls)} sink calls, {args.decision_records}; CPU per served command, "
+        f"served, {len(calls)} sink calls, decisions {args.decision_records}, commands "
+        f"{args.command_records}; CPU per served command, "
         f"best of {args.repeat}"
     )
     print(f"  decision process (pack + marshal): {pack_s * us:6.2f} µs")

@@ -250,6 +250,20 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("flags", "uint32", True),
         ("model_index", "int32", True),
     ],
+    # A run of consecutive applied commands as columns, one record on /fleetsafe/commands
+    # (the recorder's `command_records = "per_batch"`, the default): entry k is the
+    # `VelocityCommand` the per-command format would have written for the k-th command of the
+    # run, its `speed_mps` the norm of its velocity (supervisor/recording/command_columns.py
+    # spells it back). Field for field: `recv_ns`, `stamp_ns`, `drone_id`, `key`, the
+    # velocity flattened x0, y0, z0, x1, ..., `yaw_rate_rps`.
+    "Commands": [
+        ("recv_ns", "int64", True),
+        ("stamp_ns", "int64", True),
+        ("drone_id", "string", True),
+        ("key", "string", True),
+        ("velocity_mps", "double", True),  # x0, y0, z0, x1, ...
+        ("yaw_rate_rps", "double", True),
+    ],
 }
 
 
@@ -298,6 +312,7 @@ DetectionsMsg = CLASSES["Detections"]
 RejectedMsg = CLASSES["Rejected"]
 DecisionMsg = CLASSES["Decision"]
 DecisionsMsg = CLASSES["Decisions"]
+CommandsMsg = CLASSES["Commands"]
 CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
 RecorderGapMsg = CLASSES["RecorderGap"]

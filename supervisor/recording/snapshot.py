@@ -23,18 +23,33 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from supervisor.core.inputs import Rejected, rejection_effect
-from supervisor.recording import schemas
+from supervisor.recording import command_columns, schemas
 
 # (topic, log_time_ns, schema message name, data, file_seq, sequence): a record as written
 Entry = tuple[str, int, str, bytes, int, int]
 
 
+# Command `k` of a `Commands` record written at (file_seq, seq): its `VelocityCommand` entry is
+# spelled only when a snapshot is written (`command_columns.record_of`), so a logged command
+# costs the snapshot no encoding (a tuple: ~0.3 µs a command cheaper than an object)
+_Row = tuple[Any, int, tuple[int, int]]
+
+
+def _entry(e: Entry | _Row) -> Entry:
+    if len(e) == 6:
+        return e
+    m, k, seq = e
+    topic, log_time_ns, message, data = command_columns.record_of(m, k)
+    return (topic, log_time_ns, message, data, *seq)
+
+
 @dataclass
 class _Drone:
     pose: Entry | None = None
-    cmd: Entry | None = None
+    cmd: Entry | _Row | None = None
     pose_refused: Entry | None = None  # the last pose refusal after the last accepted pose
     cmd_refused: Entry | None = None
     pose_invalid: bool = False
@@ -46,13 +61,14 @@ class _Drone:
         if not self.cmd_invalid:
             self.reason = None
 
-    def accept_command(self, e: Entry) -> None:
+    def accept_command(self, e: Entry | _Row) -> None:
         self.cmd, self.cmd_refused, self.cmd_invalid = e, None, False
         if not self.pose_invalid:
             self.reason = None
 
     def entries(self) -> list[Entry]:
-        kept = {e[4:]: e for e in (self.pose, self.cmd, self.pose_refused, self.cmd_refused,
+        cmd = None if self.cmd is None else _entry(self.cmd)
+        kept = {e[4:]: e for e in (self.pose, cmd, self.pose_refused, self.cmd_refused,
                                    self.reason) if e is not None}  # fmt: skip
         return [kept[k] for k in sorted(kept)]
 
@@ -103,6 +119,8 @@ class StateSnapshot:
                 d.accept_pose(e)
             else:
                 d.accept_command(e)
+        elif message == "Commands":
+            self._commands(e)
         elif message == "Detections":
             self._source(self._where(e[0])[1]).accept(e)
         elif message == "Rejected":
@@ -123,9 +141,19 @@ class StateSnapshot:
             return self._drone(self._where(topic)[1]).accept_command
         if message == "Detections":
             return self._source(self._where(topic)[1]).accept
+        if message == "Commands":
+            return self._commands
         if message == "Rejected" or message == "StopEvent":
             return self.observe
         return None
+
+    def _commands(self, e: Entry) -> None:
+        """A `Commands` record: each of its commands accepted in turn, as its own record."""
+        m = schemas.CommandsMsg.FromString(e[3])
+        seq = (e[4], e[5])
+        drone = self._drone
+        for k, drone_id in enumerate(m.drone_id):
+            drone(drone_id).accept_command((m, k, seq))
 
     def _drone(self, drone_id: str) -> _Drone:
         d = self.drones.get(drone_id)

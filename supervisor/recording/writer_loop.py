@@ -31,7 +31,7 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from supervisor import heap
-from supervisor.recording import transfer
+from supervisor.recording import command_columns, transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import GAP_TOPIC
 from supervisor.recording.schemas import RecorderGapMsg
@@ -139,6 +139,7 @@ class _Loop:
         self.writer = writer
         self.interval_s = config.flush_interval_s
         self.unpacker = transfer.Unpacker(config.decision_records == "per_batch")
+        self.command_runs = config.command_records == "per_batch"
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told
         self.now_at = monotonic_s()
@@ -175,23 +176,41 @@ class _Loop:
         the writer's CPU per served command went 14.6 / 13.9 -> 12.0 / 11.1 µs at 100 commands
         an iteration, 13.2 / 12.5 -> 10.2 / 10.3 at 500, 20.6 / 21.3 -> 19.2 / 17.7 at 10
         (`python -m supervisor.recording.bench_writer --batch K --stages`, 500 drones, best of
-        5, two interleaved rounds, the same digests)."""
+        5, two interleaved rounds, the same digests).
+
+        With `command_records = "per_batch"` each run of consecutive commands is one
+        `Commands` record (`command_columns`), written when any other item, or the end of
+        `items`, ends the run: the records keep the order the service applied the inputs in,
+        and a flush (a message of its own) never finds a run held back."""
         if self.error is not None:
             return
         done = 0
+        run: list[Any] = []
         try:
             write, unpacker = self.writer.write, self.unpacker
             command, pose, unpack = unpacker.command, unpacker.pose, unpacker.unpack
+            runs = self.command_runs
             for item in items:
                 tag = item[0]
                 if tag == "C":
+                    if runs:
+                        run.append(item)
+                        continue
                     write(command(item))
-                elif tag == "P":
-                    write(pose(item))
                 else:
-                    for rec in unpack(item):
-                        write(rec)
+                    if run:
+                        write(command_columns.encode(run))
+                        done += len(run)
+                        run = []
+                    if tag == "P":
+                        write(pose(item))
+                    else:
+                        for rec in unpack(item):
+                            write(rec)
                 done += 1
+            if run:
+                write(command_columns.encode(run))
+                done += len(run)
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc}"
         finally:

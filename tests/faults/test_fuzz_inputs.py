@@ -6,7 +6,8 @@ payloads from the same extra client, in the same run.
 The extra client (`fuzz_publisher.py`, its own process) alternates control rounds (valid
 payloads on the same keys, at the same pace) and fuzzed rounds, with quiet windows between
 them, so that load from elsewhere on the machine falls on both alike. What happened to each
-payload is read from the supervisor's own compliance log: an input record on its key (applied),
+payload is read from the supervisor's own compliance log: an input record on its key, or its
+entry in a `Commands` record (applied),
 a `Rejected` record on its key with the reason (refused), or neither: replaced in the inbox by
 a newer input on the same key before the loop read it, which the supervisor counts as
 `inbox_superseded` (checked against that counter, round by round).
@@ -84,6 +85,11 @@ class _Outcomes:
                         msg = cls.FromString(m.data)
                         if msg.key in fuzz_keys:
                             self.applied[(self._round(msg.recv_ns), msg.key)] += 1
+                    elif m.schema.endswith(".Commands"):  # a run of applied commands, as columns
+                        run = schemas.CommandsMsg.FromString(m.data)
+                        for key, recv_ns in zip(run.key, run.recv_ns, strict=True):
+                            if key in fuzz_keys:
+                                self.applied[(self._round(recv_ns), key)] += 1
                     elif m.topic == "/fleetsafe/checkpoint":
                         cp = schemas.CheckpointMsg.FromString(m.data)
                         self.dropped_by_recorder = max(self.dropped_by_recorder, cp.dropped_total)

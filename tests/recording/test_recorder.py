@@ -189,9 +189,10 @@ def test_mcap_reader_decodes_a_per_batch_log_with_its_schemas(tmp_path: Path) ->
 
 
 def _commands_logged(files: tuple[Path, ...]) -> list[int]:
-    """The recv_ns of every command record in `files`, in file order."""
+    """The recv_ns of every command logged in `files`, in file order: a `VelocityCommand`
+    record each, or runs of them in `Commands` records (the default)."""
     from replay.reader import LogReader
-    from supervisor.recording.schemas import VelocityCommandMsg
+    from supervisor.recording.schemas import CommandsMsg, VelocityCommandMsg
 
     out = []
     for path in files:
@@ -199,6 +200,8 @@ def _commands_logged(files: tuple[Path, ...]) -> list[int]:
             for m in LogReader(f).messages():
                 if m.schema.endswith(".VelocityCommand"):
                     out.append(VelocityCommandMsg.FromString(m.data).recv_ns)
+                elif m.schema.endswith(".Commands"):
+                    out.extend(CommandsMsg.FromString(m.data).recv_ns)
     return out
 
 

@@ -1,0 +1,233 @@
+"""The per-batch command format: a `Commands` record spelled back is, value for value and
+byte for byte, the `VelocityCommand` records the per-command format writes for the same
+commands; replay, the audit (one process or two), `fleetsafe play` and a rotated file audited
+alone read the same from either format."""
+
+from __future__ import annotations
+
+import functools
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+import numpy as np
+import pytest
+
+import replay.audit.run as run
+from replay.audit.run import AuditOptions, audit_logs
+from replay.audit.tail_proc import TailJob
+from replay.play import inputs as played_inputs
+from replay.reader import LogReader
+from replay.recompute import LogReplay, Visitor
+from replay.scenario import ScenarioSpec, record_rotated, record_scenario
+from supervisor.recording import command_columns, encoding, schemas
+from supervisor.recording.config import CommandRecords
+from supervisor.recording.snapshot import StateSnapshot
+from tests.recording.test_decision_columns import _without_files
+from tests.replay.conftest import START_NS
+from tests.replay.tamper import rewrite, topic_index
+
+FORMATS: tuple[CommandRecords, ...] = ("per_command", "per_batch")
+
+ODD = [  # (key, recv_ns, drone_id, stamp_ns, velocity, yaw rate): what a record must hold
+    ("fleetsafe/drone/d0/cmd_vel", 1, "d0", 0, (0.0, -0.0, 1e-300), 0),
+    ("fleetsafe/drone/d1/cmd_vel", 2**62, "d1", -5, (math.nan, math.inf, -math.inf), -0.0),
+    ("rt/d2/cmd_vel", 3, "drönë-2", 2**63 - 1, (1.5, 2, -3), 1e308),
+    ("fleetsafe/drone/d0/cmd_vel", 4, "d0", 7, (np.float64(0.1), 0.2, 0.3), np.float64(-2.5)),
+]
+
+
+def _items(rows: list[tuple[Any, ...]]) -> list[tuple[Any, ...]]:
+    return [("C", *row) for row in rows]
+
+
+def test_a_commands_record_is_its_command_records() -> None:
+    items = _items(ODD)
+    topic, log_time_ns, schema, data = command_columns.encode(items)
+    assert (topic, log_time_ns, schema) == ("/fleetsafe/commands", 1, "Commands")
+    m = schemas.CommandsMsg.FromString(data)
+    keyed = encoding.KeyedRecords()
+    for k, item in enumerate(items):
+        assert command_columns.record_of(m, k) == keyed.command(item)
+    decoded = command_columns.inputs(m)
+    for (kind, recv_ns, cmd), item in zip(decoded, items, strict=True):
+        one = schemas.VelocityCommandMsg.FromString(keyed.command(item)[3])
+        v = one.velocity_mps
+        assert (kind, recv_ns) == ("cmd_vel", one.recv_ns)
+        assert (cmd.drone_id, cmd.stamp_ns) == (one.drone_id, one.stamp_ns)
+        got = (*cmd.velocity_mps, cmd.yaw_rate_rps)
+        want = (v.x, v.y, v.z, one.yaw_rate_rps)
+        assert np.array(got).tobytes() == np.array(want).tobytes()  # NaN, -0.0 to the bit
+
+
+def test_columns_that_disagree_are_refused() -> None:
+    m = schemas.CommandsMsg.FromString(command_columns.encode(_items(ODD))[3])
+    m.velocity_mps.append(1.0)
+    with pytest.raises(command_columns.ColumnsError, match="velocity_mps"):
+        command_columns.inputs(m)
+
+
+def test_the_snapshot_keeps_a_batched_command_as_its_record() -> None:
+    """The snapshot's entry for a drone whose last command came in a `Commands` record is the
+    `VelocityCommand` record the per-command format would have written, at the batch's place."""
+    items = _items(ODD)
+    batch, single = StateSnapshot(), StateSnapshot()
+    topic, t, schema, data = command_columns.encode(items)
+    batch.observe((topic, t, schema, data, 2, 40))
+    keyed = encoding.KeyedRecords()
+    for item in items:
+        single.observe((*keyed.command(item), 2, 40))
+    assert batch.entries() == single.entries()
+    assert [e[0] for e in batch.entries()] == ["/drone/d0/cmd_vel", "/drone/d1/cmd_vel",
+                                               "/drone/drönë-2/cmd_vel"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def two_logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The same 12 s of the faulted 6-drone scenario (a refused command, a pose dropout, a
+    silent detector), decisions per batch, commands in each format."""
+    spec = ScenarioSpec(n_drones=6, faults=True)
+    out = tmp_path_factory.mktemp("commands")
+    return {
+        fmt: record_scenario(
+            out / fmt, spec, 12.0, START_NS, decision_records="per_batch", command_records=fmt
+        )
+        for fmt in FORMATS
+    }
+
+
+def test_the_per_batch_log_holds_commands_in_runs(two_logs: dict[str, Path]) -> None:
+    counts: dict[str, int] = {}
+    for fmt, path in two_logs.items():
+        with open(path, "rb") as f:
+            names = [m.schema.rsplit(".", 1)[-1] for m in LogReader(f).messages()]
+        counts[fmt] = len(names)
+        if fmt == "per_batch":
+            assert "VelocityCommand" not in names and names.count("Commands") >= 12 * 50
+        else:
+            assert "Commands" not in names and names.count("VelocityCommand") > 12 * 50 * 5
+    assert counts["per_batch"] < counts["per_command"] - 12 * 50 * 4  # 6 commands a record
+
+
+class _Inputs(Visitor):
+    def __init__(self) -> None:
+        self.inputs: list[str] = []
+
+    def on_input(self, kind: str, recv_ns: int, value: Any, core: Any) -> None:
+        self.inputs.append(f"{kind} {recv_ns} {value!r}")
+
+
+def test_replay_applies_the_same_inputs_from_either_format(two_logs: dict[str, Path]) -> None:
+    got = {}
+    for fmt, path in two_logs.items():
+        v = _Inputs()
+        LogReplay([path], redecide=False).run(v)
+        got[fmt] = v.inputs
+    assert sum(s.startswith("cmd_vel ") for s in got["per_batch"]) > 12 * 50 * 5
+    assert got["per_batch"] == got["per_command"]
+
+
+def test_play_republishes_the_same_inputs_from_either_format(two_logs: dict[str, Path]) -> None:
+    got = {fmt: [repr(x) for x in played_inputs([p])] for fmt, p in two_logs.items()}
+    assert got["per_batch"] == got["per_command"] and len(got["per_batch"]) > 12 * 50 * 6
+
+
+def test_the_audit_of_either_format_is_the_same(two_logs: dict[str, Path]) -> None:
+    reports = {fmt: audit_logs([p]) for fmt, p in two_logs.items()}
+    assert reports["per_batch"].verdict == reports["per_command"].verdict
+    cc = reports["per_batch"].report["command_compliance"]
+    assert cc["decisions"] == 12 * 50 * 6 and cc["recomputed_different"] == 0
+    assert reports["per_batch"].report["stale_inputs"]["episodes"]
+    assert _without_files(reports["per_batch"].report) == _without_files(
+        reports["per_command"].report
+    )
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.27, 0.5, 0.93])
+def test_the_two_process_audit_of_a_per_batch_log_is_the_one_process_audit(
+    two_logs: dict[str, Path], monkeypatch: pytest.MonkeyPatch, fraction: float
+) -> None:
+    log = two_logs["per_batch"]
+    monkeypatch.setattr(run, "_split_at_bytes", lambda paths: round(fraction * log.stat().st_size))
+    with mock.patch.object(run, "TailJob", functools.partial(TailJob, fork=False)):
+        two = audit_logs([log], AuditOptions(chain_process=True)).report
+    one = audit_logs([log]).report
+    assert json.dumps(two, default=repr) == json.dumps(one, default=repr)
+
+
+def test_a_truncated_per_batch_log_audits_what_it_holds(
+    two_logs: dict[str, Path], tmp_path: Path
+) -> None:
+    data = two_logs["per_batch"].read_bytes()
+    decided = []
+    for cut in np.linspace(300, len(data) - 1, 7).astype(int):
+        path = tmp_path / f"cut{cut}.mcap"
+        path.write_bytes(data[:cut])
+        assert not LogReader(io.BytesIO(data[:cut])).report.complete
+        cc = audit_logs([path]).report["command_compliance"]
+        assert cc["recomputed_different"] == 0 and cc["violations"] == 0
+        decided.append(cc["decisions"])
+    assert decided == sorted(decided) and decided[-1] > 0
+
+
+def test_every_rotated_file_with_batched_commands_audits_alone(tmp_path: Path) -> None:
+    """A rotated file's `Snapshot` carries each drone's last command from the `Commands`
+    records before it, so each file audits alone (the rotations land in the faults)."""
+    spec = ScenarioSpec(n_drones=3, faults=True)
+    files = record_rotated(tmp_path, spec, 8.0, START_NS, 0.5, 7, command_records="per_batch")
+    assert len(files) >= 6
+    whole = audit_logs(files, AuditOptions(chain_process=False)).report
+    assert whole["hash_chain"]["ok"]
+    assert whole["command_compliance"]["decisions"] == 8 * 50 * 3
+    decided = 0
+    for f in files:
+        r = audit_logs([f], AuditOptions(chain_process=False)).report
+        c = r["command_compliance"]
+        assert c["violations"] == 0 and c["recomputed_different"] == 0, (f.name, c)
+        assert r["verdict"] != "FAIL", (f.name, r["reasons"])
+        decided += c["decisions"]
+    assert decided == 8 * 50 * 3
+
+
+def test_an_edited_command_in_a_run_fails_the_audit(
+    two_logs: dict[str, Path], tmp_path: Path
+) -> None:
+    src = two_logs["per_batch"]
+    target = topic_index(src, command_columns.COMMANDS_TOPIC, 200)
+
+    def edit(i: int, topic: str, data: bytes) -> bytes:
+        if i != target:
+            return data
+        m = schemas.CommandsMsg.FromString(data)
+        m.velocity_mps[4] += 0.5
+        return m.SerializeToString()
+
+    out = tmp_path / "edited.mcap"
+    rewrite(src, out, edit)
+    result = audit_logs([out])
+    assert result.verdict == "FAIL" and not result.report["hash_chain"]["ok"]
+
+
+def test_a_commands_record_that_does_not_decode_is_counted(
+    two_logs: dict[str, Path], tmp_path: Path
+) -> None:
+    src = two_logs["per_batch"]
+    target = topic_index(src, command_columns.COMMANDS_TOPIC, 100)
+    garbled = schemas.CommandsMsg.FromString(
+        command_columns.encode(_items(ODD))[3]
+    )  # columns of unequal length
+    garbled.key.append("extra")
+    bad = garbled.SerializeToString()
+    for name, data in (("garbled", b"\xff\xff\xff"), ("unequal", bad)):
+
+        def edit(i: int, topic: str, d: bytes, data: bytes = data) -> bytes:
+            return data if i == target else d
+
+        out = tmp_path / f"{name}.mcap"
+        rewrite(src, out, edit)
+        replay = LogReplay([out], redecide=False)
+        replay.run(Visitor())
+        assert replay.undecodable == 1, name
