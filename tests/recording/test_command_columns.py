@@ -175,13 +175,15 @@ def test_a_truncated_per_batch_log_audits_what_it_holds(
 
 def test_every_rotated_file_with_batched_commands_audits_alone(tmp_path: Path) -> None:
     """A rotated file's `Snapshot` carries each drone's last command from the `Commands`
-    records before it, so each file audits alone (the rotations land in the faults)."""
+    records before it, so each file audits alone. The rotations land in the faults, and one
+    between 8.0 s and 8.2 s, while d01's planner is quiet: that file decides d01 on the
+    command before it, which only its snapshot holds (without it, 15 rows differ)."""
     spec = ScenarioSpec(n_drones=3, faults=True)
-    files = record_rotated(tmp_path, spec, 8.0, START_NS, 0.5, 7, command_records="per_batch")
+    files = record_rotated(tmp_path, spec, 9.0, START_NS, 0.5, 5, command_records="per_batch")
     assert len(files) >= 6
     whole = audit_logs(files, AuditOptions(chain_process=False)).report
     assert whole["hash_chain"]["ok"]
-    assert whole["command_compliance"]["decisions"] == 8 * 50 * 3
+    assert whole["command_compliance"]["decisions"] == 9 * 50 * 3
     decided = 0
     for f in files:
         r = audit_logs([f], AuditOptions(chain_process=False)).report
@@ -189,7 +191,7 @@ def test_every_rotated_file_with_batched_commands_audits_alone(tmp_path: Path) -
         assert c["violations"] == 0 and c["recomputed_different"] == 0, (f.name, c)
         assert r["verdict"] != "FAIL", (f.name, r["reasons"])
         decided += c["decisions"]
-    assert decided == 8 * 50 * 3
+    assert decided == 9 * 50 * 3
 
 
 def test_an_edited_command_in_a_run_fails_the_audit(
