@@ -166,7 +166,19 @@ def drive(
     got["cpu_us"] = got["cpu_main_us"] + got["cpu_children_us"]
     got["answered"] = got["served"] / max(sent["sent_in_window"], 1)
     got["loop_busy"] = loop_busy(st0, st1)
+    got["superseded"] = superseded(st0, st1)
+    got["superseded_fraction"] = got["superseded"] / max(sent["sent_in_window"], 1)
     return got
+
+
+def superseded(before: dict[str, Any], after: dict[str, Any]) -> float:
+    """Inputs replaced in the inbox by a newer one on the same key before the loop took them,
+    between two status reads (NaN without both): an older command superseded so is never
+    answered, by design (the freshest input is served), so it is answered-fraction lost."""
+    try:
+        return float(after["loop"]["inbox_superseded"] - before["loop"]["inbox_superseded"])
+    except (KeyError, TypeError):
+        return float("nan")
 
 
 def loop_busy(before: dict[str, Any], after: dict[str, Any]) -> float:
@@ -300,7 +312,8 @@ def run(args: argparse.Namespace) -> int:
             f"         load generator used {relay['load_cores']:.2f} / {sup['load_cores']:.2f} "
             f"cores (relay run / supervisor run) of {os.cpu_count()}, its sender at worst "
             f"{relay['host_max_ms']:.0f} / {sup['host_max_ms']:.0f} ms late; the decision "
-            f"loop busy {sup['loop_busy']:.0%} of the window",
+            f"loop busy {sup['loop_busy']:.0%} of the window; inputs superseded in its inbox: "
+            f"{sup['superseded_fraction']:.1%} of the commands sent",
             flush=True,
         )
     print(
@@ -311,7 +324,10 @@ def run(args: argparse.Namespace) -> int:
         "served command; +writer: its recorder's writer process. ×: supervisor / relay; cpu× is\n"
         "(decision process + writer) / relay. busy: the decision loop's wall time in its work\n"
         "over the window (status `loop.busy_s`): near 100 % every input waits for a whole\n"
-        "iteration, whatever the CPU per command.\n"
+        "iteration, whatever the CPU per command. superseded: inputs replaced in the inbox by a\n"
+        "newer one on the same key before the loop took them (status `loop.inbox_superseded`),\n"
+        "as a fraction of the commands sent; a superseded command is never answered (the\n"
+        "freshest is served instead), so it is answered fraction lost to long iterations.\n"
         f"Target: cpu× ≤ {TARGET_CPU_RATIO:g} (safety costs no more than one more transport hop)."
     )
     for r in results:

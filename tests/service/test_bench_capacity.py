@@ -86,6 +86,15 @@ def test_the_loops_busy_fraction_is_read_between_two_status_replies() -> None:
     assert math.isnan(loop_busy({}, after))  # a status that did not answer: unknown, not 0
 
 
+def test_the_inputs_superseded_are_read_between_two_status_replies() -> None:
+    from supervisor.service.bench import superseded
+
+    before = {"loop": {"inbox_superseded": 120}}
+    after = {"loop": {"inbox_superseded": 1320}}
+    assert superseded(before, after) == 1200.0
+    assert math.isnan(superseded(before, {}))  # unknown, not 0
+
+
 def test_a_long_run_prints_its_answered_fraction_second_by_second() -> None:
     from supervisor.service.bench import _over_time
 

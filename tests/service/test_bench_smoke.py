@@ -24,6 +24,7 @@ def test_bench_e2e_smoke() -> None:
     for run in (relay, sup):  # the sender's longest late wake-up, beside its p99
         assert run["host_max_ms"] >= run["host_p99_ms"] >= 0.0
     assert "ms late; the decision loop busy" in out.stdout
+    assert "inputs superseded in its inbox: " in out.stdout
 
 
 def test_the_fleet_target_is_judged_part_by_part() -> None:
