@@ -28,7 +28,7 @@ from supervisor import zenoh_session
 from supervisor.arguments import endpoint, mcap_file, number_in
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.inputs import Detections, Pose, VelocityCommand
-from supervisor.recording import command_columns
+from supervisor.recording import input_columns
 from supervisor.wire import json_codec, keys
 
 Put = Callable[[str, bytes], None]
@@ -51,16 +51,17 @@ def inputs(paths: list[Path], stats: PlayStats | None = None) -> Iterator[tuple[
         if stats is not None:
             stats.undecodable += 1
 
-    wanted = ("Pose", "VelocityCommand", "Commands", "Detections", "Rejected")
+    wanted = ("Pose", "VelocityCommand", "Detections", "Rejected", *input_columns.RUNS)
     for name, m in decoded_records(paths, wanted, undecodable):
-        if name == "Commands":  # a run of commands as columns: each in turn
+        runs = input_columns.RUNS.get(name)
+        if runs is not None:  # a run of poses or commands as columns: each in turn
             try:
-                runs = command_columns.inputs(m)
-            except command_columns.ColumnsError:
+                run = runs[0](m)
+            except input_columns.ColumnsError:
                 undecodable()
                 continue
-            for _, recv_ns, cmd in runs:
-                yield recv_ns, cmd
+            for _, recv_ns, value in run:
+                yield recv_ns, value
             continue
         inp = to_input(name, m)
         if inp is not None:

@@ -27,7 +27,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.instants import Instant, decide_stacked
 from supervisor.core.stopped import apply_stops
-from supervisor.recording import command_columns, decision_columns
+from supervisor.recording import decision_columns, input_columns
 
 __all__ = [
     "FIELDS",
@@ -100,11 +100,10 @@ STACK_BATCHES = 50
 
 # How a schema's records are handled. Codes below _DECISION can be the split record.
 # _DECISIONS: a batch's rows as columns (the per-batch format), handled as its `Decision` rows;
-# _COMMANDS: a run of commands as columns, handled as its `VelocityCommand` records.
-_INPUT, _COMMANDS, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = range(8)
-_APPLY_COMMAND = BY_SCHEMA["VelocityCommand"]
+# _RUN: a run of poses or commands as columns, handled as its `Pose` or `VelocityCommand`
+# records (`input_columns.RUNS`).
+_INPUT, _RUN, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = range(8)
 _CODES = {
-    "Commands": _COMMANDS,
     "Session": _SESSION,
     "Decision": _DECISION,
     "Decisions": _DECISIONS,
@@ -112,10 +111,11 @@ _CODES = {
     "Snapshot": _SNAPSHOT,
 }
 # (code, the schema class's FromString, the input decoder and applier for input schemas)
+# (an _INPUT's decoder gives its Decoded; a _RUN's a list of Decoded, one per input of the run)
 _Kind = tuple[
     int,
     Callable[[bytes], Any],
-    Callable[[Any], Decoded] | None,
+    Callable[[Any], Any] | None,
     Callable[[Core, int, Any], None] | None,
 ]
 
@@ -203,11 +203,11 @@ class LogReplay:
                         try:
                             m = kind[1](msg[4])
                             rows = decision_columns.rows(m) if code == _DECISIONS else (m,)
-                            commands = command_columns.inputs(m) if code == _COMMANDS else ()
+                            run: list[Decoded] = kind[2](m) if code == _RUN else []  # type: ignore[misc]
                         except (
                             DecodeError,
                             decision_columns.ColumnsError,
-                            command_columns.ColumnsError,
+                            input_columns.ColumnsError,
                         ) as exc:
                             self.undecodable += 1
                             if feed:
@@ -223,12 +223,12 @@ class LogReplay:
                                     kind[3](core, recv_ns, value)  # type: ignore[misc]
                                 if inputs_seen:
                                     on_input(what, recv_ns, value, core)
-                        elif code == _COMMANDS:
+                        elif code == _RUN:
                             if core is not None:
-                                applies = phase < 2 or not head
-                                for what, recv_ns, value in commands:  # each as its record
+                                applies, apply = phase < 2 or not head, kind[3]
+                                for what, recv_ns, value in run:  # each as its own record
                                     if applies:
-                                        _APPLY_COMMAND(core, recv_ns, value)
+                                        apply(core, recv_ns, value)  # type: ignore[misc]
                                     if inputs_seen:
                                         on_input(what, recv_ns, value, core)
                         elif code in (_DECISION, _DECISIONS):
@@ -324,6 +324,11 @@ class LogReplay:
     def _kind(self, kinds: dict[str, _Kind], schema: str, reader: LogReader) -> _Kind:
         short = schema.rsplit(".", 1)[-1]
         parse = self.decoder.message_class(schema, reader.schema_data).FromString
+        runs = input_columns.RUNS.get(short)
+        if runs is not None:  # a run of inputs as columns: its inputs, applied as their own
+            inputs, each = runs
+            kinds[schema] = (_RUN, parse, inputs, BY_SCHEMA[each])
+            return kinds[schema]
         to_value = INPUT_DECODERS.get(short)
         apply = BY_SCHEMA.get(short) if to_value is not None else None
         code = _CODES.get(short, _INPUT if apply is not None else _OTHER)

@@ -26,7 +26,7 @@ from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.core.inputs import Detections, Person, Pose, Rejected, VelocityCommand
 from supervisor.core.state import DetectionState, FleetState, Source
-from supervisor.recording.config import CommandRecords, DecisionRecords, RecorderConfig
+from supervisor.recording.config import DecisionRecords, InputRecords, RecorderConfig
 from supervisor.recording.recorder import Recorder
 from supervisor.recording.session import Artifact, SessionInfo
 from supervisor.service.sink import DecisionSink
@@ -173,14 +173,14 @@ def record_scenario(
     session_id: str = "scenario",
     signing_key_file: Path | None = None,
     decision_records: DecisionRecords = "per_drone",
-    command_records: CommandRecords = "per_command",
+    input_records: InputRecords = "per_input",
 ) -> Path:
     """Record `duration_s` of the scenario, deterministically: a ManualClock drives the core and
     the recorder, and checkpoints come from explicit flushes every 0.5 s of log time (signed
     with `signing_key_file`, an Ed25519 or HMAC key, when given). Decisions are logged per
     drone unless told otherwise (the service's default is per batch): a scenario log is a test
     fixture that tests edit one decision at a time, and the checked-in one is per drone.
-    Commands likewise are logged one record each unless told otherwise."""
+    Poses and commands likewise are logged one record each unless told otherwise."""
     clock = ManualClock(start_ns)
     fleet = SyntheticFleet(spec, start_ns)
     ticks = round(duration_s * spec.rate_hz)
@@ -190,7 +190,7 @@ def record_scenario(
         queue_max_records=max(65536, 8 * ticks),
         signing_key_file=signing_key_file,
         decision_records=decision_records,
-        command_records=command_records,
+        input_records=input_records,
     )
     rec = Recorder(config, fleet.session_info(), clock=clock, session_id=session_id)
     period_ns = round(1e9 / spec.rate_hz)
@@ -215,7 +215,7 @@ def record_rotated(
     session_id: str = "rotated",
     signing_key_file: Path | None = None,
     decision_records: DecisionRecords = "per_drone",
-    command_records: CommandRecords = "per_command",
+    input_records: InputRecords = "per_input",
 ) -> list[Path]:
     """Like `record_scenario`, flushing every `flush_ticks` ticks and rotating to a new file
     at the first flush `rotate_s` of log time after a file was opened: a rotated set."""
@@ -229,7 +229,7 @@ def record_rotated(
         rotate_max_duration_s=rotate_s,
         signing_key_file=signing_key_file,
         decision_records=decision_records,
-        command_records=command_records,
+        input_records=input_records,
     )
     rec = Recorder(config, fleet.session_info(), clock=clock, session_id=session_id)
     period_ns = round(1e9 / spec.rate_hz)

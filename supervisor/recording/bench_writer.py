@@ -150,10 +150,10 @@ def stages(
 ) -> dict[str, float]:
     """The writer's CPU by stage, best of `repeat` each (s): the records of the inputs
     (commands and poses, made by the writer's loop from each message's input items; with
-    commands per batch, a run ends at a pose or at the message's end), the records of the
-    decision batches, and `LogWriter.write` of all the records made beforehand (chain, MCAP,
-    snapshot; flushed as `write` flushes). What is left of the whole is unmarshalling and the
-    loop itself."""
+    inputs per batch, a run ends at an input of the other kind or at the message's end), the
+    records of the decision batches, and `LogWriter.write` of all the records made beforehand
+    (chain, MCAP, snapshot; flushed as `write` flushes). What is left of the whole is
+    unmarshalling and the loop itself."""
     config = recorder_config(fleet).model_copy(update={"directory": directory, **updates})
     messages = [transfer.loads(blob)[3] for blob in blobs]
     inputs = [[it for it in items if it[0] in ("C", "P")] for items in messages]
@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--commands", type=int, default=20_000)
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--decision-records", choices=("per_batch", "per_drone"), default="per_batch")
-    p.add_argument("--command-records", choices=("per_batch", "per_command"), default="per_batch")
+    p.add_argument("--input-records", choices=("per_batch", "per_input"), default="per_batch")
     p.add_argument(
         "--configs", action="store_true",
         help="also write the stream rotated, lz4 with message indexes, uncompressed, HMAC- and "
@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
 
     formats = {
         "decision_records": args.decision_records,
-        "command_records": args.command_records,
+        "input_records": args.input_records,
     }
 
     def run() -> None:
@@ -256,8 +256,8 @@ def main(argv: list[str] | None = None) -> int:
     us = 1e6 / max(served, 1)
     print(
         f"bench writer: {args.drones} drones, {args.batch} commands an iteration, {served} "
-        f"served, {len(calls)} sink calls, decisions {args.decision_records}, commands "
-        f"{args.command_records}; CPU per served command, "
+        f"served, {len(calls)} sink calls, decisions {args.decision_records}, inputs "
+        f"{args.input_records}; CPU per served command, "
         f"best of {args.repeat}"
     )
     print(f"  decision process (pack + marshal): {pack_s * us:6.2f} µs")

@@ -14,7 +14,7 @@ from supervisor.recording.signing import PEM_PRIVATE, load_private_key
 
 MIN_KEY_BYTES = 16
 DecisionRecords = Literal["per_batch", "per_drone"]
-CommandRecords = Literal["per_batch", "per_command"]
+InputRecords = Literal["per_batch", "per_input"]
 
 
 class RecorderConfig(BaseModel):
@@ -42,12 +42,13 @@ class RecorderConfig(BaseModel):
     # issue 20; a viewer without fleetsafe can then plot one drone's decisions). The audit,
     # replay and viewers read both, with the same results.
     decision_records: DecisionRecords = "per_batch"
-    # How applied commands are logged: "per_batch", each run of consecutive commands (an
-    # iteration's) as one `Commands` record of columns on /fleetsafe/commands; "per_command",
-    # one `VelocityCommand` record per command on the drone's /drone/<id>/cmd_vel channel
-    # (a viewer without fleetsafe can then plot one drone's commands). The audit, replay,
-    # `fleetsafe play` and the viewers read both, with the same results.
-    command_records: CommandRecords = "per_batch"
+    # How applied poses and commands are logged: "per_batch", each run of consecutive poses,
+    # and of consecutive commands (an iteration's), as one `Poses` or `Commands` record of
+    # columns on /fleetsafe/poses and /fleetsafe/commands; "per_input", one `Pose` or
+    # `VelocityCommand` record per input on the drone's /drone/<id>/pose and .../cmd_vel
+    # channels (a viewer without fleetsafe can then plot one drone's inputs). The audit,
+    # replay, `fleetsafe play` and the viewers read both, with the same results.
+    input_records: InputRecords = "per_batch"
     rotate_max_bytes: Annotated[int, Field(ge=64 * 1024)] = 256 * 2**20
     rotate_max_duration_s: Annotated[float, Field(gt=0.0)] = 3600.0
     # Records waiting for the writer; beyond this, records are dropped and counted.

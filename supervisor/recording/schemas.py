@@ -251,9 +251,9 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("model_index", "int32", True),
     ],
     # A run of consecutive applied commands as columns, one record on /fleetsafe/commands
-    # (the recorder's `command_records = "per_batch"`, the default): entry k is the
-    # `VelocityCommand` the per-command format would have written for the k-th command of the
-    # run, its `speed_mps` the norm of its velocity (supervisor/recording/command_columns.py
+    # (the recorder's `input_records = "per_batch"`, the default): entry k is the
+    # `VelocityCommand` the per-input format would have written for the k-th command of the
+    # run, its `speed_mps` the norm of its velocity (supervisor/recording/input_columns.py
     # spells it back). Field for field: `recv_ns`, `stamp_ns`, `drone_id`, `key`, the
     # velocity flattened x0, y0, z0, x1, ..., `yaw_rate_rps`.
     "Commands": [
@@ -263,6 +263,17 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("key", "string", True),
         ("velocity_mps", "double", True),  # x0, y0, z0, x1, ...
         ("yaw_rate_rps", "double", True),
+    ],
+    # A run of consecutive applied poses as columns, one record on /fleetsafe/poses, as
+    # `Commands`: the `Pose` fields, the vectors flattened (orientation w0, x0, y0, z0, w1, ...).
+    "Poses": [
+        ("recv_ns", "int64", True),
+        ("stamp_ns", "int64", True),
+        ("drone_id", "string", True),
+        ("key", "string", True),
+        ("position_m", "double", True),  # x0, y0, z0, x1, ...
+        ("orientation_wxyz", "double", True),  # w0, x0, y0, z0, w1, ...
+        ("velocity_mps", "double", True),  # x0, y0, z0, x1, ...
     ],
 }
 
@@ -313,6 +324,7 @@ RejectedMsg = CLASSES["Rejected"]
 DecisionMsg = CLASSES["Decision"]
 DecisionsMsg = CLASSES["Decisions"]
 CommandsMsg = CLASSES["Commands"]
+PosesMsg = CLASSES["Poses"]
 CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
 RecorderGapMsg = CLASSES["RecorderGap"]

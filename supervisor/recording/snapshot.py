@@ -26,29 +26,31 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from supervisor.core.inputs import Rejected, rejection_effect
-from supervisor.recording import command_columns, schemas
+from supervisor.recording import input_columns, schemas
+from supervisor.recording.encoding import Record
 
 # (topic, log_time_ns, schema message name, data, file_seq, sequence): a record as written
 Entry = tuple[str, int, str, bytes, int, int]
 
 
-# Command `k` of a `Commands` record written at (file_seq, seq): its `VelocityCommand` entry is
-# spelled only when a snapshot is written (`command_columns.record_of`), so a logged command
-# costs the snapshot no encoding (a tuple: ~0.3 µs a command cheaper than an object)
-_Row = tuple[Any, int, tuple[int, int]]
+# Input `k` of a `Poses` or `Commands` record written at (file_seq, seq), with the function that
+# spells its per-input record (`input_columns.pose_record`, `command_record`): its entry is
+# spelled only when a snapshot is written, so a logged input costs the snapshot no encoding (a
+# tuple: ~0.3 µs an input cheaper than an object)
+_Row = tuple[Callable[[Any, int], Record], Any, int, tuple[int, int]]
 
 
 def _entry(e: Entry | _Row) -> Entry:
     if len(e) == 6:
         return e
-    m, k, seq = e
-    topic, log_time_ns, message, data = command_columns.record_of(m, k)
+    spell, m, k, seq = e
+    topic, log_time_ns, message, data = spell(m, k)
     return (topic, log_time_ns, message, data, *seq)
 
 
 @dataclass
 class _Drone:
-    pose: Entry | None = None
+    pose: Entry | _Row | None = None
     cmd: Entry | _Row | None = None
     pose_refused: Entry | None = None  # the last pose refusal after the last accepted pose
     cmd_refused: Entry | None = None
@@ -56,7 +58,7 @@ class _Drone:
     cmd_invalid: bool = False
     reason: Entry | None = None  # the refusal the invalid reason comes from
 
-    def accept_pose(self, e: Entry) -> None:
+    def accept_pose(self, e: Entry | _Row) -> None:
         self.pose, self.pose_refused, self.pose_invalid = e, None, False
         if not self.cmd_invalid:
             self.reason = None
@@ -67,8 +69,9 @@ class _Drone:
             self.reason = None
 
     def entries(self) -> list[Entry]:
+        pose = None if self.pose is None else _entry(self.pose)
         cmd = None if self.cmd is None else _entry(self.cmd)
-        kept = {e[4:]: e for e in (self.pose, cmd, self.pose_refused, self.cmd_refused,
+        kept = {e[4:]: e for e in (pose, cmd, self.pose_refused, self.cmd_refused,
                                    self.reason) if e is not None}  # fmt: skip
         return [kept[k] for k in sorted(kept)]
 
@@ -121,6 +124,8 @@ class StateSnapshot:
                 d.accept_command(e)
         elif message == "Commands":
             self._commands(e)
+        elif message == "Poses":
+            self._poses(e)
         elif message == "Detections":
             self._source(self._where(e[0])[1]).accept(e)
         elif message == "Rejected":
@@ -143,6 +148,8 @@ class StateSnapshot:
             return self._source(self._where(topic)[1]).accept
         if message == "Commands":
             return self._commands
+        if message == "Poses":
+            return self._poses
         if message == "Rejected" or message == "StopEvent":
             return self.observe
         return None
@@ -150,10 +157,16 @@ class StateSnapshot:
     def _commands(self, e: Entry) -> None:
         """A `Commands` record: each of its commands accepted in turn, as its own record."""
         m = schemas.CommandsMsg.FromString(e[3])
-        seq = (e[4], e[5])
-        drone = self._drone
+        seq, spell, drone = (e[4], e[5]), input_columns.command_record, self._drone
         for k, drone_id in enumerate(m.drone_id):
-            drone(drone_id).accept_command((m, k, seq))
+            drone(drone_id).accept_command((spell, m, k, seq))
+
+    def _poses(self, e: Entry) -> None:
+        """A `Poses` record: each of its poses accepted in turn, as its own record."""
+        m = schemas.PosesMsg.FromString(e[3])
+        seq, spell, drone = (e[4], e[5]), input_columns.pose_record, self._drone
+        for k, drone_id in enumerate(m.drone_id):
+            drone(drone_id).accept_pose((spell, m, k, seq))
 
     def _drone(self, drone_id: str) -> _Drone:
         d = self.drones.get(drone_id)

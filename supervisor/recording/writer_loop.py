@@ -31,7 +31,7 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from supervisor import heap
-from supervisor.recording import command_columns, transfer
+from supervisor.recording import input_columns, transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import GAP_TOPIC
 from supervisor.recording.schemas import RecorderGapMsg
@@ -126,6 +126,10 @@ def _gap_record(r: Resume, now_ns: int) -> tuple[str, int, str, bytes]:
     return GAP_TOPIC, now_ns, "RecorderGap", m.SerializeToString()
 
 
+# a run's tag -> its record (`input_records = "per_batch"`)
+_RUN_RECORD = {"C": input_columns.encode_commands, "P": input_columns.encode_poses}
+
+
 class _Loop:
     def __init__(
         self,
@@ -139,7 +143,7 @@ class _Loop:
         self.writer = writer
         self.interval_s = config.flush_interval_s
         self.unpacker = transfer.Unpacker(config.decision_records == "per_batch")
-        self.command_runs = config.command_records == "per_batch"
+        self.runs = config.input_records == "per_batch"
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told
         self.now_at = monotonic_s()
@@ -178,38 +182,59 @@ class _Loop:
         (`python -m supervisor.recording.bench_writer --batch K --stages`, 500 drones, best of
         5, two interleaved rounds, the same digests).
 
-        With `command_records = "per_batch"` each run of consecutive commands is one
-        `Commands` record (`command_columns`), written when any other item, or the end of
-        `items`, ends the run: the records keep the order the service applied the inputs in,
-        and a flush (a message of its own) never finds a run held back."""
+        With `input_records = "per_batch"` each run of consecutive poses, and of consecutive
+        commands, is one `Poses` or `Commands` record (`input_columns`), written when an item
+        of another kind, or the end of `items`, ends the run: the records keep the order the
+        service applied the inputs in, and a flush (a message of its own) never finds a run
+        held back."""
         if self.error is not None:
             return
+        if self.runs:
+            self._write_runs(items)
+            return
         done = 0
-        run: list[Any] = []
         try:
             write, unpacker = self.writer.write, self.unpacker
             command, pose, unpack = unpacker.command, unpacker.pose, unpacker.unpack
-            runs = self.command_runs
             for item in items:
                 tag = item[0]
                 if tag == "C":
-                    if runs:
-                        run.append(item)
-                        continue
                     write(command(item))
+                elif tag == "P":
+                    write(pose(item))
                 else:
-                    if run:
-                        write(command_columns.encode(run))
-                        done += len(run)
-                        run = []
-                    if tag == "P":
-                        write(pose(item))
-                    else:
-                        for rec in unpack(item):
-                            write(rec)
+                    for rec in unpack(item):
+                        write(rec)
+                done += 1
+        except Exception as exc:
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self.items += done
+
+    def _write_runs(self, items: list[Any]) -> None:
+        """`_write` with poses and commands in runs, each run one record."""
+        done = 0
+        run: list[Any] = []
+        run_tag = ""
+        try:
+            write, unpack = self.writer.write, self.unpacker.unpack
+            for item in items:
+                tag = item[0]
+                if tag == run_tag:
+                    run.append(item)
+                    continue
+                if run:
+                    write(_RUN_RECORD[run_tag](run))
+                    done += len(run)
+                if tag == "C" or tag == "P":
+                    run, run_tag = [item], tag
+                    continue
+                run, run_tag = [], ""
+                for rec in unpack(item):
+                    write(rec)
                 done += 1
             if run:
-                write(command_columns.encode(run))
+                write(_RUN_RECORD[run_tag](run))
                 done += len(run)
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc}"

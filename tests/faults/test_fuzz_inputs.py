@@ -7,7 +7,7 @@ The extra client (`fuzz_publisher.py`, its own process) alternates control round
 payloads on the same keys, at the same pace) and fuzzed rounds, with quiet windows between
 them, so that load from elsewhere on the machine falls on both alike. What happened to each
 payload is read from the supervisor's own compliance log: an input record on its key, or its
-entry in a `Commands` record (applied),
+entry in a `Poses` or `Commands` record (applied),
 a `Rejected` record on its key with the reason (refused), or neither: replaced in the inbox by
 a newer input on the same key before the loop read it, which the supervisor counts as
 `inbox_superseded` (checked against that counter, round by round).
@@ -41,6 +41,7 @@ LOST_MAX_FRACTION = 0.005  # of every input put: what the transport may shed (me
 PUBLISHER = Path(__file__).with_name("fuzz_publisher.py")
 INPUT_SCHEMAS = {"Pose": schemas.PoseMsg, "VelocityCommand": schemas.VelocityCommandMsg}
 INPUT_SCHEMAS["Detections"] = schemas.DetectionsMsg
+RUN_SCHEMAS = {"Commands": schemas.CommandsMsg, "Poses": schemas.PosesMsg}
 
 
 def _status(session: zenoh.Session, sid: str) -> dict[str, object]:
@@ -85,8 +86,8 @@ class _Outcomes:
                         msg = cls.FromString(m.data)
                         if msg.key in fuzz_keys:
                             self.applied[(self._round(msg.recv_ns), msg.key)] += 1
-                    elif m.schema.endswith(".Commands"):  # a run of applied commands, as columns
-                        run = schemas.CommandsMsg.FromString(m.data)
+                    elif (run_cls := RUN_SCHEMAS.get(m.schema.rsplit(".", 1)[-1])) is not None:
+                        run = run_cls.FromString(m.data)  # a run of applied inputs, as columns
                         for key, recv_ns in zip(run.key, run.recv_ns, strict=True):
                             if key in fuzz_keys:
                                 self.applied[(self._round(recv_ns), key)] += 1

@@ -1,7 +1,7 @@
-"""The per-batch command format: a `Commands` record spelled back is, value for value and
-byte for byte, the `VelocityCommand` records the per-command format writes for the same
-commands; replay, the audit (one process or two), `fleetsafe play` and a rotated file audited
-alone read the same from either format."""
+"""The per-batch input format: a `Commands` or `Poses` record spelled back is, value for value
+and byte for byte, the `VelocityCommand` or `Pose` records the per-input format writes for the
+same inputs; replay, the audit (one process or two), `fleetsafe play` and a rotated file
+audited alone read the same from either format."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import functools
 import io
 import json
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Any
 from unittest import mock
@@ -23,14 +24,14 @@ from replay.play import inputs as played_inputs
 from replay.reader import LogReader
 from replay.recompute import LogReplay, Visitor
 from replay.scenario import ScenarioSpec, record_rotated, record_scenario
-from supervisor.recording import command_columns, encoding, schemas
-from supervisor.recording.config import CommandRecords
+from supervisor.recording import encoding, input_columns, schemas
+from supervisor.recording.config import InputRecords
 from supervisor.recording.snapshot import StateSnapshot
 from tests.recording.test_decision_columns import _without_files
 from tests.replay.conftest import START_NS
 from tests.replay.tamper import rewrite, topic_index
 
-FORMATS: tuple[CommandRecords, ...] = ("per_command", "per_batch")
+FORMATS: tuple[InputRecords, ...] = ("per_input", "per_batch")
 
 ODD = [  # (key, recv_ns, drone_id, stamp_ns, velocity, yaw rate): what a record must hold
     ("fleetsafe/drone/d0/cmd_vel", 1, "d0", 0, (0.0, -0.0, 1e-300), 0),
@@ -40,76 +41,122 @@ ODD = [  # (key, recv_ns, drone_id, stamp_ns, velocity, yaw rate): what a record
 ]
 
 
-def _items(rows: list[tuple[Any, ...]]) -> list[tuple[Any, ...]]:
+ODD_POSES = [  # (key, recv_ns, drone_id, stamp_ns, position, orientation, velocity)
+    ("fleetsafe/drone/d0/pose", 1, "d0", 0, (0.0, -0.0, 1e-300), (1, 0, 0, 0), (0, 0, 0)),
+    ("fleetsafe/drone/d1/pose", 2**62, "d1", -5, (math.nan, math.inf, -math.inf),
+     (0.5, -0.5, 0.5, -0.5), (np.float64(0.1), 2, -3e3)),
+    ("rt/d2/odom", 3, "drönë-2", 2**63 - 1, (1.5, 2, -3), (np.float32(0.7), 0.1, 0.2, 0.3),
+     (True, 0.0, -0.0)),
+]  # fmt: skip
+
+
+def _commands(rows: list[tuple[Any, ...]]) -> list[tuple[Any, ...]]:
     return [("C", *row) for row in rows]
 
 
+def _poses(rows: list[tuple[Any, ...]]) -> list[tuple[Any, ...]]:
+    return [("P", *row) for row in rows]
+
+
+def _bits(values: Any) -> bytes:
+    return np.array(values, dtype=float).tobytes()  # NaN, -0.0 to the bit
+
+
 def test_a_commands_record_is_its_command_records() -> None:
-    items = _items(ODD)
-    topic, log_time_ns, schema, data = command_columns.encode(items)
+    items = _commands(ODD)
+    topic, log_time_ns, schema, data = input_columns.encode_commands(items)
     assert (topic, log_time_ns, schema) == ("/fleetsafe/commands", 1, "Commands")
     m = schemas.CommandsMsg.FromString(data)
     keyed = encoding.KeyedRecords()
     for k, item in enumerate(items):
-        assert command_columns.record_of(m, k) == keyed.command(item)
-    decoded = command_columns.inputs(m)
+        assert input_columns.command_record(m, k) == keyed.command(item)
+    decoded = input_columns.commands(m)
     for (kind, recv_ns, cmd), item in zip(decoded, items, strict=True):
         one = schemas.VelocityCommandMsg.FromString(keyed.command(item)[3])
         v = one.velocity_mps
         assert (kind, recv_ns) == ("cmd_vel", one.recv_ns)
         assert (cmd.drone_id, cmd.stamp_ns) == (one.drone_id, one.stamp_ns)
-        got = (*cmd.velocity_mps, cmd.yaw_rate_rps)
         want = (v.x, v.y, v.z, one.yaw_rate_rps)
-        assert np.array(got).tobytes() == np.array(want).tobytes()  # NaN, -0.0 to the bit
+        assert _bits((*cmd.velocity_mps, cmd.yaw_rate_rps)) == _bits(want)
+
+
+def test_a_poses_record_is_its_pose_records() -> None:
+    items = _poses(ODD_POSES)
+    topic, log_time_ns, schema, data = input_columns.encode_poses(items)
+    assert (topic, log_time_ns, schema) == ("/fleetsafe/poses", 1, "Poses")
+    m = schemas.PosesMsg.FromString(data)
+    keyed = encoding.KeyedRecords()
+    for k, item in enumerate(items):
+        assert input_columns.pose_record(m, k) == keyed.pose(item)
+    for (kind, recv_ns, pose), item in zip(input_columns.poses(m), items, strict=True):
+        one = schemas.PoseMsg.FromString(keyed.pose(item)[3])
+        p, q, v = one.position_m, one.orientation_wxyz, one.velocity_mps
+        assert (kind, recv_ns) == ("pose", one.recv_ns)
+        assert (pose.drone_id, pose.stamp_ns) == (one.drone_id, one.stamp_ns)
+        assert _bits((*pose.position_m, *pose.orientation_wxyz, *pose.velocity_mps)) == _bits(
+            (p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z)
+        )
 
 
 def test_columns_that_disagree_are_refused() -> None:
-    m = schemas.CommandsMsg.FromString(command_columns.encode(_items(ODD))[3])
+    m = schemas.CommandsMsg.FromString(input_columns.encode_commands(_commands(ODD))[3])
     m.velocity_mps.append(1.0)
-    with pytest.raises(command_columns.ColumnsError, match="velocity_mps"):
-        command_columns.inputs(m)
+    with pytest.raises(input_columns.ColumnsError, match="velocity_mps"):
+        input_columns.commands(m)
+    p = schemas.PosesMsg.FromString(input_columns.encode_poses(_poses(ODD_POSES))[3])
+    del p.orientation_wxyz[-1]
+    with pytest.raises(input_columns.ColumnsError, match="orientation_wxyz"):
+        input_columns.poses(p)
+    with pytest.raises(input_columns.ColumnsError):  # a velocity of 2 values, at the writer
+        input_columns.encode_commands([("C", "k", 1, "d0", 0, (0.0, 1.0), 0.0)])
 
 
-def test_the_snapshot_keeps_a_batched_command_as_its_record() -> None:
-    """The snapshot's entry for a drone whose last command came in a `Commands` record is the
-    `VelocityCommand` record the per-command format would have written, at the batch's place."""
-    items = _items(ODD)
+def test_the_snapshot_keeps_a_batched_input_as_its_record() -> None:
+    """The snapshot's entries for drones whose last pose and command came in `Poses` and
+    `Commands` records are the records the per-input format would have written, each at its
+    batch's place."""
     batch, single = StateSnapshot(), StateSnapshot()
-    topic, t, schema, data = command_columns.encode(items)
-    batch.observe((topic, t, schema, data, 2, 40))
     keyed = encoding.KeyedRecords()
-    for item in items:
-        single.observe((*keyed.command(item), 2, 40))
+    for seq, items, encode, one in (
+        (40, _poses(ODD_POSES), input_columns.encode_poses, keyed.pose),
+        (41, _commands(ODD), input_columns.encode_commands, keyed.command),
+    ):
+        batch.observe((*encode(items), 2, seq))
+        for item in items:
+            single.observe((*one(item), 2, seq))
     assert batch.entries() == single.entries()
-    assert [e[0] for e in batch.entries()] == ["/drone/d0/cmd_vel", "/drone/d1/cmd_vel",
-                                               "/drone/drönë-2/cmd_vel"]  # fmt: skip
+    assert [e[0] for e in batch.entries()] == [
+        "/drone/d0/pose", "/drone/d0/cmd_vel", "/drone/d1/pose", "/drone/d1/cmd_vel",
+        "/drone/drönë-2/pose", "/drone/drönë-2/cmd_vel",
+    ]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def two_logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The same 12 s of the faulted 6-drone scenario (a refused command, a pose dropout, a
-    silent detector), decisions per batch, commands in each format."""
+    silent detector), decisions per batch, poses and commands in each format."""
     spec = ScenarioSpec(n_drones=6, faults=True)
     out = tmp_path_factory.mktemp("commands")
     return {
         fmt: record_scenario(
-            out / fmt, spec, 12.0, START_NS, decision_records="per_batch", command_records=fmt
+            out / fmt, spec, 12.0, START_NS, decision_records="per_batch", input_records=fmt
         )
         for fmt in FORMATS
     }
 
 
-def test_the_per_batch_log_holds_commands_in_runs(two_logs: dict[str, Path]) -> None:
-    counts: dict[str, int] = {}
+def test_the_per_batch_log_holds_inputs_in_runs(two_logs: dict[str, Path]) -> None:
+    counts: dict[str, Counter[str]] = {}
     for fmt, path in two_logs.items():
         with open(path, "rb") as f:
-            names = [m.schema.rsplit(".", 1)[-1] for m in LogReader(f).messages()]
-        counts[fmt] = len(names)
-        if fmt == "per_batch":
-            assert "VelocityCommand" not in names and names.count("Commands") >= 12 * 50
-        else:
-            assert "Commands" not in names and names.count("VelocityCommand") > 12 * 50 * 5
-    assert counts["per_batch"] < counts["per_command"] - 12 * 50 * 4  # 6 commands a record
+            counts[fmt] = Counter(m.schema.rsplit(".", 1)[-1] for m in LogReader(f).messages())
+    batch, single = counts["per_batch"], counts["per_input"]
+    assert batch["VelocityCommand"] == batch["Pose"] == 0
+    assert single["Commands"] == single["Poses"] == 0
+    assert single["VelocityCommand"] > 12 * 50 * 5 and single["Pose"] > 12 * 50 * 5
+    # a run each a tick (6 drones): its poses, then its commands
+    assert 12 * 50 * 0.9 < batch["Commands"] <= 12 * 50 * 2
+    assert 12 * 50 * 0.9 < batch["Poses"] <= 12 * 50 * 2
 
 
 class _Inputs(Visitor):
@@ -127,22 +174,22 @@ def test_replay_applies_the_same_inputs_from_either_format(two_logs: dict[str, P
         LogReplay([path], redecide=False).run(v)
         got[fmt] = v.inputs
     assert sum(s.startswith("cmd_vel ") for s in got["per_batch"]) > 12 * 50 * 5
-    assert got["per_batch"] == got["per_command"]
+    assert got["per_batch"] == got["per_input"]
 
 
 def test_play_republishes_the_same_inputs_from_either_format(two_logs: dict[str, Path]) -> None:
     got = {fmt: [repr(x) for x in played_inputs([p])] for fmt, p in two_logs.items()}
-    assert got["per_batch"] == got["per_command"] and len(got["per_batch"]) > 12 * 50 * 6
+    assert got["per_batch"] == got["per_input"] and len(got["per_batch"]) > 12 * 50 * 6
 
 
 def test_the_audit_of_either_format_is_the_same(two_logs: dict[str, Path]) -> None:
     reports = {fmt: audit_logs([p]) for fmt, p in two_logs.items()}
-    assert reports["per_batch"].verdict == reports["per_command"].verdict
+    assert reports["per_batch"].verdict == reports["per_input"].verdict
     cc = reports["per_batch"].report["command_compliance"]
     assert cc["decisions"] == 12 * 50 * 6 and cc["recomputed_different"] == 0
     assert reports["per_batch"].report["stale_inputs"]["episodes"]
     assert _without_files(reports["per_batch"].report) == _without_files(
-        reports["per_command"].report
+        reports["per_input"].report
     )
 
 
@@ -173,13 +220,14 @@ def test_a_truncated_per_batch_log_audits_what_it_holds(
     assert decided == sorted(decided) and decided[-1] > 0
 
 
-def test_every_rotated_file_with_batched_commands_audits_alone(tmp_path: Path) -> None:
-    """A rotated file's `Snapshot` carries each drone's last command from the `Commands`
-    records before it, so each file audits alone. The rotations land in the faults, and one
-    between 8.0 s and 8.2 s, while d01's planner is quiet: that file decides d01 on the
-    command before it, which only its snapshot holds (without it, 15 rows differ)."""
+def test_every_rotated_file_with_batched_inputs_audits_alone(tmp_path: Path) -> None:
+    """A rotated file's `Snapshot` carries each drone's last pose and command from the
+    `Poses` and `Commands` records before it, so each file audits alone. The rotations land
+    in the faults, and one between 8.0 s and 8.2 s, while d01's planner is quiet: that file
+    decides d01 on the command before it, which only its snapshot holds (without it, 15 rows
+    differ)."""
     spec = ScenarioSpec(n_drones=3, faults=True)
-    files = record_rotated(tmp_path, spec, 9.0, START_NS, 0.5, 5, command_records="per_batch")
+    files = record_rotated(tmp_path, spec, 9.0, START_NS, 0.5, 5, input_records="per_batch")
     assert len(files) >= 6
     whole = audit_logs(files, AuditOptions(chain_process=False)).report
     assert whole["hash_chain"]["ok"]
@@ -198,7 +246,7 @@ def test_an_edited_command_in_a_run_fails_the_audit(
     two_logs: dict[str, Path], tmp_path: Path
 ) -> None:
     src = two_logs["per_batch"]
-    target = topic_index(src, command_columns.COMMANDS_TOPIC, 200)
+    target = topic_index(src, input_columns.COMMANDS_TOPIC, 200)
 
     def edit(i: int, topic: str, data: bytes) -> bytes:
         if i != target:
@@ -217,10 +265,8 @@ def test_a_commands_record_that_does_not_decode_is_counted(
     two_logs: dict[str, Path], tmp_path: Path
 ) -> None:
     src = two_logs["per_batch"]
-    target = topic_index(src, command_columns.COMMANDS_TOPIC, 100)
-    garbled = schemas.CommandsMsg.FromString(
-        command_columns.encode(_items(ODD))[3]
-    )  # columns of unequal length
+    target = topic_index(src, input_columns.COMMANDS_TOPIC, 100)
+    garbled = schemas.CommandsMsg.FromString(input_columns.encode_commands(_commands(ODD))[3])
     garbled.key.append("extra")
     bad = garbled.SerializeToString()
     for name, data in (("garbled", b"\xff\xff\xff"), ("unequal", bad)):
