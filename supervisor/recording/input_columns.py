@@ -77,26 +77,32 @@ def encode_poses(items: Sequence[Item]) -> Record:
     return POSES_TOPIC, recv_ns[0], "Poses", m.SerializeToString()
 
 
-def _lengths(m: Any, widths: dict[str, int]) -> None:
-    n = len(m.recv_ns)
-    if any(len(getattr(m, name)) != width * n for name, width in widths.items()):
-        got = ", ".join(f"{len(getattr(m, name))} {name}" for name in widths)
-        each = ", ".join(f"{w} a row for {name}" for name, w in widths.items() if w > 1)
-        raise ColumnsError(f"{m.DESCRIPTOR.name} columns disagree: {got} ({each})")
-
-
-_COMMAND_WIDTHS = {"recv_ns": 1, "stamp_ns": 1, "drone_id": 1, "key": 1, "velocity_mps": 3,
-                   "yaw_rate_rps": 1}  # fmt: skip
-_POSE_WIDTHS = {"recv_ns": 1, "stamp_ns": 1, "drone_id": 1, "key": 1, "position_m": 3,
-                "orientation_wxyz": 4, "velocity_mps": 3}  # fmt: skip
-
-
 def _commands_checked(m: Any) -> None:
-    _lengths(m, _COMMAND_WIDTHS)
+    n = len(m.recv_ns)
+    if not (
+        len(m.stamp_ns) == len(m.drone_id) == len(m.key) == len(m.yaw_rate_rps) == n
+        and len(m.velocity_mps) == 3 * n
+    ):
+        raise ColumnsError(
+            f"Commands columns disagree: {n} recv_ns, {len(m.stamp_ns)} stamp_ns, "
+            f"{len(m.drone_id)} drone_id, {len(m.key)} key, {len(m.velocity_mps)} velocity_mps "
+            f"(3 a command), {len(m.yaw_rate_rps)} yaw_rate_rps"
+        )
 
 
 def _poses_checked(m: Any) -> None:
-    _lengths(m, _POSE_WIDTHS)
+    n = len(m.recv_ns)
+    if not (
+        len(m.stamp_ns) == len(m.drone_id) == len(m.key) == n
+        and len(m.position_m) == len(m.velocity_mps) == 3 * n
+        and len(m.orientation_wxyz) == 4 * n
+    ):
+        raise ColumnsError(
+            f"Poses columns disagree: {n} recv_ns, {len(m.stamp_ns)} stamp_ns, "
+            f"{len(m.drone_id)} drone_id, {len(m.key)} key, {len(m.position_m)} position_m, "
+            f"{len(m.orientation_wxyz)} orientation_wxyz, {len(m.velocity_mps)} velocity_mps "
+            f"(3, 4 and 3 a pose)"
+        )
 
 
 def commands(m: Any) -> list[tuple[str, int, VelocityCommand]]:

@@ -106,8 +106,9 @@ class _Rig:
         self.cmd_keys = [f"fleetsafe/drone/b{i}/cmd_vel" for i in range(n)]
 
     def fill(self, k: int) -> None:
-        """The inbox as the ring drain leaves it: the next K drones' commands, with a pose
-        for each drone every fifth of its commands (50 Hz commands, 10 Hz poses)."""
+        """The inbox as the ring drain leaves it (`Transport.poll`: the poses' ring, then the
+        commands'): the next K drones' commands, with a pose for each drone every fifth of its
+        commands (50 Hz commands, 10 Hz poses) before them."""
         self.t += STEP_NS
         t = self.t
         self.clock.set(t)
@@ -116,10 +117,11 @@ class _Rig:
             self.next_detections_ns = t + DETECTOR_PERIOD_NS
             push("detections", "fleetsafe/detections/bench-cam", _detections(t))
         cmd = _command(t)
-        for m in range(k):
-            i = (self.next_drone + m) % self.n
+        rows = [(self.next_drone + m) % self.n for m in range(k)]
+        for i in rows:
             if self.commands[i] % 5 == 0:
                 push("pose", self.pose_keys[i], _pose(i, t))
+        for i in rows:
             self.commands[i] += 1
             push("cmd_vel", self.cmd_keys[i], cmd)
         self.next_drone = (self.next_drone + k) % self.n
