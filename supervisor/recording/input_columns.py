@@ -6,7 +6,8 @@ The per-batch format (the default) writes each run of consecutive poses, and eac
 consecutive commands (an iteration's, as the service applies them: a run ends at any other
 record, so the log keeps the order of application), as one `Poses` record on
 `/fleetsafe/poses` or one `Commands` record on `/fleetsafe/commands`: the same fields, one
-packed column each.
+packed column each; a run of fewer than RUN_MIN inputs keeps its per-input records, which
+cost less. Readers take both, in any mix.
 
 It exists for the writer's cost (issue 20): at 50 Hz commands and 10 Hz poses, inputs are
 nearly every record of a fleet's log, and each cost the writer a protobuf message, an MCAP
@@ -35,6 +36,15 @@ POSES_TOPIC = "/fleetsafe/poses"
 # velocity_mps, yaw_rate_rps), "P" (tag, key, recv_ns, drone_id, stamp_ns, position_m,
 # orientation_wxyz, velocity_mps)
 Item = Sequence[Any]
+
+
+# Runs shorter than this are written one record per input: a record of columns costs about
+# 8 µs more than one per-input record, and pays for itself from 4 inputs on (a command: 12.9 /
+# 6.6 / 5.1 / 4.2 / 2.7 µs an input in runs of 1 / 2 / 3 / 4 / 8 against 4.5-4.6 per input; a
+# pose 15.2 / 8.8 / 6.8 / 5.7 / 3.6 against 5.2-5.7; `LogWriter.write` of the records included,
+# timeit, best of 5, 18 Dec). So a small fleet's log, a few inputs an iteration, keeps the
+# per-input records, and a large fleet's has about two input records an iteration.
+RUN_MIN = 4
 
 
 class ColumnsError(ValueError):

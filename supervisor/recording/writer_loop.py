@@ -128,6 +128,7 @@ def _gap_record(r: Resume, now_ns: int) -> tuple[str, int, str, bytes]:
 
 # a run's tag -> its record (`input_records = "per_batch"`)
 _RUN_RECORD = {"C": input_columns.encode_commands, "P": input_columns.encode_poses}
+_RUN_MIN = input_columns.RUN_MIN
 
 
 class _Loop:
@@ -183,10 +184,10 @@ class _Loop:
         5, two interleaved rounds, the same digests).
 
         With `input_records = "per_batch"` each run of consecutive poses, and of consecutive
-        commands, is one `Poses` or `Commands` record (`input_columns`), written when an item
-        of another kind, or the end of `items`, ends the run: the records keep the order the
-        service applied the inputs in, and a flush (a message of its own) never finds a run
-        held back."""
+        commands, is one `Poses` or `Commands` record (`input_columns`; a run of fewer than
+        RUN_MIN, its per-input records), written when an item of another kind, or the end of
+        `items`, ends the run: the records keep the order the service applied the inputs in,
+        and a flush (a message of its own) never finds a run held back."""
         if self.error is not None:
             return
         if self.runs:
@@ -212,7 +213,8 @@ class _Loop:
             self.items += done
 
     def _write_runs(self, items: list[Any]) -> None:
-        """`_write` with poses and commands in runs, each run one record."""
+        """`_write` with poses and commands in runs, each run one record (a run shorter than
+        `input_columns.RUN_MIN` one record per input, which costs less)."""
         done = 0
         run: list[Any] = []
         run_tag = ""
@@ -224,7 +226,7 @@ class _Loop:
                     run.append(item)
                     continue
                 if run:
-                    write(_RUN_RECORD[run_tag](run))
+                    self._run(run_tag, run)
                     done += len(run)
                 if tag == "C" or tag == "P":
                     run, run_tag = [item], tag
@@ -234,12 +236,21 @@ class _Loop:
                     write(rec)
                 done += 1
             if run:
-                write(_RUN_RECORD[run_tag](run))
+                self._run(run_tag, run)
                 done += len(run)
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc}"
         finally:
             self.items += done
+
+    def _run(self, tag: str, run: list[Any]) -> None:
+        write = self.writer.write
+        if len(run) >= _RUN_MIN:
+            write(_RUN_RECORD[tag](run))
+            return
+        one = self.unpacker.command if tag == "C" else self.unpacker.pose
+        for item in run:
+            write(one(item))
 
     def run(self) -> None:
         deadline = self.mono() + self.interval_s

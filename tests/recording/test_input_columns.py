@@ -159,6 +159,21 @@ def test_the_per_batch_log_holds_inputs_in_runs(two_logs: dict[str, Path]) -> No
     assert 12 * 50 * 0.9 < batch["Poses"] <= 12 * 50 * 2
 
 
+def test_a_small_fleets_runs_keep_their_per_input_records(tmp_path: Path) -> None:
+    """Runs shorter than RUN_MIN are written one record per input (they cost less so), and the
+    log audits as the per-input one does."""
+    spec = ScenarioSpec(n_drones=input_columns.RUN_MIN - 1, faults=True)
+    logs = {
+        fmt: record_scenario(tmp_path / fmt, spec, 9.0, START_NS, input_records=fmt)
+        for fmt in FORMATS
+    }
+    with open(logs["per_batch"], "rb") as f:
+        names = Counter(m.schema.rsplit(".", 1)[-1] for m in LogReader(f).messages())
+    assert names["Commands"] == names["Poses"] == 0 and names["VelocityCommand"] > 9 * 50
+    reports = {fmt: audit_logs([p]).report for fmt, p in logs.items()}
+    assert _without_files(reports["per_batch"]) == _without_files(reports["per_input"])
+
+
 class _Inputs(Visitor):
     def __init__(self) -> None:
         self.inputs: list[str] = []
@@ -226,12 +241,12 @@ def test_every_rotated_file_with_batched_inputs_audits_alone(tmp_path: Path) -> 
     in the faults, and one between 8.0 s and 8.2 s, while d01's planner is quiet: that file
     decides d01 on the command before it, which only its snapshot holds (without it, 15 rows
     differ)."""
-    spec = ScenarioSpec(n_drones=3, faults=True)
+    spec = ScenarioSpec(n_drones=4, faults=True)  # runs of 3 or 4 inputs: some batched
     files = record_rotated(tmp_path, spec, 9.0, START_NS, 0.5, 5, input_records="per_batch")
     assert len(files) >= 6
     whole = audit_logs(files, AuditOptions(chain_process=False)).report
     assert whole["hash_chain"]["ok"]
-    assert whole["command_compliance"]["decisions"] == 9 * 50 * 3
+    assert whole["command_compliance"]["decisions"] == 9 * 50 * 4
     decided = 0
     for f in files:
         r = audit_logs([f], AuditOptions(chain_process=False)).report
@@ -239,7 +254,7 @@ def test_every_rotated_file_with_batched_inputs_audits_alone(tmp_path: Path) -> 
         assert c["violations"] == 0 and c["recomputed_different"] == 0, (f.name, c)
         assert r["verdict"] != "FAIL", (f.name, r["reasons"])
         decided += c["decisions"]
-    assert decided == 9 * 50 * 3
+    assert decided == 9 * 50 * 4
 
 
 def test_an_edited_command_in_a_run_fails_the_audit(
