@@ -155,7 +155,7 @@ def test_message_indexes_are_optional_and_readers_filter_topics_either_way(
             reader = make_reader(f)
             offsets = [c.message_index_offsets for c in reader.get_summary().chunk_indexes]
             assert offsets and all(bool(o) == flag for o in offsets)
-            poses = reader.iter_messages(topics=["/fleetsafe/poses"])  # a run of poses a tick
+            poses = reader.iter_messages(topics=["/drone/d01/pose"])
             seen[flag] = [(m.log_time, m.data) for _s, _c, m in poses]
         assert audit_logs([path]).verdict == "PASS"
     assert len(seen[False]) == 60 and seen[False] == seen[True]
