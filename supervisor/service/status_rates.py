@@ -1,7 +1,8 @@
 """What a supervisor's status says about its load: rates between two reads, or since its start.
 
 The status reply (`status.status_json`) holds counters: commands served, the loop's busy wall
-time, CPU seconds of the process and of its writer, records dropped, inputs refused. One read
+time, CPU seconds of the process and of its writer, records dropped, inputs refused, inputs
+received and superseded. One read
 gives their averages since the supervisor started (start-up included); two reads of the same
 supervisor give their rates over the time between them, which is what an operator plans with.
 `load(after, before)` computes either. It is pure: the console (`status_console`) does the
@@ -34,6 +35,11 @@ class Load:
     hovering_drones: tuple[str, ...]  # their ids, as many as the status lists (50)
     dropped: int  # records the recorder dropped or lost, in the window
     rejected: int  # inputs refused, in the window
+    # inputs replaced in the inbox by a newer one on the same key before the loop took them,
+    # in the window: a superseded command is never answered (the freshest is served), so this
+    # is what long iterations cost the drones (docs/service.md, "The sixth round")
+    superseded: int = 0
+    received: int = 0  # inputs received, in the window
 
     @property
     def us_per_cmd(self) -> float:
@@ -93,6 +99,8 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
         hovering_drones=tuple(map(str, listed)) if isinstance(listed, list) else (),
         dropped=int(delta("recording", "dropped")),
         rejected=int(delta("rejected", "total")),
+        superseded=int(delta("loop", "inbox_superseded")),
+        received=int(sum(delta("received", k) for k in _section(after, "received"))),
     )
 
 
@@ -113,5 +121,6 @@ def describe(x: Load) -> str:
         f"{x.supervisor_id}: {x.drones} drones, {x.served_per_s:,.0f} commands served/s {span}; "
         f"loop busy {100 * x.busy_fraction:.0f} %; CPU {cost}\n"
         f"  hovering now: {x.hovering}{f' ({why}: {who})' if why else ''}; records dropped "
-        f"{x.dropped}; inputs refused {x.rejected}"
+        f"{x.dropped}; inputs refused {x.rejected}; inputs superseded {x.superseded}"
+        f"{f' ({x.superseded / x.received:.1%} of those received)' if x.received > 0 else ''}"
     )

@@ -67,3 +67,17 @@ def test_a_supervisor_restarted_between_two_reads_counts_from_its_new_start() ->
     x = status_rates.load(_status(10.0, 20_000, 2.0, 1.5, 0.5), before)
     assert x.since_start and x.window_s == 10.0 and x.served_per_s == 2_000.0
     assert math.isclose(x.us_per_cmd, 100.0)
+
+
+def test_the_inputs_superseded_are_counted_between_two_reads() -> None:
+    before = _status(100.0, 1_000_000, 40.0, 60.0, 20.0)
+    after = _status(110.0, 1_250_000, 49.0, 68.5, 24.0)
+    before["loop"]["inbox_superseded"], after["loop"]["inbox_superseded"] = 1_000, 13_500
+    before["received"] = {"pose": 40_000, "cmd_vel": 200_000, "detections": 100}
+    after["received"] = {"pose": 90_000, "cmd_vel": 450_000, "detections": 200}
+    x = status_rates.load(after, before)
+    assert (x.superseded, x.received) == (12_500, 300_100)
+    assert "inputs superseded 12500 (4.2% of those received)" in status_rates.describe(x)
+    old = status_rates.load(_status(10.0, 100, 1.0, 1.0, 0.0))  # a reply without the counters
+    assert (old.superseded, old.received) == (0, 0)
+    assert status_rates.describe(old).endswith("inputs superseded 0")
