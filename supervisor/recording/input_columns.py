@@ -13,10 +13,11 @@ It exists for the writer's cost (issue 20): at 50 Hz commands and 10 Hz poses, i
 nearly every record of a fleet's log, and each cost the writer a protobuf message, an MCAP
 message record and a chain link (figures in docs/recording.md, "Input records").
 
-What a reader sees is unchanged: `inputs` spells a record back into the inputs the per-input
-records would have given, value for value, and `record_of` into the very per-input record
-bytes (the snapshot of a rotated file carries those). tests/recording/test_input_columns.py
-holds the two formats equal.
+What a reader sees is unchanged: `commands` and `poses` spell a record back into the inputs the
+per-input records would have given, value for value, and `command_record` and `pose_record`
+into the very per-input record bytes (the snapshot of a rotated file carries those); `RUNS`
+names both for the readers (`replay.recompute`, `replay.play`).
+tests/recording/test_input_columns.py holds the two formats equal.
 """
 
 from __future__ import annotations
@@ -51,13 +52,11 @@ class ColumnsError(ValueError):
     """A `Commands` or `Poses` record whose columns disagree in length."""
 
 
-# Each column is one `extend` from C: upb converts ints, bools and numpy scalars to doubles as
-# `float` does. A run of 180 commands: 0.84 -> 0.43 µs a command against a `float()` per value.
-
-
 def encode_commands(items: Sequence[Item]) -> Record:
     """The `Commands` record of a run of "C" items, in order; its log time the first's
-    `recv_ns` (the writer keeps a channel's log time from going backwards)."""
+    `recv_ns` (the writer keeps a channel's log time from going backwards). Each column is one
+    `extend` from C (upb converts ints, bools and numpy scalars to doubles as `float` does): a
+    run of 180 commands 0.84 -> 0.43 µs a command against a `float()` per value."""
     _, key, recv_ns, drone_id, stamp_ns, velocity_mps, yaw_rate_rps = zip(*items, strict=True)
     m = schemas.CommandsMsg()
     m.recv_ns.extend(recv_ns)
