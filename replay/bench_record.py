@@ -41,7 +41,7 @@ class _Capture(NullSink):
     def on_input(self, kind: Any, key: str, recv_ns: int, value: Any) -> None:
         self._cur.append((kind, key, recv_ns, value))
 
-    def on_decisions(self, batch: Any, drone_indices: Any) -> None:
+    def on_decisions(self, batch: Any, drone_indices: Any, reasons: Any = None) -> None:
         self.ticks.append((batch.now_ns, self._cur))
         self._cur = []
 

@@ -65,10 +65,15 @@ class RerunSink:
         if self.then is not None:
             self.then.on_input(kind, key, recv_ns, value)
 
-    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+    def on_decisions(
+        self,
+        batch: DecisionBatch,
+        drone_indices: Sequence[int],
+        reasons: Sequence[str] | None = None,
+    ) -> None:
         self._put((batch, tuple(drone_indices)))
         if self.then is not None:
-            self.then.on_decisions(batch, drone_indices)
+            self.then.on_decisions(batch, drone_indices, reasons)
 
     def close(self) -> None:
         self._q.put(_STOP)

@@ -47,9 +47,9 @@ class _Capture:
     def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
         self.calls.append((kind, key, recv_ns, value))
 
-    def on_decisions(self, batch: DecisionBatch, rows: Any) -> None:
+    def on_decisions(self, batch: DecisionBatch, rows: Any, reasons: Any = None) -> None:
         if len(rows):
-            self.calls.append((batch, tuple(rows)))
+            self.calls.append((batch, tuple(rows), reasons))
 
     def close(self) -> None:
         return None
@@ -76,7 +76,7 @@ def pack(calls: list[tuple[Any, ...]], ids: tuple[str, ...]) -> list[Any]:
     for c in calls:
         if isinstance(c[0], DecisionBatch):
             seq += 1
-            out.append(transfer.pack_decisions(c[0], c[1], seq, index, ids))
+            out.append(transfer.pack_decisions(c[0], c[1], seq, index, ids, c[2]))
         else:
             out.append(transfer.pack_input(*c))
     return out

@@ -83,10 +83,14 @@ def encode_batch(
     size: int,
     subset: list[int] | None,
     doubles: dict[str, bytes],
+    reasons: list[str] | None = None,
 ) -> Record:
     """Every row of `b` (the logged rows of a batch of `size` rows, as a batch of their own),
     logged as rows `numbers` of that batch, whose drones are at `fleet_rows` of the fleet;
     `subset`: the whole batch's fleet rows when it covered part of the fleet or another order.
+
+    `reasons`: the rows' reasons as the decision process spelled them for its outputs
+    (`Outputs.reasons`), the same text as `b.reason(row)`; None: spelled here.
 
     `doubles`: the bytes (little-endian float64) of `b`'s `DOUBLES` columns, which go into
     the record as they are, parsed from their wire form in one call (`packed_doubles`)
@@ -114,7 +118,7 @@ def encode_batch(
     codes: list[int] = b.binding  # type: ignore[assignment]  # a list here, see above
     m.binding_code.extend(codes)
     m.binding.extend([_BINDING_LABELS[c] for c in codes])
-    m.reason.extend(list(map(b.reason, range(len(codes)))))
+    m.reason.extend(list(map(b.reason, range(len(codes)))) if reasons is None else reasons)
     lim: list[float] = b.limited_velocity_mps  # type: ignore[assignment]  # flat, see above
     # norm3 of floats, inlined: 4.63 -> 4.49 µs a row for the whole record
     xyz = zip(lim[0::3], lim[1::3], lim[2::3], strict=True)

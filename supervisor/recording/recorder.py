@@ -160,7 +160,12 @@ class Recorder:
         self._queue.append(packed)  # deque.append is atomic: no lock
         self._enqueued += 1
 
-    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+    def on_decisions(
+        self,
+        batch: DecisionBatch,
+        drone_indices: Sequence[int],
+        reasons: Sequence[str] | None = None,
+    ) -> None:
         self._batch_seq += 1
         if not len(drone_indices):
             return
@@ -170,7 +175,7 @@ class Recorder:
         try:
             packed = transfer.pack_decisions(
                 batch, tuple(drone_indices), self._batch_seq, self._fleet_index,
-                self._session.drone_ids,
+                self._session.drone_ids, reasons,
             )  # fmt: skip
         except Exception:  # as in on_input
             self._dropped += 1

@@ -6,9 +6,15 @@ the least the writer needs to write the same records the in-process recorder wri
 input as a tuple of its fields, each decision batch as the raw bytes of its arrays' logged
 rows with its name tables, all serialized with `marshal` (plain tuples, lists, strings, bytes
 and numbers; several times cheaper than pickling the frozen dataclasses and arrays they came
-from). Spelling decisions out (reasons, labels, per-field lists) is the writer's work: it
-costs ~4.5 µs a row in the per-batch format (`bench_writer`), and the decision process pays
-~0.2 µs per array per batch instead.
+from). Spelling decisions out (labels, per-field lists) is the writer's work: it costs a few
+µs a row in the per-batch format (`bench_writer`), and the decision process pays ~0.2 µs per
+array per batch instead. Reasons are the exception: the service's outputs have spelled each
+published row's already (its limited command and caps carry it), so the batch brings them
+along (`Outputs.reasons`), ~0.16 µs a row of packing and marshalling in the decision process
+against ~1.4 µs a row of spelling in the writer (`python -m supervisor.recording.bench_writer
+--drones 500 --batch 180 --stages`, 18 Dec 13:15 UTC: the writer 6.85 / 6.19 -> 5.02 / 5.23
+µs per served command, the files' digest unchanged). Where a caller gives none (tools,
+scenarios), the writer spells them as before.
 
 Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "S" a stop event (its
 StopEvent record, encoded here: rare and small), "B" a decision batch.
@@ -19,6 +25,7 @@ from __future__ import annotations
 import array
 import marshal
 import sys
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -82,11 +89,14 @@ def pack_decisions(
     batch_seq: int,
     fleet_index: dict[str, int],
     fleet_ids: tuple[str, ...],
+    reasons: Sequence[str] | None = None,
 ) -> Packed:
     """A batch as the writer needs it. Its cost is the decision process's, per batch at 500
     drones (batches recorded by `bench_writer` from `bench loop`'s rig): 15.1 -> 10.6 µs for
     10 commands, 26.8 -> 22.0 for 100 (`_bytes`, and no 500-row list built to find a batch of
-    10 a subset)."""
+    10 a subset). `reasons`: the logged rows' reasons as the outputs spelled them (one per
+    row, strings), which the writer then takes instead of spelling each row again; anything
+    else is left out and the writer spells them."""
     n = len(batch.drone_ids)
     ids = batch.drone_ids
     if ids == fleet_ids:  # the whole fleet in fleet order: no lookups
@@ -116,8 +126,13 @@ def pack_decisions(
         closing = (model if isinstance(model, str) else tuple(model[i] for i in rows),
                    np.ascontiguousarray(batch.closing_person[sel], "<i8").tobytes(),
                    np.ascontiguousarray(batch.closing_cap_mps[sel], "<f8").tobytes())  # fmt: skip
+    said = None
+    if reasons is not None and len(reasons) == len(rows):
+        said = list(reasons)
+        if not all(type(r) is str for r in said):
+            said = None
     return ("B", batch.now_ns, batch_seq, n, subset, list(rows), fleet_rows, sel_ids, invalid,
-            columns, names, closing, stop_index, list(batch.stop_labels))  # fmt: skip
+            columns, names, closing, stop_index, list(batch.stop_labels), said)  # fmt: skip
 
 
 def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
@@ -125,7 +140,7 @@ def _batch_of(item: Packed, lists: bool = False) -> DecisionBatch:
     arrays, or with `lists` Python lists (the vectors flat, x, y, z of each row in turn), which
     `decision_columns.encode_batch` takes (its docstring has the figures)."""
     _, now_ns, _, _, _, rows, _, sel_ids, invalid, columns, names, closing = item[:12]
-    stop_index, stop_labels = item[12:]
+    stop_index, stop_labels = item[12:14]
     k = len(rows)
     arrays: dict[str, Any]
     if lists:
@@ -203,7 +218,7 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
             doubles = {name: named[name] for name in decision_columns.DOUBLES}
             return [
                 decision_columns.encode_batch(
-                    sub, rows, fleet_rows, batch_seq, size, subset, doubles
+                    sub, rows, fleet_rows, batch_seq, size, subset, doubles, item[14]
                 )
             ]
         sub = _batch_of(item)

@@ -25,9 +25,15 @@ def _f(x: Any) -> float | None:
 
 
 def caps_body(
-    batch: DecisionBatch, k: int, supervisor_id: str, seq: int, lists: RowLists | None = None
+    batch: DecisionBatch,
+    k: int,
+    supervisor_id: str,
+    seq: int,
+    lists: RowLists | None = None,
+    reason: str | None = None,
 ) -> dict[str, Any]:
-    """Row `k`'s caps message body; `lists`: the batch's `lists()`, if the caller has them."""
+    """Row `k`'s caps message body; `lists`: the batch's `lists()`, if the caller has them;
+    `reason`: `batch.reason(k)`, if the caller has it already."""
     c: Any = batch if lists is None else lists
     p = int(c.nearest_person[k])
     z = int(c.zone_index[k])
@@ -39,7 +45,7 @@ def caps_body(
         "stamp_ns": batch.now_ns,
         "cap_mps": float(c.cap_mps[k]),
         "binding": _LABELS[int(c.binding[k])],
-        "reason": batch.reason(k, lists),
+        "reason": batch.reason(k, lists) if reason is None else reason,
         "caps_mps": {
             "platform": _f(batch.platform_cap_mps[k]),
             "zone": _f(batch.zone_cap_mps[k]),

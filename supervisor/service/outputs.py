@@ -163,6 +163,9 @@ class Outputs:
         self.last_binding = np.full(n, -1, dtype=np.int64)  # of the last limited command sent
         self._lists_of: DecisionBatch | None = None  # the batch `_cols` were read from
         self._cols: RowLists | None = None
+        # the reasons spelled for rows of that batch (batch row -> reason): each row's once,
+        # for its limited command, its caps and the log (`reasons`)
+        self._reasons: dict[int, str] = {}
         self.seq_limited = 0
         self.seq_caps = 0
         self.published_limited = 0
@@ -176,8 +179,27 @@ class Outputs:
         by `watchdog` (~120 µs for 500 rows each time, at 50 ticks a second)."""
         if self._lists_of is not batch:
             self._lists_of, self._cols = batch, batch.lists()
+            self._reasons = {}
         assert self._cols is not None
         return self._cols
+
+    def _reason(self, batch: DecisionBatch, cols: RowLists, k: int) -> str:
+        """`batch.reason(k)`, spelled once per row of the current batch (`_lists`)."""
+        reason = self._reasons.get(k)
+        if reason is None:
+            reason = self._reasons[k] = batch.reason(k, cols)
+        return reason
+
+    def reasons(self, batch: DecisionBatch, rows: Sequence[int]) -> list[str]:
+        """The reason of each of `rows` of `batch`, as its limited command or caps said it
+        (spelled here for a row that published neither, a ROS 2 drone's twist), for the log:
+        the writer process then need not spell them again. What it pays for: spelling a row's
+        reason was ~20 % of the writer's CPU per served command at 500 drones (2.3 of 11.8
+        µs, `python -m supervisor.recording.bench_writer --stages`), and the writer shares the
+        decision process's cores."""
+        cols = self._lists(batch)
+        get = self._reasons.get
+        return [get(k) or self._reason(batch, cols, k) for k in rows]
 
     def _limited(self, batch: DecisionBatch, cols: RowLists, k: int, i: int) -> None:
         """The limited command of batch row `k` (fleet row `i`); the caller records its binding
@@ -197,7 +219,7 @@ class Outputs:
         if key is None:
             payload = _unsigned_limited(
                 self.ids[i], self.supervisor_id, self.seq_limited, batch.now_ns, cmd_stamp,
-                vel, yaw, cap, binding, batch.reason(k, cols),
+                vel, yaw, cap, binding, self._reason(batch, cols, k),
             )  # fmt: skip
         else:
             fields = {
@@ -210,7 +232,7 @@ class Outputs:
                 "yaw_rate_rps": yaw,
                 "cap_mps": cap,
                 "binding": binding,
-                "reason": batch.reason(k, cols),
+                "reason": self._reason(batch, cols, k),
             }
             payload = envelope.seal(fields, key, envelope.KIND_LIMITED)
         self.limited[i](payload)
@@ -218,7 +240,9 @@ class Outputs:
 
     def _caps(self, batch: DecisionBatch, cols: RowLists, k: int, i: int) -> None:
         self.seq_caps += 1
-        body = caps_body(batch, k, self.supervisor_id, self.seq_caps, cols)
+        body = caps_body(
+            batch, k, self.supervisor_id, self.seq_caps, cols, self._reason(batch, cols, k)
+        )
         key = self.keys[i]
         if key is None:
             payload = _caps_payload(body)

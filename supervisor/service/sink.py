@@ -27,10 +27,17 @@ class DecisionSink(Protocol):
     def on_input(self, kind: InputKind, key: str, recv_ns: int, value: InputValue) -> None:
         """One decoded (or rejected) input, as it was applied to the state."""
 
-    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+    def on_decisions(
+        self,
+        batch: DecisionBatch,
+        drone_indices: Sequence[int],
+        reasons: Sequence[str] | None = None,
+    ) -> None:
         """A decision batch and the rows of it (indices into the batch, whose `drone_ids` name
         the drones) that were published: served commands and watchdog outputs. A batch may
-        cover only the drones whose commands arrived; rows not listed were not sent."""
+        cover only the drones whose commands arrived; rows not listed were not sent.
+        `reasons`: each listed row's `batch.reason(row)`, as its outputs said it (the service
+        passes them, spelled once; other callers may leave the sink to spell them)."""
 
     def close(self) -> None:
         """Flush and finish; called once when the service stops."""
@@ -45,7 +52,12 @@ class NullSink:
     def on_input(self, kind: InputKind, key: str, recv_ns: int, value: InputValue) -> None:
         return None
 
-    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+    def on_decisions(
+        self,
+        batch: DecisionBatch,
+        drone_indices: Sequence[int],
+        reasons: Sequence[str] | None = None,
+    ) -> None:
         return None
 
     def close(self) -> None:

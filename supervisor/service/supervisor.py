@@ -283,7 +283,7 @@ class Supervisor:
             published = list(range(len(served)))
             self.outputs.serve(batch, published, served)
             fleet_rows = served
-        self.sink.on_decisions(batch, published)
+        self.sink.on_decisions(batch, published, self.outputs.reasons(batch, published))
         t2 = time.perf_counter_ns()
         self.stats.record(len(items), len(served), t1 - t0, t2 - t1, t2 - t_start)
         return fleet_rows

@@ -50,7 +50,7 @@ def _record(tmp: Path, key: Path, rotate_to: Path | None = None, seconds: float 
             elif kind == "detections":
                 w.write(encoding.encode_detections(value, recv_ns, key))  # type: ignore[arg-type]
 
-        def on_decisions(self, batch: object, rows: object) -> None:
+        def on_decisions(self, batch: object, rows: object, reasons: object = None) -> None:
             self.seq = getattr(self, "seq", 0) + 1
             for rec in encoding.encode_decisions(batch, list(rows), self.seq, {"d00": 0, "d01": 1}):  # type: ignore[arg-type]
                 w.write(rec)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from replay.scenario import ScenarioSpec, SyntheticFleet
+from supervisor.core.decision import DecisionBatch
 from supervisor.core.engine import decide
 from supervisor.recording import encoding, transfer
 from tests.replay.conftest import START_NS
@@ -20,7 +21,7 @@ class _Capture:
     def on_input(self, kind: str, key: str, recv_ns: int, value: object) -> None:
         self.inputs.append((kind, key, recv_ns, value))
 
-    def on_decisions(self, batch: object, rows: object) -> None:
+    def on_decisions(self, batch: object, rows: object, reasons: object = None) -> None:
         return None
 
 
@@ -82,3 +83,40 @@ def test_subset_batches_in_arrival_order_round_trip(fleet_run: tuple) -> None:
         got = transfer.unpack(transfer.loads(transfer.dumps(packed)))
         assert got == encoding.encode_decisions(batch, rows, 7, index)
         assert len(got) == len(served)
+
+
+def _reason_column(records: list) -> list[str]:
+    from supervisor.recording import schemas
+
+    ((_, _, name, data),) = records
+    assert name == "Decisions"
+    m = schemas.DecisionsMsg()
+    m.ParseFromString(data)
+    return list(m.reason)
+
+
+def test_a_batch_logs_the_reasons_the_decision_process_spelled(fleet_run: tuple) -> None:
+    """The reasons handed over with a batch (the outputs', `Outputs.reasons`) are the record's
+    reason column as they are; spelled alike, the record is byte for byte the one the writer
+    spells itself; a list that does not fit the rows is left out and the writer spells them."""
+    fleet, _, batches = fleet_run
+    index = {d: i for i, d in enumerate(fleet.ids)}
+    ids = tuple(fleet.ids)
+    seen = set()
+
+    def unpacked(batch: DecisionBatch, rows: tuple[int, ...], seq: int, reasons: object) -> list:
+        packed = transfer.pack_decisions(batch, rows, seq, index, ids, reasons)  # type: ignore[arg-type]
+        return transfer.unpack(transfer.loads(transfer.dumps(packed)), per_batch=True)
+
+    for seq, b in enumerate(batches[::7]):
+        rows = tuple(range(len(b.drone_ids)))[::2]
+        said = [b.reason(r) for r in rows]
+        seen.update(said)
+        spelled = unpacked(b, rows, seq, None)
+        assert unpacked(b, rows, seq, said) == spelled
+        assert _reason_column(spelled) == said
+        told = [f"told {r}" for r in rows]
+        assert _reason_column(unpacked(b, rows, seq, told)) == told
+        assert unpacked(b, rows, seq, said[:-1] or ["one too many"]) == spelled  # not one a row
+        assert unpacked(b, rows, seq, [None] * len(rows)) == spelled  # not strings
+    assert len(seen) > 5  # the faulted run's reasons: hovers, stale sources, caps

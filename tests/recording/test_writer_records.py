@@ -37,7 +37,7 @@ class _Inputs:
     def on_input(self, *args: object) -> None:
         return None
 
-    def on_decisions(self, batch: object, rows: object) -> None:
+    def on_decisions(self, batch: object, rows: object, reasons: object = None) -> None:
         return None
 
 

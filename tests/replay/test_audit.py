@@ -30,7 +30,9 @@ class _OverCap:
     def on_input(self, kind, key, recv_ns, value) -> None:  # type: ignore[no-untyped-def]
         self.inner.on_input(kind, key, recv_ns, value)
 
-    def on_decisions(self, batch: DecisionBatch, rows: Sequence[int]) -> None:
+    def on_decisions(
+        self, batch: DecisionBatch, rows: Sequence[int], reasons: Sequence[str] | None = None
+    ) -> None:
         self.n += 1
         if self.n == self.at:
             lim = batch.limited_velocity_mps.copy()

@@ -27,13 +27,20 @@ class RecordingSink:
     def __init__(self) -> None:
         self.inputs: list[tuple[str, str]] = []
         self.batches: list[tuple[DecisionBatch, list[int]]] = []
+        self.reasons: list[list[str] | None] = []
         self.closed = False
 
     def on_input(self, kind: InputKind, key: str, recv_ns: int, value: InputValue) -> None:
         self.inputs.append((kind, key))
 
-    def on_decisions(self, batch: DecisionBatch, drone_indices: Sequence[int]) -> None:
+    def on_decisions(
+        self,
+        batch: DecisionBatch,
+        drone_indices: Sequence[int],
+        reasons: Sequence[str] | None = None,
+    ) -> None:
         self.batches.append((batch, list(drone_indices)))
+        self.reasons.append(None if reasons is None else list(reasons))
 
     def close(self) -> None:
         self.closed = True
@@ -330,3 +337,40 @@ def test_status_reports_the_longest_iteration_and_the_slow_ones(rig: Rig, monkey
     assert loop["max_iteration_ms"] >= 60.0
     # the busy counter took the stalled iteration whole (its rate is the loop's busy fraction)
     assert loop["busy_s"] - before["busy_s"] >= 0.06
+
+
+def test_the_sink_gets_each_published_rows_reason_as_the_outputs_said_it() -> None:
+    """Served commands, a watchdog tick's hovers and caps keepalives, and a ROS 2 drone (whose
+    twist carries no reason): the sink is handed one reason per published row, the text the
+    drone's limited command or caps said, which `batch.reason` spells."""
+    rig = Rig(
+        config(drones=[{"id": "d1"}, {"id": "d2"}, {"id": "r1", "codec": "ros2",
+                                                     "ros_namespace": "robot/r1"}])
+    )  # fmt: skip
+    rig.persons(3.0)
+    rig.pose("d1")
+    rig.pose("d2", x=20.0)
+    odom = cdr.Odometry(
+        rig.clock.now_ns(), "map", "base", (1.0, 0.0, 1.3), (0.0, 0.0, 0.0, 1.0),
+        cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    )  # fmt: skip
+    rig.put("robot/r1/odom", cdr.encode_odometry(odom))
+    rig.put("robot/r1/cmd_vel", cdr.encode_twist(cdr.Twist((3.0, 0.0, 0.0), (0.0, 0.0, 0.0))))
+    rig.cmd("d1", 8.0)
+    rig.cmd("d2", 1.0)
+    rig.sup.step(tick=False)
+    rig.clock.advance(250 * MS)  # every pose stale: the tick hovers d1, d2 and r1
+    rig.persons(3.0)
+    rig.sup.step(tick=True)
+    assert len(rig.sink.batches) == 2
+    said = [
+        json.loads(p)["reason"]
+        for k, p in rig.out
+        if k.endswith(("/cmd_vel_limited", "/caps")) and not k.startswith("robot/")
+    ]
+    for (batch, rows), reasons in zip(rig.sink.batches, rig.sink.reasons, strict=True):
+        assert reasons == [batch.reason(r) for r in rows] and len(rows) == 3
+        for r, reason in zip(rows, reasons, strict=True):
+            if batch.drone_ids[r] != "r1":
+                assert reason in said
+    assert any("pose stale" in r for r in rig.sink.reasons[-1] or [])
