@@ -18,7 +18,7 @@ serving those drones:
 
     python generator_probe.py --connect EP --drones 500 --seconds 10 --put pub
 
-It prints one JSON line: commands sent in the window (after a 2 s warm-up), the replies to them
+It prints one JSON line: commands sent in the window (after `--warm-s`, 2 s), the replies to them
 by binding (a hover counted only while the generator still sent), the answered fraction (served
 replies over commands sent: a relayed command counts as served), the replies' p50/p99 latency
 (arrival minus the command's stamp, one host clock), and this process's CPU per second.
@@ -39,7 +39,7 @@ from collections.abc import Callable
 import zenoh
 
 HOVERS = ("pose_stale", "pose_invalid", "command_stale", "command_invalid", "input_nonfinite")
-TICK_S, WARM_S = 0.002, 2.0
+TICK_S = 0.002
 
 
 def main() -> int:
@@ -49,6 +49,7 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--put", choices=("pub", "pub+in", "str"), default="pub")
     p.add_argument("--prefix", default="b", help="drone ids: PREFIX0 … PREFIX<N-1>")
+    p.add_argument("--warm-s", type=float, default=2.0, help="load before the window opens")
     args = p.parse_args()
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
@@ -78,11 +79,11 @@ def main() -> int:
         else:
             put_pose = [s.declare_publisher(f"fleetsafe/drone/{d}/pose").put for d in ids]
             put_cmd = [s.declare_publisher(f"fleetsafe/drone/{d}/cmd_vel").put for d in ids]
-        time.sleep(1.0)
+        time.sleep(min(1.0, args.warm_s))  # the declarations on their way
         t0, tick, sent, window_start, start_ns = time.monotonic(), 0, 0, 0.0, 0
         cpu0 = os.times()
-        while (elapsed := time.monotonic() - t0) < WARM_S + args.seconds:
-            if not window_start and elapsed >= WARM_S:
+        while (elapsed := time.monotonic() - t0) < args.warm_s + args.seconds:
+            if not window_start and elapsed >= args.warm_s:
                 window_start, start_ns, sent, cpu0 = time.monotonic(), time.time_ns(), 0, os.times()
             tick += 1
             now_ns = time.time_ns()
