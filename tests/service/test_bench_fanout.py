@@ -1,27 +1,18 @@
 """`fleetsafe bench fanout` runs end to end: figures are printed, never asserted."""
 
-import ast
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from supervisor.service import bench_fanout
+from tests.service.probe_imports import non_stdlib_imports
 
 
 def test_probe_imports_nothing_of_fleetsafe() -> None:
     """The measuring processes run fanout_probe.py by path; it must load only stdlib + zenoh."""
-    tree = ast.parse(Path(bench_fanout.PROBE).read_text(encoding="utf-8"))
-    roots = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            roots |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, "relative import in the probe"
-            roots.add((node.module or "").split(".")[0])
-    assert roots - set(sys.stdlib_module_names) == {"zenoh"}
+    assert non_stdlib_imports(bench_fanout.PROBE) == {"zenoh"}
 
 
 def test_bad_mode_is_refused(capsys: pytest.CaptureFixture[str]) -> None:

@@ -10,24 +10,14 @@ from pathlib import Path
 import pytest
 
 from supervisor.service import bench_floor
-
-
-def _imported_roots(path: Path) -> set[str]:
-    roots = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.Import):
-            roots |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, f"relative import in {path.name}"
-            roots.add((node.module or "").split(".")[0])
-    return roots - set(sys.stdlib_module_names)
+from tests.service.probe_imports import non_stdlib_imports
 
 
 def test_floor_probe_and_writer_import_nothing_of_fleetsafe() -> None:
     """The measuring processes run by path: the probe loads only stdlib + zenoh (and msgspec
     for `+native`, imported there only), its writer only stdlib."""
-    assert _imported_roots(bench_floor.PROBE) == {"zenoh", "msgspec"}
-    assert _imported_roots(bench_floor.WRITER) == set()
+    assert non_stdlib_imports(bench_floor.PROBE) == {"zenoh", "msgspec"}
+    assert non_stdlib_imports(bench_floor.WRITER) == set()
     tree = ast.parse(bench_floor.PROBE.read_text(encoding="utf-8"))
     top_level = {a.name for node in tree.body if isinstance(node, ast.Import) for a in node.names}
     assert "msgspec" not in top_level

@@ -1,28 +1,19 @@
 """generator_probe.py, the README's plain-zenoh generator, runs end to end against fleetsafe's
 bare relay; what it measures is printed in docs, never asserted here."""
 
-import ast
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 from supervisor.service import generator_probe
 from supervisor.service.bench import free_port
+from tests.service.probe_imports import non_stdlib_imports
 
 PROBE = generator_probe.__file__
 
 
 def test_probe_imports_nothing_of_fleetsafe() -> None:
-    tree = ast.parse(Path(PROBE).read_text(encoding="utf-8"))
-    roots = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            roots |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, "relative import in the probe"
-            roots.add((node.module or "").split(".")[0])
-    assert roots - set(sys.stdlib_module_names) == {"zenoh"}
+    assert non_stdlib_imports(PROBE) == {"zenoh"}
 
 
 def test_probe_against_the_bare_relay() -> None:
