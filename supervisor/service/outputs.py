@@ -198,6 +198,7 @@ class Outputs:
         µs, `python -m supervisor.recording.bench_writer --stages`), and the writer shares the
         decision process's cores."""
         cols = self._lists(batch)
+        # the memo read inline, a call less per row: nearly every row has its reason already
         get = self._reasons.get
         return [get(k) or self._reason(batch, cols, k) for k in rows]
 

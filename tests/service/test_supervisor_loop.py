@@ -65,6 +65,14 @@ class Rig:
         payload = body if isinstance(body, bytes) else json.dumps(body).encode()
         self.client.publisher(key)(payload)
 
+    def odom(self, namespace: str, x: float = 0.0) -> None:
+        """A ROS 2 drone's odometry (CDR) at (x, 0, 1.3), level and still."""
+        odom = cdr.Odometry(
+            self.clock.now_ns(), "map", "base", (x, 0.0, 1.3), (0.0, 0.0, 0.0, 1.0),
+            cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        )  # fmt: skip
+        self.put(f"{namespace}/odom", cdr.encode_odometry(odom))
+
     def pose(self, drone: str, x: float = 0.0) -> None:
         self.put(
             keys.pose(drone),
@@ -234,11 +242,7 @@ def test_ros2_twist_round_trip() -> None:
             sources=[],
         )
     )
-    odom = cdr.Odometry(
-        rig.clock.now_ns(), "map", "base", (0.0, 0.0, 1.3), (0.0, 0.0, 0.0, 1.0),
-        cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-    )  # fmt: skip
-    rig.put("robot/r1/odom", cdr.encode_odometry(odom))
+    rig.odom("robot/r1")
     rig.put("robot/r1/cmd_vel", cdr.encode_twist(cdr.Twist((3.0, 1.0, 0.0), (0.0, 0.0, 0.2))))
     rig.pose("d1")  # z = 1.3 m too
     rig.cmd("d1", 8.0)
@@ -350,11 +354,7 @@ def test_the_sink_gets_each_published_rows_reason_as_the_outputs_said_it() -> No
     rig.persons(3.0)
     rig.pose("d1")
     rig.pose("d2", x=20.0)
-    odom = cdr.Odometry(
-        rig.clock.now_ns(), "map", "base", (1.0, 0.0, 1.3), (0.0, 0.0, 0.0, 1.0),
-        cdr.Twist((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-    )  # fmt: skip
-    rig.put("robot/r1/odom", cdr.encode_odometry(odom))
+    rig.odom("robot/r1", x=1.0)
     rig.put("robot/r1/cmd_vel", cdr.encode_twist(cdr.Twist((3.0, 0.0, 0.0), (0.0, 0.0, 0.0))))
     rig.cmd("d1", 8.0)
     rig.cmd("d2", 1.0)
