@@ -31,6 +31,7 @@ import argparse
 import functools
 import json
 import os
+import sys
 import threading
 import time
 from collections import Counter
@@ -43,7 +44,15 @@ TICK_S = 0.002
 
 
 def main() -> int:
-    p = argparse.ArgumentParser()
+    try:
+        return _run()
+    except zenoh.ZError as exc:  # a bad or unreachable --connect: one line, no traceback
+        print(f"generator_probe: zenoh refused: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run() -> int:
+    p = argparse.ArgumentParser(prog="generator_probe.py")
     p.add_argument("--connect", required=True)
     p.add_argument("--drones", type=int, default=500)
     p.add_argument("--seconds", type=float, default=10.0)

@@ -41,3 +41,13 @@ def test_probe_against_the_bare_relay() -> None:
     finally:
         relay.terminate()
         relay.communicate(timeout=10)  # and its pipes closed
+
+
+def test_probe_says_in_one_line_what_zenoh_refused() -> None:
+    for endpoint in ("nonsense", "tcp/127.0.0.1:1"):  # malformed; nobody listening
+        out = subprocess.run(
+            [sys.executable, PROBE, "--connect", endpoint, "--drones", "2", "--seconds", "0.1"],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert out.returncode == 2 and "Traceback" not in out.stderr
+        assert out.stderr.startswith("generator_probe: zenoh refused:"), out.stderr
