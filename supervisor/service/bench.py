@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from supervisor.arguments import Flatten, add_rate_arguments, comma_list, number_in
+from supervisor.service import status_rates
 from supervisor.service.config import FleetConfig, parse_config
 from supervisor.service.proc_cpu import ProcessCpu
 from supervisor.service.process import SupervisorProcess, free_port
@@ -166,6 +167,7 @@ def drive(
     got["cpu_us"] = got["cpu_main_us"] + got["cpu_children_us"]
     got["answered"] = got["served"] / max(sent["sent_in_window"], 1)
     got["loop_busy"] = loop_busy(st0, st1)
+    got["loop_on_cpu"], got["loop_waiting_for_cpu"] = loop_thread(st0, st1)
     got["superseded"] = superseded(st0, st1)
     got["superseded_fraction"] = got["superseded"] / max(sent["sent_in_window"], 1)
     return got
@@ -189,6 +191,15 @@ def loop_busy(before: dict[str, Any], after: dict[str, Any]) -> float:
     except (KeyError, TypeError):
         return float("nan")
     return busy_s / wall_s if wall_s > 0 else float("nan")
+
+
+def loop_thread(before: dict[str, Any], after: dict[str, Any]) -> tuple[float, float]:
+    """The decision loop thread's time on a CPU and runnable but waiting for one, as fractions
+    of the window between two status reads (NaN where unknown)."""
+    if not before or not after:
+        return float("nan"), float("nan")
+    x = status_rates.load(after, before)
+    return x.loop_on_cpu_fraction, x.loop_waiting_fraction
 
 
 def relay_run(n: int, args: argparse.Namespace) -> dict[str, Any]:
@@ -312,7 +323,9 @@ def run(args: argparse.Namespace) -> int:
             f"         load generator used {relay['load_cores']:.2f} / {sup['load_cores']:.2f} "
             f"cores (relay run / supervisor run) of {os.cpu_count()}, its sender at worst "
             f"{relay['host_max_ms']:.0f} / {sup['host_max_ms']:.0f} ms late; the decision "
-            f"loop busy {sup['loop_busy']:.0%} of the window; inputs superseded in its inbox: "
+            f"loop busy {sup['loop_busy']:.0%} of the window"
+            f"{status_rates.loop_split(sup['loop_on_cpu'], sup['loop_waiting_for_cpu'])}; "
+            "inputs superseded in its inbox: "
             f"{sup['superseded_fraction']:.1%} of the commands sent",
             flush=True,
         )
@@ -324,7 +337,10 @@ def run(args: argparse.Namespace) -> int:
         "served command; +writer: its recorder's writer process. ×: supervisor / relay; cpu× is\n"
         "(decision process + writer) / relay. busy: the decision loop's wall time in its work\n"
         "over the window (status `loop.busy_s`): near 100 % every input waits for a whole\n"
-        "iteration, whatever the CPU per command. superseded: inputs replaced in the inbox by a\n"
+        "iteration, whatever the CPU per command; on a CPU / waiting for one: the loop thread's\n"
+        "time running and runnable but waiting for a core (its schedstat, status\n"
+        "`loop.thread_on_cpu_s` / `thread_waiting_for_cpu_s`): waiting says the box is short of\n"
+        "cores. superseded: inputs replaced in the inbox by a\n"
         "newer one on the same key before the loop took them (status `loop.inbox_superseded`),\n"
         "as a fraction of the commands sent; a superseded command is never answered (the\n"
         "freshest is served instead), so it is answered fraction lost to long iterations.\n"

@@ -29,7 +29,7 @@ from collections.abc import Callable
 from typing import Any
 
 from supervisor.arguments import number_in
-from supervisor.service import bench
+from supervisor.service import bench, status_rates
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         f"{reasons} from "
         f"{sup['drones_with_hovers']:.0f} drones; the longest stretch with no drone served: "
         f"{sup['fleet_served_gap_ms']:.0f} ms; the decision loop busy {sup['loop_busy']:.0%} "
-        "of the window",
+        f"of the window{status_rates.loop_split(sup['loop_on_cpu'], sup['loop_waiting_for_cpu'])}",
         flush=True,
     )
     whole_fleet = sup["drones_served"] == 0 or sup["fleet_served_gap_ms"] > 1000.0

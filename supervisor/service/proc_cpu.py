@@ -2,6 +2,10 @@
 
 utime + stime over all threads, in seconds. The benches read it at the start and end of a
 measured window: CPU per unit of work is stable on a noisy machine where latency is not.
+
+`thread_sched_s`: for one thread of this process, its time on a CPU and its time runnable but
+waiting for one (the kernel's schedstat). The second is what a box shared with other work
+costs a thread in latency, and no CPU counter shows it.
 """
 
 from __future__ import annotations
@@ -21,6 +25,17 @@ def cpu_s(pid: int) -> float:
         return 0.0
     fields = stat[stat.rindex(")") + 2 :].split()  # after "pid (comm) "
     return (int(fields[11]) + int(fields[12])) * _TICK_S
+
+
+def thread_sched_s(native_id: int) -> tuple[float, float] | None:
+    """(seconds on a CPU, seconds runnable and waiting for a CPU) of this process's thread
+    `native_id` (`threading.get_native_id()`), from /proc/self/task/<id>/schedstat; None where
+    it cannot be read (not Linux, a kernel without schedstat, the thread gone)."""
+    try:
+        run_ns, wait_ns = Path(f"/proc/self/task/{native_id}/schedstat").read_text().split()[:2]
+        return int(run_ns) * 1e-9, int(wait_ns) * 1e-9
+    except (OSError, ValueError):
+        return None
 
 
 def children(pid: int) -> list[int]:

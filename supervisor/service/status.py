@@ -75,6 +75,17 @@ def cpu_counters(recording: dict[str, object]) -> dict[str, object]:
     }
 
 
+def loop_thread_counters(native_id: int | None) -> dict[str, float | None]:
+    """The decision loop thread's time on a CPU and its time runnable but waiting for one, in
+    seconds since it started (counters like `busy_s`; None where unknown: not Linux, or the
+    loop not running). Over a window, `busy_s`'s increase less these two is the time the loop
+    was held otherwise (the interpreter held by another thread, a lock); a large share waiting
+    for a CPU says the box is short of cores, not that the supervisor's work grew."""
+    got = proc_cpu.thread_sched_s(native_id) if native_id is not None else None
+    on_cpu_s, waiting_s = got if got is not None else (None, None)
+    return {"thread_on_cpu_s": on_cpu_s, "thread_waiting_for_cpu_s": waiting_s}
+
+
 def status_json(sup: Supervisor) -> bytes:
     s = sup.stats
     now = sup.clock.now_ns()
@@ -131,6 +142,8 @@ def status_json(sup: Supervisor) -> bytes:
             "iterations_over_50_ms": s.slow_iterations,
             # a counter: busy_s over uptime_s between two reads is the loop's busy fraction
             "busy_s": s.busy_ns_total * 1e-9,
+            # the loop thread's time on a CPU and waiting for one (counters, Linux)
+            **loop_thread_counters(sup.loop_native_id),
             "inbox_backlog": len(sup.inbox),
             # superseded by a newer input on the same key before decoding: in the rings'
             # drain (transport) or waiting in the inbox

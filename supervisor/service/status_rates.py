@@ -40,6 +40,10 @@ class Load:
     # is what long iterations cost the drones (docs/service.md, "The sixth round")
     superseded: int = 0
     received: int = 0  # inputs received, in the window
+    # the loop thread's time on a CPU, and runnable but waiting for one, over the window (NaN
+    # where the status has no such counters: not Linux, an older supervisor)
+    loop_on_cpu_fraction: float = math.nan
+    loop_waiting_fraction: float = math.nan
 
     @property
     def us_per_cmd(self) -> float:
@@ -52,6 +56,14 @@ def _get(status: dict[str, Any], *path: str) -> float:
     for key in path:
         value = value.get(key) if isinstance(value, dict) else None
     return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else 0.0
+
+
+def _counter(status: dict[str, Any], *path: str) -> float | None:
+    """Like `_get`, but None where the reply has no number there."""
+    value: Any = status
+    for key in path:
+        value = value.get(key) if isinstance(value, dict) else None
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
 
 
 def _section(status: dict[str, Any], key: str) -> dict[str, Any]:
@@ -75,6 +87,11 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
 
     def delta(*path: str) -> float:
         return _get(after, *path) - _get(base, *path)
+
+    def known_delta(*path: str) -> float:
+        """As `delta`, NaN unless `after` (and `before`, if given) has the counter."""
+        a, b = _counter(after, *path), 0.0 if before is None else _counter(before, *path)
+        return math.nan if a is None or b is None else a - b
 
     window_s = delta("uptime_s")
     served = delta("loop", "commands_served")
@@ -101,7 +118,17 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
         rejected=int(delta("rejected", "total")),
         superseded=int(delta("loop", "inbox_superseded")),
         received=int(sum(delta("received", k) for k in _section(after, "received"))),
+        loop_on_cpu_fraction=_per(known_delta("loop", "thread_on_cpu_s"), window_s),
+        loop_waiting_fraction=_per(known_delta("loop", "thread_waiting_for_cpu_s"), window_s),
     )
+
+
+def loop_split(on_cpu: float, waiting: float) -> str:
+    """The loop thread's split, as `describe` appends it to the busy fraction: for example
+    " (on a CPU 66 %, waiting for one 21 %)"; "" where either is unknown."""
+    if math.isnan(on_cpu) or math.isnan(waiting):
+        return ""
+    return f" (on a CPU {100 * on_cpu:.0f} %, waiting for one {100 * waiting:.0f} %)"
 
 
 def describe(x: Load) -> str:
@@ -119,7 +146,8 @@ def describe(x: Load) -> str:
         who += f" and {x.hovering - SHOWN} more"
     return (
         f"{x.supervisor_id}: {x.drones} drones, {x.served_per_s:,.0f} commands served/s {span}; "
-        f"loop busy {100 * x.busy_fraction:.0f} %; CPU {cost}\n"
+        f"loop busy {100 * x.busy_fraction:.0f} %"
+        f"{loop_split(x.loop_on_cpu_fraction, x.loop_waiting_fraction)}; CPU {cost}\n"
         f"  hovering now: {x.hovering}{f' ({why}: {who})' if why else ''}; records dropped "
         f"{x.dropped}; inputs refused {x.rejected}; inputs superseded {x.superseded}"
         f"{f' ({x.superseded / x.received:.1%} of those received)' if x.received > 0 else ''}"

@@ -106,6 +106,7 @@ class Supervisor:
         self._direct_after_ns = 0
         self._thread: threading.Thread | None = None
         self._loop_ident: int | None = None  # the loop thread's, once it runs
+        self.loop_native_id: int | None = None  # its id for the OS (status reads its schedstat)
         self._next_tick = time.monotonic()
 
     # ------------------------------------------------------------------ wiring
@@ -226,6 +227,7 @@ class Supervisor:
     # ------------------------------------------------------------------ the loop
     def _run(self) -> None:
         self._loop_ident = threading.get_ident()
+        self.loop_native_id = threading.get_native_id()
         poll = self.transport.poll
         stats = self.stats
         while not self._stop.is_set():

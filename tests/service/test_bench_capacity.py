@@ -102,3 +102,16 @@ def test_a_long_run_prints_its_answered_fraction_second_by_second() -> None:
     line = _over_time({"served_each_s": each}, 1000.0)
     assert "worst 50.0%" in line and "median 100.0%" in line and "(10 s)" in line
     assert _over_time({"served_each_s": each[:9]}, 1000.0) == ""  # a short run: nothing
+
+
+def test_the_loop_threads_split_is_read_between_two_status_replies() -> None:
+    """`bench e2e` and `bench capacity` split the loop's busy fraction into its thread's time
+    on a CPU and waiting for one, from the status counters; unknown (NaN) without them."""
+    from supervisor.service.bench import loop_thread
+
+    before = {"uptime_s": 10.0, "loop": {"thread_on_cpu_s": 3.0, "thread_waiting_for_cpu_s": 1.0}}
+    after = {"uptime_s": 14.0, "loop": {"thread_on_cpu_s": 5.6, "thread_waiting_for_cpu_s": 1.8}}
+    on_cpu, waiting = loop_thread(before, after)
+    assert on_cpu == pytest.approx(0.65) and waiting == pytest.approx(0.2)
+    assert all(math.isnan(v) for v in loop_thread({}, after))
+    assert all(math.isnan(v) for v in loop_thread({"uptime_s": 10.0, "loop": {}}, after))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -320,6 +321,12 @@ def test_liveliness_token_and_status(fleet: Fleet) -> None:
     assert status["drones"] == 8 and status["policy"] == "default"  # e1-e6, r1, the witness
     # the running loop counts its busy wall time: some, and never more than it has run
     assert 0.0 < status["loop"]["busy_s"] < status["uptime_s"]
+    # and, on Linux, its thread's time on a CPU and waiting for one, from its schedstat: its
+    # CPU time is some and less than it has run; waiting is never negative
+    if sys.platform == "linux":
+        loop = status["loop"]
+        assert 0.0 < loop["thread_on_cpu_s"] < status["uptime_s"]
+        assert 0.0 <= loop["thread_waiting_for_cpu_s"] < status["uptime_s"]
 
 
 @pytest.fixture(scope="module")

@@ -81,3 +81,59 @@ def test_the_inputs_superseded_are_counted_between_two_reads() -> None:
     old = status_rates.load(_status(10.0, 100, 1.0, 1.0, 0.0))  # a reply without the counters
     assert (old.superseded, old.received) == (0, 0)
     assert status_rates.describe(old).endswith("inputs superseded 0")
+
+
+def test_the_loop_threads_time_on_a_cpu_and_waiting_for_one_is_split_out() -> None:
+    """Two reads with the loop thread's schedstat counters: its busy fraction is split into
+    the time it ran and the time it was runnable but waited for a core (a box short of cores)."""
+    before = _status(100.0, 1_000_000, 40.0, 60.0, 20.0)
+    after = _status(110.0, 1_250_000, 49.0, 68.5, 24.0)
+    before["loop"].update(thread_on_cpu_s=30.0, thread_waiting_for_cpu_s=5.0)
+    after["loop"].update(thread_on_cpu_s=36.6, thread_waiting_for_cpu_s=7.1)
+    x = status_rates.load(after, before)
+    assert math.isclose(x.loop_on_cpu_fraction, 0.66)
+    assert math.isclose(x.loop_waiting_fraction, 0.21)
+    assert "loop busy 90 % (on a CPU 66 %, waiting for one 21 %); CPU" in status_rates.describe(x)
+    since_start = status_rates.load(after)  # one read: since the loop started
+    assert math.isclose(since_start.loop_on_cpu_fraction, 36.6 / 110.0)
+
+
+def test_without_the_loop_threads_counters_nothing_is_made_up() -> None:
+    """Not Linux (the counters null), an older supervisor (none), or only one read of two has
+    them: the split is unknown, not zero, and `describe` leaves it out."""
+    plain = _status(110.0, 1_250_000, 49.0, 68.5, 24.0)
+    nulls = _status(110.0, 1_250_000, 49.0, 68.5, 24.0)
+    nulls["loop"].update(thread_on_cpu_s=None, thread_waiting_for_cpu_s=None)
+    with_them = _status(120.0, 1_500_000, 58.0, 77.0, 28.0)
+    with_them["loop"].update(thread_on_cpu_s=40.0, thread_waiting_for_cpu_s=8.0)
+    for x in (
+        status_rates.load(plain),
+        status_rates.load(nulls, _status(100.0, 1_000_000, 40.0, 60.0, 20.0)),
+        status_rates.load(with_them, plain),  # the earlier read has none
+    ):
+        assert math.isnan(x.loop_on_cpu_fraction) and math.isnan(x.loop_waiting_fraction)
+        assert "loop busy" in status_rates.describe(x)
+        assert "on a CPU" not in status_rates.describe(x)
+
+
+def test_a_threads_schedstat_is_read_for_this_process() -> None:
+    """`proc_cpu.thread_sched_s`: the calling thread's time on a CPU grows as it works; a
+    thread that is not this process's reads as None (unknown), never as zero."""
+    import sys
+    import threading
+    import time
+
+    from supervisor.service import proc_cpu
+
+    if sys.platform != "linux":
+        assert proc_cpu.thread_sched_s(threading.get_native_id()) is None
+        return
+    me = threading.get_native_id()
+    first = proc_cpu.thread_sched_s(me)
+    assert first is not None and first[0] > 0.0 and first[1] >= 0.0
+    t_end = time.thread_time() + 0.05
+    while time.thread_time() < t_end:  # 50 ms of this thread's CPU
+        pass
+    second = proc_cpu.thread_sched_s(me)
+    assert second is not None and second[0] - first[0] >= 0.04 and second[1] >= first[1]
+    assert proc_cpu.thread_sched_s(2**31 - 1) is None
