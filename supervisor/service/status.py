@@ -78,9 +78,10 @@ def cpu_counters(recording: dict[str, object]) -> dict[str, object]:
 def loop_thread_counters(native_id: int | None) -> dict[str, float | None]:
     """The decision loop thread's time on a CPU and its time runnable but waiting for one, in
     seconds since it started (counters like `busy_s`; None where unknown: not Linux, or the
-    loop not running). Over a window, `busy_s`'s increase less these two is the time the loop
-    was held otherwise (the interpreter held by another thread, a lock); a large share waiting
-    for a CPU says the box is short of cores, not that the supervisor's work grew."""
+    loop not running). Both count the loop's idle looks at the rings too, which `busy_s` does
+    not. Over a window, a large share waiting for a CPU says the box's other work is taking the
+    supervisor's cores, not that the supervisor's work grew (docs/service.md, "The eighth
+    round")."""
     got = proc_cpu.thread_sched_s(native_id) if native_id is not None else None
     on_cpu_s, waiting_s = got if got is not None else (None, None)
     return {"thread_on_cpu_s": on_cpu_s, "thread_waiting_for_cpu_s": waiting_s}
