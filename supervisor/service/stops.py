@@ -215,5 +215,12 @@ class ServiceStops:
             return self.guard.drain_events()
 
     def status(self) -> dict[str, object]:
+        """The guard's status, and the shims whose latched stops are not read back yet (their
+        drones held) with the seconds left before the supervisor serves without them (None
+        when none is unread, or before it connects)."""
         with self._lock:
-            return {**self.guard.status(), "unread_shims": sorted(self._unread)}
+            unread, guard = sorted(self._unread), self.guard.status()
+        left_s = None
+        if unread and self._transport is not None:
+            left_s = max(0.0, (self._readback_until_ns - self._monotonic_ns()) * 1e-9)
+        return {**guard, "unread_shims": unread, "readback_left_s": left_s}

@@ -10,7 +10,10 @@ Each signs its message with the operator's key (`--operator-key ID=PATH`; the sh
 supervisors must list that operator), publishes it, and then asks every holder (each shim and
 supervisor answers `fleetsafe/stops/latched/<holder>`) what it now holds: `stop` exits 1 if no
 holder confirms the stop within `--wait-s`, `release` exits 1 if a holder still holds a stop of
-that scope. A zone is one of the policy's zones (`--config`'s policy, or `--policy`): its
+that scope. `stops` lists every signed stop and its holders, and then each supervisor that is
+still holding drones at start-up until it has read back their shims' latched stops (from its
+status: such a hold is no signed stop, yet those drones hover with a stop binding). A zone is
+one of the policy's zones (`--config`'s policy, or `--policy`): its
 polygon travels in the signed stop, so a shim needs no map.
 """
 
@@ -119,6 +122,34 @@ def _holders(session: Any, wait_s: float) -> dict[str, list[str]]:
     return out
 
 
+def _readback_holds(session: Any, wait_s: float) -> list[str]:
+    """One line per supervisor still holding drones at start-up until it reads back their
+    shims' latched stops (its status's `stops.unread_shims`): those drones hover with a stop
+    binding that no holder lists as a signed stop, so the console names it."""
+    from supervisor.wire import keys  # here: the shim imports this module's package only
+
+    lines = []
+    for reply in session.get(keys.status("*"), timeout=wait_s):
+        if reply.ok is None:
+            continue
+        try:
+            body = json.loads(reply.ok.payload.to_bytes())
+        except ValueError:
+            continue
+        stops = body.get("stops") if isinstance(body, dict) else None
+        if not isinstance(stops, dict):
+            continue
+        unread, left = stops.get("unread_shims"), stops.get("readback_left_s")
+        if not isinstance(unread, list) or not unread:
+            continue
+        within = f", for at most {left:.0f} s more" if isinstance(left, int | float) else ""
+        lines.append(
+            f"  {body.get('supervisor_id', '?')} holds the drones of {', '.join(map(str, unread))} "
+            f"until it has read back their latched stops (at start-up{within})"
+        )
+    return sorted(lines)
+
+
 def _opened(payload: str, verifier: env.Verifier | None) -> Stop | str:
     """The stop in a held payload (verified when a key is given), or why it is not shown."""
     if verifier is not None:
@@ -194,6 +225,7 @@ def _list(args: argparse.Namespace) -> int:
         verifier = env.Verifier(principals)
     with _session(args) as session:
         holders = _holders(session, args.wait_s)
+        readback = _readback_holds(session, args.wait_s)
     by_id: dict[str, tuple[Stop, list[str]]] = {}
     problems: list[str] = []
     for holder, payloads in sorted(holders.items()):
@@ -210,6 +242,8 @@ def _list(args: argparse.Namespace) -> int:
         age_s = (now - stop.stamp_ns) / 1e9
         print(f"  {stop.stop_id}: {stop.action} {stop.scope.label}, by {stop.operator_id}, "
               f"{age_s:.0f} s ago: {stop.reason!r}; held by {', '.join(who)}")  # fmt: skip
+    for line in readback:
+        print(line)
     for line in problems:
         print(f"  ! {line}")
     return 0 if not problems else 1

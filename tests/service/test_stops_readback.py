@@ -90,8 +90,10 @@ def test_a_sealed_drone_is_held_until_its_shim_answers(tmp_path: Path) -> None:
         ("readback-shim-d1", "drone d1", "hold", "supervisor-s1")
     ]  # d0, d2: no key_file, no shim: not held
     assert stops.unread() == ["shim-d1"] and stops.status()["unread_shims"] == ["shim-d1"]
+    assert stops.status()["readback_left_s"] == pytest.approx(READBACK_S)  # how long at most
     assert stops.guard.latch.active() == []  # the supervisor's own hold: not latched
     clock.ns += round(READBACK_PERIOD_S * 1e9)
+    assert stops.status()["readback_left_s"] == pytest.approx(READBACK_S - READBACK_PERIOD_S)
     assert [s.stop_id for s in stops.active()] == ["readback-shim-d1"]  # asked again: no answer
     payload = stop_payload(key, "desk-stop")
     bus.queryables[env.latched_key("shim-d1")] = lambda: json.dumps([payload.decode()]).encode()

@@ -134,3 +134,47 @@ def test_estop_tcp_contact_cut_is_a_stop(tmp_path: Path) -> None:
     reasons = [s["reason"] for s in st["stops"]["active"]]
     assert any("input tcp:" in r for r in reasons), reasons
     assert json.dumps(st)
+
+
+def test_stops_names_a_supervisors_start_up_hold(tmp_path: Path) -> None:
+    """A supervisor that has not yet read back a sealed drone's shim holds that drone (its
+    limited commands bind `stop`), though no holder lists a signed stop: `fleetsafe stops`
+    says which supervisor holds which shims' drones, and for how long at most."""
+    import os
+
+    from supervisor.service.config import parse_config
+    from supervisor.service.process import SupervisorProcess
+    from supervisor.shim.keys import write_key_file
+
+    write_key_file(tmp_path / "d1.key", os.urandom(32))
+    write_key_file(tmp_path / "alice.key", os.urandom(32))
+    port = free_port()
+    config = parse_config({
+        "supervisor_id": "s-hold",
+        "drones": [{"id": "d1", "key_file": str(tmp_path / "d1.key")}, {"id": "d2"}],
+        "stops": {"operators": [{"id": "alice", "key_file": str(tmp_path / "alice.key")}]},
+        "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"]},
+    })  # fmt: skip
+    with SupervisorProcess(config) as sp:
+        sp.open_client().close()  # listening and ready; no shim answers for d1
+        listed = subprocess.run(
+            [sys.executable, "-m", "supervisor.cli", "stops", "--connect",
+             f"tcp/127.0.0.1:{port}"],
+            cwd=REPO, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        status = sp.status()
+        assert sp.stop() == 0, sp.log()
+    assert listed.returncode == 0, listed.stdout + listed.stderr
+    print(listed.stdout)
+    assert "0 active, from 1 holders" in listed.stdout  # no signed stop anywhere
+    assert (
+        "s-hold holds the drones of shim-d1 until it has read back their latched stops "
+        "(at start-up, for at most" in listed.stdout
+    )
+    # the status it read: only the sealed drone's shim (d2 has none), with the time left of
+    # the read-back; or, on a box slow enough to pass the 10 s, nothing held any more
+    stops = status["stops"]
+    if stops["unread_shims"]:
+        assert stops["unread_shims"] == ["shim-d1"] and 0.0 <= stops["readback_left_s"] <= 10.0
+    else:
+        assert stops["readback_left_s"] is None
