@@ -126,17 +126,12 @@ def _readback_holds(session: Any, wait_s: float) -> list[str]:
     """One line per supervisor still holding drones at start-up until it reads back their
     shims' latched stops (its status's `stops.unread_shims`): those drones hover with a stop
     binding that no holder lists as a signed stop, so the console names it."""
-    from supervisor.wire import keys  # here: the shim imports this module's package only
+    # here, not at the top: status_console imports this module, and the shim this package
+    from supervisor.service.status_console import ask
 
     lines = []
-    for reply in session.get(keys.status("*"), timeout=wait_s):
-        if reply.ok is None:
-            continue
-        try:
-            body = json.loads(reply.ok.payload.to_bytes())
-        except ValueError:
-            continue
-        stops = body.get("stops") if isinstance(body, dict) else None
+    for sid, body in ask(session, "*", wait_s).items():
+        stops = body.get("stops")
         if not isinstance(stops, dict):
             continue
         unread, left = stops.get("unread_shims"), stops.get("readback_left_s")
@@ -144,7 +139,7 @@ def _readback_holds(session: Any, wait_s: float) -> list[str]:
             continue
         within = f", for at most {left:.0f} s more" if isinstance(left, int | float) else ""
         lines.append(
-            f"  {body.get('supervisor_id', '?')} holds the drones of {', '.join(map(str, unread))} "
+            f"  {sid} holds the drones of {', '.join(map(str, unread))} "
             f"until it has read back their latched stops (at start-up{within})"
         )
     return sorted(lines)
