@@ -50,20 +50,18 @@ class Load:
         return self.process_us_per_cmd + self.writer_us_per_cmd
 
 
-def _get(status: dict[str, Any], *path: str) -> float:
-    """A counter at `path`, 0.0 where the reply has none (an older supervisor's, or no writer)."""
-    value: Any = status
-    for key in path:
-        value = value.get(key) if isinstance(value, dict) else None
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else 0.0
-
-
 def _counter(status: dict[str, Any], *path: str) -> float | None:
-    """Like `_get`, but None where the reply has no number there."""
+    """The number at `path`, None where the reply has none there."""
     value: Any = status
     for key in path:
         value = value.get(key) if isinstance(value, dict) else None
     return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
+
+
+def _get(status: dict[str, Any], *path: str) -> float:
+    """A counter at `path`, 0.0 where the reply has none (an older supervisor's, or no writer)."""
+    value = _counter(status, *path)
+    return 0.0 if value is None else value
 
 
 def _section(status: dict[str, Any], key: str) -> dict[str, Any]:
