@@ -97,6 +97,9 @@ class ShimNode:
         self.last_setpoint: Setpoint | None = None
         # last command received -> first hover tick, on the shim's own clock (bound: TTL + tick)
         self.ttl_hover_after_ns: int | None = None
+        # that command's receive time, on the same clock (lets a test on the same host tell
+        # the shim's part of a link-loss reaction from the transport's on either side of it)
+        self.ttl_hover_from_ns: int | None = None
         drone_id = watchdog.drone_id
         self._status_pub = session.declare_publisher(status_key(drone_id))
         self._subs = [
@@ -231,6 +234,7 @@ class ShimNode:
                 last = self.watchdog.last_received_ns()
                 if setpoint.reason == HOVER_TTL and last is not None:
                     self.ttl_hover_after_ns = now_ns - last
+                    self.ttl_hover_from_ns = last
                 log.warning("hover: %s", setpoint.reason)
             else:
                 log.warning("commands resumed from %s", setpoint.supervisor_id)
@@ -252,6 +256,7 @@ class ShimNode:
             ttl_hover_after_ms=(
                 None if self.ttl_hover_after_ns is None else self.ttl_hover_after_ns / 1e6
             ),
+            ttl_hover_from_ns=self.ttl_hover_from_ns,
         )
         if sp is not None and sp.stop_id is not None:
             status["mode"] = sp.reason

@@ -15,6 +15,7 @@ from typing import Any
 
 import zenoh
 
+from supervisor.wire import rmw_zenoh as rmw
 from tests.shim.shim_testkit import spawn, wait_for
 
 HERE = Path(__file__).parent
@@ -113,17 +114,28 @@ def px4_zenoh_args(vehicle_port: int, *extra: str) -> list[str]:
 
 
 class RawRecorder:
-    """(monotonic receive ns, wall receive ns, key, payload bytes) per sample, thread-safe."""
+    """(monotonic receive ns, wall receive ns, key, payload bytes) per sample, thread-safe; and
+    each sample's attachment (rmw_zenoh's carries the publisher's wall clock at the put)."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.samples: list[tuple[int, int, str, bytes]] = []
+        self.attachments: dict[int, bytes] = {}  # by receive monotonic ns
 
     def __call__(self, sample: zenoh.Sample) -> None:
         item = (time.monotonic_ns(), time.time_ns(), str(sample.key_expr),
                 sample.payload.to_bytes())  # fmt: skip
+        attachment = sample.attachment
         with self.lock:
             self.samples.append(item)
+            if attachment is not None:
+                self.attachments[item[0]] = attachment.to_bytes()
+
+    def source_wall_ns(self, received_ns: int) -> int:
+        """The publisher's wall clock at the put of the sample received at `received_ns`
+        (monotonic), from its rmw_zenoh attachment."""
+        with self.lock:
+            return int(rmw.ATTACHMENT.unpack(self.attachments[received_ns])[1])
 
     def get(self, contains: str = "", after_ns: int = 0) -> list[tuple[int, int, str, bytes]]:
         with self.lock:

@@ -163,13 +163,18 @@ def test_streams_ned_with_the_heartbeat_publishes_pose_and_hovers_on_supervisor_
     moved = [(pb - pa) / dt_s for pa, pb in zip(a["position_m"], b["position_m"], strict=True)]
     assert moved == pytest.approx(WORLD, rel=0.1)
     status = node.status()
+    to_shim_ns = status["ttl_hover_from_ns"] - last_cmd
+    hover_wall_ns = next(w for t, w, _, _ in after if t == hover_t)
+    to_router_ns = hover_wall_ns - rec.source_wall_ns(hover_t)
     kill_to_hover_ms = (hover_t - t_kill) / 1e6
     lag_ms = statistics.median(lags_ms)
     print(
         f"\npx4-zenoh: setpoints {rate_hz:.1f} Hz, heartbeat {hb_hz:.1f} Hz (tick {TICK_HZ:.0f} "
         f"Hz, largest setpoint gap {gap_s * 1e3:.0f} ms); pose stamp {lag_ms:.1f} ms before "
         f"arrival (median); last limited command -> hover setpoint at the vehicle "
-        f"{(hover_t - last_cmd) / 1e6:.0f} ms, supervisor kill -9 -> hover "
+        f"{(hover_t - last_cmd) / 1e6:.0f} ms (the command's trip to the shim "
+        f"{to_shim_ns / 1e6:.1f} ms, the hover's to the router {to_router_ns / 1e6:.1f} ms), "
+        f"supervisor kill -9 -> hover "
         f"{kill_to_hover_ms:.0f} ms (TTL {TTL_S * 1e3:.0f} ms); shim's own TTL figure "
         f"{status['ttl_hover_after_ms']:.0f} ms; largest heartbeat gap while hovering "
         f"{hover_gap_s * 1e3:.0f} ms"
@@ -178,8 +183,18 @@ def test_streams_ned_with_the_heartbeat_publishes_pose_and_hovers_on_supervisor_
     # gap between two setpoints (a tick plus its lateness) measured in the run shows
     shim_ttl_s = status["ttl_hover_after_ms"] / 1e3
     assert TTL_S < shim_ttl_s <= TTL_S + gap_s
-    # across processes: plus the last command's and the hover's trips, each within such a gap
-    assert hover_t - last_cmd <= (shim_ttl_s + 2 * gap_s) * 1e9
+    # across processes, split where the shim is: the last command's trip from the hub to the
+    # shim, the shim's part, and the hover setpoint's trip from its put to the router
+    # (CLOCK_MONOTONIC and the wall clock are each one clock for every process on this host).
+    # The shim's part is bounded: its TTL figure, then that tick's hover put at most a gap
+    # later (not held back in the shim). The trips are the loopback transport's on a shared
+    # box, printed: a stall of another process there is not the shim's (18 Dec: 540 ms end to
+    # end with the shim's part in bound).
+    shim_part_ns = (hover_t - last_cmd) - to_shim_ns - to_router_ns
+    assert shim_ttl_s * 1e9 - 1e6 <= shim_part_ns <= (shim_ttl_s + gap_s) * 1e9, (
+        f"shim's part {shim_part_ns / 1e6:.1f} ms, TTL figure {shim_ttl_s * 1e3:.1f} ms, "
+        f"largest setpoint gap {gap_s * 1e3:.0f} ms"
+    )
     autopilot = status["autopilot"]
     assert autopilot["type_hash_sources"] == dict.fromkeys(autopilot["type_hash_sources"],
                                                             "discovered")  # fmt: skip
