@@ -121,17 +121,25 @@ def wait_for(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.
 
 
 class Recorder:
-    """Thread-safe (monotonic receive time, decoded JSON) per key, for zenoh callbacks."""
+    """Thread-safe (monotonic receive time, decoded JSON) per key, for zenoh callbacks; and the
+    wall clock at each receipt (`wall_ns`), to hold against a payload's own wall stamp."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.samples: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+        self.walls: dict[int, int] = {}  # monotonic receive ns -> wall receive ns
 
     def __call__(self, sample: zenoh.Sample) -> None:
-        t = time.monotonic_ns()
+        t, wall = time.monotonic_ns(), time.time_ns()
         item = (t, json.loads(sample.payload.to_bytes()))
         with self.lock:
             self.samples.setdefault(str(sample.key_expr), []).append(item)
+            self.walls[t] = wall
+
+    def wall_ns(self, received_ns: int) -> int:
+        """The wall clock when the sample received at `received_ns` (monotonic) arrived."""
+        with self.lock:
+            return self.walls[received_ns]
 
     def get(self, key: str) -> list[tuple[int, dict[str, Any]]]:
         with self.lock:

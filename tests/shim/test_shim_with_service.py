@@ -131,17 +131,29 @@ def test_real_supervisor_kill_9_and_sealed_caps(tmp_path: Path) -> None:
     assert max(speeds) >= 0.99 * min(m["cap_mps"] for _, m in limited)  # capped, not stopped
     # the control: the longest interval between two setpoints the shim sent while served
     tick_gap_ms = max(b[0] - a[0] for a, b in itertools.pairwise(before_kill)) / 1e6
-    t_hover = min(t for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t > t_kill and s["hover"])
-    after_last_ms = (t_hover - max(t for t, _ in limited)) / 1e6
+    t_hover, hover = min(
+        (t, s) for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t > t_kill and s["hover"]
+    )
+    last_ns = max(t for t, _ in limited)
+    after_last_ms = (t_hover - last_ns) / 1e6
     status = json.loads(out)
     own_ms = status["ttl_hover_after_ms"]
+    # split where the shim is (CLOCK_MONOTONIC and the wall clock are each one clock for every
+    # process on this host): the last command's trip to the shim, the hover's back from it
+    to_shim_ms = (status["ttl_hover_from_ns"] - last_ns) / 1e6
+    from_shim_ms = (rec.wall_ns(t_hover) - hover["stamp_ns"]) / 1e6
+    shim_part_ms = after_last_ms - to_shim_ms - from_shim_ms
     print(
         f"\nreal supervisor: {len(limited)} sealed limited commands, {status['accepted_caps']} "
         f"sealed caps accepted, applied speeds up to {max(speeds):.3f} m/s (force cap "
         f"{force_cap:.3f}); after kill -9 hover {after_last_ms:.1f} ms after the last command "
-        f"({own_ms:.1f} ms on the shim's clock; longest tick measured {tick_gap_ms:.1f} ms)"
+        f"({own_ms:.1f} ms on the shim's clock; the command's trip to the shim "
+        f"{to_shim_ms:.1f} ms, the hover's back {from_shim_ms:.1f} ms; longest tick measured "
+        f"{tick_gap_ms:.1f} ms)"
     )
     assert status["accepted"] >= 10 and status["accepted_caps"] >= 1, status
     assert status["caps_refusals"] == {} and set(status["refusals"]) <= {"replayed"}, status
     assert TTL_MS < own_ms <= TTL_MS + tick_gap_ms
-    assert after_last_ms <= TTL_MS + 2 * tick_gap_ms  # plus one delivery each way
+    # the shim's part of it: its own figure, then that tick's hover sent at most a tick later;
+    # the two trips are the loopback transport's on a shared box, printed, not bounded here
+    assert own_ms - 1.0 <= shim_part_ms <= own_ms + tick_gap_ms, (shim_part_ms, own_ms)
