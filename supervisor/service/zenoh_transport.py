@@ -216,6 +216,9 @@ class ZenohTransport:
     def publisher(self, key: str, cdr: bool = False) -> Put:
         pub = self._publishers.get(key)
         if pub is None:
+            # DROP: a link that stops reading (a frozen dashboard) has its share shed, and the
+            # loop goes on serving everyone; BLOCK stalled every drone's commands for 3.3 s
+            # (tests/faults/test_frozen_consumer.py, docs/service.md "Behaviour")
             pub = self.session.declare_publisher(
                 key,
                 encoding=CDR if cdr else JSON,
