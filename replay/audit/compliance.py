@@ -15,6 +15,9 @@ OUTPUT_TOLERANCE_MPS = 1e-9
 class CommandCompliance:
     decisions: int = 0
     violations: int = 0
+    # of the violations, the outputs over the cap logged with them: the others exceed only the
+    # cap recomputed from the logged inputs, which records the recorder dropped can explain
+    over_logged_cap: int = 0
     reproduced: int = 0
     mismatched: int = 0
     examples: list[dict[str, Any]] = field(default_factory=list)
@@ -27,10 +30,12 @@ class CommandCompliance:
     ) -> None:
         """`cap`: the logged cap; `rec_cap`: the recomputed one (None: not recomputed)."""
         self.decisions += 1
+        logged_cap = cap
         if rec_cap is not None:
             cap = min(cap, rec_cap)  # the recomputed cap too
         if not out <= cap + OUTPUT_TOLERANCE_MPS:
             self.violations += 1
+            self.over_logged_cap += not out <= logged_cap + OUTPUT_TOLERANCE_MPS
             self.by_drone.setdefault(d.drone_id, [0, 0])[0] += 1
             if len(self.examples) < 10:
                 self.examples.append(
@@ -69,6 +74,7 @@ class CommandCompliance:
             "decisions": self.decisions,
             "within_cap": ok,
             "violations": self.violations,
+            "over_logged_cap": self.over_logged_cap,
             "percent": 100.0 * ok / self.decisions if self.decisions else 0.0,
             "examples": self.examples,
             "recomputed_identical": self.reproduced,

@@ -1,7 +1,9 @@
 """The audit's verdict from its report. docs/recording.md ("Verdict") states the same rules.
 
 FAIL (exit 1):
-- an output above its cap (logged or recomputed);
+- an output above its cap (logged or recomputed; a WARN instead when every such output is
+  within the cap logged with it and the recorder dropped records, which can explain a
+  recomputation from the logged inputs alone);
 - a logged decision the logged inputs and profiles do not reproduce (a WARN instead when the
   recorder dropped records, which can explain it);
 - edited, deleted or reordered: a file's hash chain broken at record k, records after the
@@ -86,7 +88,13 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
         none.append(f"no evidence: the {len(ev['read'])} files read hold no decision")
     dropped = sum(f["dropped_by_recorder"] for f in rep["hash_chain"]["files"])
     if cmd["violations"]:
-        fail.append(f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap")
+        msg = f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap"
+        if dropped and not cmd.get("over_logged_cap", cmd["violations"]):
+            # each over the cap recomputed from logged inputs only, and inputs were dropped
+            warn.append(f"{msg} recomputed from the logged inputs, none over the cap logged "
+                        "with it: the recorder dropped records, which can explain it")  # fmt: skip
+        else:
+            fail.append(msg)
     if cmd["recomputed_different"]:
         msg = f"{cmd['recomputed_different']} decisions not reproduced from the logged inputs"
         (warn if dropped else fail).append(msg)

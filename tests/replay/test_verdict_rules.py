@@ -170,6 +170,34 @@ def test_dropped_records_turn_an_unreproduced_decision_into_a_warning() -> None:
     assert reasons[0] == "4 decisions not reproduced from the logged inputs"
 
 
+@pytest.mark.parametrize(
+    ("over_logged_cap", "dropped", "word"),
+    [(0, 1, "WARN"), (1, 1, "FAIL"), (0, 0, "FAIL"), (None, 1, "FAIL")],
+)
+def test_outputs_over_only_the_recomputed_cap_after_dropped_records_are_a_warning(
+    over_logged_cap: int | None, dropped: int, word: str
+) -> None:
+    """Dropped records leave the recomputation without inputs the supervisor decided on: an
+    output within its logged cap but over the recomputed one is then not judged a violation.
+    One over its own logged cap always fails, as does any without drops, and a report that
+    does not say (None: `over_logged_cap` absent) is read as the worst case."""
+    rep = base()
+    cc = rep["command_compliance"]
+    cc.update(violations=3, percent=97.0, recomputed_different=3)
+    if over_logged_cap is not None:
+        cc["over_logged_cap"] = over_logged_cap
+    chain(rep)["dropped_by_recorder"] = dropped
+    got, reasons = verdict(rep)
+    assert got == word, reasons
+    if word == "WARN":
+        assert reasons[0] == (
+            "command compliance 97.0000 %: 3 over cap recomputed from the logged inputs, none "
+            "over the cap logged with it: the recorder dropped records, which can explain it"
+        )
+    else:
+        assert reasons[0] == "command compliance 97.0000 %: 3 over cap"
+
+
 def test_a_broken_chain_is_not_also_reported_as_cut_or_tail() -> None:
     rep = base()
     _broken(rep)
