@@ -144,8 +144,11 @@ class Recorder:
     # calls are written out rather than sharing a helper: a call less per input.
     def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
         if len(self._queue) >= self._max or self._closed:
-            self._dropped += 1
-            return
+            # an operator's stop or release is kept even so: rare, signed (no client floods
+            # them), and without it the audit cannot judge the stop; a refused one may go
+            if self._closed or kind != "stop" or value.event == "refused":
+                self._dropped += 1
+                return
         try:
             packed = transfer.pack_input(kind, key, recv_ns, value)
         except Exception:  # a value the log cannot hold: counted as lost, never raised

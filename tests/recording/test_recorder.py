@@ -10,11 +10,15 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from replay.audit.run import AuditOptions, audit_logs
+from replay.reader import LogReader
 from replay.scenario import ScenarioSpec, SyntheticFleet, record_scenario
 from supervisor.core.clock import ManualClock
+from supervisor.recording import schemas
 from supervisor.recording.config import RecorderConfig, write_key_file
 from supervisor.recording.recorder import Recorder
 from supervisor.recording.writer import LogWriter
+from supervisor.stops.latch import FLEET, Scope
+from supervisor.stops.record import STOP_TOPIC, StopRecord
 from tests.replay.conftest import START_NS
 
 PERIOD_NS = 20_000_000
@@ -51,6 +55,43 @@ def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -
     dropped = result.report["hash_chain"]["files"][0]["dropped_by_recorder"]
     assert dropped == rec.stats().dropped
     assert any("dropped by the recorder" in r for r in result.reasons)
+
+
+def test_a_full_queue_still_takes_an_operators_stop_and_release(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """Records past `queue_max_records` are dropped, but not a stop or a release: the audit
+    judges the fleet against each stop from its record. A refused stop message (anyone can
+    send one) is dropped like any other record."""
+    real_write = LogWriter.write
+
+    def slow_write(self: LogWriter, record: tuple) -> None:
+        time.sleep(0.002)
+        real_write(self, record)
+
+    monkeypatch.setattr(LogWriter, "write", slow_write)
+    clock = ManualClock(START_NS)
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
+    cfg = RecorderConfig(directory=tmp_path, queue_max_records=16, flush_interval_s=0.1)
+    rec = Recorder(cfg, fleet.session_info(), clock=clock)
+    _drive(rec, fleet, clock, 100)
+    assert rec.stats().queue_depth >= 16  # full
+    stop = StopRecord("stop", "s-1", Scope(FLEET), "hold", "alice", "test", START_NS)
+    release = StopRecord("release", "", Scope(FLEET), "", "alice", "", START_NS + 1, ("s-1",))
+    refused = StopRecord("refused", "", None, "", "mallory", "", 0, refusal="bad_mac")
+    dropped = rec.stats().dropped
+    for event in (stop, refused, release):
+        rec.on_input("stop", STOP_TOPIC, clock.now_ns(), event)
+    assert rec.stats().dropped == dropped + 1  # the refusal only
+    monkeypatch.setattr(LogWriter, "write", real_write)
+    rec.close()
+    events = []
+    for path in rec.stats().files:
+        with open(path, "rb") as f:
+            for m in LogReader(f).messages():
+                if m.topic == STOP_TOPIC:
+                    events.append(schemas.StopEventMsg.FromString(m.data))
+    assert [(e.event, e.stop_id) for e in events] == [("stop", "s-1"), ("release", "")]
 
 
 def test_rotation_names_sort_and_the_chain_links_files(tmp_path: Path) -> None:
