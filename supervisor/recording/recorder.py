@@ -143,12 +143,13 @@ class Recorder:
     # work costs the loop its CPU time and no wait (figures in docs/recording.md). The two
     # calls are written out rather than sharing a helper: a call less per input.
     def on_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
-        if len(self._queue) >= self._max or self._closed:
-            # an operator's stop or release is kept even so: rare, signed (no client floods
-            # them), and without it the audit cannot judge the stop; a refused one may go
-            if self._closed or kind != "stop" or value.event == "refused":
-                self._dropped += 1
-                return
+        # full: dropped, but for an operator's stop or release, kept even so: rare, signed (no
+        # client floods them), and without it the audit cannot judge the stop
+        if (len(self._queue) >= self._max or self._closed) and (
+            self._closed or kind != "stop" or value.event == "refused"
+        ):
+            self._dropped += 1
+            return
         try:
             packed = transfer.pack_input(kind, key, recv_ns, value)
         except Exception:  # a value the log cannot hold: counted as lost, never raised
