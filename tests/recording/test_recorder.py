@@ -4,6 +4,7 @@ checkpoints, and its logs read back with mcap's own reader and protobuf schema d
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from mcap.reader import make_reader
@@ -30,7 +31,9 @@ def _drive(rec: Recorder, fleet: SyntheticFleet, clock: ManualClock, ticks: int)
         fleet.step(rec, clock.now_ns())
 
 
-def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -> None:
+def _full(tmp_path: Path, monkeypatch) -> tuple[Recorder, ManualClock, Callable[[], None]]:
+    """A recorder with a 16-record queue fed 100 ticks of two drones faster than its writer
+    (slowed to 2 ms a record) writes; and what puts the writer's speed back."""
     real_write = LogWriter.write
 
     def slow_write(self: LogWriter, record: tuple) -> None:
@@ -43,9 +46,14 @@ def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -
     cfg = RecorderConfig(directory=tmp_path, queue_max_records=16, flush_interval_s=0.1)
     rec = Recorder(cfg, fleet.session_info(), clock=clock)
     _drive(rec, fleet, clock, 100)
+    return rec, clock, lambda: monkeypatch.setattr(LogWriter, "write", real_write)
+
+
+def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -> None:
+    rec, _, restore = _full(tmp_path, monkeypatch)
     stats = rec.stats()
     health = rec.health()
-    monkeypatch.setattr(LogWriter, "write", real_write)
+    restore()
     rec.close()
     # Records were dropped while the producer ran on: a blocking put would have waited for the
     # slow writer instead and dropped nothing (no wall-clock assertion needed).
@@ -63,18 +71,7 @@ def test_a_full_queue_still_takes_an_operators_stop_and_release(
     """Records past `queue_max_records` are dropped, but not a stop or a release: the audit
     judges the fleet against each stop from its record. A refused stop message (anyone can
     send one) is dropped like any other record."""
-    real_write = LogWriter.write
-
-    def slow_write(self: LogWriter, record: tuple) -> None:
-        time.sleep(0.002)
-        real_write(self, record)
-
-    monkeypatch.setattr(LogWriter, "write", slow_write)
-    clock = ManualClock(START_NS)
-    fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
-    cfg = RecorderConfig(directory=tmp_path, queue_max_records=16, flush_interval_s=0.1)
-    rec = Recorder(cfg, fleet.session_info(), clock=clock)
-    _drive(rec, fleet, clock, 100)
+    rec, clock, restore = _full(tmp_path, monkeypatch)
     assert rec.stats().queue_depth >= 16  # full
     stop = StopRecord("stop", "s-1", Scope(FLEET), "hold", "alice", "test", START_NS)
     release = StopRecord("release", "", Scope(FLEET), "", "alice", "", START_NS + 1, ("s-1",))
@@ -83,7 +80,7 @@ def test_a_full_queue_still_takes_an_operators_stop_and_release(
     for event in (stop, refused, release):
         rec.on_input("stop", STOP_TOPIC, clock.now_ns(), event)
     assert rec.stats().dropped == dropped + 1  # the refusal only
-    monkeypatch.setattr(LogWriter, "write", real_write)
+    restore()
     rec.close()
     events = []
     for path in rec.stats().files:
