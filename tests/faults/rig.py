@@ -18,6 +18,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import zenoh
@@ -37,14 +38,16 @@ def write_fleet(
     drones: Sequence[str],
     source_timeout_s: float = 0.5,
     ros: Sequence[tuple[str, str]] = (),
+    mode: str = "client",
 ) -> Path:
     """A fleet config with a key file per JSON drone (and keyless ROS 2 drones `(id, ns)`),
-    zenoh as a client of the router given on the command line; returns its path."""
+    zenoh as a client of the router given on the command line (`mode="peer"`: listening on the
+    endpoint given there instead); returns its path."""
     lines = [
         'supervisor_id = "sup-x"',
         "",
         "[zenoh]",
-        'mode = "client"',
+        f'mode = "{mode}"',
         "listen = []",
         "",
         "[[sources]]",
@@ -63,6 +66,13 @@ def write_fleet(
     path = tmp / "fleet.toml"
     path.write_text("\n".join(lines))
     return path
+
+
+def status(session: zenoh.Session, sid: str = "sup-x") -> dict[str, Any]:
+    """The supervisor's status, queried over `session`."""
+    for reply in session.get(keys.status(sid), timeout=5.0):
+        return dict(json.loads(reply.ok.payload.to_bytes()))
+    raise AssertionError(f"no status reply from {sid}")
 
 
 def drone_key(tmp: Path, drone: str) -> bytes:

@@ -21,9 +21,8 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from supervisor.wire import keys
 from tests.deploy.loopback import Proc, client, free_port, wait_for
-from tests.faults.rig import TTL_NS, DroneSide, write_fleet
+from tests.faults.rig import TTL_NS, DroneSide, status, write_fleet
 
 DRONES = [f"d{i}" for i in range(1, 7)]
 CONSUMER = Path(__file__).with_name("consumer.py")
@@ -33,16 +32,13 @@ MS = 1_000_000
 
 
 def _published(session: zenoh.Session) -> int:
-    for reply in session.get(keys.status("sup-x"), timeout=5.0):
-        published = json.loads(reply.ok.payload.to_bytes())["published"]
-        return int(published["cmd_vel_limited"]) + int(published["caps"])
-    raise AssertionError("no status reply")
+    published = status(session)["published"]
+    return int(published["cmd_vel_limited"]) + int(published["caps"])
 
 
 @pytest.mark.slow
 def test_a_frozen_consumer_of_every_output_delays_no_drone(tmp_path: Path) -> None:
-    fleet = write_fleet(tmp_path, DRONES)
-    fleet.write_text(fleet.read_text().replace('mode = "client"', 'mode = "peer"', 1))
+    fleet = write_fleet(tmp_path, DRONES, mode="peer")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     sup = Proc(["-m", "supervisor.cli", "run", "--config", str(fleet),
                 "--listen", endpoint + "#so_sndbuf=4096"], tmp_path / "supervisor.log")  # fmt: skip

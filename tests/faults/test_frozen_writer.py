@@ -9,7 +9,6 @@ ones, came out "over cap" against a recomputed stale-source or stale-input cap.)
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import time
@@ -19,9 +18,8 @@ import pytest
 import zenoh
 
 from replay.audit.run import audit_logs
-from supervisor.wire import keys
 from tests.deploy.loopback import Proc, client, free_port, wait_for
-from tests.faults.rig import TTL_NS, DroneSide, write_fleet
+from tests.faults.rig import TTL_NS, DroneSide, status, write_fleet
 
 DRONES = [f"d{i}" for i in range(1, 13)]
 QUEUE_MAX_RECORDS = 500  # so that a few seconds of this fleet's records outlast the queue
@@ -30,25 +28,19 @@ FROZEN_S = 4.0
 MS = 1_000_000
 
 
-def _status(session: zenoh.Session) -> dict[str, object]:
-    for reply in session.get(keys.status("sup-x"), timeout=5.0):
-        return dict(json.loads(reply.ok.payload.to_bytes()))
-    raise AssertionError("no status reply")
-
-
 def _recording(session: zenoh.Session) -> dict[str, object]:
-    recording = _status(session)["recording"]
+    recording = status(session)["recording"]
     assert isinstance(recording, dict)
     return recording
 
 
 @pytest.mark.slow
 def test_a_frozen_writer_delays_no_drone_and_its_losses_are_counted(tmp_path: Path) -> None:
-    fleet = write_fleet(tmp_path, DRONES)
+    fleet = write_fleet(tmp_path, DRONES, mode="peer")
     logs = tmp_path / "logs"
-    text = fleet.read_text().replace('mode = "client"', 'mode = "peer"', 1)
     fleet.write_text(
-        text + f'\n[recording]\ndirectory = "{logs}"\nqueue_max_records = {QUEUE_MAX_RECORDS}\n'
+        fleet.read_text()
+        + f'\n[recording]\ndirectory = "{logs}"\nqueue_max_records = {QUEUE_MAX_RECORDS}\n'
     )
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     sup = Proc(["-m", "supervisor.cli", "run", "--config", str(fleet), "--listen", endpoint],

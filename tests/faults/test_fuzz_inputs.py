@@ -15,7 +15,6 @@ a newer input on the same key before the loop read it, which the supervisor coun
 
 from __future__ import annotations
 
-import json
 import random
 import time
 from collections import Counter
@@ -28,10 +27,10 @@ import zenoh
 from replay.reader import LogReader
 from supervisor.recording import schemas
 from supervisor.recording.encoding import REJECTED_TOPIC
-from supervisor.wire import keys
 from tests.deploy.loopback import Proc, client, free_port, start_router, wait_for
 from tests.faults.fuzz_payloads import FUZZ_KEYS, ROS_TARGET, TARGET, fuzz
 from tests.faults.rig import DroneSide, write_fleet
+from tests.faults.rig import status as status_of
 
 PER_KEY = 6_000  # fuzzed payloads per key (and as many valid ones in the control rounds)
 ROUNDS = 3
@@ -44,18 +43,10 @@ INPUT_SCHEMAS["Detections"] = schemas.DetectionsMsg
 RUN_SCHEMAS = {"Commands": schemas.CommandsMsg, "Poses": schemas.PosesMsg}
 
 
-def _status(session: zenoh.Session, sid: str) -> dict[str, object]:
-    for reply in session.get(keys.status(sid), timeout=5.0):
-        return dict(json.loads(reply.ok.payload.to_bytes()))
-    raise AssertionError("no status reply")
-
-
 def _iterations_pass(session: zenoh.Session, n: int, timeout_s: float = 20.0) -> bool:
     """Until the supervisor's loop has run `n` more iterations (each first polls its rings)."""
-    i0 = _loop(_status(session, "sup-x"))["iterations"]
-    return wait_for(
-        lambda: _loop(_status(session, "sup-x"))["iterations"] >= i0 + n, timeout_s, 0.05
-    )
+    i0 = _loop(status_of(session))["iterations"]
+    return wait_for(lambda: _loop(status_of(session))["iterations"] >= i0 + n, timeout_s, 0.05)
 
 
 def _loop(status: dict[str, object]) -> dict[str, int]:
@@ -132,7 +123,7 @@ def test_fuzzed_inputs_are_refused_or_superseded_and_delay_no_one(tmp_path: Path
                     t0 = time.monotonic_ns()
                     time.sleep(QUIET_S)
                     mono["quiet"].append((t0, time.monotonic_ns()))
-                    before = _loop(_status(session, "sup-x"))["inbox_superseded"]
+                    before = _loop(status_of(session))["inbox_superseded"]
                     w0, t1 = time.time_ns(), time.monotonic_ns()
                     assert fuzzer.popen.stdin is not None
                     fuzzer.popen.stdin.write(f"{kind}\n")
@@ -143,10 +134,10 @@ def test_fuzzed_inputs_are_refused_or_superseded_and_delay_no_one(tmp_path: Path
                     # ... and taken from the rings: two more loop iterations (each polls first)
                     assert _iterations_pass(session, 2)
                     windows.append((kind, w0, time.time_ns()))
-                    superseded.append(_loop(_status(session, "sup-x"))["inbox_superseded"] - before)
+                    superseded.append(_loop(status_of(session))["inbox_superseded"] - before)
                     sent += n if kind == "fuzz" else 0
                     put_by_fuzzer += n
-                status = _status(session, "sup-x")
+                status = status_of(session)
                 with side.lock:
                     put_by_side = side.published
             finally:

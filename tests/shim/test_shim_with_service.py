@@ -132,7 +132,8 @@ def test_real_supervisor_kill_9_and_sealed_caps(tmp_path: Path) -> None:
     # the control: the longest interval between two setpoints the shim sent while served
     tick_gap_ms = max(b[0] - a[0] for a, b in itertools.pairwise(before_kill)) / 1e6
     t_hover, hover = min(
-        (t, s) for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t > t_kill and s["hover"]
+        ((t, s) for t, s in rec.get("fleetsafe/sim/d1/setpoint") if t > t_kill and s["hover"]),
+        key=lambda e: e[0],
     )
     last_ns = max(t for t, _ in limited)
     after_last_ms = (t_hover - last_ns) / 1e6
