@@ -159,6 +159,8 @@ def main() -> None:
     unknown = sorted(set(args.variant.split("+")) - set(PARTS))
     if unknown:
         p.error(f"--variant {args.variant!r}: {', '.join(unknown)} not one of {', '.join(PARTS)}")
+    if not 0.1 <= args.seconds <= 600.0:
+        p.error(f"--seconds {args.seconds:g}: must be in [0.1, 600]")
     print(run(args.variant, args.seconds), flush=True)
 
 
