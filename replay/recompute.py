@@ -81,6 +81,12 @@ class Visitor:
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None
 
+    def on_recorder_drops(self, record: Any, begin: bool) -> None:
+        """A run of records the recorder dropped begins (`RecorderDropsBegin`), or ends with
+        its resync (`RecorderResync`, already applied to the state): the decisions between
+        the two may have been made on inputs the log lacks. Met in every phase of a split."""
+        return None
+
     def on_flushed(self) -> None:
         """Every `Recomputed` given to `on_decision` so far is filled (`LogReplay(stack=)`)."""
         return None
@@ -102,13 +108,18 @@ STACK_BATCHES = 50
 # _DECISIONS: a batch's rows as columns (the per-batch format), handled as its `Decision` rows;
 # _RUN: a run of poses or commands as columns, handled as its `Pose` or `VelocityCommand`
 # records (`input_columns.RUNS`).
+# _DROPS_BEGIN, _RESYNC: where the recorder's full queue began to drop records, and the resync
+# that ends the run (supervisor/recording/drop_runs.py).
 _INPUT, _RUN, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = range(8)
+_DROPS_BEGIN, _RESYNC = 8, 9
 _CODES = {
     "Session": _SESSION,
     "Decision": _DECISION,
     "Decisions": _DECISIONS,
     "Checkpoint": _CHECKPOINT,
     "Snapshot": _SNAPSHOT,
+    "RecorderDropsBegin": _DROPS_BEGIN,
+    "RecorderResync": _RESYNC,
 }
 # (code, the schema class's FromString, the input decoder and applier for input schemas)
 # (an _INPUT's decoder gives its Decoded; a _RUN's a list of Decoded, one per input of the run)
@@ -277,6 +288,14 @@ class LogReplay:
                                 on_decision(m, rec if core is not None else None, core)
                         elif code == _CHECKPOINT:
                             visitor.on_checkpoint(m)
+                        elif code == _RESYNC:
+                            # the inputs a run of drops took from the log, as the service met
+                            # them: applied where an input would be
+                            if core is not None and (phase < 2 or not head):
+                                self._apply_snapshot(core, m, msg.schema, reader)
+                            visitor.on_recorder_drops(m, False)
+                        elif code == _DROPS_BEGIN:
+                            visitor.on_recorder_drops(m, True)
                         elif code == _SNAPSHOT:
                             # a rotated file's input state: needed when the files before it
                             # were not replayed, or were cut by a writer that died (the state
@@ -303,8 +322,9 @@ class LogReplay:
         flush()
 
     def _apply_snapshot(self, core: Core, snap: Any, schema: str, reader: LogReader) -> None:
-        """Apply a `Snapshot`'s records (inputs of the files before) to a fresh core, in order;
-        each decoded with the log's own schemas (every schema is in the one descriptor set)."""
+        """Apply a `Snapshot`'s records (inputs of the files before) to a fresh core, or a
+        `RecorderResync`'s (inputs a run of drops took) to the core as it is, in order; each
+        decoded with the log's own schemas (every schema is in the one descriptor set)."""
         package = schema.rsplit(".", 1)[0]
         data = reader.schema_data[schema]
         for e in snap.entries:

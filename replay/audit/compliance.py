@@ -24,18 +24,41 @@ class CommandCompliance:
     mismatch_examples: list[dict[str, Any]] = field(default_factory=list)
     # drone -> [violations, decisions not reproduced], for the drones with any
     by_drone: dict[str, list[int]] = field(default_factory=dict)
+    # Runs of records the recorder dropped (RecorderDropsBegin to RecorderResync,
+    # supervisor/recording/drop_runs.py): a row inside one may have been decided on inputs the
+    # log lacks. Of the violations, those inside a run and within the cap logged with them;
+    # of the decisions not reproduced, those inside a run.
+    drop_runs: int = 0
+    violations_in_drop_runs: int = 0
+    different_in_drop_runs: int = 0
+    in_drop_run: bool = False  # between a run's begin and its resync, as read so far
+    marks_drops: bool = True  # every session read marks its runs (False: a log from before)
+
+    def on_recorder_drops(self, begin: bool) -> None:
+        if begin:
+            self.drop_runs += 1
+        self.in_drop_run = begin
 
     def feed_row(
-        self, d: Any, cap: float, rec_cap: float | None, diff: dict[str, Any] | None, out: float
+        self,
+        d: Any,
+        cap: float,
+        rec_cap: float | None,
+        diff: dict[str, Any] | None,
+        out: float,
+        in_drop_run: bool = False,
     ) -> None:
-        """`cap`: the logged cap; `rec_cap`: the recomputed one (None: not recomputed)."""
+        """`cap`: the logged cap; `rec_cap`: the recomputed one (None: not recomputed);
+        `in_drop_run`: the row lies inside a run of records the recorder dropped."""
         self.decisions += 1
         logged_cap = cap
         if rec_cap is not None:
             cap = min(cap, rec_cap)  # the recomputed cap too
         if not out <= cap + OUTPUT_TOLERANCE_MPS:
             self.violations += 1
-            self.over_logged_cap += not out <= logged_cap + OUTPUT_TOLERANCE_MPS
+            over_logged = not out <= logged_cap + OUTPUT_TOLERANCE_MPS
+            self.over_logged_cap += over_logged
+            self.violations_in_drop_runs += in_drop_run and not over_logged
             self.by_drone.setdefault(d.drone_id, [0, 0])[0] += 1
             if len(self.examples) < 10:
                 self.examples.append(
@@ -51,6 +74,7 @@ class CommandCompliance:
             return
         if diff:
             self.mismatched += 1
+            self.different_in_drop_runs += in_drop_run
             self.by_drone.setdefault(d.drone_id, [0, 0])[1] += 1
             if len(self.mismatch_examples) < 10:
                 self.mismatch_examples.append(
@@ -80,6 +104,12 @@ class CommandCompliance:
             "recomputed_identical": self.reproduced,
             "recomputed_different": self.mismatched,
             "mismatch_examples": self.mismatch_examples,
+            "drop_runs": {
+                "marked": self.marks_drops,
+                "runs": self.drop_runs,
+                "violations_inside": self.violations_in_drop_runs,
+                "recomputed_different_inside": self.different_in_drop_runs,
+            },
             "by_drone": {
                 d: {"violations": v, "recomputed_different": m}
                 for d, (v, m) in sorted(self.by_drone.items())

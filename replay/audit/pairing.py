@@ -43,6 +43,7 @@ class TailPairing:
     _caps: array[float] = field(default_factory=lambda: array("d"))
     _outs: array[float] = field(default_factory=lambda: array("d"))
     _drones: array[int] = field(default_factory=lambda: array("I"))
+    _in_run: array[int] = field(default_factory=lambda: array("b"))  # inside a run of drops
     _ids: list[str] = field(default_factory=list)
     _id_index: dict[str, int] = field(default_factory=dict)
     _next: int = 0  # the oldest row waiting
@@ -53,7 +54,14 @@ class TailPairing:
     )
     _first: int = 0
 
-    def push(self, stamp_ns: int, drone_id: str, cap_mps: float, output_mps: float) -> None:
+    def push(
+        self,
+        stamp_ns: int,
+        drone_id: str,
+        cap_mps: float,
+        output_mps: float,
+        in_run: bool = False,  # the row lies inside a run of records the recorder dropped
+    ) -> None:
         k = self._id_index.get(drone_id)
         if k is None:
             k = self._id_index[drone_id] = len(self._ids)
@@ -62,6 +70,7 @@ class TailPairing:
         self._caps.append(cap_mps)
         self._outs.append(output_mps)
         self._drones.append(k)
+        self._in_run.append(in_run)
         self.pushed += 1
 
     @property
@@ -99,14 +108,14 @@ class TailPairing:
                     clean += 1
                     continue
                 row = _Row(stamps[j], ids[drones[j]], cap)
-                command.feed_row(row, cap, rec_cap, diff, out)
+                command.feed_row(row, cap, rec_cap, diff, out, bool(self._in_run[j]))
             command.count_clean(clean)
             self._first = i0 + n
             if self._first == len(rec_caps):
                 self._checks.popleft()
                 self._first = 0
         if self._next > 65536 and 2 * self._next > len(stamps):  # drop the rows paired
-            for column in (stamps, caps, outs, drones):
+            for column in (stamps, caps, outs, drones, self._in_run):
                 del column[: self._next]
             self._next = 0
 

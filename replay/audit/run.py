@@ -86,7 +86,9 @@ class _Auditor(Visitor):
     tail: TailJob | None = None
     pairing: TailPairing | None = None
     # rows whose re-decision is stacked with later ones (LogReplay(stack=)): compared on flush
-    awaiting: list[tuple[Any, tuple[Any, ...], float, Recomputed]] = field(default_factory=list)
+    awaiting: list[tuple[Any, tuple[Any, ...], float, Recomputed, bool]] = field(
+        default_factory=list
+    )
     total_bytes: int = 0  # the files' sizes, for `options.progress`
     _read_bytes: int = 0  # the sizes of the files read so far
     _reader: LogReader | None = None
@@ -109,6 +111,7 @@ class _Auditor(Visitor):
         if error:
             self.errors.append(error)
         self.session = session
+        self.command.marks_drops &= bool(getattr(session, "marks_drops", False))
         if core is None or core is self.core:
             return
         self.core = core
@@ -172,11 +175,12 @@ class _Auditor(Visitor):
         vals = LOGGED_FIELDS(logged)  # every compared field read once (FIELDS order)
         lx, ly, lz = vals[8], vals[9], vals[10]  # limited_velocity_mps
         out = math.sqrt(lx * lx + ly * ly + lz * lz)
+        in_run = self.command.in_drop_run
         if rec is not None and rec.pending:  # re-decided with others: compared at on_flushed
-            self.awaiting.append((logged, vals, out, rec))
+            self.awaiting.append((logged, vals, out, rec, in_run))
         else:
             rec_cap, diff = row_check(logged, vals, rec)
-            self.command.feed_row(logged, vals[1], rec_cap, diff, out)
+            self.command.feed_row(logged, vals[1], rec_cap, diff, out, in_run)
         self._logged_checks(logged, vals[0], vals[1], out, vals[17])
 
     def on_flushed(self) -> None:
@@ -184,13 +188,13 @@ class _Auditor(Visitor):
         within its cap (nearly all) is only counted; any other takes the full row check."""
         command, tol = self.command, OUTPUT_TOLERANCE_MPS
         clean = 0
-        for logged, vals, out, rec in self.awaiting:
+        for logged, vals, out, rec, in_run in self.awaiting:
             row = logged.row
             if row < rec.n and vals == rec.row(row) and out <= vals[1] + tol:
                 clean += 1
                 continue
             rec_cap, diff = row_check(logged, vals, rec)
-            command.feed_row(logged, vals[1], rec_cap, diff, out)
+            command.feed_row(logged, vals[1], rec_cap, diff, out, in_run)
         command.count_clean(clean)
         self.awaiting.clear()
 
@@ -203,7 +207,7 @@ class _Auditor(Visitor):
         pairing, tail = self.pairing, self.tail
         if pairing is None or tail is None:
             return
-        pairing.push(logged.stamp_ns, drone, cap, out)
+        pairing.push(logged.stamp_ns, drone, cap, out, self.command.in_drop_run)
         if not pairing.pushed & 1023:  # take what the second process has sent so far
             pairing.pair(tail.poll())
             while pairing.backlog > MAX_BACKLOG_ROWS:  # far ahead of it: wait for its checks
@@ -227,6 +231,9 @@ class _Auditor(Visitor):
 
     def on_checkpoint(self, checkpoint: Any) -> None:
         return None
+
+    def on_recorder_drops(self, record: Any, begin: bool) -> None:
+        self.command.on_recorder_drops(begin)
 
     def on_undecodable(self, path: Path, msg: LogMessage, error: str) -> None:
         self.undecodable += 1

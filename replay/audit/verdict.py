@@ -72,6 +72,46 @@ def _chain(rep: dict[str, Any], fail: list[str], warn: list[str]) -> None:
             )
 
 
+def _recomputation(cmd: dict[str, Any], dropped: int, fail: list[str], warn: list[str]) -> None:
+    """Outputs over the cap recomputed from the logged inputs, and decisions not reproduced
+    from them. Both FAIL, but where records the recorder dropped can explain them: an output
+    within the cap logged with it, or a decision not reproduced, inside a run of drops (the
+    log marks each run and ends it with a resync of the inputs it took, drop_runs.py) is a
+    WARN. A log from before the runs were marked says only how many were dropped, not where:
+    there any drop excuses them all."""
+    runs = cmd.get("drop_runs") or {}
+    marked = bool(runs.get("marked"))
+    if cmd["violations"]:
+        msg = f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap"
+        over_logged = cmd.get("over_logged_cap", cmd["violations"])
+        inside = runs.get("violations_inside", 0) if marked else 0
+        if marked and inside and inside == cmd["violations"]:
+            warn.append(f"{msg} recomputed from the logged inputs, each inside a run of "
+                        "records the recorder dropped and within the cap logged with it: the "
+                        "inputs the run took can explain it")  # fmt: skip
+        elif marked and dropped:
+            rest = cmd["violations"] - inside
+            fail.append(f"{msg}: {rest} of them outside the runs of records the recorder "
+                        "dropped, or over the cap logged with them")  # fmt: skip
+        elif not marked and dropped and not over_logged:
+            # each over the cap recomputed from logged inputs only, and inputs were dropped
+            warn.append(f"{msg} recomputed from the logged inputs, none over the cap logged "
+                        "with it: the recorder dropped records, which can explain it")  # fmt: skip
+        else:
+            fail.append(msg)
+    if cmd["recomputed_different"]:
+        n = cmd["recomputed_different"]
+        msg = f"{n} decisions not reproduced from the logged inputs"
+        inside = runs.get("recomputed_different_inside", 0) if marked else 0
+        if marked and inside == n:
+            warn.append(f"{msg}, each inside a run of records the recorder dropped")
+        elif marked and dropped:
+            fail.append(f"{msg}: {n - inside} of them outside the runs of records the "
+                        "recorder dropped")  # fmt: skip
+        else:
+            (warn if dropped and not marked else fail).append(msg)
+
+
 def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
     """PASS, WARN, NO-EVIDENCE or FAIL, and every reason for it (the FAILs first)."""
     fail: list[str] = []
@@ -87,17 +127,7 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
     elif cmd["decisions"] == 0:
         none.append(f"no evidence: the {len(ev['read'])} files read hold no decision")
     dropped = sum(f["dropped_by_recorder"] for f in rep["hash_chain"]["files"])
-    if cmd["violations"]:
-        msg = f"command compliance {cmd['percent']:.4f} %: {cmd['violations']} over cap"
-        if dropped and not cmd.get("over_logged_cap", cmd["violations"]):
-            # each over the cap recomputed from logged inputs only, and inputs were dropped
-            warn.append(f"{msg} recomputed from the logged inputs, none over the cap logged "
-                        "with it: the recorder dropped records, which can explain it")  # fmt: skip
-        else:
-            fail.append(msg)
-    if cmd["recomputed_different"]:
-        msg = f"{cmd['recomputed_different']} decisions not reproduced from the logged inputs"
-        (warn if dropped else fail).append(msg)
+    _recomputation(cmd, dropped, fail, warn)
     _chain(rep, fail, warn)
     for c in rep["hash_chain"]["files"]:
         probs = c.get("signature_problems", [])

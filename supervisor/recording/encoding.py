@@ -20,6 +20,8 @@ SESSION_TOPIC = "/fleetsafe/session"
 REJECTED_TOPIC = "/fleetsafe/rejected"
 GAP_TOPIC = "/fleetsafe/recorder_gap"  # a restarted writer's first record: what was lost
 SNAPSHOT_TOPIC = "/fleetsafe/snapshot"
+DROPS_TOPIC = "/fleetsafe/recorder_drops"  # where a full queue began to drop records
+RESYNC_TOPIC = "/fleetsafe/recorder_resync"  # the end of that run: the inputs it dropped
 
 Record = tuple[str, int, str, bytes]  # (topic, log_time_ns, schema message name, data)
 

@@ -17,6 +17,12 @@ Where the writer runs is the `placement`:
 
 A full queue drops the record, counts it and never blocks; the count goes into every
 checkpoint, so the audit reports it. `stats()`/`health()` show drops, losses and restarts.
+The log also says where each run of drops lay (`drop_runs`): a `RecorderDropsBegin` record
+where the first record of the run was dropped (queued even though the queue is full: one
+per run), and a `RecorderResync` once the queue has drained below half, carrying every input
+of the keys that lost one in the run, as the service met them. The audit recomputes the
+decisions after it from the service's own input state, and knows which decisions lie inside
+a run, where the log lacks inputs that they were decided on.
 """
 
 from __future__ import annotations
@@ -41,7 +47,7 @@ from typing import Any, Literal
 
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.decision import DecisionBatch
-from supervisor.recording import transfer, writer_loop
+from supervisor.recording import drop_runs, transfer, writer_loop
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.session import SessionInfo
 
@@ -119,6 +125,10 @@ class Recorder:
         self._accepted: dict[str, tuple[int, transfer.Packed]] = {}
         self._refused: dict[str, tuple[int, transfer.Packed]] = {}
         self._observed = 0
+        # the run of drops in progress (opened by a drop, ended by a resync), and the flag the
+        # hot path reads for it
+        self._runs = drop_runs.DropRuns(resume_below=max(1, self._max // 2))
+        self._dropping = False
         self._markers = 0  # flush and stop markers queued, and those the sender has met
         self._markers_met = 0
         self._marker_lock = threading.Lock()
@@ -148,13 +158,15 @@ class Recorder:
         if (len(self._queue) >= self._max or self._closed) and (
             self._closed or kind != "stop" or value.event == "refused"
         ):
-            self._dropped += 1
+            self._drop_input(kind, key, recv_ns, value)
             return
         try:
             packed = transfer.pack_input(kind, key, recv_ns, value)
         except Exception:  # a value the log cannot hold: counted as lost, never raised
             self._dropped += 1
             return
+        if self._dropping:
+            self._maybe_resync(recv_ns)
         # per key, the last accepted input and the last refusal, for a restarted writer
         self._observed += 1
         if packed[0] != "R":
@@ -175,7 +187,11 @@ class Recorder:
             return
         if len(self._queue) >= self._max or self._closed:
             self._dropped += 1
+            if not self._closed:
+                self._begin_run(batch.now_ns)
             return
+        if self._dropping:
+            self._maybe_resync(batch.now_ns)
         try:
             packed = transfer.pack_decisions(
                 batch, tuple(drone_indices), self._batch_seq, self._fleet_index,
@@ -185,6 +201,49 @@ class Recorder:
             self._dropped += 1
             return
         self._queue.append(packed)
+        self._enqueued += 1
+
+    # ------------------------------------------------------------------ runs of drops (cold)
+
+    def _drop_input(self, kind: str, key: str, recv_ns: int, value: Any) -> None:
+        """An input the full queue cannot take: counted, and still noted as the last the
+        service met on its key (for the resync that ends the run, and a restarted writer's
+        Snapshot). Runs only while the queue is full."""
+        self._dropped += 1
+        if self._closed:
+            return
+        try:
+            packed = transfer.pack_input(kind, key, recv_ns, value)
+        except Exception:  # not loggable at all: nothing to resync
+            packed = None
+        if packed is not None and packed[0] != "S":  # a refused stop message holds no state
+            self._observed += 1
+            if packed[0] != "R":
+                self._accepted[key] = (self._observed, packed)
+                self._runs.lost(key)
+            elif packed[4] in self._fleet_index or packed[5] is not None:
+                self._refused[key] = (self._observed, packed)
+                self._runs.lost(key)
+        self._begin_run(recv_ns)
+
+    def _begin_run(self, stamp_ns: int) -> None:
+        """A record was dropped: the first of a run queues its marker, past the limit."""
+        if self._dropping:
+            return
+        self._dropping = True
+        self._queue.append(self._runs.begin(stamp_ns, self._dropped_total() - 1))
+        self._enqueued += 1
+
+    def _maybe_resync(self, stamp_ns: int) -> None:
+        """The queue has room again (below half): the run ends with its resync, queued on
+        this thread, before the record being queued, so it holds exactly the inputs met
+        before that record."""
+        if len(self._queue) >= self._runs.resume_below:
+            return
+        self._dropping = False
+        self._queue.append(
+            self._runs.end(stamp_ns, self._dropped_total(), self._accepted, self._refused)
+        )
         self._enqueued += 1
 
     def close(self) -> None:

@@ -165,6 +165,9 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("recorder_config_json", "string", False),
         ("signing_scheme", "string", False),  # "ed25519", "hmac-sha256" or "" (unsigned)
         ("signing_key_fingerprint", "string", False),  # Ed25519: of the key at file start
+        # the recorder marks where its full queue dropped records (RecorderDropsBegin,
+        # RecorderResync); false in logs written before it did
+        ("marks_drops", "bool", False),
     ],
     # the first record after the Session in a rotated file: the records of the files before it
     # that still determine the core's input state (supervisor/recording/snapshot.py), as written
@@ -191,6 +194,23 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
         ("since_ns", "int64", False),  # the dead writer's last flushed checkpoint
         ("previous_file", "string", False),
         ("reason", "string", False),
+    ],
+    # Where the recorder's full queue began to drop records (topic /fleetsafe/recorder_drops):
+    # the records after it may have been decided on inputs the log lacks, until the
+    # RecorderResync that ends the run
+    "RecorderDropsBegin": [
+        ("stamp_ns", "int64", False),
+        ("dropped_before", "uint64", False),  # the recorder's drop count before this run
+    ],
+    # The end of a run of dropped records (topic /fleetsafe/recorder_resync): every input of
+    # the keys that lost one in the run, as the supervisor last met it (each key's last
+    # accepted input and last refusal, in the order it met them), so that replay's input
+    # state is again the supervisor's
+    "RecorderResync": [
+        ("stamp_ns", "int64", False),
+        ("dropped_records", "uint64", False),  # the recorder's drop count at this point
+        ("since_ns", "int64", False),  # the run's first drop
+        ("entries", "SnapshotEntry", True),  # file_seq: this file's, sequence 0 (never written)
     ],
     # An operator or interlock stop, a release, or a refused stop message, as the supervisor's
     # latch met it (supervisor/stops/record.py), on /fleetsafe/stops
@@ -329,6 +349,8 @@ CheckpointMsg = CLASSES["Checkpoint"]
 SessionMsg = CLASSES["Session"]
 RecorderGapMsg = CLASSES["RecorderGap"]
 SnapshotMsg = CLASSES["Snapshot"]
+RecorderDropsBeginMsg = CLASSES["RecorderDropsBegin"]
+RecorderResyncMsg = CLASSES["RecorderResync"]
 StopEventMsg = CLASSES["StopEvent"]
 
 

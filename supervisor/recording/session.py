@@ -131,6 +131,7 @@ class SessionInfo:
             prev_chain_sha256=prev_hash,
             start_ns=start_ns,
             recorder_config_json=recorder_json,
+            marks_drops=True,
         )
         for d, a in zip(self.drone_ids, self.airframe_ids, strict=True):
             m.drones.add(id=d, airframe_id=a)

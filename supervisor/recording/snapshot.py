@@ -132,6 +132,8 @@ class StateSnapshot:
             self._refused(e)
         elif message == "StopEvent" and _latches(e):
             self.stops.append(e)
+        elif message == "RecorderResync":
+            self._resync(e)
 
     def observer(self, topic: str, message: str) -> Callable[[Entry], None] | None:
         """What `observe` does with a record of `message` on `topic`, looked up once for the
@@ -150,9 +152,16 @@ class StateSnapshot:
             return self._commands
         if message == "Poses":
             return self._poses
-        if message == "Rejected" or message == "StopEvent":
+        if message == "Rejected" or message == "StopEvent" or message == "RecorderResync":
             return self.observe
         return None
+
+    def _resync(self, e: Entry) -> None:
+        """A `RecorderResync`: each of its inputs observed in turn, as its own record (they are
+        the inputs of a run of drops that the records written so far lack)."""
+        m = schemas.RecorderResyncMsg.FromString(e[3])
+        for x in m.entries:
+            self.observe((x.topic, x.log_time_ns, x.schema, x.data, x.file_seq, x.sequence))
 
     def _commands(self, e: Entry) -> None:
         """A `Commands` record: each of its commands accepted in turn, as its own record."""

@@ -17,7 +17,8 @@ against ~1.4 µs a row of spelling in the writer (`python -m supervisor.recordin
 scenarios), the writer spells them as before.
 
 Item tags: "P" pose, "C" command, "D" detections, "R" rejected, "S" a stop event (its
-StopEvent record, encoded here: rare and small), "B" a decision batch.
+StopEvent record, encoded here: rare and small), "B" a decision batch; "G" where a full queue
+began to drop records and "Y" the resync that ends the run (`drops_begin`, `resync`).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from __future__ import annotations
 import array
 import marshal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -59,6 +60,33 @@ def pack_input(kind: str, key: str, recv_ns: int, value: Any) -> Packed:
     if isinstance(value, StopRecord):
         return ("S", key, recv_ns, encoding.encode_stop_event(value, recv_ns)[3])
     raise TypeError(f"cannot record {type(value).__name__}")
+
+
+def drops_begin(stamp_ns: int, dropped_before: int) -> Packed:
+    """The item queued where a full queue drops its first record of a run."""
+    return ("G", stamp_ns, dropped_before)
+
+
+def resync(stamp_ns: int, dropped: int, since_ns: int, state: list[Packed]) -> Packed:
+    """The item that ends a run of drops: `state`, packed inputs in the order the service met
+    them, is every input of the keys that lost one in the run (`RecorderResync`)."""
+    return ("Y", stamp_ns, dropped, since_ns, state)
+
+
+def _drops_begin_record(item: Packed) -> Record:
+    m = schemas.RecorderDropsBeginMsg(stamp_ns=item[1], dropped_before=item[2])
+    return encoding.DROPS_TOPIC, item[1], "RecorderDropsBegin", m.SerializeToString()
+
+
+def _resync_record(item: Packed, file_seq: int) -> Record:
+    """A `RecorderResync` of the item's inputs, each spelled as its own record would be."""
+    _, stamp_ns, dropped, since_ns, state = item
+    m = schemas.RecorderResyncMsg(stamp_ns=stamp_ns, dropped_records=dropped, since_ns=since_ns)
+    for packed in state:
+        for topic, log_time_ns, message, data in unpack(packed):
+            m.entries.add(topic=topic, schema=message, log_time_ns=log_time_ns, data=data,
+                          file_seq=file_seq, sequence=0)  # fmt: skip
+    return encoding.RESYNC_TOPIC, stamp_ns, "RecorderResync", m.SerializeToString()
 
 
 # DecisionBatch's per-row arrays, in order: (name, dtype, values per row)
@@ -206,9 +234,10 @@ def _closing_of(
     }
 
 
-def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
+def unpack(item: Packed, per_batch: bool = False, file_seq: int = 0) -> list[Record]:
     """The records of one packed item, byte for byte those the in-process recorder writes; a
-    decision batch as one `Decisions` record when `per_batch`, else a `Decision` per row."""
+    decision batch as one `Decisions` record when `per_batch`, else a `Decision` per row.
+    `file_seq`: the file a resync is written in (its entries say so)."""
     tag = item[0]
     if tag == "B":
         _, _, batch_seq, size, subset, rows, fleet_rows = item[:7]
@@ -237,6 +266,10 @@ def unpack(item: Packed, per_batch: bool = False) -> list[Record]:
         return [encoding.encode_rejected(item[3], rej, recv_ns)]
     if tag == "S":
         return [(STOP_TOPIC, recv_ns, "StopEvent", item[3])]
+    if tag == "G":
+        return [_drops_begin_record(item)]
+    if tag == "Y":
+        return [_resync_record(item, file_seq)]
     raise ValueError(f"unknown item tag {tag!r}")
 
 
@@ -247,8 +280,9 @@ class Unpacker:
     `pose(item)` are the record of a "C" and a "P" item, for a loop that dispatches on the tag
     itself (`writer_loop._Loop._write`)."""
 
-    def __init__(self, per_batch: bool = False) -> None:
+    def __init__(self, per_batch: bool = False, file_seq: Callable[[], int] = lambda: 0) -> None:
         self.per_batch = per_batch
+        self.file_seq = file_seq  # the file being written (a resync's entries name it)
         keyed = encoding.KeyedRecords()
         self.command, self.pose = keyed.command, keyed.pose
 
@@ -258,7 +292,7 @@ class Unpacker:
             return [self.command(item)]
         if tag == "P":
             return [self.pose(item)]
-        return unpack(item, self.per_batch)
+        return unpack(item, self.per_batch, self.file_seq() if tag == "Y" else 0)
 
 
 def dumps(message: Any) -> bytes:

@@ -143,7 +143,9 @@ class _Loop:
         self.conn = conn
         self.writer = writer
         self.interval_s = config.flush_interval_s
-        self.unpacker = transfer.Unpacker(config.decision_records == "per_batch")
+        self.unpacker = transfer.Unpacker(
+            config.decision_records == "per_batch", lambda: writer.file_seq
+        )
         self.runs = config.input_records == "per_batch"
         self.mono = monotonic_s
         self.now_ns = start_ns  # the recorder's clock, as last told

@@ -2,9 +2,11 @@
 decision process hands records to a bounded queue that never blocks it, and a freeze that
 outlasts the queue drops records and counts them. The writer is not declared dead (it
 resumes), and the log written around the freeze audits as WARN, naming what was dropped, with
-its hash chain intact and no output over the cap logged with it. (Until 18 Dec this audited as
-FAIL: the decisions after the freeze, recomputed from the logged inputs without the dropped
-ones, came out "over cap" against a recomputed stale-source or stale-input cap.)
+its hash chain intact. The log marks where the run of drops began and ends it with a resync of
+the inputs it took, so every decision after it is reproduced exactly. (Until 18 Dec this
+audited as FAIL: the decisions after the freeze, recomputed from the logged inputs without the
+dropped ones, came out "over cap" against a recomputed stale-source or stale-input cap; then,
+until the resync, they were excused log-wide as a WARN.)
 """
 
 from __future__ import annotations
@@ -77,7 +79,8 @@ def test_a_frozen_writer_delays_no_drone_and_its_losses_are_counted(tmp_path: Pa
         f"{FROZEN_S:.0f} s ({after['dropped']} in all, {after['enqueued']} enqueued); longest "
         f"a drone waited for its limited command: {baseline_ms:.0f} ms before, "
         f"{max(frozen_ms.values()):.0f} ms while it was frozen (TTL {TTL_NS / MS:.0f} ms); "
-        f"audit {result.verdict}: {'; '.join(result.reasons)}"
+        f"audit {result.verdict}: {'; '.join(result.reasons)}; "
+        f"drop runs {result.report['command_compliance']['drop_runs']}"
     )
     # no drone was left uncommanded for as long as its shim's TTL: none hovered for it
     assert all(ms < TTL_NS / MS for ms in frozen_ms.values()), frozen_ms
@@ -85,10 +88,14 @@ def test_a_frozen_writer_delays_no_drone_and_its_losses_are_counted(tmp_path: Pa
     # the freeze outlasted the queue: records were dropped and counted, the writer kept
     assert int(str(frozen["dropped"])) > int(str(before["dropped"])) == 0
     assert after["writer_restarts"] == 0 and after["writer_pid"] == writer_pid
-    # the log says so, and is otherwise sound: no output over the cap logged with it; those
-    # the recomputation finds over its own cap lack inputs the supervisor decided on (dropped),
-    # which is a warning, not a violation
+    # the log says so, and is otherwise sound: the run of drops is marked, and outside it
+    # every decision is reproduced from the logged inputs and the run's resync, within its cap
     assert dropped_logged == after["dropped"]
     assert result.verdict == "WARN", result.reasons
     assert f"{dropped_logged} records dropped by the recorder (queue full)" in result.reasons
-    assert chain["ok"] and result.report["command_compliance"]["over_logged_cap"] == 0
+    cc = result.report["command_compliance"]
+    runs = cc["drop_runs"]
+    assert runs["marked"] and runs["runs"] >= 1
+    assert cc["recomputed_different"] == runs["recomputed_different_inside"]
+    assert cc["violations"] == runs["violations_inside"] and cc["over_logged_cap"] == 0
+    assert chain["ok"]

@@ -53,7 +53,7 @@ def test_a_reproduced_row_above_its_cap_is_still_a_violation(excess_mps: float) 
     cap = float(vals[1])  # type: ignore[arg-type]
     logged = SimpleNamespace(row=0, stamp_ns=1, drone_id=vals[0], cap_mps=cap)
     audit = _Auditor(AuditOptions(), None)
-    audit.awaiting.append((logged, vals, cap + excess_mps, rec))
+    audit.awaiting.append((logged, vals, cap + excess_mps, rec, False))
     audit.on_flushed()
     res = audit.command.result()
     assert res["decisions"] == 1 and res["recomputed_identical"] == 1

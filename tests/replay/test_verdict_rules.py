@@ -241,3 +241,58 @@ def test_the_report_is_not_modified() -> None:
     before = copy.deepcopy(rep)
     verdict(rep)
     assert rep == before
+
+
+def _marked(rep: Report, dropped: int, runs: int, violations_inside: int, different_inside: int
+            ) -> None:  # fmt: skip
+    """A log that marks its runs of drops (RecorderDropsBegin .. RecorderResync)."""
+    chain(rep)["dropped_by_recorder"] = dropped
+    rep["command_compliance"]["drop_runs"] = {
+        "marked": True, "runs": runs, "violations_inside": violations_inside,
+        "recomputed_different_inside": different_inside,
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("inside", "dropped", "word", "reason"),
+    [
+        (3, 40, "WARN", "command compliance 97.0000 %: 3 over cap recomputed from the logged "
+         "inputs, each inside a run of records the recorder dropped and within the cap logged "
+         "with it: the inputs the run took can explain it"),
+        (2, 40, "FAIL", "command compliance 97.0000 %: 3 over cap: 1 of them outside the runs "
+         "of records the recorder dropped, or over the cap logged with them"),
+        (0, 40, "FAIL", "command compliance 97.0000 %: 3 over cap: 3 of them outside the runs "
+         "of records the recorder dropped, or over the cap logged with them"),
+        (0, 0, "FAIL", "command compliance 97.0000 %: 3 over cap"),
+    ],
+)  # fmt: skip
+def test_a_log_that_marks_its_runs_of_drops_excuses_only_the_outputs_inside_them(
+    inside: int, dropped: int, word: str, reason: str
+) -> None:
+    """Where the log marks each run of drops, a drop no longer excuses an output anywhere in
+    the log: only one inside a run (and within its logged cap) is a warning. Outside, the
+    recomputation had the supervisor's inputs (the run's resync) and its verdict stands."""
+    rep = base()
+    rep["command_compliance"].update(violations=3, percent=97.0, over_logged_cap=0)
+    _marked(rep, dropped, 1 if dropped else 0, inside, 0)
+    got, reasons = verdict(rep)
+    assert got == word and reasons[0] == reason, reasons
+
+
+@pytest.mark.parametrize(
+    ("inside", "word", "reason"),
+    [
+        (4, "WARN", "4 decisions not reproduced from the logged inputs, each inside a run of "
+         "records the recorder dropped"),
+        (1, "FAIL", "4 decisions not reproduced from the logged inputs: 3 of them outside the "
+         "runs of records the recorder dropped"),
+    ],
+)  # fmt: skip
+def test_a_log_that_marks_its_runs_of_drops_excuses_only_the_differences_inside_them(
+    inside: int, word: str, reason: str
+) -> None:
+    rep = base()
+    rep["command_compliance"]["recomputed_different"] = 4
+    _marked(rep, 40, 2, 0, inside)
+    got, reasons = verdict(rep)
+    assert got == word and reasons[0] == reason, reasons
