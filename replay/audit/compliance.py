@@ -29,6 +29,8 @@ class CommandCompliance:
     # log lacks. Of the violations, those inside a run and within the cap logged with them;
     # of the decisions not reproduced, those inside a run.
     drop_runs: int = 0
+    drop_resyncs: int = 0
+    decisions_in_drop_runs: int = 0
     violations_in_drop_runs: int = 0
     different_in_drop_runs: int = 0
     in_drop_run: bool = False  # between a run's begin and its resync, as read so far
@@ -37,6 +39,8 @@ class CommandCompliance:
     def on_recorder_drops(self, begin: bool) -> None:
         if begin:
             self.drop_runs += 1
+        else:
+            self.drop_resyncs += 1
         self.in_drop_run = begin
 
     def feed_row(
@@ -51,6 +55,7 @@ class CommandCompliance:
         """`cap`: the logged cap; `rec_cap`: the recomputed one (None: not recomputed);
         `in_drop_run`: the row lies inside a run of records the recorder dropped."""
         self.decisions += 1
+        self.decisions_in_drop_runs += in_drop_run
         logged_cap = cap
         if rec_cap is not None:
             cap = min(cap, rec_cap)  # the recomputed cap too
@@ -87,10 +92,12 @@ class CommandCompliance:
         else:
             self.reproduced += 1
 
-    def count_clean(self, n: int) -> None:
-        """`n` rows within their cap and reproduced exactly: what `feed_row` would count."""
+    def count_clean(self, n: int, in_drop_run: int = 0) -> None:
+        """`n` rows within their cap and reproduced exactly, `in_drop_run` of them inside a
+        run of drops: what `feed_row` would count."""
         self.decisions += n
         self.reproduced += n
+        self.decisions_in_drop_runs += in_drop_run
 
     def result(self) -> dict[str, Any]:
         ok = self.decisions - self.violations
@@ -107,6 +114,8 @@ class CommandCompliance:
             "drop_runs": {
                 "marked": self.marks_drops,
                 "runs": self.drop_runs,
+                "resyncs": self.drop_resyncs,
+                "decisions_inside": self.decisions_in_drop_runs,
                 "violations_inside": self.violations_in_drop_runs,
                 "recomputed_different_inside": self.different_in_drop_runs,
             },

@@ -11,6 +11,7 @@ from typing import Any
 from replay.audit.plots import distance_plot, speed_plot, trajectory_plot
 from replay.audit.run import AuditResult
 from replay.audit.series import DroneSeries
+from replay.audit.text import drop_runs_line
 from supervisor.core.separation import separation_distance_m
 
 MAX_DRONE_PLOTS = 8
@@ -135,6 +136,8 @@ def render(result: AuditResult) -> str:
         f"{c['recomputed_identical']} identical, {c['recomputed_different']} different."
         "</p>"
     )
+    if (line := drop_runs_line(rep)) is not None:
+        out.append(f"<p>{escape(line[0].upper() + line[1:])}.</p>")
     if c["examples"]:
         out.append(
             _table(

@@ -97,7 +97,8 @@ class TailPairing:
             rec_caps, nones, diffs = self._checks[0]
             i0 = self._first
             n = min(len(rec_caps) - i0, len(stamps) - self._next)
-            clean = 0
+            clean = clean_in_run = 0
+            in_run = self._in_run
             for i in range(i0, i0 + n):
                 j = self._next
                 self._next = j + 1
@@ -106,10 +107,11 @@ class TailPairing:
                 diff = diffs.get(i, {}) if diffs else {}
                 if diff == {} and rec_cap is not None and out <= min(cap, rec_cap) + tol:
                     clean += 1
+                    clean_in_run += in_run[j]
                     continue
                 row = _Row(stamps[j], ids[drones[j]], cap)
-                command.feed_row(row, cap, rec_cap, diff, out, bool(self._in_run[j]))
-            command.count_clean(clean)
+                command.feed_row(row, cap, rec_cap, diff, out, bool(in_run[j]))
+            command.count_clean(clean, clean_in_run)
             self._first = i0 + n
             if self._first == len(rec_caps):
                 self._checks.popleft()

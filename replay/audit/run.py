@@ -187,15 +187,16 @@ class _Auditor(Visitor):
         """The rows of the stack just re-decided, in file order. A row reproduced exactly and
         within its cap (nearly all) is only counted; any other takes the full row check."""
         command, tol = self.command, OUTPUT_TOLERANCE_MPS
-        clean = 0
+        clean = clean_in_run = 0
         for logged, vals, out, rec, in_run in self.awaiting:
             row = logged.row
             if row < rec.n and vals == rec.row(row) and out <= vals[1] + tol:
                 clean += 1
+                clean_in_run += in_run
                 continue
             rec_cap, diff = row_check(logged, vals, rec)
             command.feed_row(logged, vals[1], rec_cap, diff, out, in_run)
-        command.count_clean(clean)
+        command.count_clean(clean, clean_in_run)
         self.awaiting.clear()
 
     def on_delegated(self, logged: Any, core: Core | None) -> None:

@@ -5,6 +5,22 @@ from __future__ import annotations
 from typing import Any
 
 
+def drop_runs_line(rep: dict[str, Any]) -> str | None:
+    """What the runs of records the recorder dropped leave to the recomputation, if any."""
+    runs = rep["command_compliance"].get("drop_runs") or {}
+    dropped = sum(f["dropped_by_recorder"] for f in rep["hash_chain"]["files"])
+    if not dropped:
+        return None
+    if not runs.get("marked"):
+        return (f"{dropped} records dropped by the recorder, where is not marked (a log from "
+                "before runs of drops were): the whole log's recomputation lacks them")  # fmt: skip
+    return (f"runs of records dropped by the recorder: {runs['runs']}, {runs['resyncs']} "
+            f"resyncs of their inputs; decisions inside them: {runs['decisions_inside']} "
+            f"({runs['violations_inside']} over the recomputed cap, "
+            f"{runs['recomputed_different_inside']} not reproduced); every decision outside "
+            "them recomputed from the supervisor's own inputs")  # fmt: skip
+
+
 def _s(ns: int | None, t0: int | None) -> str:
     return "-" if ns is None or t0 is None else f"{(ns - t0) / 1e9:.2f} s"
 
@@ -50,6 +66,8 @@ def summary(rep: dict[str, Any]) -> str:
         out.append(
             f"    {d}: {n['violations']} over cap, {n['recomputed_different']} not reproduced"
         )
+    if (line := drop_runs_line(rep)) is not None:
+        out.append(f"  {line}")
     st = rep["state_compliance"]
     if st:
         out.append(

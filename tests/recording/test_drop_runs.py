@@ -13,8 +13,10 @@ from pathlib import Path
 import pytest
 
 import replay.audit.run as run
+from replay.audit import html
 from replay.audit.run import AuditOptions, audit_logs
 from replay.audit.tail_proc import TailJob
+from replay.audit.text import summary
 from replay.reader import LogMessage, LogReader
 from replay.recompute import LogReplay
 from replay.scenario import ScenarioSpec, SyntheticFleet
@@ -99,6 +101,11 @@ def test_each_run_of_drops_is_marked_and_ended_by_a_resync_of_its_inputs(
     assert result.verdict == "WARN", result.reasons
     assert f"{dropped} records dropped by the recorder (queue full)" in result.reasons
     assert not any("outside the runs" in r for r in result.reasons)
+    # the report says what the runs leave to the recomputation, in text and in HTML
+    line = (f"runs of records dropped by the recorder: {len(begins)}, {len(resyncs)} resyncs "
+            f"of their inputs; decisions inside them: {runs['decisions_inside']}")  # fmt: skip
+    assert line in summary(result.report)
+    assert line[1:] in html.render(result)
 
 
 def test_without_its_resync_the_decisions_after_a_run_are_not_reproduced(
