@@ -27,6 +27,7 @@ class Diff:
     stamp_ns: int
     drone_id: str
     fields: dict[str, tuple[Any, Any]]
+    in_drop_run: bool = False  # inside a run of records the recorder dropped
 
 
 @dataclass
@@ -34,6 +35,9 @@ class ReplayResult:
     decisions: int = 0
     diffs: list[Diff] = field(default_factory=list)
     n_diff: int = 0
+    # of the differences, those inside a run of records the recorder dropped: the log lacks
+    # inputs they were decided on (supervisor/recording/drop_runs.py)
+    n_diff_in_drop_runs: int = 0
     errors: list[str] = field(default_factory=list)
     reports: list[ReadReport] = field(default_factory=list)
     undecodable: int = 0  # records that do not parse with the log's own schemas (skipped)
@@ -49,7 +53,12 @@ class _DiffVisitor(Visitor):
     def __init__(self, result: ReplayResult, keep: int) -> None:
         self.result = result
         self.keep = keep
-        self.awaiting: list[tuple[Any, Recomputed]] = []  # rows whose stack is not decided yet
+        # rows whose stack is not decided yet, and whether each lies inside a run of drops
+        self.awaiting: list[tuple[Any, Recomputed, bool]] = []
+        self.in_drop_run = False
+
+    def on_recorder_drops(self, record: Any, begin: bool) -> None:
+        self.in_drop_run = begin
 
     def on_session(self, session: Any, core: Core | None, error: str | None) -> None:
         if error:
@@ -66,23 +75,25 @@ class _DiffVisitor(Visitor):
         r.decisions += 1
         if rec is None:
             r.n_diff += 1
+            r.n_diff_in_drop_runs += self.in_drop_run
         elif rec.pending:  # re-decided with later batches: compared at on_flushed
-            self.awaiting.append((logged, rec))
+            self.awaiting.append((logged, rec, self.in_drop_run))
         else:
-            self._compare(logged, rec)
+            self._compare(logged, rec, self.in_drop_run)
 
     def on_flushed(self) -> None:
-        for logged, rec in self.awaiting:  # in file order
-            self._compare(logged, rec)
+        for logged, rec, in_run in self.awaiting:  # in file order
+            self._compare(logged, rec, in_run)
         self.awaiting.clear()
 
-    def _compare(self, logged: Any, rec: Recomputed) -> None:
+    def _compare(self, logged: Any, rec: Recomputed, in_run: bool) -> None:
         r = self.result
         d = decision_diff(logged, rec, int(logged.row), with_reason=True)
         if d:
             r.n_diff += 1
+            r.n_diff_in_drop_runs += in_run
             if len(r.diffs) < self.keep:
-                r.diffs.append(Diff(logged.stamp_ns, logged.drone_id, d))
+                r.diffs.append(Diff(logged.stamp_ns, logged.drone_id, d, in_run))
 
 
 def replay_logs(paths: list[Path], keep: int = 20) -> ReplayResult:
@@ -126,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {result.undecodable} records in all do not decode")
     for d in result.diffs:
         fields = ", ".join(f"{k}: log {a!r} != now {b!r}" for k, (a, b) in d.fields.items())
-        print(f"  {d.stamp_ns} {d.drone_id}: {fields}")
+        where = " [inside a run of records the recorder dropped]" if d.in_drop_run else ""
+        print(f"  {d.stamp_ns} {d.drone_id}: {fields}{where}")
     same = result.decisions - result.n_diff
     if result.decisions == 0:
         print(
@@ -134,7 +146,10 @@ def run(args: argparse.Namespace) -> int:
             "read as MCAP, no decision in them)"
         )
         return EXIT_NO_EVIDENCE
-    print(f"replayed {result.decisions} decisions: {same} identical, {result.n_diff} different")
+    inside = result.n_diff_in_drop_runs
+    print(f"replayed {result.decisions} decisions: {same} identical, {result.n_diff} different"
+          + (f" ({inside} of them inside runs of records the recorder dropped: the log lacks "
+             "inputs they were decided on)" if inside else ""))  # fmt: skip
     code, why = exit_reason(result)
     if code:
         print(f"fleetsafe replay: exit {code}: {why}", file=sys.stderr)

@@ -19,6 +19,7 @@ from replay.audit.tail_proc import TailJob
 from replay.audit.text import summary
 from replay.reader import LogMessage, LogReader
 from replay.recompute import LogReplay
+from replay.rerun_core import replay_logs
 from replay.scenario import ScenarioSpec, SyntheticFleet
 from supervisor.core.clock import ManualClock
 from supervisor.recording import schemas
@@ -106,6 +107,10 @@ def test_each_run_of_drops_is_marked_and_ended_by_a_resync_of_its_inputs(
             f"of their inputs; decisions inside them: {runs['decisions_inside']}")  # fmt: skip
     assert line in summary(result.report)
     assert line[1:] in html.render(result)
+    # `fleetsafe replay` too: every difference lies inside a run
+    replayed = replay_logs(list(rec.stats().files))
+    assert replayed.decisions == cc["decisions"]
+    assert replayed.n_diff == replayed.n_diff_in_drop_runs == cc["recomputed_different"]
 
 
 def test_without_its_resync_the_decisions_after_a_run_are_not_reproduced(
@@ -127,6 +132,8 @@ def test_without_its_resync_the_decisions_after_a_run_are_not_reproduced(
     print(f"\nwithout the resync: {outside} decisions not reproduced outside the runs")
     assert outside > 0
     assert result.verdict == "FAIL"
+    replayed = replay_logs(list(rec.stats().files))
+    assert replayed.n_diff - replayed.n_diff_in_drop_runs == outside
     assert any("outside the runs of records the recorder dropped" in r for r in result.reasons)
 
 
