@@ -111,7 +111,7 @@ STACK_BATCHES = 50
 # _DROPS_BEGIN, _RESYNC: where the recorder's full queue began to drop records, and the resync
 # that ends the run (supervisor/recording/drop_runs.py).
 _INPUT, _RUN, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = range(8)
-_DROPS_BEGIN, _RESYNC = 8, 9
+_DROPS_BEGIN, _RESYNC, _GAP = 8, 9, 10
 _CODES = {
     "Session": _SESSION,
     "Decision": _DECISION,
@@ -120,6 +120,7 @@ _CODES = {
     "Snapshot": _SNAPSHOT,
     "RecorderDropsBegin": _DROPS_BEGIN,
     "RecorderResync": _RESYNC,
+    "RecorderGap": _GAP,
 }
 # (code, the schema class's FromString, the input decoder and applier for input schemas)
 # (an _INPUT's decoder gives its Decoded; a _RUN's a list of Decoded, one per input of the run)
@@ -294,7 +295,9 @@ class LogReplay:
                             if core is not None and (phase < 2 or not head):
                                 self._apply_snapshot(core, m, msg.schema, reader)
                             visitor.on_recorder_drops(m, False)
-                        elif code == _DROPS_BEGIN:
+                        elif code in (_DROPS_BEGIN, _GAP):
+                            # a restarted writer's gap begins a run too: the items queued
+                            # behind its Snapshot were decided before it (drop_runs.py)
                             visitor.on_recorder_drops(m, True)
                         elif code == _SNAPSHOT:
                             # a rotated file's input state: needed when the files before it

@@ -12,6 +12,13 @@ drop. Marking the runs makes the excuse positional:
   last accepted input and its last refusal, in the order the service met them), so that a
   replay that applies it has the service's input state again.
 
+A writer that dies is a run of its own: the items it took are lost, and the restarted writer's
+file begins with a Snapshot the recorder's sender builds from what the service had met by the
+restart, while the items still queued behind it were decided earlier. So a restart asks for a
+resync of every key (`request_all`), queued by the decision thread at the first record after
+it; the audit counts the decisions between the file's `RecorderGap` and that resync as inside
+the run.
+
 Decisions between the two may have been made on inputs the log lacks; those after the resync
 are recomputed exactly (replay.recompute applies it, the audit judges them strictly). The
 input state is a function of each key's last accepted input and last refusal, in order
@@ -36,6 +43,7 @@ class DropRuns:
     runs: int = 0  # runs begun so far
     _since_ns: int = 0  # the open run's first drop
     _keys: dict[str, None] = field(default_factory=dict)  # keys that lost an input, in order
+    _all: bool = False  # a writer restart asked for every key
 
     def begin(self, stamp_ns: int, dropped_before: int) -> transfer.Packed:
         """A run's first drop, at `stamp_ns` (the service's clock): its marker item."""
@@ -48,10 +56,19 @@ class DropRuns:
         """An input on `key` was dropped in the open run."""
         self._keys[key] = None
 
+    def request_all(self, stamp_ns: int) -> None:
+        """A writer died: the next resync holds every key (the recorder's sender thread)."""
+        if not self._all:
+            self._all, self._since_ns = True, stamp_ns
+
     def end(self, stamp_ns: int, dropped: int, accepted: Met, refused: Met) -> transfer.Packed:
         """The resync item that ends the open run: the inputs of every key that lost one,
         from the recorder's tables of what the service met last, in the order it met them."""
-        met = [e for k in self._keys for e in (accepted.get(k), refused.get(k)) if e is not None]
+        if self._all:
+            met = [*accepted.values(), *refused.values()]
+        else:
+            met = [e for k in self._keys for e in (accepted.get(k), refused.get(k)) if e]
         met.sort(key=lambda e: e[0])
         self._keys.clear()
+        self._all = False
         return transfer.resync(stamp_ns, dropped, self._since_ns, [packed for _, packed in met])

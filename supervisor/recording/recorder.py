@@ -129,6 +129,9 @@ class Recorder:
         # hot path reads for it
         self._runs = drop_runs.DropRuns(resume_below=max(1, self._max // 2))
         self._dropping = False
+        # the sender thread asks for a resync after a writer restart: the decision thread's
+        # test and reset of the request, and the sender's request, under one lock (cold paths)
+        self._runs_lock = threading.Lock()
         self._markers = 0  # flush and stop markers queued, and those the sender has met
         self._markers_met = 0
         self._marker_lock = threading.Lock()
@@ -240,11 +243,19 @@ class Recorder:
         before that record."""
         if len(self._queue) >= self._runs.resume_below:
             return
-        self._dropping = False
-        self._queue.append(
-            self._runs.end(stamp_ns, self._dropped_total(), self._accepted, self._refused)
-        )
+        with self._runs_lock:
+            self._dropping = False
+            # the tables are the decision thread's own: copied here, on it
+            item = self._runs.end(stamp_ns, self._dropped_total(), self._accepted, self._refused)
+        self._queue.append(item)
         self._enqueued += 1
+
+    def _request_resync(self) -> None:
+        """After a writer restart (the sender thread): a resync of every key, queued by the
+        decision thread at its next record (`drop_runs`)."""
+        with self._runs_lock:
+            self._runs.request_all(self._clock.now_ns())
+            self._dropping = True
 
     def close(self) -> None:
         if self._closed:
@@ -393,7 +404,7 @@ class Recorder:
         if self._conn is not None:
             self._conn.close()
             self._conn = None
-        code = self._proc.poll() if isinstance(self._proc, subprocess.Popen) else None
+        code = self._reap()
         why = f"{reason} (exit code {code})" if code is not None else reason
         if self._restarts >= MAX_RESTARTS:
             self._progress = (*p[:5], f"writer lost {self._restarts + 1} times: {why}")
@@ -410,6 +421,23 @@ class Recorder:
         error = self._start_writer(resume)
         if error is not None:
             self._progress = (*p[:5], f"writer could not restart: {error}")
+        self._request_resync()
+
+    def _reap(self) -> int | None:
+        """The replaced writer process's exit code, reaped; one still running (hung: it did
+        not answer, or its pipe closed under it) is killed first, so that no writer goes on
+        writing the session beside its successor. None for a writer thread."""
+        if not isinstance(self._proc, subprocess.Popen):
+            return None
+        code = self._proc.poll()
+        if code is None:
+            self._proc.kill()
+            try:
+                self._proc.wait(REPLY_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                return None
+            return None  # killed here: the code would be ours, not the writer's
+        return code
 
     def _run(self) -> None:
         try:

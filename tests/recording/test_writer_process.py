@@ -25,9 +25,9 @@ from replay.reader import LogReader
 from replay.scenario import ScenarioSpec, SyntheticFleet
 from supervisor.core.clock import ManualClock, SystemClock
 from supervisor.heap import GEN0_THRESHOLD
-from supervisor.recording import transfer
+from supervisor.recording import schemas, transfer
 from supervisor.recording.config import RecorderConfig
-from supervisor.recording.encoding import CHECKPOINT_TOPIC, GAP_TOPIC, SESSION_TOPIC
+from supervisor.recording.encoding import CHECKPOINT_TOPIC, GAP_TOPIC, RESYNC_TOPIC, SESSION_TOPIC
 from supervisor.recording.recorder import Recorder
 from supervisor.service import proc_cpu
 from supervisor.service.config import FleetConfig, parse_config
@@ -105,6 +105,53 @@ def test_a_killed_writer_is_restarted_and_its_loss_recorded(tmp_path: Path) -> N
     # not checked against the cut file's unverified tail
     assert both.report["hash_chain"]["files"][1]["broken_at_record"] is None
     assert both.report["hash_chain"]["files"][1]["dropped_by_recorder"] == stats.dropped
+
+
+def test_a_writer_killed_while_frozen_restarts_from_every_input_the_service_met(
+    tmp_path: Path,
+) -> None:
+    """A writer that hangs (SIGSTOP: the queue fills, inputs are dropped) and then dies. The
+    restarted writer's file audits alone: its Snapshot holds the inputs the service met last,
+    dropped ones included, and the decision thread's resync of every key follows; only the
+    decisions queued before that resync (the restart's run, from the file's RecorderGap) may
+    differ, and every decision after it is reproduced."""
+    clock = SystemClock()
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=False), clock.now_ns())
+    cfg = RecorderConfig(directory=tmp_path, flush_interval_s=0.2, queue_max_records=16)
+    rec = Recorder(cfg, fleet.session_info(), clock, placement="process")
+    first_pid = rec.health()["writer_pid"]
+    assert isinstance(first_pid, int)
+    dropped_frozen = 0
+    for k in range(250):  # 5 s at 50 Hz: frozen at 0.8 s (its socket fills), killed at 3.8 s
+        fleet.step(rec, clock.now_ns())
+        time.sleep(0.02)
+        if k == 40:
+            os.kill(first_pid, signal.SIGSTOP)
+        if k == 190:
+            dropped_frozen = rec.stats().dropped
+            os.kill(first_pid, signal.SIGKILL)
+    rec.close()
+    stats = rec.stats()
+    print(f"\nwriter frozen then killed: {dropped_frozen} dropped while frozen, "
+          f"{stats.lost_with_writer} lost with it, restarts {stats.writer_restarts}")  # fmt: skip
+    assert dropped_frozen > 0 and stats.writer_restarts == 1 and stats.error is None
+    first, second = stats.files
+    with open(second, "rb") as f:
+        resyncs = [m for m in LogReader(f).messages() if m[0] == RESYNC_TOPIC]
+    assert resyncs and len(schemas.RecorderResyncMsg.FromString(resyncs[0][4]).entries) >= 6
+    alone = audit_logs([second])
+    cc = alone.report["command_compliance"]
+    runs = cc["drop_runs"]
+    print(f"restarted file alone: {cc['decisions']} decisions, {runs['decisions_inside']} "
+          f"inside the restart's run, {cc['recomputed_different']} not reproduced")  # fmt: skip
+    assert cc["decisions"] > 100 and runs["runs"] >= 1
+    assert cc["recomputed_different"] == runs["recomputed_different_inside"], alone.reasons
+    assert cc["violations"] == runs["violations_inside"], alone.reasons
+    assert alone.verdict == "WARN", alone.reasons
+    both = audit_logs([first, second])
+    cc = both.report["command_compliance"]
+    assert cc["recomputed_different"] == cc["drop_runs"]["recomputed_different_inside"]
+    assert both.verdict == "WARN", both.reasons
 
 
 def _recording_supervisor(sid: str, directory: Path, flush_interval_s: float) -> FleetConfig:
