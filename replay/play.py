@@ -6,8 +6,9 @@ Poses, commands and detection frames go out as JSON on the wire contract's keys
 `supervisor.wire.json_codec`), paced by their log time divided by `--rate`. Stamps are moved to
 the publishing clock (keeping each input's original stamp-to-arrival latency) unless
 `--keep-stamps`: a live supervisor would otherwise find every replayed input stale. Rejected
-inputs are not replayed (the log keeps why they were refused, not their payload). Drones that
-were bridged from ROS 2 are republished as JSON too.
+inputs are not replayed (the log keeps why they were refused, not their payload), nor are the
+inputs a run of records the recorder dropped took (a `RecorderResync` carries them after their
+time, for replay's state). Drones that were bridged from ROS 2 are republished as JSON too.
 """
 
 from __future__ import annotations
