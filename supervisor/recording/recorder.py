@@ -294,6 +294,7 @@ class Recorder:
             "error": st.error,
             "writer_restarts": st.writer_restarts,
             "lost_with_writer": st.lost_with_writer,
+            "drop_runs": self._runs.runs,  # runs of drops begun (each marked in the log)
         }
 
     def flush(self, timeout_s: float = 5.0) -> bool:

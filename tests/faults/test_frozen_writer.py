@@ -95,7 +95,7 @@ def test_a_frozen_writer_delays_no_drone_and_its_losses_are_counted(tmp_path: Pa
     assert f"{dropped_logged} records dropped by the recorder (queue full)" in result.reasons
     cc = result.report["command_compliance"]
     runs = cc["drop_runs"]
-    assert runs["marked"] and runs["runs"] >= 1
+    assert runs["marked"] and runs["runs"] == after["drop_runs"] >= 1  # status says so too
     assert cc["recomputed_different"] == runs["recomputed_different_inside"]
     assert cc["violations"] == runs["violations_inside"] and cc["over_logged_cap"] == 0
     assert chain["ok"]
