@@ -34,11 +34,18 @@ class CommandCompliance:
     violations_in_drop_runs: int = 0
     different_in_drop_runs: int = 0
     in_drop_run: bool = False  # between a run's begin and its resync, as read so far
+    lost_with_writer: int = 0  # of the drops, the items lost with writers (their RecorderGaps)
+    writer_failures: list[str] = field(default_factory=list)  # why each writer was lost
     marks_drops: bool = True  # every session read marks its runs (False: a log from before)
 
-    def on_recorder_drops(self, begin: bool) -> None:
+    def on_recorder_drops(self, begin: bool, lost_with_writer: int = 0, why: str = "") -> None:
+        """A run begins (a `RecorderDropsBegin`, or a restarted writer's `RecorderGap`, which
+        counts the items lost with the writer before it and says why) or ends (a resync)."""
         if begin:
             self.drop_runs += 1
+            self.lost_with_writer += lost_with_writer
+            if why and len(self.writer_failures) < 10:
+                self.writer_failures.append(why)
         else:
             self.drop_resyncs += 1
         self.in_drop_run = begin
@@ -118,6 +125,8 @@ class CommandCompliance:
                 "decisions_inside": self.decisions_in_drop_runs,
                 "violations_inside": self.violations_in_drop_runs,
                 "recomputed_different_inside": self.different_in_drop_runs,
+                "lost_with_writer": self.lost_with_writer,
+                "writer_failures": self.writer_failures,
             },
             "by_drone": {
                 d: {"violations": v, "recomputed_different": m}

@@ -234,7 +234,8 @@ class _Auditor(Visitor):
         return None
 
     def on_recorder_drops(self, record: Any, begin: bool) -> None:
-        self.command.on_recorder_drops(begin)
+        lost = int(getattr(record, "lost_records", 0))  # a RecorderGap's
+        self.command.on_recorder_drops(begin, lost, str(getattr(record, "reason", "")))
 
     def on_undecodable(self, path: Path, msg: LogMessage, error: str) -> None:
         self.undecodable += 1

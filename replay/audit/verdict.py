@@ -112,6 +112,19 @@ def _recomputation(cmd: dict[str, Any], dropped: int, fail: list[str], warn: lis
             (warn if dropped and not marked else fail).append(msg)
 
 
+def _dropped_reason(dropped: int, runs: dict[str, Any]) -> str:
+    """What the recorder's drop count is made of: records a full queue refused, and items lost
+    with a writer that failed or died (its successor's RecorderGap counts them, and says why)."""
+    lost = min(dropped, int(runs.get("lost_with_writer", 0)))
+    if not lost:
+        return f"{dropped} records dropped by the recorder (queue full)"
+    why = (runs.get("writer_failures") or ["a writer lost"])[0]
+    if lost == dropped:
+        return f"{dropped} records dropped by the recorder (lost with its writer: {why})"
+    return (f"{dropped} records dropped by the recorder ({dropped - lost} by a full queue, "
+            f"{lost} lost with its writer: {why})")  # fmt: skip
+
+
 def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
     """PASS, WARN, NO-EVIDENCE or FAIL, and every reason for it (the FAILs first)."""
     fail: list[str] = []
@@ -160,7 +173,7 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
             late = ", ".join(stop["late"])
             warn.append(f"stop {stop['stop_id']}: obeyed later than the response time by {late}")
     if dropped:
-        warn.append(f"{dropped} records dropped by the recorder (queue full)")
+        warn.append(_dropped_reason(dropped, cmd.get("drop_runs") or {}))
     if rep["gaps"].get("count"):
         warn.append(f"{rep['gaps']['count']} gaps in the record")
     if rep["state_compliance"].get("percent", 100.0) < 100.0:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import math
 import multiprocessing
 import os
 import pickle
@@ -55,12 +56,31 @@ Placement = Literal["process", "thread"]
 POLL_S = 0.01  # the sender packs and sends what was queued this often
 START_TIMEOUT_S = 60.0  # a writer that has not opened its first file by then has failed
 REPLY_TIMEOUT_S = 30.0  # a flush or a close answered within this, or the writer is lost
-MAX_RESTARTS = 10  # writer restarts before the recorder gives up (error, everything dropped)
+# A writer that dies within RESTART_QUIET_S of its last restart (a crash loop, a disk still
+# full) is restarted after a pause that doubles from RESTART_PAUSE_S up to RESTART_PAUSE_MAX_S;
+# what is queued meanwhile is counted as lost. One that dies after a quiet spell is restarted
+# at once. The recorder never gives up: a disk that fills and then has room again is recorded
+# on again, in the next file.
+RESTART_QUIET_S = 30.0
+RESTART_PAUSE_S = 1.0
+RESTART_PAUSE_MAX_S = 30.0
 _STOP = object()
 
 
 class RecorderError(ValueError):
     """The recorder could not start: its writer failed to open the log."""
+
+
+@dataclass(frozen=True)
+class _Down:
+    """A writer lost and not yet replaced: where its successor continues the session."""
+
+    file_seq: int
+    prev_hash: bytes
+    prev_file: str
+    lost_base: int  # the recorder's lost count when the dead writer started
+    since_ns: int  # its last flushed checkpoint
+    why: str
 
 
 @dataclass(frozen=True)
@@ -78,6 +98,7 @@ class RecorderStats:
 class _Flush:
     def __init__(self) -> None:
         self.done = threading.Event()
+        self.ok = False  # the writer flushed (not: no writer, or it was lost)
 
 
 class Recorder:
@@ -105,6 +126,14 @@ class Recorder:
         self._dropped = 0  # written by the service's thread only
         self._lost = 0  # written by the sender thread only
         self._restarts = 0
+        # a writer lost and not yet replaced: what the next one's RecorderGap will say, and
+        # when to try to start it (`_replace_writer`, `_restart`)
+        self._down: _Down | None = None
+        self._retry_at = 0.0
+        self._pause_s = 0.0
+        self._restarted_at = -math.inf
+        self._last_failure: str | None = None  # why the last writer was lost, kept after
+        self._lost_base = 0  # `_lost` when the current writer started
         self._batch_seq = 0
         self._closed = False
         self._fleet_index = {d: i for i, d in enumerate(session.drone_ids)}
@@ -295,6 +324,7 @@ class Recorder:
             "writer_restarts": st.writer_restarts,
             "lost_with_writer": st.lost_with_writer,
             "drop_runs": self._runs.runs,  # runs of drops begun (each marked in the log)
+            "last_writer_failure": self._last_failure,
         }
 
     def flush(self, timeout_s: float = 5.0) -> bool:
@@ -302,7 +332,7 @@ class Recorder:
         marker = _Flush()
         self._queue_marker(marker)
         self._wake.set()
-        return marker.done.wait(timeout_s)
+        return marker.done.wait(timeout_s) and marker.ok
 
     def _queue_marker(self, marker: object) -> None:
         """Queue a flush or stop marker, counted first (under a lock: these come from any
@@ -361,7 +391,11 @@ class Recorder:
             self._files = list(dict.fromkeys([*self._files, *msg[-1][2]]))
             self._flush_ns = self._clock.now_ns()
             if tag == "flushed" and isinstance(msg[1], int):
-                self._pending_flush.pop(msg[1]).done.set()
+                marker = self._pending_flush.pop(msg[1])
+                marker.ok = True
+                marker.done.set()
+        elif tag == "failed":  # its disk failed; the end of its pipe follows
+            self._progress = msg[-1]
 
     def _read_replies(self, until: Callable[[], bool] | None = None) -> bool:
         """Handle the writer's replies; with `until`, wait for it (False: the writer is lost)."""
@@ -398,7 +432,11 @@ class Recorder:
         return self._proc is None or bool(self._proc.is_alive())
 
     def _replace_writer(self, reason: str) -> None:
-        """The writer died: count what it took and start the next one."""
+        """The writer died, or its disk failed: count what it took and start the next one,
+        now or after a pause (RESTART_PAUSE_S)."""
+        if self._conn is not None:
+            with contextlib.suppress(Exception):  # what it said before it went: why, how far
+                self._read_replies()
         p = self._progress
         lost = max(0, self._sent - int(p[0]))
         self._lost += lost
@@ -406,22 +444,47 @@ class Recorder:
             self._conn.close()
             self._conn = None
         code = self._reap()
+        if p[5]:  # the writer said why: its disk
+            reason = f"the writer failed: {p[5]}"
         why = f"{reason} (exit code {code})" if code is not None else reason
-        if self._restarts >= MAX_RESTARTS:
-            self._progress = (*p[:5], f"writer lost {self._restarts + 1} times: {why}")
-            return
-        self._restarts += 1
+        self._last_failure = why
         prev_file = Path(self._files[-1]).name if self._files else ""
+        self._down = _Down(int(p[4]), bytes(p[3]), prev_file, self._lost_base, self._flush_ns,
+                           why)  # fmt: skip
+        now = self._mono()
+        quiet = now - self._restarted_at >= RESTART_QUIET_S
+        self._pause_s = 0.0 if quiet else min(max(RESTART_PAUSE_S, 2 * self._pause_s),
+                                              RESTART_PAUSE_MAX_S)  # fmt: skip
+        self._retry_at = now + self._pause_s
+        self._restart()
+
+    def _restart(self) -> None:
+        """Start the writer that continues the session, if it is time (`_down`, `_retry_at`);
+        its RecorderGap counts every item lost since the dead writer's last checkpoint, those
+        queued while no writer ran included."""
+        d = self._down
+        if d is None or self._conn is not None or self._mono() < self._retry_at:
+            return
         # the decision thread writes these dicts: each is copied in one C call (list.extend)
         observed = [*self._accepted.values(), *self._refused.values()]
         state = [packed for _, packed in sorted(observed, key=lambda e: e[0])]
-        resume = writer_loop.Resume(
-            self._session_start_ns, int(p[4]), bytes(p[3]), prev_file, lost, self._flush_ns, why,
-            state,
-        )  # fmt: skip
+        # since the dead writer started: what it took, sends that failed, what came meanwhile
+        lost = self._lost - d.lost_base
+        resume = writer_loop.Resume(self._session_start_ns, d.file_seq, d.prev_hash, d.prev_file,
+                                    lost, d.since_ns, d.why, state)  # fmt: skip
         error = self._start_writer(resume)
+        p = self._progress
         if error is not None:
-            self._progress = (*p[:5], f"writer could not restart: {error}")
+            self._pause_s = min(max(RESTART_PAUSE_S, 2 * self._pause_s), RESTART_PAUSE_MAX_S)
+            self._retry_at = self._mono() + self._pause_s
+            self._progress = (*p[:5], f"writer could not restart: {error} (next try in "
+                                      f"{self._pause_s:.0f} s; {d.why})")  # fmt: skip
+            return
+        self._down = None
+        self._lost_base = self._lost
+        self._restarts += 1
+        self._restarted_at = self._mono()
+        self._progress = (*p[:5], None)
         self._request_resync()
 
     def _reap(self) -> int | None:
@@ -453,6 +516,7 @@ class Recorder:
         while not stopping:
             self._wake.wait(POLL_S)
             self._wake.clear()
+            self._restart()  # a writer lost earlier, once its pause is over
             taken, marked = self._take()
             items: list[Any] = [] if marked else taken  # unmarked: only packed items
             for item in taken if marked else ():
@@ -464,6 +528,9 @@ class Recorder:
                 if isinstance(item, _Flush):
                     self._send_items(items)
                     items = []
+                    if self._conn is None:  # no writer now: nothing can be flushed
+                        item.done.set()
+                        continue
                     token += 1
                     self._pending_flush[token] = item
                     now = self._clock.now_ns()
@@ -509,6 +576,9 @@ class Recorder:
 
     def _send_items(self, items: list[Any]) -> None:
         if not items:
+            return
+        if self._conn is None:  # no writer now (restarting after a pause): counted as lost
+            self._lost += len(items)
             return
         if not self._send(("I", self._clock.now_ns(), self._dropped_total(), items), len(items)):
             self._replace_writer("the writer's pipe closed")

@@ -9,6 +9,7 @@ previous file's final hash, so a set of rotated files audits as one.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -196,6 +197,30 @@ class LogWriter:
         self._stream.close()
         self._mcap = None
         self._stream = None
+
+    def abandon(self) -> None:
+        """Give up the file in progress after a write failed (a full disk): its descriptor is
+        closed, what could not be written is not retried, and the file stays cut, as a crash
+        leaves it (the audit names its unverified tail)."""
+        stream, self._stream, self._mcap = self._stream, None, None
+        if stream is None:
+            return
+        raw = getattr(stream, "raw", None)  # closed first: what is buffered is never written
+        if raw is not None:
+            with contextlib.suppress(OSError, ValueError):
+                raw.close()
+        with contextlib.suppress(OSError, ValueError):
+            stream.close()
+
+    def discard_unstarted(self) -> None:
+        """A writer whose start failed (`writer_loop.serve`, e.g. on a full disk): the file it
+        opened holds no flushed checkpoint, so nothing in it is evidence. It is removed, and
+        its name is free for the next writer of the session."""
+        opened = self.files[-1] if self._stream is not None and self.files else None
+        self.abandon()
+        if opened is not None:
+            with contextlib.suppress(OSError):
+                opened.unlink()
 
     def close(self, now_ns: int, dropped: int) -> None:
         self._finish(now_ns, dropped)

@@ -93,6 +93,7 @@ def serve(
     """Open the log and write what `conn` brings until a stop or EOF. `freeze_heap`: the
     writer process's own collector settings (`heap.freeze_startup_heap`), once the log is
     open; a thread in another's process leaves them alone."""
+    writer: LogWriter | None = None
     try:
         first_ns = start_ns if resume is None else resume.session_start_ns
         writer = LogWriter(config, session, session_id, first_ns, config.load_signing_key())
@@ -107,12 +108,17 @@ def serve(
         if resume is not None:
             writer.write(_gap_record(resume, start_ns))
     except Exception as exc:
+        if writer is not None:
+            writer.discard_unstarted()
         conn.send_bytes(transfer.dumps(("failed", f"{type(exc).__name__}: {exc}")))
         return
     conn.send_bytes(transfer.dumps(("ready", str(first))))
     if freeze_heap:
         heap.freeze_startup_heap()
-    _Loop(conn, writer, config, start_ns, monotonic_s).run()
+    try:
+        _Loop(conn, writer, config, start_ns, monotonic_s).run()
+    finally:
+        conn.close()  # the recorder reads the replies sent, then the end of the pipe
 
 
 def _gap_record(r: Resume, now_ns: int) -> tuple[str, int, str, bytes]:
@@ -171,8 +177,9 @@ class _Loop:
                 self.writer.flush(now, self.dropped)
                 self.writer.maybe_rotate(now, self.dropped)
                 self.flushed_items = self.items
-            except Exception as exc:  # a disk error: reported, the loop goes on reading
+            except Exception as exc:  # a disk error: the loop ends (`run`), reported
                 self.error = f"{type(exc).__name__}: {exc}"
+                return
         self._reply(("flushed", token, self._progress()))
 
     def _write(self, items: list[Any]) -> None:
@@ -275,12 +282,23 @@ class _Loop:
             if self.mono() >= deadline:
                 self._flush(None)
                 deadline = self.mono() + self.interval_s
+            if self.error is not None:
+                self._fail()
+                return
         try:
             self.writer.close(self._now(), self.dropped)
             self.flushed_items = self.items
         except Exception as exc:
             self.error = self.error or f"{type(exc).__name__}: {exc}"
         self._reply(("closed", self._progress()))
+
+    def _fail(self) -> None:
+        """A write or flush failed (a full or failing disk): the file is given up, cut, and
+        the recorder told why; it counts what this writer had not flushed and starts the
+        next one (`Recorder._replace_writer`). Reading on and dropping every later item, as
+        this loop once did, lost them uncounted and wrote nothing once the disk had room."""
+        self.writer.abandon()
+        self._reply(("failed", self._progress()))
 
     def _reply(self, message: Any) -> None:
         with contextlib.suppress(OSError):  # gone: the next read ends the loop
