@@ -74,6 +74,9 @@ def process_main(fd: int, parent_pid: int) -> None:
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the supervisor, which stops us
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # past a file-size limit (ulimit -f) a write fails with EFBIG, as on a full disk, and the
+    # writer ends as it does there (`_Loop._fail`), rather than the signal killing it
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     conn = Connection(fd)
     config_json, session, session_id, start_ns, resume = pickle.loads(conn.recv_bytes())
     config = RecorderConfig.model_validate_json(config_json)

@@ -11,6 +11,7 @@ import gc
 import json
 import os
 import pickle
+import resource
 import signal
 import socket
 import subprocess
@@ -152,6 +153,36 @@ def test_a_writer_killed_while_frozen_restarts_from_every_input_the_service_met(
     cc = both.report["command_compliance"]
     assert cc["recomputed_different"] == cc["drop_runs"]["recomputed_different_inside"]
     assert both.verdict == "WARN", both.reasons
+
+
+def test_a_writer_process_whose_writes_are_refused_is_replaced_and_says_why(
+    tmp_path: Path,
+) -> None:
+    """The writer process's writes refused by the kernel (its file-size limit lowered under it,
+    as a full disk refuses them): it ends, saying why, and the next writer goes on."""
+    clock = SystemClock()
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=False), clock.now_ns())
+    cfg = RecorderConfig(directory=tmp_path, flush_interval_s=0.1)
+    rec = Recorder(cfg, fleet.session_info(), clock, placement="process")
+    first_pid = rec.health()["writer_pid"]
+    assert isinstance(first_pid, int)
+    for k in range(150):
+        fleet.step(rec, clock.now_ns())
+        time.sleep(0.02)
+        if k == 50:
+            _, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+            resource.prlimit(first_pid, resource.RLIMIT_FSIZE, (4096, hard))
+    rec.close()
+    health, stats = rec.health(), rec.stats()
+    print(f"\nwriter's writes refused: {health['last_writer_failure']}; "
+          f"{stats.lost_with_writer} lost, restarts {stats.writer_restarts}")  # fmt: skip
+    assert stats.writer_restarts == 1 and health["writer_pid"] != first_pid
+    assert "the writer failed: OSError: [Errno 27] File too large" in str(
+        health["last_writer_failure"]
+    )
+    assert stats.error is None
+    result = audit_logs(list(stats.files))
+    assert result.verdict == "WARN", result.reasons
 
 
 def _recording_supervisor(sid: str, directory: Path, flush_interval_s: float) -> FleetConfig:
