@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import functools
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -26,7 +25,7 @@ from supervisor.recording import schemas
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import DROPS_TOPIC, RESYNC_TOPIC
 from supervisor.recording.recorder import Recorder
-from supervisor.recording.writer import LogWriter
+from tests.recording.slow_writer import slow_writer
 from tests.replay.conftest import START_NS
 
 PERIOD_NS = 20_000_000
@@ -37,13 +36,7 @@ def _log_with_drops(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **cfg: obje
     """Three drones and their detector: 100 ticks faster than a writer slowed to 2 ms a record
     (a 16-record queue: records are dropped), then 150 ticks at the writer's pace (every tick
     flushed: the queue drains, the run ends)."""
-    real_write = LogWriter.write
-
-    def slow_write(self: LogWriter, record: tuple) -> None:
-        time.sleep(0.002)
-        real_write(self, record)
-
-    monkeypatch.setattr(LogWriter, "write", slow_write)
+    restore = slow_writer(monkeypatch)
     clock = ManualClock(START_NS)
     fleet = SyntheticFleet(ScenarioSpec(n_drones=3, faults=False), START_NS)
     config = RecorderConfig(directory=tmp_path, queue_max_records=QUEUE, flush_interval_s=0.1,
@@ -51,7 +44,7 @@ def _log_with_drops(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **cfg: obje
     rec = Recorder(config, fleet.session_info(), clock=clock)
     for k in range(250):
         if k == 100:
-            monkeypatch.setattr(LogWriter, "write", real_write)
+            restore()
         clock.set(START_NS + k * PERIOD_NS)
         fleet.step(rec, clock.now_ns())
         if k >= 100:

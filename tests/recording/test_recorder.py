@@ -3,7 +3,6 @@ checkpoints, and its logs read back with mcap's own reader and protobuf schema d
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,9 +16,9 @@ from supervisor.core.clock import ManualClock
 from supervisor.recording import schemas
 from supervisor.recording.config import RecorderConfig, write_key_file
 from supervisor.recording.recorder import Recorder
-from supervisor.recording.writer import LogWriter
 from supervisor.stops.latch import FLEET, Scope
 from supervisor.stops.record import STOP_TOPIC, StopRecord
+from tests.recording.slow_writer import slow_writer
 from tests.replay.conftest import START_NS
 
 PERIOD_NS = 20_000_000
@@ -34,19 +33,13 @@ def _drive(rec: Recorder, fleet: SyntheticFleet, clock: ManualClock, ticks: int)
 def _full(tmp_path: Path, monkeypatch) -> tuple[Recorder, ManualClock, Callable[[], None]]:
     """A recorder with a 16-record queue fed 100 ticks of two drones faster than its writer
     (slowed to 2 ms a record) writes; and what puts the writer's speed back."""
-    real_write = LogWriter.write
-
-    def slow_write(self: LogWriter, record: tuple) -> None:
-        time.sleep(0.002)
-        real_write(self, record)
-
-    monkeypatch.setattr(LogWriter, "write", slow_write)
+    restore = slow_writer(monkeypatch)
     clock = ManualClock(START_NS)
     fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
     cfg = RecorderConfig(directory=tmp_path, queue_max_records=16, flush_interval_s=0.1)
     rec = Recorder(cfg, fleet.session_info(), clock=clock)
     _drive(rec, fleet, clock, 100)
-    return rec, clock, lambda: monkeypatch.setattr(LogWriter, "write", real_write)
+    return rec, clock, restore
 
 
 def test_full_queue_drops_counts_and_never_blocks(tmp_path: Path, monkeypatch) -> None:
