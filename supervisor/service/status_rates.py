@@ -44,6 +44,10 @@ class Load:
     # where the status has no such counters: not Linux, an older supervisor)
     loop_on_cpu_fraction: float = math.nan
     loop_waiting_fraction: float = math.nan
+    # the recorder's error now (a writer that could not restart: its disk refuses writes),
+    # and why the last writer was lost; None where there is none
+    recording_error: str | None = None
+    last_writer_failure: str | None = None
 
     @property
     def us_per_cmd(self) -> float:
@@ -118,7 +122,17 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
         received=int(sum(delta("received", k) for k in _section(after, "received"))),
         loop_on_cpu_fraction=_per(known_delta("loop", "thread_on_cpu_s"), window_s),
         loop_waiting_fraction=_per(known_delta("loop", "thread_waiting_for_cpu_s"), window_s),
+        recording_error=_text(after, "recording", "error"),
+        last_writer_failure=_text(after, "recording", "last_writer_failure"),
     )
+
+
+def _text(status: dict[str, Any], *path: str) -> str | None:
+    """The string at `path`, None where the reply has none (or an empty one) there."""
+    value: Any = status
+    for key in path:
+        value = value.get(key) if isinstance(value, dict) else None
+    return value if isinstance(value, str) and value else None
 
 
 def loop_split(on_cpu: float, waiting: float) -> str:
@@ -149,4 +163,10 @@ def describe(x: Load) -> str:
         f"  hovering now: {x.hovering}{f' ({why}: {who})' if why else ''}; records dropped "
         f"{x.dropped}; inputs refused {x.rejected}; inputs superseded {x.superseded}"
         f"{f' ({x.superseded / x.received:.1%} of those received)' if x.received > 0 else ''}"
+        + (f"\n  recording: {x.recording_error}" if x.recording_error else "")
+        + (
+            f"\n  last writer lost: {x.last_writer_failure}"
+            if x.last_writer_failure and x.last_writer_failure != x.recording_error
+            else ""
+        )
     )

@@ -137,3 +137,16 @@ def test_a_threads_schedstat_is_read_for_this_process() -> None:
     second = proc_cpu.thread_sched_s(me)
     assert second is not None and second[0] - first[0] >= 0.04 and second[1] >= first[1]
     assert proc_cpu.thread_sched_s(2**31 - 1) is None
+
+
+def test_a_recorder_that_cannot_write_is_said_in_the_status() -> None:
+    before = _status(100.0, 1_000_000, 40.0, 60.0, 20.0)
+    after = _status(110.0, 1_250_000, 49.0, 68.5, 24.0, dropped=900)
+    error = (
+        "writer could not restart: OSError: [Errno 28] No space left on device (next try in 4 s)"
+    )
+    after["recording"].update(error=error, last_writer_failure="the writer failed: OSError: x")
+    text = status_rates.describe(status_rates.load(after, before))
+    assert "records dropped 900" in text and f"\n  recording: {error}" in text
+    assert "\n  last writer lost: the writer failed: OSError: x" in text
+    assert "recording:" not in status_rates.describe(status_rates.load(before, None))
