@@ -9,10 +9,9 @@ Where the writer runs is the `placement`:
 - "process" (what `fleetsafe run` uses): a writer process of its own (`python -m
   supervisor.recording.writer_loop`, exec'd, never forked; a socket pair between the two).
   The log's encoding then never holds the decision process's interpreter; the decision
-  process pays for packing and one socket write per message. If the writer dies, the sender
-  counts what it took (everything since its last flushed checkpoint, plus what could not be
-  sent), starts a new writer that continues the session in the next file with a
-  `RecorderGap` record naming the loss, and the service keeps serving throughout.
+  process pays for packing and one socket write per message. A writer that dies or whose disk
+  refuses its writes is replaced (`writer_link`: the loss counted, the session continued in
+  the next file after a `RecorderGap`), and the service keeps serving throughout.
 - "thread": the same writer on a thread of this process (tools, scenario logs, tests).
 
 A full queue drops the record, counts it and never blocks; the count goes into every
@@ -28,59 +27,28 @@ a run, where the log lacks inputs that they were decided on.
 from __future__ import annotations
 
 import collections
-import contextlib
-import math
-import multiprocessing
-import os
-import pickle
-import socket
-import subprocess
-import sys
 import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import repeat, starmap
-from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from supervisor.core.clock import Clock, SystemClock
 from supervisor.core.decision import DecisionBatch
-from supervisor.recording import drop_runs, transfer, writer_loop
+from supervisor.recording import drop_runs, transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.session import SessionInfo
+from supervisor.recording.writer_link import START_TIMEOUT_S, Flush, Placement, WriterLink
 
-Placement = Literal["process", "thread"]
 POLL_S = 0.01  # the sender packs and sends what was queued this often
-START_TIMEOUT_S = 60.0  # a writer that has not opened its first file by then has failed
-REPLY_TIMEOUT_S = 30.0  # a flush or a close answered within this, or the writer is lost
-# A writer that dies within RESTART_QUIET_S of its last restart (a crash loop, a disk still
-# full) is restarted after a pause that doubles from RESTART_PAUSE_S up to RESTART_PAUSE_MAX_S;
-# what is queued meanwhile is counted as lost. One that dies after a quiet spell is restarted
-# at once. The recorder never gives up: a disk that fills and then has room again is recorded
-# on again, in the next file.
-RESTART_QUIET_S = 30.0
-RESTART_PAUSE_S = 1.0
-RESTART_PAUSE_MAX_S = 30.0
 _STOP = object()
 
 
 class RecorderError(ValueError):
     """The recorder could not start: its writer failed to open the log."""
-
-
-@dataclass(frozen=True)
-class _Down:
-    """A writer lost and not yet replaced: where its successor continues the session."""
-
-    file_seq: int
-    prev_hash: bytes
-    prev_file: str
-    lost_base: int  # the recorder's lost count when the dead writer started
-    since_ns: int  # its last flushed checkpoint
-    why: str
 
 
 @dataclass(frozen=True)
@@ -93,12 +61,6 @@ class RecorderStats:
     error: str | None
     writer_restarts: int = 0
     lost_with_writer: int = 0
-
-
-class _Flush:
-    def __init__(self) -> None:
-        self.done = threading.Event()
-        self.ok = False  # the writer flushed (not: no writer, or it was lost)
 
 
 class Recorder:
@@ -124,31 +86,17 @@ class Recorder:
         self._max = config.queue_max_records
         self._enqueued = 0
         self._dropped = 0  # written by the service's thread only
-        self._lost = 0  # written by the sender thread only
-        self._restarts = 0
-        # a writer lost and not yet replaced: what the next one's RecorderGap will say, and
-        # when to try to start it (`_replace_writer`, `_restart`)
-        self._down: _Down | None = None
-        self._retry_at = 0.0
-        self._pause_s = 0.0
-        self._restarted_at = -math.inf
-        self._last_failure: str | None = None  # why the last writer was lost, kept after
-        self._lost_base = 0  # `_lost` when the current writer started
         self._batch_seq = 0
         self._closed = False
         self._fleet_index = {d: i for i, d in enumerate(session.drone_ids)}
         self._wake = threading.Event()
         self._started = threading.Event()
         self._start_error: str | None = None
-        # the writer's last report: (items flushed, records, files, head, file seq, error)
-        self._progress: tuple[Any, ...] = (0, 0, [], b"", 0, None)
-        self._sent = 0  # items handed to the current writer
-        self._session_start_ns = self._clock.now_ns()
-        self._flush_ns = self._session_start_ns  # the current writer's last flushed checkpoint
-        self._conn: Connection | None = None
-        self._proc: Any = None
-        self._files: list[str] = []
-        self._pending_flush: dict[int, _Flush] = {}
+        # the writer: started, fed, flushed and replaced by the sender thread
+        self._link = WriterLink(
+            config, session, self.session_id, placement, self._clock, monotonic_s,
+            self._state, lambda: self._dropped, self._request_resync,
+        )  # fmt: skip
         # per key, the last accepted input and the last refusal, with the order they came in: a
         # restarted writer starts its file with the state snapshot they make (writer_loop)
         self._accepted: dict[str, tuple[int, transfer.Packed]] = {}
@@ -164,7 +112,6 @@ class Recorder:
         self._markers = 0  # flush and stop markers queued, and those the sender has met
         self._markers_met = 0
         self._marker_lock = threading.Lock()
-        self._writer_closed = False
         self._thread = threading.Thread(target=self._run, name="fleetsafe-recorder", daemon=True)
         self._thread.start()
         # the writer is started from the sender thread: a writer process's parent-death signal
@@ -297,16 +244,17 @@ class Recorder:
     # ------------------------------------------------------------------ for the service
 
     def stats(self) -> RecorderStats:
-        p = self._progress
+        link = self._link
+        p = link.progress
         return RecorderStats(
             enqueued=self._enqueued,
-            dropped=self._dropped + self._lost,
+            dropped=self._dropped + link.lost,
             records_written=int(p[1]),
             queue_depth=len(self._queue),
-            files=tuple(Path(f) for f in self._files),
+            files=tuple(Path(f) for f in link.files),
             error=p[5],
-            writer_restarts=self._restarts,
-            lost_with_writer=self._lost,
+            writer_restarts=link.restarts,
+            lost_with_writer=link.lost,
         )
 
     def health(self) -> dict[str, object]:
@@ -314,7 +262,7 @@ class Recorder:
         return {
             "kind": "mcap",
             "writer": self.placement,
-            "writer_pid": getattr(self._proc, "pid", None),
+            "writer_pid": self._link.pid,
             "enqueued": st.enqueued,
             "dropped": st.dropped,
             "records_written": st.records_written,
@@ -324,12 +272,12 @@ class Recorder:
             "writer_restarts": st.writer_restarts,
             "lost_with_writer": st.lost_with_writer,
             "drop_runs": self._runs.runs,  # runs of drops begun (each marked in the log)
-            "last_writer_failure": self._last_failure,
+            "last_writer_failure": self._link.last_failure,
         }
 
     def flush(self, timeout_s: float = 5.0) -> bool:
         """Write out everything queued so far and flush it to the OS (tests, scenarios)."""
-        marker = _Flush()
+        marker = Flush()
         self._queue_marker(marker)
         self._wake.set()
         return marker.done.wait(timeout_s) and marker.ok
@@ -345,226 +293,46 @@ class Recorder:
     # ------------------------------------------------------------------ the sender thread
 
     def _dropped_total(self) -> int:
-        return self._dropped + self._lost
+        return self._dropped + self._link.lost
 
-    def _start_writer(self, resume: writer_loop.Resume | None) -> str | None:
-        """Start a writer and wait for its first file; None, or why it failed."""
-        start_ns = self._session_start_ns if resume is None else self._clock.now_ns()
-        proc: Any
-        if self.placement == "process":
-            ours, theirs = socket.socketpair()
-            try:  # exec'd, never forked: zenoh may be running; the child imports no __main__
-                proc = subprocess.Popen(
-                    [sys.executable, "-m", "supervisor.recording.writer_loop",
-                     str(theirs.fileno()), str(os.getpid())],
-                    pass_fds=(theirs.fileno(),),
-                    stdin=subprocess.DEVNULL,
-                )  # fmt: skip
-            finally:
-                theirs.close()
-            mine = Connection(ours.detach())
-            args = (self.config.model_dump_json(), self._session, self.session_id, start_ns, resume)
-            mine.send_bytes(pickle.dumps(args))
-        else:
-            mine, theirs_conn = multiprocessing.Pipe(duplex=True)
-            targs = (theirs_conn, self.config, self._session, self.session_id, start_ns, resume)
-            proc = threading.Thread(target=writer_loop.serve, args=targs, daemon=True)
-            proc.start()
-        try:
-            ok = mine.poll(START_TIMEOUT_S)
-            reply = transfer.loads(mine.recv_bytes()) if ok else ("failed", "no answer")
-        except (EOFError, OSError) as exc:
-            reply = ("failed", f"the writer exited while starting ({exc or type(exc).__name__})")
-        if reply[0] != "ready":
-            mine.close()
-            return str(reply[1])
-        self._conn, self._proc, self._sent = mine, proc, 0
-        self._flush_ns = start_ns
-        self._files.append(reply[1])
-        return None
-
-    def _on_reply(self, msg: Any) -> None:
-        tag = msg[0]
-        if tag in ("flushed", "closed"):
-            self._writer_closed = tag == "closed"
-            self._progress = msg[-1]
-            self._files = list(dict.fromkeys([*self._files, *msg[-1][2]]))
-            self._flush_ns = self._clock.now_ns()
-            if tag == "flushed" and isinstance(msg[1], int):
-                marker = self._pending_flush.pop(msg[1])
-                marker.ok = True
-                marker.done.set()
-        elif tag == "failed":  # its disk failed; the end of its pipe follows
-            self._progress = msg[-1]
-
-    def _read_replies(self, until: Callable[[], bool] | None = None) -> bool:
-        """Handle the writer's replies; with `until`, wait for it (False: the writer is lost)."""
-        assert self._conn is not None
-        deadline = self._mono() + REPLY_TIMEOUT_S
-        try:
-            while True:
-                if until is not None and until():
-                    return True
-                wait = max(0.0, deadline - self._mono()) if until is not None else 0.0
-                if not self._conn.poll(wait):
-                    return until is None
-                self._on_reply(transfer.loads(self._conn.recv_bytes()))
-        except (EOFError, OSError):
-            return False
-
-    def _send(self, message: Any, n_items: int = 0) -> bool:
-        if self._conn is None:
-            self._lost += n_items
-            return False
-        try:
-            self._conn.send_bytes(transfer.dumps(message))
-        except (OSError, ValueError):
-            self._lost += n_items
-            return False
-        self._sent += n_items
-        return True
-
-    def _writer_alive(self) -> bool:
-        if self._conn is None:
-            return False
-        if isinstance(self._proc, subprocess.Popen):
-            return self._proc.poll() is None
-        return self._proc is None or bool(self._proc.is_alive())
-
-    def _replace_writer(self, reason: str) -> None:
-        """The writer died, or its disk failed: count what it took and start the next one,
-        now or after a pause (RESTART_PAUSE_S)."""
-        if self._conn is not None:
-            with contextlib.suppress(Exception):  # what it said before it went: why, how far
-                self._read_replies()
-        p = self._progress
-        lost = max(0, self._sent - int(p[0]))
-        self._lost += lost
-        if self._conn is not None:
-            self._conn.close()
-            self._conn = None
-        code = self._reap()
-        if p[5]:  # the writer said why: its disk
-            reason = f"the writer failed: {p[5]}"
-        why = f"{reason} (exit code {code})" if code is not None else reason
-        self._last_failure = why
-        prev_file = Path(self._files[-1]).name if self._files else ""
-        self._down = _Down(int(p[4]), bytes(p[3]), prev_file, self._lost_base, self._flush_ns,
-                           why)  # fmt: skip
-        now = self._mono()
-        quiet = now - self._restarted_at >= RESTART_QUIET_S
-        self._pause_s = 0.0 if quiet else min(max(RESTART_PAUSE_S, 2 * self._pause_s),
-                                              RESTART_PAUSE_MAX_S)  # fmt: skip
-        self._retry_at = now + self._pause_s
-        self._restart()
-
-    def _restart(self) -> None:
-        """Start the writer that continues the session, if it is time (`_down`, `_retry_at`);
-        its RecorderGap counts every item lost since the dead writer's last checkpoint, those
-        queued while no writer ran included."""
-        d = self._down
-        if d is None or self._conn is not None or self._mono() < self._retry_at:
-            return
-        # the decision thread writes these dicts: each is copied in one C call (list.extend)
+    def _state(self) -> list[transfer.Packed]:
+        """Every key's last accepted input and last refusal, in the order the service met
+        them: a restarted writer's Snapshot (the sender thread reads the decision thread's
+        dicts: each is copied in one C call)."""
         observed = [*self._accepted.values(), *self._refused.values()]
-        state = [packed for _, packed in sorted(observed, key=lambda e: e[0])]
-        # since the dead writer started: what it took, sends that failed, what came meanwhile
-        lost = self._lost - d.lost_base
-        resume = writer_loop.Resume(self._session_start_ns, d.file_seq, d.prev_hash, d.prev_file,
-                                    lost, d.since_ns, d.why, state)  # fmt: skip
-        error = self._start_writer(resume)
-        p = self._progress
-        if error is not None:
-            self._pause_s = min(max(RESTART_PAUSE_S, 2 * self._pause_s), RESTART_PAUSE_MAX_S)
-            self._retry_at = self._mono() + self._pause_s
-            self._progress = (*p[:5], f"writer could not restart: {error} (next try in "
-                                      f"{self._pause_s:.0f} s; {d.why})")  # fmt: skip
-            return
-        self._down = None
-        self._lost_base = self._lost
-        self._restarts += 1
-        self._restarted_at = self._mono()
-        self._progress = (*p[:5], None)
-        self._request_resync()
-
-    def _reap(self) -> int | None:
-        """The replaced writer process's exit code, reaped; one still running (hung: it did
-        not answer, or its pipe closed under it) is killed first, so that no writer goes on
-        writing the session beside its successor. None for a writer thread."""
-        if not isinstance(self._proc, subprocess.Popen):
-            return None
-        code = self._proc.poll()
-        if code is None:
-            self._proc.kill()
-            try:
-                self._proc.wait(REPLY_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                return None
-            return None  # killed here: the code would be ours, not the writer's
-        return code
+        return [packed for _, packed in sorted(observed, key=lambda e: e[0])]
 
     def _run(self) -> None:
+        link = self._link
         try:
-            self._start_error = self._start_writer(None)
+            self._start_error = link.start()
         except Exception as exc:  # e.g. no interpreter to exec, no file descriptors left
             self._start_error = f"{type(exc).__name__}: {exc}"
         self._started.set()
         if self._start_error is not None:
             return
-        token = 0
         stopping = False
         while not stopping:
             self._wake.wait(POLL_S)
             self._wake.clear()
-            self._restart()  # a writer lost earlier, once its pause is over
+            link.restart_if_due()  # a writer lost earlier, once its pause is over
             taken, marked = self._take()
             items: list[Any] = [] if marked else taken  # unmarked: only packed items
             for item in taken if marked else ():
-                if isinstance(item, _Flush) or item is _STOP:
+                if isinstance(item, Flush) or item is _STOP:
                     self._markers_met += 1
                 if item is _STOP:
                     stopping = True
                     break
-                if isinstance(item, _Flush):
-                    self._send_items(items)
+                if isinstance(item, Flush):
+                    link.send_items(items)
                     items = []
-                    if self._conn is None:  # no writer now: nothing can be flushed
-                        item.done.set()
-                        continue
-                    token += 1
-                    self._pending_flush[token] = item
-                    now = self._clock.now_ns()
-                    answered = self._answered(token)
-                    if not self._send(("F", now, self._dropped_total(), token)) or not (
-                        self._read_replies(answered)
-                    ):
-                        self._pending_flush.pop(token, None)
-                        item.done.set()  # the writer is lost; the flush cannot happen
-                        self._replace_writer("the writer did not answer a flush")
+                    link.flush(item)
                     continue
                 items.append(item)
-            self._send_items(items)
-            if self._conn is not None and not self._read_replies():
-                self._replace_writer("the writer's pipe closed")
-            elif not self._writer_alive() and self._conn is not None:
-                self._replace_writer("the writer process exited")
-        stop = ("S", self._clock.now_ns(), self._dropped_total())
-        if self._send(stop) and not self._read_replies(lambda: self._writer_closed):
-            self._lost += max(0, self._sent - int(self._progress[0]))
-        with contextlib.suppress(Exception):
-            if self._conn is not None:
-                self._conn.close()
-        if isinstance(self._proc, subprocess.Popen):
-            try:
-                self._proc.wait(REPLY_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait()
-        elif self._proc is not None:
-            self._proc.join(REPLY_TIMEOUT_S)
-
-    def _answered(self, token: int) -> Callable[[], bool]:
-        return lambda: token not in self._pending_flush
+            link.send_items(items)
+            link.check()
+        link.stop()
 
     def _take(self) -> tuple[list[Any], bool]:
         """Everything queued now, in order, popped without a Python step per item (starmap
@@ -573,12 +341,3 @@ class Recorder:
         popleft = self._queue.popleft
         items = list(starmap(popleft, repeat((), len(self._queue))))
         return items, self._markers != self._markers_met
-
-    def _send_items(self, items: list[Any]) -> None:
-        if not items:
-            return
-        if self._conn is None:  # no writer now (restarting after a pause): counted as lost
-            self._lost += len(items)
-            return
-        if not self._send(("I", self._clock.now_ns(), self._dropped_total(), items), len(items)):
-            self._replace_writer("the writer's pipe closed")

@@ -298,7 +298,7 @@ class _Loop:
     def _fail(self) -> None:
         """A write or flush failed (a full or failing disk): the file is given up, cut, and
         the recorder told why; it counts what this writer had not flushed and starts the
-        next one (`Recorder._replace_writer`). Reading on and dropping every later item, as
+        next one (`WriterLink._replace`). Reading on and dropping every later item, as
         this loop once did, lost them uncounted and wrote nothing once the disk had room."""
         self.writer.abandon()
         self._reply(("failed", self._progress()))
