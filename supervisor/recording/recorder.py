@@ -273,6 +273,7 @@ class Recorder:
             "lost_with_writer": st.lost_with_writer,
             "drop_runs": self._runs.runs,  # runs of drops begun (each marked in the log)
             "last_writer_failure": self._link.last_failure,
+            "writer_silent_s": round(self._link.silent_s(), 3),  # since its last flush
         }
 
     def flush(self, timeout_s: float = 5.0) -> bool:

@@ -93,6 +93,7 @@ class WriterLink:
         self.restarts = 0
         self.last_failure: str | None = None  # why the last writer was lost, kept after
         self.closed = False  # the writer answered the stop
+        self.answered_at = monotonic_s()  # the writer's last flush answered (or its start)
         self._conn: Connection | None = None
         self._proc: Any = None
         self._sent = 0  # items handed to the current writer
@@ -111,6 +112,12 @@ class WriterLink:
 
     def dropped_total(self) -> int:
         return self._queue_dropped() + self.lost
+
+    def silent_s(self) -> float:
+        """How long since the writer last reported a flush: it flushes every
+        `flush_interval_s`, so much longer says it hangs (a disk that blocks its writes; the
+        queue then fills and drops, counted) or that no writer runs."""
+        return max(0.0, self._mono() - self.answered_at)
 
     # ------------------------------------------------------------------ what the sender does
 
@@ -147,6 +154,7 @@ class WriterLink:
             return str(reply[1])
         self._conn, self._proc, self._sent = mine, proc, 0
         self._flush_ns = start_ns
+        self.answered_at = self._mono()
         self.files.append(reply[1])
         return None
 
@@ -234,6 +242,7 @@ class WriterLink:
             self.progress = msg[-1]
             self.files = list(dict.fromkeys([*self.files, *msg[-1][2]]))
             self._flush_ns = self._clock.now_ns()
+            self.answered_at = self._mono()
             if tag == "flushed" and isinstance(msg[1], int):
                 marker = self._pending.pop(msg[1])
                 marker.ok = True

@@ -48,6 +48,7 @@ class Load:
     # and why the last writer was lost; None where there is none
     recording_error: str | None = None
     last_writer_failure: str | None = None
+    writer_silent_s: float = 0.0  # since its last flush (it flushes every ~0.5 s)
 
     @property
     def us_per_cmd(self) -> float:
@@ -124,6 +125,7 @@ def load(after: dict[str, Any], before: dict[str, Any] | None = None) -> Load:
         loop_waiting_fraction=_per(known_delta("loop", "thread_waiting_for_cpu_s"), window_s),
         recording_error=_text(after, "recording", "error"),
         last_writer_failure=_text(after, "recording", "last_writer_failure"),
+        writer_silent_s=_counter(after, "recording", "writer_silent_s") or 0.0,
     )
 
 
@@ -141,6 +143,9 @@ def loop_split(on_cpu: float, waiting: float) -> str:
     if math.isnan(on_cpu) or math.isnan(waiting):
         return ""
     return f" (on a CPU {100 * on_cpu:.0f} %, waiting for one {100 * waiting:.0f} %)"
+
+
+WRITER_SILENT_S = 5.0  # a writer that flushes every 0.5 s and has not for this long hangs
 
 
 def describe(x: Load) -> str:
@@ -164,6 +169,12 @@ def describe(x: Load) -> str:
         f"{x.dropped}; inputs refused {x.rejected}; inputs superseded {x.superseded}"
         f"{f' ({x.superseded / x.received:.1%} of those received)' if x.received > 0 else ''}"
         + (f"\n  recording: {x.recording_error}" if x.recording_error else "")
+        + (
+            f"\n  recording: the writer has not flushed for {x.writer_silent_s:.0f} s (its "
+            "disk may hang; records are dropped and counted)"
+            if x.writer_silent_s >= WRITER_SILENT_S and not x.recording_error
+            else ""
+        )
         + (
             f"\n  last writer lost: {x.last_writer_failure}"
             if x.last_writer_failure and x.last_writer_failure != x.recording_error

@@ -88,6 +88,9 @@ def test_a_frozen_writer_delays_no_drone_and_its_losses_are_counted(tmp_path: Pa
     # the freeze outlasted the queue: records were dropped and counted, the writer kept
     assert int(str(frozen["dropped"])) > int(str(before["dropped"])) == 0
     assert after["writer_restarts"] == 0 and after["writer_pid"] == writer_pid
+    # status said the writer had gone silent while it was frozen, and not once it resumed
+    assert float(str(frozen["writer_silent_s"])) >= FROZEN_S - 1.0
+    assert float(str(after["writer_silent_s"])) < FROZEN_S - 1.0
     # the log says so, and is otherwise sound: the run of drops is marked, and outside it
     # every decision is reproduced from the logged inputs and the run's resync, within its cap
     assert dropped_logged == after["dropped"]

@@ -150,3 +150,13 @@ def test_a_recorder_that_cannot_write_is_said_in_the_status() -> None:
     assert "records dropped 900" in text and f"\n  recording: {error}" in text
     assert "\n  last writer lost: the writer failed: OSError: x" in text
     assert "recording:" not in status_rates.describe(status_rates.load(before, None))
+
+
+def test_a_writer_that_has_not_flushed_for_long_is_said_in_the_status() -> None:
+    before = _status(100.0, 1_000_000, 40.0, 60.0, 20.0)
+    after = _status(110.0, 1_250_000, 49.0, 68.5, 24.0, dropped=4000)
+    after["recording"]["writer_silent_s"] = 12.3
+    text = status_rates.describe(status_rates.load(after, before))
+    assert "recording: the writer has not flushed for 12 s (its disk may hang" in text
+    after["recording"]["writer_silent_s"] = 0.4
+    assert "recording:" not in status_rates.describe(status_rates.load(after, before))
