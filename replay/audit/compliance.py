@@ -42,7 +42,8 @@ class CommandCompliance:
         """A run begins (a `RecorderDropsBegin`, or a restarted writer's `RecorderGap`, which
         counts the items lost with the writer before it and says why) or ends (a resync)."""
         if begin:
-            self.drop_runs += 1
+            # a file rotated inside a run begins with the run's marker again: one run
+            self.drop_runs += not self.in_drop_run
             self.lost_with_writer += lost_with_writer
             if why and len(self.writer_failures) < 10:
                 self.writer_failures.append(why)

@@ -99,6 +99,9 @@ class StateSnapshot:
     sources: dict[str, _Source] = field(default_factory=dict)  # in first-met order
     _topics: dict[str, tuple[str, str]] = field(default_factory=dict)  # topic -> (kind, id)
     stops: list[Entry] = field(default_factory=list)  # StopEvent stops and releases, in order
+    # a run of drops begun and not yet resynced (its RecorderDropsBegin): a file rotated
+    # inside the run says so again after its Snapshot, so that it audits alone (drop_runs)
+    open_run: Entry | None = None
 
     def _where(self, topic: str) -> tuple[str, str]:
         hit = self._topics.get(topic)
@@ -134,6 +137,8 @@ class StateSnapshot:
             self.stops.append(e)
         elif message == "RecorderResync":
             self._resync(e)
+        elif message == "RecorderDropsBegin":
+            self.open_run = e
 
     def observer(self, topic: str, message: str) -> Callable[[Entry], None] | None:
         """What `observe` does with a record of `message` on `topic`, looked up once for the
@@ -152,13 +157,14 @@ class StateSnapshot:
             return self._commands
         if message == "Poses":
             return self._poses
-        if message == "Rejected" or message == "StopEvent" or message == "RecorderResync":
+        if message in ("Rejected", "StopEvent", "RecorderResync", "RecorderDropsBegin"):
             return self.observe
         return None
 
     def _resync(self, e: Entry) -> None:
         """A `RecorderResync`: each of its inputs observed in turn, as its own record (they are
         the inputs of a run of drops that the records written so far lack)."""
+        self.open_run = None
         m = schemas.RecorderResyncMsg.FromString(e[3])
         for x in m.entries:
             self.observe((x.topic, x.log_time_ns, x.schema, x.data, x.file_seq, x.sequence))

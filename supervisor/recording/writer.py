@@ -169,6 +169,9 @@ class LogWriter:
             self.write(
                 (SNAPSHOT_TOPIC, now_ns, "Snapshot", self.snapshot.message(self._seq, now_ns))
             )
+            run = self.snapshot.open_run
+            if run is not None:  # rotated inside a run of drops: this file is inside it too
+                self.write((run[0], now_ns, run[2], run[3]))
         for art in self.session.artifacts:
             self._mcap.add_attachment(now_ns, now_ns, art.attachment_name, art.media_type, art.data)
         self._mcap.add_metadata(

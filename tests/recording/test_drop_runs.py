@@ -13,6 +13,7 @@ import pytest
 
 import replay.audit.run as run
 from replay.audit import html
+from replay.audit.compliance import CommandCompliance
 from replay.audit.run import AuditOptions, audit_logs
 from replay.audit.tail_proc import TailJob
 from replay.audit.text import summary
@@ -21,10 +22,11 @@ from replay.recompute import LogReplay
 from replay.rerun_core import replay_logs
 from replay.scenario import ScenarioSpec, SyntheticFleet
 from supervisor.core.clock import ManualClock
-from supervisor.recording import schemas
+from supervisor.recording import schemas, transfer
 from supervisor.recording.config import RecorderConfig
 from supervisor.recording.encoding import DROPS_TOPIC, RESYNC_TOPIC
 from supervisor.recording.recorder import Recorder
+from supervisor.recording.writer import LogWriter
 from tests.recording.slow_writer import slow_writer
 from tests.replay.conftest import START_NS
 
@@ -159,3 +161,35 @@ def test_the_split_audit_gives_the_one_process_report_around_a_run(
     one, two = (audit_logs(files, AuditOptions(chain_process=c)) for c in (False, True))
     assert json.dumps(one.report, default=repr) == json.dumps(two.report, default=repr)
     assert one.report["command_compliance"]["drop_runs"]["runs"] >= 1
+
+
+def test_a_file_rotated_inside_a_run_begins_inside_it(tmp_path: Path) -> None:
+    """The writer rotates on its own clock, and may do so between a run's begin and its
+    resync: the new file then restates the run's begin after its Snapshot, so that audited
+    alone it knows its first decisions lie inside a run; audited with the file before, the
+    run is still one run. A file rotated after the resync does not."""
+    fleet = SyntheticFleet(ScenarioSpec(n_drones=2, faults=False), START_NS)
+    config = RecorderConfig(directory=tmp_path, rotate_max_duration_s=1e-9)  # at every flush
+    w = LogWriter(config, fleet.session_info(), "rotated", START_NS, None)
+    w.open_next(START_NS)
+    (begin,) = transfer.unpack(transfer.drops_begin(START_NS + 1, 7))
+    w.write(begin)
+    assert w.maybe_rotate(START_NS + 3, 9)  # inside the run
+    (resync,) = transfer.unpack(transfer.resync(START_NS + 4, 9, START_NS + 1, []))
+    w.write(resync)
+    assert w.maybe_rotate(START_NS + 5, 9)  # after it
+    w.close(START_NS + 6, 9)
+    topics = []
+    for path in w.files:
+        with open(path, "rb") as f:
+            topics.append([m.topic for m in LogReader(f).messages()])
+    assert topics[0].count(DROPS_TOPIC) == 1
+    assert topics[1][2] == DROPS_TOPIC and topics[1].count(DROPS_TOPIC) == 1  # after Snapshot
+    assert topics[1].index(RESYNC_TOPIC) > 2
+    assert DROPS_TOPIC not in topics[2]
+    c = CommandCompliance()
+    for file_topics in topics:  # the audit's count over the three files: one run
+        for t in file_topics:
+            if t in (DROPS_TOPIC, RESYNC_TOPIC):
+                c.on_recorder_drops(t == DROPS_TOPIC)
+    assert c.drop_runs == 1 and c.drop_resyncs == 1 and not c.in_drop_run
