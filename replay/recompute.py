@@ -108,8 +108,8 @@ STACK_BATCHES = 50
 # _DECISIONS: a batch's rows as columns (the per-batch format), handled as its `Decision` rows;
 # _RUN: a run of poses or commands as columns, handled as its `Pose` or `VelocityCommand`
 # records (`input_columns.RUNS`).
-# _DROPS_BEGIN, _RESYNC: where the recorder's full queue began to drop records, and the resync
-# that ends the run (supervisor/recording/drop_runs.py).
+# _DROPS_BEGIN, _GAP, _RESYNC: where the recorder's full queue began to drop records, or a
+# restarted writer's gap, and the resync that ends the run (supervisor/recording/drop_runs.py).
 _INPUT, _RUN, _SESSION, _OTHER, _DECISION, _DECISIONS, _CHECKPOINT, _SNAPSHOT = range(8)
 _DROPS_BEGIN, _RESYNC, _GAP = 8, 9, 10
 _CODES = {
