@@ -65,7 +65,8 @@ class FileChain:
     signed: bool = False
     sequence_breaks: int = 0
     signatures_checked: int = 0
-    dropped_total: int = 0
+    dropped_total: int = 0  # the session's drop count at the file's last checkpoint
+    session_id: str = ""
     hmac_signed: int = 0  # checkpoints with an HMAC
     # which Ed25519 key signed which checkpoints: [{fingerprint, first/last checkpoint,
     # from_record, to_record}] in file order, a new span at each change of key
@@ -176,6 +177,7 @@ class ChainVerifier:
                     f"file {s.file_seq} of its session: its link to the previous "
                     "file was not checked (audit the files together)"
                 )
+            f.session_id = s.session_id
             seed = _TAG + s.session_id.encode() + struct.pack("<I", s.file_seq)
             self._head = hashlib.sha256(seed + s.prev_chain_sha256).digest()
             self._count = 0
@@ -300,8 +302,22 @@ class ChainVerifier:
         read = [f for f in self.files if f.records or f.problems]
         return bool(read) and all(not f.problems and not f.signature_problems for f in read)
 
+    def _dropped_in(self) -> dict[int, int]:
+        """Each file's share of its session's drops: a checkpoint counts the session's drops
+        so far, so a file's share is its count less the count of the session's file before
+        it (summed over files, the drops of every session once; audited alone, a later file
+        of a session shows the session's count up to its end)."""
+        so_far: dict[str, int] = {}
+        out = {}
+        for i, f in enumerate(self.files):
+            before = so_far.get(f.session_id, 0)
+            out[i] = max(0, f.dropped_total - before)
+            so_far[f.session_id] = max(before, f.dropped_total)
+        return out
+
     def verdict(self) -> dict[str, Any]:
         self._sync()
+        dropped_in = self._dropped_in()
         return {
             "ok": self.ok,
             "files": [
@@ -317,7 +333,8 @@ class ChainVerifier:
                     "signature": self.signature_words(f),
                     "signed_spans": f.spans,
                     "signature_problems": f.signature_problems,
-                    "dropped_by_recorder": f.dropped_total,
+                    "dropped_by_recorder": dropped_in[i],
+                    "dropped_in_session": f.dropped_total,
                     "problems": f.problems,
                     "broken_at_record": f.broken_at_record,
                     "broken_after_record": f.broken_after_record
@@ -326,7 +343,7 @@ class ChainVerifier:
                     "sequence_breaks": f.sequence_breaks,
                     "notes": f.notes,
                 }
-                for f in self.files
+                for i, f in enumerate(self.files)
                 if f.records or f.problems
             ],
         }

@@ -140,6 +140,14 @@ def test_a_file_rotated_after_a_run_audits_alone(
     rec = _log_with_drops(tmp_path, monkeypatch, rotate_max_duration_s=1.0)
     files = list(rec.stats().files)
     assert len(files) >= 3 and _records(rec, RESYNC_TOPIC)
+    # audited together, the session's drops are counted once, not once per file (each
+    # checkpoint counts the session's drops so far): each file has its share
+    together = audit_logs(files)
+    shares = [f["dropped_by_recorder"] for f in together.report["hash_chain"]["files"]]
+    assert sum(shares) == rec.stats().dropped > 0 and shares[0] > 0 and not any(shares[2:])
+    assert f"{rec.stats().dropped} records dropped by the recorder (queue full)" in (
+        together.reasons
+    )
     for path in files:
         cc = audit_logs([path]).report["command_compliance"]
         if cc["decisions"]:
