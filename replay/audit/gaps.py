@@ -15,6 +15,21 @@ class Gaps:
     threshold_ns: dict[str, int]  # by stream kind: pose, cmd_vel, detections, decision
     gaps: list[dict[str, Any]] = field(default_factory=list)
     total_gaps: int = 0
+    # the recorder's runs of drops (log time: from the first drop, or a dead writer's last
+    # checkpoint, to the resync), as met so far: a gap that overlaps one is the recorder's
+    # loss, not a stream that went silent
+    drop_runs_ns: list[tuple[int, int]] = field(default_factory=list)
+    open_run_since_ns: int | None = None  # a run begun and not yet resynced
+    gaps_in_drop_runs: int = 0
+
+    def drop_run(self, since_ns: int, resynced_ns: int | None = None) -> None:
+        """A run of the recorder's drops begins at `since_ns`, or (`resynced_ns`) ends."""
+        if resynced_ns is None:
+            self.open_run_since_ns = since_ns
+        else:
+            self.drop_runs_ns.append((since_ns, resynced_ns))
+            self.open_run_since_ns = None
+
     _last: dict[str, dict[str, int]] = field(default_factory=dict)  # kind -> id -> last t_ns
     _feeds: dict[str, Feed] = field(default_factory=dict)
 
@@ -42,15 +57,24 @@ class Gaps:
 
     def _gap(self, kind: str, ident: str, last_ns: int, t_ns: int) -> None:
         self.total_gaps += 1
+        # the runs met so far, and one still open (a restart's records queued before its
+        # resync come first)
+        since = self.open_run_since_ns
+        lost = (since is not None and t_ns >= since) or any(
+            a <= t_ns and b >= last_ns for a, b in self.drop_runs_ns
+        )
+        self.gaps_in_drop_runs += lost
         if len(self.gaps) < 100:
             stream = f"/detections/{ident}" if kind == "detections" else f"/drone/{ident}/{kind}"
             self.gaps.append(
-                {"stream": stream, "start_ns": last_ns, "duration_s": (t_ns - last_ns) / 1e9}
-            )
+                {"stream": stream, "start_ns": last_ns, "duration_s": (t_ns - last_ns) / 1e9,
+                 "in_drop_run": lost}
+            )  # fmt: skip
 
     def result(self) -> dict[str, Any]:
         return {
             "count": self.total_gaps,
+            "in_drop_runs": self.gaps_in_drop_runs,
             "gaps": self.gaps,
             "thresholds_s": {k: v / 1e9 for k, v in self.threshold_ns.items()},
         }

@@ -76,11 +76,14 @@ def summary(rep: dict[str, Any]) -> str:
             f"({st['percent']:.2f} %), worst excess {st['worst_excess_mps']:.3f} m/s"
         )
     g = rep["gaps"]
-    out.append(f"  gaps: {g.get('count', 0)}")
+    inside = g.get("in_drop_runs", 0)
+    out.append(f"  gaps: {g.get('count', 0)}" + (
+        f" ({inside} inside runs of records the recorder dropped)" if inside else ""))  # fmt: skip
     listed = g.get("gaps", [])
     for gap in listed[:8]:
         out.append(
             f"    {gap['stream']} silent {gap['duration_s']:.2f} s from {_s(gap['start_ns'], t0)}"
+            + (" (records the recorder dropped)" if gap.get("in_drop_run") else "")
         )
     _cut(out, min(8, len(listed)), g.get("count", 0), len(listed), "gaps.gaps")
     e = rep["stale_inputs"]

@@ -175,7 +175,10 @@ def verdict(rep: dict[str, Any]) -> tuple[str, list[str]]:
     if dropped:
         warn.append(_dropped_reason(dropped, cmd.get("drop_runs") or {}))
     if rep["gaps"].get("count"):
-        warn.append(f"{rep['gaps']['count']} gaps in the record")
+        inside = rep["gaps"].get("in_drop_runs", 0)
+        warn.append(f"{rep['gaps']['count']} gaps in the record" + (
+            f" ({inside} of them inside runs of records the recorder dropped)" if inside else ""
+        ))  # fmt: skip
     if rep["state_compliance"].get("percent", 100.0) < 100.0:
         warn.append(f"state compliance {rep['state_compliance']['percent']:.2f} %")
     word = "FAIL" if fail else NO_EVIDENCE if none else "WARN" if warn else "PASS"

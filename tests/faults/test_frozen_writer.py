@@ -102,3 +102,6 @@ def test_a_frozen_writer_delays_no_drone_and_its_losses_are_counted(tmp_path: Pa
     assert cc["recomputed_different"] == runs["recomputed_different_inside"]
     assert cc["violations"] == runs["violations_inside"] and cc["over_logged_cap"] == 0
     assert chain["ok"]
+    # the streams' gaps are the recorder's: each lies inside the run of drops
+    gaps = result.report["gaps"]
+    assert gaps["count"] > 0 and gaps["in_drop_runs"] == gaps["count"]

@@ -96,4 +96,7 @@ def test_a_disk_that_refuses_writes_then_takes_them_is_recorded_on_in_the_next_f
             "writer failed: OSError: [Errno 27] File too large)") in result.reasons  # fmt: skip
     cc = result.report["command_compliance"]
     assert cc["recomputed_different"] == cc["drop_runs"]["recomputed_different_inside"]
+    gaps = result.report["gaps"]  # the streams' gaps are the lost records: inside the run
+    print(f"gaps {gaps['count']}, inside the restart's run {gaps['in_drop_runs']}")
+    assert gaps["count"] > 0 and gaps["in_drop_runs"] == gaps["count"]
     assert cc["decisions"] > cc["drop_runs"]["decisions_inside"] + 100

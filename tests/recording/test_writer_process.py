@@ -123,7 +123,7 @@ def test_a_writer_killed_while_frozen_restarts_from_every_input_the_service_met(
     first_pid = rec.health()["writer_pid"]
     assert isinstance(first_pid, int)
     dropped_frozen = 0
-    for k in range(250):  # 5 s at 50 Hz: frozen at 0.8 s (its socket fills), killed at 3.8 s
+    for k in range(320):  # 6.4 s at 50 Hz: frozen at 0.8 s (its socket fills), killed at 3.8 s
         fleet.step(rec, clock.now_ns())
         time.sleep(0.02)
         if k == 40:
@@ -145,7 +145,8 @@ def test_a_writer_killed_while_frozen_restarts_from_every_input_the_service_met(
     runs = cc["drop_runs"]
     print(f"restarted file alone: {cc['decisions']} decisions, {runs['decisions_inside']} "
           f"inside the restart's run, {cc['recomputed_different']} not reproduced")  # fmt: skip
-    assert cc["decisions"] > 100 and runs["runs"] >= 1
+    # the restart's start takes a second or two on a loaded box: decisions after it all the same
+    assert cc["decisions"] > runs["decisions_inside"] + 30 and runs["runs"] >= 1
     assert cc["recomputed_different"] == runs["recomputed_different_inside"], alone.reasons
     assert cc["violations"] == runs["violations_inside"], alone.reasons
     assert alone.verdict == "WARN", alone.reasons

@@ -296,3 +296,12 @@ def test_a_log_that_marks_its_runs_of_drops_excuses_only_the_differences_inside_
     _marked(rep, 40, 2, 0, inside)
     got, reasons = verdict(rep)
     assert got == word and reasons[0] == reason, reasons
+
+
+def test_gaps_inside_runs_of_drops_are_said_to_be_the_recorders() -> None:
+    rep = base()
+    rep["gaps"] = {"count": 3, "in_drop_runs": 2}
+    word, reasons = verdict(rep)
+    assert word == "WARN"
+    assert reasons == ["3 gaps in the record (2 of them inside runs of records the recorder "
+                       "dropped)"]  # fmt: skip
