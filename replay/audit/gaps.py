@@ -22,12 +22,16 @@ class Gaps:
     open_run_since_ns: int | None = None  # a run begun and not yet resynced
     gaps_in_drop_runs: int = 0
 
-    def drop_run(self, since_ns: int, resynced_ns: int | None = None) -> None:
-        """A run of the recorder's drops begins at `since_ns`, or (`resynced_ns`) ends."""
-        if resynced_ns is None:
+    def begin_drop_run(self, since_ns: int) -> None:
+        """A run of the recorder's drops begins at `since_ns` (one already open goes on: a
+        file rotated inside a run restates its begin)."""
+        if self.open_run_since_ns is None:
             self.open_run_since_ns = since_ns
-        else:
-            self.drop_runs_ns.append((since_ns, resynced_ns))
+
+    def end_drop_run(self, resynced_ns: int) -> None:
+        """The open run ends with its resync at `resynced_ns`."""
+        if self.open_run_since_ns is not None:
+            self.drop_runs_ns.append((self.open_run_since_ns, resynced_ns))
             self.open_run_since_ns = None
 
     _last: dict[str, dict[str, int]] = field(default_factory=dict)  # kind -> id -> last t_ns

@@ -96,7 +96,6 @@ class _Auditor(Visitor):
     _pose_gaps: Feed = field(default=_no_feed)
     _command_gaps: Feed = field(default=_no_feed)
     _decision_gaps: Feed = field(default=_no_feed)
-    _run_start_ns: int = 0  # the open run of drops' start (log time)
 
     def on_file(self, path: Path, reader: LogReader) -> None:
         if self.chain is not None:
@@ -236,12 +235,11 @@ class _Auditor(Visitor):
 
     def on_recorder_drops(self, record: Any, begin: bool) -> None:
         lost = int(getattr(record, "lost_records", 0))  # a RecorderGap's
-        if begin and not self.command.in_drop_run:  # from the first drop, or the last flush
-            self._run_start_ns = int(getattr(record, "since_ns", 0) or record.stamp_ns)
-            if self.gaps is not None and self.command.marks_drops:  # (a log from before: not)
-                self.gaps.drop_run(self._run_start_ns)
-        elif not begin and self.gaps is not None and self.command.marks_drops:
-            self.gaps.drop_run(self._run_start_ns, int(record.stamp_ns))
+        if self.gaps is not None and self.command.marks_drops:  # (a log from before: not)
+            if begin:  # from the first drop, or a dead writer's last flush
+                self.gaps.begin_drop_run(int(getattr(record, "since_ns", 0) or record.stamp_ns))
+            else:
+                self.gaps.end_drop_run(int(record.stamp_ns))
         self.command.on_recorder_drops(begin, lost, str(getattr(record, "reason", "")))
 
     def on_undecodable(self, path: Path, msg: LogMessage, error: str) -> None:

@@ -37,6 +37,14 @@ from supervisor.recording import transfer
 Met = dict[str, tuple[int, transfer.Packed]]
 
 
+def in_order(*tables: Met) -> list[transfer.Packed]:
+    """Every input of `tables`, in the order the service met them (each table is copied in
+    one C call: the recorder's sender thread reads the decision thread's tables)."""
+    met = [e for table in tables for e in [*table.values()]]
+    met.sort(key=lambda e: e[0])
+    return [packed for _, packed in met]
+
+
 @dataclass
 class DropRuns:
     resume_below: int  # a run ends at the first record queued below this queue length
@@ -65,10 +73,11 @@ class DropRuns:
         """The resync item that ends the open run: the inputs of every key that lost one,
         from the recorder's tables of what the service met last, in the order it met them."""
         if self._all:
-            met = [*accepted.values(), *refused.values()]
+            state = in_order(accepted, refused)
         else:
             met = [e for k in self._keys for e in (accepted.get(k), refused.get(k)) if e]
-        met.sort(key=lambda e: e[0])
+            met.sort(key=lambda e: e[0])
+            state = [packed for _, packed in met]
         self._keys.clear()
         self._all = False
-        return transfer.resync(stamp_ns, dropped, self._since_ns, [packed for _, packed in met])
+        return transfer.resync(stamp_ns, dropped, self._since_ns, state)

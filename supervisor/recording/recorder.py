@@ -298,10 +298,8 @@ class Recorder:
 
     def _state(self) -> list[transfer.Packed]:
         """Every key's last accepted input and last refusal, in the order the service met
-        them: a restarted writer's Snapshot (the sender thread reads the decision thread's
-        dicts: each is copied in one C call)."""
-        observed = [*self._accepted.values(), *self._refused.values()]
-        return [packed for _, packed in sorted(observed, key=lambda e: e[0])]
+        them: a restarted writer's Snapshot."""
+        return drop_runs.in_order(self._accepted, self._refused)
 
     def _run(self) -> None:
         link = self._link
